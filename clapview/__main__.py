@@ -1,0 +1,5 @@
+import sys
+
+from clapview.cli import main
+
+sys.exit(main())

@@ -1,0 +1,187 @@
+"""The `clapview` command line (SPEC section 11): parse, call one library function, print."""
+
+import argparse
+import io
+import json
+import sys
+
+import numpy as np
+
+from clapview.errors import ClapviewError
+
+DEFAULT_FPS = 75.0
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage mistake as one line on stderr, exit 2."""
+
+    def error(self, message):
+        raise ClapviewError(f"{self.prog}: {message} (see --help)")
+
+
+def _frame_range(text):
+    try:
+        first, _, last = text.partition(":")
+        first, last = int(first or 0), int(last) if last else None
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--frames wants A:B (whole numbers), got {text!r}")
+    if first < 0 or (last is not None and last <= first):
+        raise argparse.ArgumentTypeError(f"--frames wants 0 <= A < B, got {text!r}")
+    return first, last
+
+
+def _add_stimulus_options(parser, condition_required=False):
+    parser.add_argument("--condition", required=condition_required, default="ii",
+                        help="table-1 condition, i ... x (default ii)")
+    parser.add_argument("--magnitude", default="medium",
+                        help="small, medium or large (c_f = 7.5, 10.6, 15; default medium)")
+    parser.add_argument("--cf", type=float, help="a custom c_f instead of the magnitude")
+    parser.add_argument("--beta", type=float,
+                        help="a custom exponent instead of the condition's (not for x)")
+
+
+def _schedule(args):
+    from clapview import stimuli
+
+    return stimuli.schedule_for(args.condition, args.magnitude, args.cf, args.beta)
+
+
+def _write_output(path, data):
+    """Bytes to a file atomically (an unwritable path changes nothing), or to stdout."""
+    from clapview.stimuli import write_atomic
+
+    if path in (None, "-"):
+        sys.stdout.buffer.write(data)
+        sys.stdout.flush()
+    else:
+        write_atomic(path, data)
+
+
+def cmd_conditions(args):
+    from clapview.model import conditions
+
+    rows = conditions.table_rows()
+    if args.json:
+        print(json.dumps({"conditions": rows, "magnitudes": conditions.MAGNITUDES}, indent=2))
+        return
+    print(f"{'id':<6}{'target':<22}{'beta':<6}{'T_f':<5}{'A_f':<5}")
+    for row in rows:
+        beta = "-" if row["beta"] is None else f"{row['beta']:g}"
+        target = f"({row['target']}) {row['target_name']}"
+        print(f"{row['id']:<6}{target:<22}{beta:<6}{row['T_f']!s:<5}{row['A_f']!s:<5}")
+    print("magnitudes: " + ", ".join(f"{k} c_f = {v:g}" for k, v in conditions.MAGNITUDES.items()))
+
+
+def cmd_trajectory(args):
+    from clapview.model import motion, schedule
+
+    clap_schedule = _schedule(args)
+    total = schedule.frame_count(clap_schedule.duration_s, args.fps)
+    first, last = args.frames if args.frames else (0, None)
+    frames = np.arange(first, total if last is None else last)
+    table = motion.trajectory_table(
+        frames, motion.motion_at(clap_schedule, motion.frame_times(frames, args.fps))
+    )
+    integer = {"frame", "clap"}
+    rows = [
+        [int(value) if name in integer else value
+         for name, value in zip(motion.TRAJECTORY_COLUMNS, row)]
+        for row in table.tolist()
+    ]
+    if args.format == "csv":
+        lines = [",".join(motion.TRAJECTORY_COLUMNS)] + [",".join(map(repr, row)) for row in rows]
+        data = ("\n".join(lines) + "\n").encode()
+    else:
+        objects = [dict(zip(motion.TRAJECTORY_COLUMNS, row)) for row in rows]
+        data = (json.dumps(objects) + "\n").encode()
+    _write_output(args.out, data)
+
+
+def cmd_stimuli_generate(args):
+    from clapview import stimuli
+
+    for path in stimuli.generate(args.dir, force=args.force):
+        print(path)
+
+
+def cmd_stimuli_check(args):
+    from clapview import stimuli
+
+    results = stimuli.check(args.dir)
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        for r in results:
+            fits = (f"literal {r['beta_fit_literal']:.4f}, exact {r['beta_fit_exact']:.4f}"
+                    if "beta_fit_exact" in r else "unreadable")
+            verdict = "ok" if r["ok"] else "FAILED: " + "; ".join(r["problems"])
+            print(f"beta {r['beta']:g}: seed {r['seed']}, n {r['n']}, {fits}: {verdict}")
+    if not all(r["ok"] for r in results):
+        raise ClapviewError("stimulus check failed: " + "; ".join(
+            p for r in results for p in r["problems"]))
+
+
+def cmd_plot(args):
+    from clapview import plots
+
+    _write_output(args.out, plots.plot(args.kind))
+
+
+def build_parser():
+    parser = _Parser(prog="clapview", description=(
+        "Hand-clapping animation with 1/f^beta fluctuation (Yamada, Sato, Asoh): "
+        "model, stimuli, rendering and experiments."))
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = commands.add_parser("conditions", help="table 1: the ten conditions and magnitudes")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(run=cmd_conditions)
+
+    p = commands.add_parser("trajectory", help="per-frame kinematics as CSV or JSON")
+    _add_stimulus_options(p)
+    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
+    p.add_argument("--frames", type=_frame_range,
+                   help="A:B, frames A to B-1 (default: the whole stimulus)")
+    p.add_argument("--format", choices=("csv", "json"), default="csv")
+    p.add_argument("--out", help="write to this file instead of stdout")
+    p.set_defaults(run=cmd_trajectory)
+
+    stimuli_parser = commands.add_parser("stimuli", help="make or verify the noise series")
+    stimuli_commands = stimuli_parser.add_subparsers(dest="action", required=True,
+                                                     parser_class=_Parser)
+    p = stimuli_commands.add_parser("generate", help="write the three series and manifest")
+    p.add_argument("--dir", default="stimuli", help="output folder (default ./stimuli)")
+    p.add_argument("--force", action="store_true", help="replace files that differ")
+    p.set_defaults(run=cmd_stimuli_generate)
+    p = stimuli_commands.add_parser("check", help="verify checksums, seeds and spectra")
+    p.add_argument("--dir", help="folder to check (default: the shipped stimuli)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(run=cmd_stimuli_check)
+
+    p = commands.add_parser("plot", help="the paper's figures 3-5 as PNG")
+    p.add_argument("kind", choices=("waveform", "series", "spectrum"))
+    p.add_argument("--out", required=True, help="PNG path")
+    p.set_defaults(run=cmd_plot)
+    return parser
+
+
+def main(argv=None):
+    try:
+        args = build_parser().parse_args(argv)
+        args.run(args)
+    except ClapviewError as error:
+        message = str(error)
+        print(message if message.startswith("clapview") else f"clapview: error: {message}",
+              file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # e.g. `clapview trajectory | head`
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:
+        print("clapview: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

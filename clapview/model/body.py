@@ -1,0 +1,211 @@
+"""The figure: body dimensions, two-bone arm IK and the body's parts as primitives.
+
+Units are shoulder widths; frame as the paper's: x anterior, y superior, z toward the
+figure's left (SPEC section 2). Everything is vectorised over frames.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from clapview.model.schedule import PALM_HALF_THICKNESS
+
+
+@dataclass(frozen=True)
+class Body:
+    """Dimensions relative to biacromial breadth (SPEC section 2, from AIST's data on young
+    Japanese adult men; palm thickness from the paper). Torso, neck and head placement are
+    clapview's own, chosen so that no part meets another in any frame."""
+
+    upper_arm_length: float = 0.79  # AIST upper-arm length ~301 mm / 379 mm breadth
+    forearm_length: float = 0.63  # ~240 mm
+    hand_length: float = 0.48  # ~183-191 mm
+    hand_breadth: float = 0.21  # ~82 mm
+    palm_thickness: float = 2 * PALM_HALF_THICKNESS
+    hand_corner_radius: float = 0.01  # below half the thickness, so the palm face is flat
+    upper_arm_radius: float = 0.10  # arm circumference ~273 mm
+    forearm_radius_elbow: float = 0.09
+    forearm_radius_wrist: float = 0.06
+    head_breadth: float = 0.41
+    head_length: float = 0.47
+    neck_base_height: float = 0.19
+    neck_radius: float = 0.085
+    # The torso is a rounded box behind the forearms: wrists are only 0.275 in front of
+    # the shoulder line, so its front face stays at x = 0.03.
+    torso_center: tuple = (-0.14, -0.36, 0.0)
+    torso_half_extents: tuple = (0.17, 0.50, 0.36)
+    torso_corner_radius: float = 0.14
+    # Elbows hang down, out and slightly back (SPEC section 2).
+    elbow_pole: tuple = (-0.2, -1.0, 0.6)
+    # The forearm's axis ends at the wrist joint, set outward (+z on the left) from W so
+    # that the forearm's skin (radius at the wrist) stays outside the palm plane z = 0.
+    wrist_joint_clearance: float = 0.005
+
+    @property
+    def shoulders(self):
+        """Shoulder joints S_L, S_R: fixed at z = +0.5 and -0.5 (SPEC section 2)."""
+        return np.array([[0.0, 0.0, 0.5], [0.0, 0.0, -0.5]])
+
+    @property
+    def wrist_joint_offset(self):
+        """|J - W| along z, from the palm's middle plane to the forearm's axis end."""
+        return self.forearm_radius_wrist - self.palm_thickness / 2 + self.wrist_joint_clearance
+
+
+DEFAULT_BODY = Body()
+IK_EPSILON = 1e-9
+
+
+def _unit(vectors):
+    return vectors / np.linalg.norm(vectors, axis=-1, keepdims=True)
+
+
+def two_bone_ik(shoulder, wrist, upper_length, lower_length, pole):
+    """Elbow positions by analytic two-bone IK (Tolani, Goswami, Badler 2000).
+
+    d = |W - S| clamped to [|L1 - L2| + eps, L1 + L2 - eps], n = (W - S)/d,
+    a = (L1^2 - L2^2 + d^2) / (2d), r = sqrt(L1^2 - a^2), E = S + a n + r u, with u the unit
+    part of `pole` perpendicular to n. Where d is clamped the wrist is unreachable and the
+    arm points at it; shapes broadcast (frames, 3).
+    """
+    offset = wrist - shoulder
+    distance = np.linalg.norm(offset, axis=-1, keepdims=True)
+    axis = offset / distance
+    distance = np.clip(
+        distance,
+        abs(upper_length - lower_length) + IK_EPSILON,
+        upper_length + lower_length - IK_EPSILON,
+    )
+    along = (upper_length**2 - lower_length**2 + distance**2) / (2 * distance)
+    radius = np.sqrt(upper_length**2 - along**2)
+    pole = np.broadcast_to(np.asarray(pole, dtype=np.float64), axis.shape)
+    perpendicular = _unit(pole - np.sum(pole * axis, axis=-1, keepdims=True) * axis)
+    return shoulder + along * axis + radius * perpendicular
+
+
+@dataclass(frozen=True)
+class Pose:
+    """The figure's joints over frames; index 0 is the left side, 1 the right."""
+
+    wrists: np.ndarray  # W_L, W_R: (frames, 2, 3), paper eq. 1-3
+    wrist_joints: np.ndarray  # forearm axis ends (frames, 2, 3)
+    elbows: np.ndarray  # (frames, 2, 3)
+    shoulders: np.ndarray  # (2, 3)
+
+
+def pose_from_wrists(wrists, body=DEFAULT_BODY):
+    """Joints for wrist targets W (frames, 2, 3): the wrist joints, then IK for the elbows."""
+    side = np.array([1.0, -1.0])  # +z is outward on the left, -z on the right
+    wrist_joints = wrists.copy()
+    wrist_joints[:, :, 2] += side * body.wrist_joint_offset
+    pole = np.array(body.elbow_pole)
+    poles = np.stack([pole, pole * np.array([1.0, 1.0, -1.0])])  # mirrored in z = 0
+    elbows = two_bone_ik(
+        body.shoulders[None], wrist_joints, body.upper_arm_length, body.forearm_length, poles[None]
+    )
+    return Pose(wrists, wrist_joints, elbows, body.shoulders)
+
+
+@dataclass(frozen=True)
+class Capsules:
+    """Tapered capsules (the convex hull of two spheres) over frames: (frames, k, ...)."""
+
+    names: tuple
+    starts: np.ndarray  # (frames, k, 3)
+    ends: np.ndarray  # (frames, k, 3)
+    start_radii: np.ndarray  # (k,)
+    end_radii: np.ndarray  # (k,)
+
+
+@dataclass(frozen=True)
+class Slabs:
+    """Rounded boxes over frames: centre, orthonormal axes (rows), half extents, radius.
+
+    Half extents include the corner radius: the box's surface lies at exactly +-half.
+    """
+
+    names: tuple
+    centers: np.ndarray  # (frames, k, 3)
+    axes: np.ndarray  # (frames, k, 3, 3): rows are the box's length, breadth, thickness axes
+    half_extents: np.ndarray  # (k, 3)
+    corner_radii: np.ndarray  # (k,)
+
+
+@dataclass(frozen=True)
+class Figure:
+    """Every part of the figure as a primitive, and which parts meet at a joint."""
+
+    capsules: Capsules
+    slabs: Slabs
+    joined: frozenset  # pairs of part names allowed to overlap (they share a joint)
+
+
+JOINED_PARTS = frozenset(
+    frozenset(pair)
+    for pair in (
+        ("torso", "neck"),
+        ("neck", "head"),
+        ("upper_arm_l", "forearm_l"),
+        ("upper_arm_r", "forearm_r"),
+        ("forearm_l", "hand_l"),
+        ("forearm_r", "hand_r"),
+    )
+)
+
+
+def hand_frames(pose, body=DEFAULT_BODY):
+    """Hand slabs' centres and axes: palms parallel to xy, pointing along the forearm.
+
+    The slab extends from W along the forearm's direction projected onto the palm plane
+    (SPEC section 2); its thickness axis is z, so the palm faces stay parallel to z = 0.
+    """
+    forearm = pose.wrist_joints - pose.elbows
+    length_axis = _unit(forearm * np.array([1.0, 1.0, 0.0]))
+    thickness_axis = np.broadcast_to(np.array([0.0, 0.0, 1.0]), length_axis.shape)
+    breadth_axis = np.cross(thickness_axis, length_axis)
+    centers = pose.wrists + length_axis * (body.hand_length / 2)
+    axes = np.stack([length_axis, breadth_axis, thickness_axis], axis=-2)
+    return centers, axes
+
+
+def figure(pose, body=DEFAULT_BODY):
+    """The figure's parts for every frame of `pose` (SPEC section 2)."""
+    frames = len(pose.wrists)
+    shoulders = np.broadcast_to(pose.shoulders, (frames, 2, 3))
+    neck_base = np.array([-0.07, body.neck_base_height - 0.09, 0.0])
+    neck_top = np.array([-0.05, body.neck_base_height + 0.14, 0.0])
+    head_radius = body.head_breadth / 2
+    head_center_y = neck_top[1] + head_radius + 0.01
+    head_back = np.array([-0.05 - (body.head_length / 2 - head_radius), head_center_y, 0.0])
+    head_front = np.array([-0.05 + (body.head_length / 2 - head_radius), head_center_y, 0.0])
+    fixed_starts = np.broadcast_to(np.stack([neck_base, head_back]), (frames, 2, 3))
+    fixed_ends = np.broadcast_to(np.stack([neck_top, head_front]), (frames, 2, 3))
+    capsules = Capsules(
+        names=("neck", "head", "upper_arm_l", "upper_arm_r", "forearm_l", "forearm_r"),
+        starts=np.concatenate([fixed_starts, shoulders, pose.elbows], axis=1),
+        ends=np.concatenate([fixed_ends, pose.elbows, pose.wrist_joints], axis=1),
+        start_radii=np.array(
+            [body.neck_radius, head_radius]
+            + [body.upper_arm_radius] * 2
+            + [body.forearm_radius_elbow] * 2
+        ),
+        end_radii=np.array(
+            [body.neck_radius, head_radius]
+            + [body.upper_arm_radius] * 2
+            + [body.forearm_radius_wrist] * 2
+        ),
+    )
+    hand_centers, hand_axes = hand_frames(pose, body)
+    torso_center = np.broadcast_to(np.array(body.torso_center), (frames, 1, 3))
+    torso_axes = np.broadcast_to(np.eye(3), (frames, 1, 3, 3))
+    hand_half = np.array([body.hand_length, body.hand_breadth, body.palm_thickness]) / 2
+    slabs = Slabs(
+        names=("torso", "hand_l", "hand_r"),
+        centers=np.concatenate([torso_center, hand_centers], axis=1),
+        axes=np.concatenate([torso_axes, hand_axes], axis=1),
+        half_extents=np.stack([np.array(body.torso_half_extents), hand_half, hand_half]),
+        corner_radii=np.array(
+            [body.torso_corner_radius, body.hand_corner_radius, body.hand_corner_radius]
+        ),
+    )
+    return Figure(capsules, slabs, JOINED_PARTS)

@@ -1,0 +1,137 @@
+"""Clearances between the figure's parts, to show that no part passes through another.
+
+Each function returns, per frame, a lower bound on the gap between two parts' surfaces
+(exact for capsule pairs of constant radius and for capsule-slab pairs); a negative value
+means the parts may overlap. Vectorised over frames.
+"""
+
+import itertools
+
+import numpy as np
+
+_SEARCH_STEPS = 48  # golden-section steps: the bracket shrinks to 0.618^48 ~ 1e-10
+
+
+def _segment_closest_parameters(p0, p1, q0, q1):
+    """Parameters s, t in [0, 1] of the closest points of segments p0p1 and q0q1
+    (Ericson, Real-Time Collision Detection, 5.1.9), for arrays of segments."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a = np.sum(d1 * d1, axis=-1)
+    e = np.sum(d2 * d2, axis=-1)
+    f = np.sum(d2 * r, axis=-1)
+    c = np.sum(d1 * r, axis=-1)
+    b = np.sum(d1 * d2, axis=-1)
+    denominator = a * e - b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(denominator > 1e-15, np.clip((b * f - c * e) / denominator, 0, 1), 0.0)
+        s = np.where(a > 1e-15, s, 0.0)
+        t = np.where(e > 1e-15, (b * s + f) / e, 0.0)
+        s = np.where(t < 0, np.where(a > 1e-15, np.clip(-c / a, 0, 1), 0.0), s)
+        s = np.where(t > 1, np.where(a > 1e-15, np.clip((b - c) / a, 0, 1), 0.0), s)
+    return s, np.clip(t, 0, 1)
+
+
+def capsule_capsule(p0, p1, radii_p, q0, q1, radii_q, pieces=16):
+    """Gap between two tapered capsules, as a lower bound.
+
+    A tapered capsule is split into `pieces` sub-capsules, each taken at its larger end
+    radius, so the bound is below the true gap by at most the radius change of one piece.
+    """
+    def split(start, end, radii):
+        count = pieces if radii[0] != radii[1] else 1
+        ends = np.linspace(0, 1, count + 1)
+        points = start[..., None, :] + ends[:, None] * (end - start)[..., None, :]
+        radius = radii[0] + ends * (radii[1] - radii[0])
+        return points[..., :-1, :], points[..., 1:, :], np.maximum(radius[:-1], radius[1:])
+
+    pa, pb, rp = split(p0, p1, radii_p)
+    qa, qb, rq = split(q0, q1, radii_q)
+    pa, pb = pa[..., :, None, :], pb[..., :, None, :]
+    qa, qb = qa[..., None, :, :], qb[..., None, :, :]
+    s, t = _segment_closest_parameters(pa, pb, qa, qb)
+    closest_p = pa + s[..., None] * (pb - pa)
+    closest_q = qa + t[..., None] * (qb - qa)
+    gaps = np.linalg.norm(closest_p - closest_q, axis=-1) - rp[:, None] - rq[None, :]
+    return gaps.min(axis=(-2, -1))
+
+
+def _box_distance(points, center, axes, core_half):
+    local = np.einsum("...ij,...j->...i", axes, points - center)
+    return np.linalg.norm(np.maximum(np.abs(local) - core_half, 0), axis=-1)
+
+
+def capsule_slab(p0, p1, radii, center, axes, half_extents, corner_radius):
+    """Gap between a tapered capsule and a rounded box, exact to ~1e-10.
+
+    distance(p(t), core box) - r(t) is convex in t (a convex distance minus a linear
+    radius), so a golden-section search over t finds its minimum.
+    """
+    core_half = half_extents - corner_radius
+    lo = np.zeros(p0.shape[:-1])
+    hi = np.ones(p0.shape[:-1])
+
+    def gap(t):
+        points = p0 + t[..., None] * (p1 - p0)
+        radius = radii[0] + t * (radii[1] - radii[0])
+        return _box_distance(points, center, axes, core_half) - radius
+
+    ratio = (np.sqrt(5) - 1) / 2
+    for _ in range(_SEARCH_STEPS):
+        left = hi - ratio * (hi - lo)
+        right = lo + ratio * (hi - lo)
+        go_left = gap(left) < gap(right)
+        hi = np.where(go_left, right, hi)
+        lo = np.where(go_left, lo, left)
+    ends = np.minimum(gap(np.zeros_like(lo)), gap(np.ones_like(lo)))
+    return np.minimum(np.minimum(gap(lo), gap(hi)), ends) - corner_radius
+
+
+def slab_slab(center_a, axes_a, half_a, radius_a, center_b, axes_b, half_b, radius_b):
+    """A lower bound on the gap between two rounded boxes: the widest separation of their
+    core boxes along the 15 separating axes, less both corner radii."""
+    core_a, core_b = half_a - radius_a, half_b - radius_b
+    candidates = [axes_a[..., i, :] for i in range(3)] + [axes_b[..., i, :] for i in range(3)]
+    for i, j in itertools.product(range(3), range(3)):
+        cross = np.cross(axes_a[..., i, :], axes_b[..., j, :])
+        norm = np.linalg.norm(cross, axis=-1, keepdims=True)
+        candidates.append(np.where(norm > 1e-9, cross / np.maximum(norm, 1e-300), 0.0))
+    offset = center_b - center_a
+    best = np.full(center_a.shape[:-1], -np.inf)
+    for axis in candidates:
+        reach_a = np.sum(np.abs(np.einsum("...ij,...j->...i", axes_a, axis)) * core_a, axis=-1)
+        reach_b = np.sum(np.abs(np.einsum("...ij,...j->...i", axes_b, axis)) * core_b, axis=-1)
+        separation = np.abs(np.sum(offset * axis, axis=-1)) - reach_a - reach_b
+        usable = np.linalg.norm(axis, axis=-1) > 0.5
+        best = np.maximum(best, np.where(usable, separation, -np.inf))
+    return best - radius_a - radius_b
+
+
+def part_clearances(figure):
+    """Per-frame gap for every pair of parts that do not share a joint: {(a, b): gaps}."""
+    caps, slabs = figure.capsules, figure.slabs
+    gaps = {}
+    for i, j in itertools.combinations(range(len(caps.names)), 2):
+        pair = (caps.names[i], caps.names[j])
+        if frozenset(pair) in figure.joined:
+            continue
+        gaps[pair] = capsule_capsule(
+            caps.starts[:, i], caps.ends[:, i], (caps.start_radii[i], caps.end_radii[i]),
+            caps.starts[:, j], caps.ends[:, j], (caps.start_radii[j], caps.end_radii[j]),
+        )
+    for i, k in itertools.product(range(len(caps.names)), range(len(slabs.names))):
+        pair = (caps.names[i], slabs.names[k])
+        if frozenset(pair) in figure.joined:
+            continue
+        gaps[pair] = capsule_slab(
+            caps.starts[:, i], caps.ends[:, i], (caps.start_radii[i], caps.end_radii[i]),
+            slabs.centers[:, k], slabs.axes[:, k], slabs.half_extents[k], slabs.corner_radii[k],
+        )
+    for k, m in itertools.combinations(range(len(slabs.names)), 2):
+        pair = (slabs.names[k], slabs.names[m])
+        if frozenset(pair) in figure.joined:
+            continue
+        gaps[pair] = slab_slab(
+            slabs.centers[:, k], slabs.axes[:, k], slabs.half_extents[k], slabs.corner_radii[k],
+            slabs.centers[:, m], slabs.axes[:, m], slabs.half_extents[m], slabs.corner_radii[m],
+        )
+    return gaps

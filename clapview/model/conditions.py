@@ -1,0 +1,100 @@
+"""The paper's table 1 (ten conditions, three magnitudes) and its two experiments, as data."""
+
+from dataclasses import dataclass
+
+from clapview.errors import ClapviewError
+
+MAGNITUDES = {"small": 7.5, "medium": 10.6, "large": 15.0}  # c_f, paper table 1(b)
+DEFAULT_MAGNITUDE = "medium"
+TARGETS = {
+    "A": "amplitude only",
+    "B": "period only",
+    "C": "both",
+    "D": "none",
+}
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One cell of paper table 1(a): which of T and A fluctuate, and with which beta."""
+
+    id: str
+    target: str  # A, B, C or D
+    beta: float | None  # None for (x), which has no noise at all
+    fluctuates_period: bool
+    fluctuates_amplitude: bool
+
+    def period_coefficient(self, c_f):
+        """T_f of paper eq. 5 at magnitude c_f."""
+        return c_f if self.fluctuates_period else 0.0
+
+    def amplitude_coefficient(self, c_f):
+        """A_f of paper eq. 6 at magnitude c_f."""
+        return c_f if self.fluctuates_amplitude else 0.0
+
+
+def _table():
+    rows = []
+    numerals = iter(["i", "ii", "iii", "iv", "v", "vi", "vii", "viii", "ix"])
+    for target, period, amplitude in (("A", False, True), ("B", True, False), ("C", True, True)):
+        for beta in (0.0, 1.0, 2.0):
+            rows.append(Condition(next(numerals), target, beta, period, amplitude))
+    rows.append(Condition("x", "D", None, False, False))
+    return tuple(rows)
+
+
+CONDITIONS = _table()
+CONDITION_IDS = tuple(c.id for c in CONDITIONS)
+_BY_ID = {c.id: c for c in CONDITIONS}
+
+
+def condition(condition_id):
+    """The condition with roman numeral `condition_id` (i ... x)."""
+    try:
+        return _BY_ID[condition_id.strip().lower()]
+    except KeyError:
+        raise ClapviewError(
+            f"unknown condition {condition_id!r}: use one of {', '.join(CONDITION_IDS)}"
+        ) from None
+
+
+def magnitude(name):
+    """c_f for a magnitude name (small, medium, large)."""
+    try:
+        return MAGNITUDES[name.strip().lower()]
+    except KeyError:
+        raise ClapviewError(
+            f"unknown magnitude {name!r}: use one of {', '.join(MAGNITUDES)}"
+        ) from None
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A rating experiment of the paper (section 4; SPEC section 5)."""
+
+    name: str
+    conditions: tuple
+    magnitudes: tuple
+    presentation_s: float
+    revision_quad: bool  # experiment 2: all four at once in 2x2, sheets revisable
+
+
+EXPERIMENTS = {
+    "exp1": Experiment("exp1", CONDITION_IDS, ("small", "medium", "large"), 90.0, False),
+    "exp2": Experiment("exp2", ("i", "ii", "iii", "x"), ("medium",), 90.0, True),
+}
+
+
+def table_rows():
+    """Table 1 as plain dictionaries, one per condition, for printing."""
+    return [
+        {
+            "id": c.id,
+            "target": c.target,
+            "target_name": TARGETS[c.target],
+            "beta": c.beta,
+            "T_f": "c_f" if c.fluctuates_period else 0,
+            "A_f": "c_f" if c.fluctuates_amplitude else 0,
+        }
+        for c in CONDITIONS
+    ]

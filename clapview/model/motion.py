@@ -1,0 +1,84 @@
+"""From a condition and its noise series to the figure's motion at any frame times."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from clapview.model import schedule as sched
+from clapview.model.body import DEFAULT_BODY, Pose, pose_from_wrists
+
+
+@dataclass(frozen=True)
+class ClapSchedule:
+    """T(n) and A(n) of one condition at one magnitude (paper eq. 5, 6)."""
+
+    periods: np.ndarray
+    amplitudes: np.ndarray
+
+    @property
+    def duration_s(self):
+        """S(n) at the end of the last clap: 149.8 s for 535 claps of mean 0.28 s."""
+        return float(np.sum(self.periods))
+
+
+def clap_schedule(condition, c_f, noise):
+    """The schedule of `condition` at magnitude c_f, driven by the series D_beta(n).
+
+    One series drives both T and A when a condition fluctuates both (eq. 5 and 6 share
+    D_beta(n)); condition (x) uses none, so `noise` only sets its length there.
+    """
+    return ClapSchedule(
+        periods=sched.clap_periods(noise, condition.period_coefficient(c_f)),
+        amplitudes=sched.clap_amplitudes(noise, condition.amplitude_coefficient(c_f)),
+    )
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Per-frame kinematics: the clap, its phase, its T and A, and the figure's joints."""
+
+    times: np.ndarray
+    claps: np.ndarray
+    t_in_clap: np.ndarray
+    periods: np.ndarray
+    amplitudes: np.ndarray
+    pose: Pose
+
+
+def motion_at(clap_schedule, times, body=DEFAULT_BODY):
+    """The figure at each time t (seconds from the start; looped past the last clap)."""
+    times = np.atleast_1d(np.asarray(times, dtype=np.float64))
+    claps, t_in_clap = sched.clap_at(times, clap_schedule.periods)
+    periods = clap_schedule.periods[claps]
+    amplitudes = clap_schedule.amplitudes[claps]
+    wrists = sched.wrist_targets(t_in_clap, periods, amplitudes)
+    return Motion(times, claps, t_in_clap, periods, amplitudes, pose_from_wrists(wrists, body))
+
+
+def frame_times(frames, fps):
+    """t = k / fps for frame numbers k (SPEC section 4)."""
+    return np.asarray(frames, dtype=np.float64) / fps
+
+
+TRAJECTORY_COLUMNS = (
+    "frame,time,clap,t_in_clap,T,A,wl_x,wl_y,wl_z,wr_x,wr_y,wr_z,el_x,el_y,el_z,er_x,er_y,er_z"
+).split(",")
+
+
+def trajectory_table(frames, motion):
+    """The columns of SPEC section 11's trajectory CSV, as a (frames, 18) float array."""
+    pose = motion.pose
+    return np.column_stack(
+        [
+            frames,
+            motion.times,
+            motion.claps,
+            motion.t_in_clap,
+            motion.periods,
+            motion.amplitudes,
+            pose.wrists[:, 0],
+            pose.wrists[:, 1],
+            pose.elbows[:, 0],
+            pose.elbows[:, 1],
+        ]
+    )

@@ -1,0 +1,107 @@
+"""The command line as a user meets it: real processes, exit codes, one-line errors."""
+
+import csv
+import io
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from clapview.model.motion import TRAJECTORY_COLUMNS
+
+
+def clapview(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=300)
+
+
+def test_conditions_json():
+    result = clapview("conditions", "--json")
+    assert result.returncode == 0
+    table = json.loads(result.stdout)
+    assert [c["id"] for c in table["conditions"]][-1] == "x"
+    assert table["magnitudes"]["medium"] == 10.6
+
+
+def test_trajectory_csv_has_the_contract_columns_and_every_frame():
+    result = clapview("trajectory", "--condition", "ix", "--magnitude", "large")
+    assert result.returncode == 0, result.stderr
+    rows = list(csv.reader(io.StringIO(result.stdout)))
+    assert rows[0] == TRAJECTORY_COLUMNS
+    assert len(rows) - 1 == 11235
+    values = np.array(rows[1:], dtype=float)
+    assert values[-1, 0] == 11234 and values[-1, 1] == pytest.approx(11234 / 75)
+    assert np.all(values[:, 8] >= 0.0125) and np.allclose(values[:, 8], -values[:, 11])
+    assert values[:, 2].max() == 534
+
+
+def test_trajectory_frames_fps_and_json():
+    result = clapview("trajectory", "--frames", "10:15", "--fps", "60", "--format", "json")
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout)
+    assert [r["frame"] for r in rows] == [10, 11, 12, 13, 14]
+    assert rows[0]["time"] == pytest.approx(10 / 60)
+    assert set(rows[0]) == set(TRAJECTORY_COLUMNS)
+
+
+def test_stimuli_check_json():
+    result = clapview("stimuli", "check", "--json")
+    assert result.returncode == 0, result.stderr
+    assert all(r["ok"] for r in json.loads(result.stdout))
+
+
+def test_plots_write_pngs(tmp_path):
+    for kind in ("waveform", "series", "spectrum"):
+        out = tmp_path / f"{kind}.png"
+        result = clapview("plot", kind, "--out", str(out))
+        assert result.returncode == 0, result.stderr
+        assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("args, words", [
+    (["trajectory", "--condition", "xi"], "unknown condition"),
+    (["trajectory", "--magnitude", "huge"], "unknown magnitude"),
+    (["trajectory", "--beta", "-1"], "beta"),
+    (["trajectory", "--cf", "900"], "non-positive"),
+    (["trajectory", "--frames", "9:3"], "--frames"),
+    (["trajectory", "--fps", "0"], "frame rate"),
+    (["trajectory", "--out", "/nonexistent/dir/t.csv"], "cannot write"),
+    (["plot", "waveform", "--out", "/nonexistent/dir/w.png"], "cannot write"),
+    (["plot", "cats", "--out", "x.png"], "invalid choice"),
+    (["nonsense"], "invalid choice"),
+])
+def test_bad_input_is_one_line_exit_2(args, words):
+    result = clapview(*args)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1 and words in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_unwritable_out_leaves_the_existing_file_alone(tmp_path):
+    out = tmp_path / "keep.csv"
+    out.write_text("precious\n")
+    result = clapview("trajectory", "--cf", "900", "--out", str(out))
+    assert result.returncode == 2
+    assert out.read_text() == "precious\n"
+
+
+def test_stimuli_generate_refuses_to_overwrite_other_data(tmp_path):
+    folder = tmp_path / "s"
+    folder.mkdir()
+    (folder / "beta0.txt").write_text("mine\n")
+    result = clapview("stimuli", "generate", "--dir", str(folder))
+    assert result.returncode == 2 and "--force" in result.stderr
+    assert (folder / "beta0.txt").read_text() == "mine\n"
+    assert clapview("stimuli", "generate", "--dir", str(folder), "--force").returncode == 0
+    assert clapview("stimuli", "check", "--dir", str(folder)).returncode == 0
+
+
+def test_a_corrupted_stimulus_file_fails_check_with_exit_2(tmp_path):
+    folder = tmp_path / "s"
+    assert clapview("stimuli", "generate", "--dir", str(folder)).returncode == 0
+    with open(folder / "beta2.txt", "a") as stream:
+        stream.write("0.5\n")
+    result = clapview("stimuli", "check", "--dir", str(folder))
+    assert result.returncode == 2 and "checksum" in result.stderr
