@@ -36,7 +36,7 @@ class Body:
     torso_half_extents: tuple = (0.17, 0.50, 0.36)
     torso_corner_radius: float = 0.14
     # Elbows hang down, out and slightly back (SPEC section 2).
-    elbow_pole: tuple = (-0.2, -1.0, 0.6)
+    elbow_pole: tuple = (-0.3, -1.0, 0.6)
     # The forearm's axis ends at the wrist joint, set outward (+z on the left) from W so
     # that the forearm's skin (radius at the wrist) stays outside the palm plane z = 0.
     wrist_joint_clearance: float = 0.005

@@ -1,0 +1,169 @@
+"""Headless frames: snapshots, video export and the renderer benchmark.
+
+The only module here with a clock; rendering is the GL renderer's, geometry the Scene's.
+"""
+
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from clapview import stimuli
+from clapview.errors import ClapviewError
+from clapview.model import schedule
+from clapview.scene import StimulusScenes
+
+DEFAULT_FPS = 75.0
+DEFAULT_SIZE = (1280, 1024)
+
+
+def stimulus_views(condition_ids, magnitude="medium", c_f=None, beta=None):
+    """One StimulusScenes per condition: one for a single view, four for 2x2."""
+    if len(condition_ids) not in (1, 4):
+        raise ClapviewError(f"--quad takes four conditions (ID,ID,ID,ID), got {len(condition_ids)}")
+    return [StimulusScenes(stimuli.schedule_for(cid, magnitude, c_f, beta))
+            for cid in condition_ids]
+
+
+def parse_quad(text):
+    """'i,ii,iii,x' -> ['i', 'ii', 'iii', 'x']."""
+    ids = [part.strip() for part in text.split(",")]
+    if len(ids) != 4 or not all(ids):
+        raise ClapviewError(f"--quad takes four comma-separated conditions, got {text!r}")
+    return ids
+
+
+def scenes_at(views, time_s):
+    """The Scene of every view at one time."""
+    return [view.at([time_s])[0] for view in views]
+
+
+def open_renderer(size, samples=None):
+    """A headless GL renderer of this size (the context is made once, here)."""
+    from clapview.render import gl
+
+    ctx = gl.create_context()
+    return gl.GLRenderer(ctx, size) if samples is None else gl.GLRenderer(ctx, size, samples)
+
+
+def _temporary_beside(path, suffix):
+    path = Path(path)
+    try:
+        handle, name = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.",
+                                        suffix=suffix)
+    except OSError as error:
+        raise ClapviewError(f"cannot write {path}: {error.strerror}") from None
+    os.close(handle)
+    return Path(name)
+
+
+def png_bytes(rgb):
+    import io
+
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(rgb).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def frame_time(views, frame=None, time_s=None, fps=DEFAULT_FPS):
+    """The stimulus time of a snapshot: frame K at t = K / fps, or a time in seconds."""
+    if frame is not None:
+        if frame < 0:
+            raise ClapviewError(f"--frame must be >= 0, got {frame}")
+        return frame / fps
+    if time_s is None or not np.isfinite(time_s) or time_s < 0:
+        raise ClapviewError(f"--time must be a number of seconds >= 0, got {time_s}")
+    return float(time_s)
+
+
+def snapshot(views, time_s, size, out):
+    """Render one frame and write it as a PNG (atomically)."""
+    renderer = open_renderer(size)
+    renderer.render(scenes_at(views, time_s))
+    stimuli.write_atomic(out, png_bytes(renderer.read_rgb()))
+
+
+def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_dir=None,
+           progress=True):
+    """Write an H.264 MP4 with one video frame per stimulus frame at exactly `fps`.
+
+    The video is written beside `out` and renamed into place only when complete, so an
+    interrupted or failed export never leaves a truncated file under the final name.
+    Returns the number of frames written.
+    """
+    import imageio_ffmpeg
+    from tqdm import tqdm
+
+    if size[0] % 2 or size[1] % 2:
+        raise ClapviewError(f"H.264 (yuv420p) needs an even width and height, got {size[0]}x{size[1]}")
+    if duration_s is not None and (not np.isfinite(duration_s) or duration_s <= 0):
+        raise ClapviewError(f"--duration must be positive seconds, got {duration_s}")
+    duration_s = views[0].duration_s if duration_s is None else duration_s
+    frames = schedule.frame_count(duration_s, fps)
+    if png_dir is not None:
+        png_dir = Path(png_dir)
+        try:
+            png_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise ClapviewError(f"cannot create {png_dir}: {error.strerror}") from None
+    renderer = open_renderer(size)
+    temporary = _temporary_beside(out, ".mp4")
+    writer = imageio_ffmpeg.write_frames(
+        str(temporary), size, fps=fps, codec="libx264", quality=None, macro_block_size=1,
+        ffmpeg_log_level="error", output_params=["-preset", "veryfast", "-crf", "18"],
+    )
+    try:
+        writer.send(None)
+        bar = tqdm(total=frames, unit="frame", desc=Path(out).name, disable=not progress,
+                   file=sys.stderr)
+        for k in range(frames):
+            renderer.render(scenes_at(views, k / fps))
+            rgb = renderer.read_rgb()
+            writer.send(np.ascontiguousarray(rgb))
+            if png_dir is not None:
+                stimuli.write_atomic(png_dir / f"frame_{k:06d}.png", png_bytes(rgb))
+            bar.update()
+        bar.close()
+        writer.close()
+        os.replace(temporary, out)
+    except BaseException:
+        writer.close()
+        temporary.unlink(missing_ok=True)
+        raise
+    return frames
+
+
+def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=None,
+          condition_ids=None):
+    """Frame times of the GL renderer, from the start of drawing to the finished image."""
+    if frames < 1:
+        raise ClapviewError(f"--frames must be at least 1, got {frames}")
+    ids = condition_ids or (["i", "ii", "iii", "x"] if quad else ["ii"])
+    views = stimulus_views(ids, "large")
+    renderer = open_renderer(size, samples)
+    timings = []
+    for k in range(warmup + frames):
+        scenes = scenes_at(views, k / DEFAULT_FPS)
+        start = time.perf_counter()
+        renderer.render(scenes)
+        renderer.ctx.finish()
+        if k >= warmup:
+            timings.append((time.perf_counter() - start) * 1000)
+    ordered = sorted(timings)
+    return {
+        "renderer": renderer.renderer_name,
+        "size": f"{size[0]}x{size[1]}",
+        "quad": quad,
+        "samples": renderer.samples,
+        "frames": frames,
+        "frame_ms_median": statistics.median(timings),
+        "frame_ms_p99": ordered[min(len(ordered) - 1, int(np.ceil(0.99 * len(ordered))) - 1)],
+        "frame_ms_mean": statistics.fmean(timings),
+        "frame_ms_max": ordered[-1],
+    }

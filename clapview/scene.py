@@ -1,0 +1,210 @@
+"""What to draw, as pure data: the one seam both renderers draw from (SPEC section 7).
+
+A Scene is in the paper's frame (x anterior, y up, z toward the figure's left; a
+left-handed frame). Renderers convert with `to_right_handed`, which swaps x and z, so that
+the figure faces a camera looking down -Z and its left hand is on the viewer's right.
+
+Matrix convention, one for the whole project: pyrr's row vectors,
+clip = [X, Y, Z, 1] @ view_projection, in the right-handed frame. pyrr's matrices have
+exactly the memory layout GLSL expects for `mat4 * vec4`, so they upload unchanged.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pyrr import matrix44
+
+from clapview.model import body as body_model
+from clapview.model import motion
+from clapview.model.body import DEFAULT_BODY
+
+_CUBE_CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+
+SKIN = (0.86, 0.68, 0.56)
+SHIRT = (0.22, 0.33, 0.52)
+BACKGROUND = (0.80, 0.82, 0.85)
+
+# Which parts wear which colour: a long-sleeved shirt, bare hands, neck and head.
+PART_COLOURS = {
+    "torso": SHIRT, "upper_arm_l": SHIRT, "upper_arm_r": SHIRT,
+    "forearm_l": SHIRT, "forearm_r": SHIRT,
+    "hand_l": SKIN, "hand_r": SKIN, "neck": SKIN, "head": SKIN,
+}
+
+
+def to_right_handed(points):
+    """Paper frame (x anterior, y up, z left) to a right-handed one: (X, Y, Z) = (z, y, x)."""
+    return np.asarray(points)[..., [2, 1, 0]]
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A perspective camera in the paper's frame; vertical field of view in degrees."""
+
+    # 4.6 shoulder widths from the target, 25 degrees toward the figure's left and 5 above:
+    # in front, at y = 0.25 (just above the chest), with the backs of the hands in view.
+    position: tuple = (4.2532, 0.2509, 1.9370)
+    target: tuple = (0.1, -0.15, 0.0)
+    up: tuple = (0.0, 1.0, 0.0)
+    fov_y_deg: float = 28.0
+    near: float = 1.0
+    far: float = 10.0
+    # Half the width the figure needs in view (elbows swing out to |z| ~ 1.0 at the large
+    # magnitude); a narrow image widens the vertical field of view to keep them in.
+    half_width_needed: float = 1.12
+
+    def fov_y_for(self, aspect):
+        """The vertical field of view at this aspect: fov_y_deg, widened for narrow images."""
+        distance = np.linalg.norm(np.subtract(self.position, self.target))
+        needed = 2 * np.degrees(np.arctan(self.half_width_needed / distance / aspect))
+        return max(self.fov_y_deg, needed)
+
+    def view(self):
+        return matrix44.create_look_at(
+            to_right_handed(np.array(self.position, dtype=np.float64)),
+            to_right_handed(np.array(self.target, dtype=np.float64)),
+            to_right_handed(np.array(self.up, dtype=np.float64)),
+            dtype=np.float64,
+        )
+
+    def projection(self, aspect):
+        return matrix44.create_perspective_projection(
+            self.fov_y_for(aspect), aspect, self.near, self.far, dtype=np.float64
+        )
+
+    def view_projection(self, aspect):
+        """Row-vector matrix: clip = [X, Y, Z, 1] @ M for right-handed points."""
+        return self.view() @ self.projection(aspect)
+
+
+def project(camera, points, width, height):
+    """Pixel coordinates (x right, y down, pixel centres at +0.5) and NDC depth of
+    paper-frame points, as the GL renderer rasterises them."""
+    points = to_right_handed(np.asarray(points, dtype=np.float64))
+    homogeneous = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
+    clip = homogeneous @ camera.view_projection(width / height)
+    ndc = clip[..., :3] / clip[..., 3:4]
+    pixel_x = (ndc[..., 0] + 1) / 2 * width
+    pixel_y = (1 - ndc[..., 1]) / 2 * height
+    return np.stack([pixel_x, pixel_y], axis=-1), ndc[..., 2]
+
+
+@dataclass(frozen=True)
+class Light:
+    """One directional light plus ambient. `direction` is where the light travels."""
+
+    direction: tuple = (-0.55, -0.45, -0.70)
+    diffuse: float = 0.75
+    ambient: float = 0.32
+
+    def unit_direction(self):
+        d = np.array(self.direction, dtype=np.float64)
+        return d / np.linalg.norm(d)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything a renderer needs for one view, in the paper's frame.
+
+    capsules: (k, 8) rows of start xyz, start radius, end xyz, end radius (a sphere is a
+    capsule of length zero); slabs: rounded boxes with centres (m, 3), axes (m, 3, 3) whose
+    rows are the box's own axes, half extents (m, 3) and corner radii (m,).
+    """
+
+    capsules: np.ndarray
+    capsule_colours: np.ndarray
+    slab_centres: np.ndarray
+    slab_axes: np.ndarray
+    slab_half_extents: np.ndarray
+    slab_corner_radii: np.ndarray
+    slab_colours: np.ndarray
+    camera: Camera = field(default_factory=Camera)
+    light: Light = field(default_factory=Light)
+    background: tuple = BACKGROUND
+
+    def hull_points(self):
+        """Points whose convex hull holds every primitive: the corners of the cube around
+        each capsule end sphere, and each slab's box corners (its surface lies inside)."""
+        ends = np.concatenate([self.capsules[:, 0:3], self.capsules[:, 4:7]])
+        radii = np.concatenate([self.capsules[:, 3], self.capsules[:, 7]])
+        sphere_cubes = ends[:, None, :] + radii[:, None, None] * _CUBE_CORNERS
+        slab_corners = self.slab_centres[:, None, :] + np.einsum(
+            "kc,mc,mci->mki", _CUBE_CORNERS, self.slab_half_extents, self.slab_axes)
+        return np.concatenate([sphere_cubes.reshape(-1, 3), slab_corners.reshape(-1, 3)])
+
+
+def scenes_from_figure(figure, camera=Camera(), light=Light()):
+    """One Scene per frame of a body.Figure."""
+    caps, slabs = figure.capsules, figure.slabs
+    capsule_colours = np.array([PART_COLOURS[name] for name in caps.names])
+    slab_colours = np.array([PART_COLOURS[name] for name in slabs.names])
+    frames = caps.starts.shape[0]
+    radii_start = np.broadcast_to(caps.start_radii[None, :, None], (frames, len(caps.names), 1))
+    radii_end = np.broadcast_to(caps.end_radii[None, :, None], (frames, len(caps.names), 1))
+    packed = np.concatenate([caps.starts, radii_start, caps.ends, radii_end], axis=2)
+    return [
+        Scene(
+            capsules=packed[k],
+            capsule_colours=capsule_colours,
+            slab_centres=slabs.centers[k],
+            slab_axes=slabs.axes[k],
+            slab_half_extents=slabs.half_extents,
+            slab_corner_radii=slabs.corner_radii,
+            slab_colours=slab_colours,
+            camera=camera,
+            light=light,
+        )
+        for k in range(frames)
+    ]
+
+
+class StimulusScenes:
+    """Scenes of one stimulus (a clap schedule) at any times: model -> pose -> Scene."""
+
+    def __init__(self, clap_schedule, body=DEFAULT_BODY, camera=Camera(), light=Light()):
+        self.clap_schedule = clap_schedule
+        self.body = body
+        self.camera = camera
+        self.light = light
+
+    @property
+    def duration_s(self):
+        return self.clap_schedule.duration_s
+
+    def at(self, times):
+        """A list of Scenes, one per time in seconds."""
+        moved = motion.motion_at(self.clap_schedule, times, self.body)
+        return scenes_from_figure(body_model.figure(moved.pose, self.body),
+                                  self.camera, self.light)
+
+
+def screen_box(scene, width, height, margin_px=2):
+    """The pixel box (x0, y0, x1, y1; top-left origin, x1 and y1 exclusive) that holds the
+    whole figure: the projected hull points (a convex hull projects onto the hull of its
+    projected points), widened by a margin for anti-aliasing. None when nothing is in view."""
+    pixels, _ = project(scene.camera, scene.hull_points(), width, height)
+    low = np.floor(pixels.min(axis=0)) - margin_px
+    high = np.ceil(pixels.max(axis=0)) + margin_px
+    x0, y0 = int(max(low[0], 0)), int(max(low[1], 0))
+    x1, y1 = int(min(high[0], width)), int(min(high[1], height))
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return x0, y0, x1, y1
+
+
+def crop_matrix(box, width, height):
+    """Row-vector matrix that maps the pixel box (x0, y0, x1, y1; top-left origin) of a
+    width x height view onto the whole of NDC: clip_box = clip_view @ crop_matrix.
+
+    A pixel keeps its exact place on the view's pixel grid, so a frame drawn through the
+    box matches one drawn over the whole view.
+    """
+    x0, y0, x1, y1 = box
+    box_width, box_height = x1 - x0, y1 - y0
+    scale_x, scale_y = width / box_width, height / box_height
+    offset_x = (width - 2 * x0 - box_width) / box_width
+    offset_y = -(height - 2 * y0 - box_height) / box_height  # NDC y up, pixel rows down
+    matrix = np.eye(4)
+    matrix[0, 0], matrix[1, 1] = scale_x, scale_y
+    matrix[3, 0], matrix[3, 1] = offset_x, offset_y
+    return matrix

@@ -1,0 +1,39 @@
+#version 330 core
+// A tapered capsule (the convex hull of two spheres) built from its end points and radii.
+// The template is a latitude-longitude grid split into two caps; each cap's latitudes are
+// spread up to the seam where the hull leaves one sphere for the other, so the surface is
+// exact: no stretched hemispheres, and the tangent cone between them comes out on its own.
+
+uniform mat4 view_projection;
+
+in vec2 template_uv;      // x: fraction around the axis, y: fraction of the cap's latitudes
+in float template_cap;    // 0: the start sphere, 1: the end sphere
+
+in vec4 start_radius;     // per instance, right-handed frame: xyz, radius
+in vec4 end_radius;
+in vec3 colour;
+
+out vec3 v_normal;
+out vec3 v_colour;
+
+const float PI = 3.14159265358979;
+
+void main() {
+    vec3 a = start_radius.xyz;
+    vec3 b = end_radius.xyz;
+    vec3 axis = b - a;
+    float len = length(axis);
+    vec3 w = len > 1e-6 ? axis / len : vec3(0.0, 1.0, 0.0);
+    // The hull shows sphere a where dot(n, w) <= (ra - rb) / len, sphere b elsewhere.
+    float seam = asin(len > 1e-6 ? clamp((start_radius.w - end_radius.w) / len, -1.0, 1.0) : 0.0);
+    float latitude = template_cap < 0.5 ? mix(-0.5 * PI, seam, template_uv.y)
+                                        : mix(seam, 0.5 * PI, template_uv.y);
+    float around = 2.0 * PI * template_uv.x;
+    vec3 t1 = normalize(cross(w, abs(w.y) < 0.9 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0)));
+    vec3 t2 = cross(w, t1);
+    vec3 n = cos(latitude) * (cos(around) * t1 + sin(around) * t2) + sin(latitude) * w;
+    vec3 position = template_cap < 0.5 ? a + start_radius.w * n : b + end_radius.w * n;
+    v_normal = n;
+    v_colour = colour;
+    gl_Position = view_projection * vec4(position, 1.0);
+}

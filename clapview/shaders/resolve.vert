@@ -1,0 +1,7 @@
+#version 330 core
+// A quad over the whole viewport; the viewport is set to the figure's screen box.
+
+void main() {
+    vec2 corner = vec2(float(gl_VertexID & 1), float((gl_VertexID >> 1) & 1));
+    gl_Position = vec4(corner * 2.0 - 1.0, 0.0, 1.0);
+}
