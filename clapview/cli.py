@@ -127,6 +127,53 @@ def cmd_plot(args):
     _write_output(args.out, plots.plot(args.kind))
 
 
+def _views(args):
+    from clapview.apps import offscreen
+
+    ids = offscreen.parse_quad(args.quad) if args.quad else [args.condition]
+    return offscreen.stimulus_views(ids, args.magnitude, args.cf, args.beta)
+
+
+def _size(text):
+    from clapview.render.gl import parse_size
+
+    return parse_size(text)
+
+
+def cmd_snapshot(args):
+    from clapview.apps import offscreen
+
+    if not args.quad and not args.condition:
+        raise ClapviewError("snapshot needs --condition ID (or --quad ID,ID,ID,ID)")
+    views = _views(args)
+    time_s = offscreen.frame_time(views, args.frame, args.time, args.fps)
+    offscreen.snapshot(views, time_s, _size(args.size), args.out)
+
+
+def cmd_export(args):
+    from clapview.apps import offscreen
+
+    if not args.quad and not args.condition:
+        raise ClapviewError("export needs --condition ID (or --quad ID,ID,ID,ID)")
+    frames = offscreen.export(_views(args), args.out, _size(args.size), args.duration,
+                              args.fps, args.png_dir, progress=not args.quiet)
+    print(f"{args.out}: {frames} frames at {args.fps:g} fps")
+
+
+def cmd_bench(args):
+    from clapview.apps import offscreen
+
+    result = offscreen.bench(_size(args.size), args.quad, args.frames,
+                             samples=args.samples)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(f"{result['renderer']}, {result['size']}{' 2x2' if args.quad else ''}, "
+              f"{result['samples']}x MSAA, {result['frames']} frames: median "
+              f"{result['frame_ms_median']:.2f} ms, p99 {result['frame_ms_p99']:.2f} ms, "
+              f"max {result['frame_ms_max']:.2f} ms")
+
+
 def build_parser():
     parser = _Parser(prog="clapview", description=(
         "Hand-clapping animation with 1/f^beta fluctuation (Yamada, Sato, Asoh): "
@@ -157,6 +204,40 @@ def build_parser():
     p.add_argument("--dir", help="folder to check (default: the shipped stimuli)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(run=cmd_stimuli_check)
+
+    p = commands.add_parser("snapshot", help="one frame as a PNG, headless")
+    _add_stimulus_options(p)
+    p.set_defaults(condition=None)
+    when = p.add_mutually_exclusive_group(required=True)
+    when.add_argument("--frame", type=int, help="frame K, at t = K / fps")
+    when.add_argument("--time", type=float, help="time in seconds")
+    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
+    p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT (default 1280x1024)")
+    p.add_argument("--backend", choices=("gl",), default="gl", help="renderer (default gl)")
+    p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
+    p.add_argument("--out", required=True, help="PNG path")
+    p.set_defaults(run=cmd_snapshot)
+
+    p = commands.add_parser("export", help="an H.264 MP4 at the refresh rate, headless")
+    _add_stimulus_options(p)
+    p.set_defaults(condition=None)
+    p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
+    p.add_argument("--duration", type=float,
+                   help="seconds (default: the whole stimulus, 149.8 s)")
+    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
+    p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT, even (default 1280x1024)")
+    p.add_argument("--png-dir", help="also write every frame as a PNG into this folder")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, help="MP4 path")
+    p.set_defaults(run=cmd_export)
+
+    p = commands.add_parser("bench", help="renderer frame-time benchmark")
+    p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT (default 1280x1024)")
+    p.add_argument("--quad", action="store_true", help="the 2x2 mode (i, ii, iii, x)")
+    p.add_argument("--frames", type=int, default=600, help="frames timed (default 600)")
+    p.add_argument("--samples", type=int, default=4, help="MSAA samples (0: none; default 4)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(run=cmd_bench)
 
     p = commands.add_parser("plot", help="the paper's figures 3-5 as PNG")
     p.add_argument("kind", choices=("waveform", "series", "spectrum"))

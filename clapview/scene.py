@@ -208,3 +208,12 @@ def crop_matrix(box, width, height):
     matrix[0, 0], matrix[1, 1] = scale_x, scale_y
     matrix[3, 0], matrix[3, 1] = offset_x, offset_y
     return matrix
+
+
+def pixels_per_unit(camera, points, width, height):
+    """Screen pixels spanned by one shoulder width at each paper-frame point's depth."""
+    points = to_right_handed(np.asarray(points, dtype=np.float64))
+    homogeneous = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
+    depth = -(homogeneous @ camera.view())[..., 2]  # the camera looks down -Z
+    focal = height / (2 * np.tan(np.radians(camera.fov_y_for(width / height)) / 2))
+    return focal / np.maximum(depth, camera.near)

@@ -9,18 +9,43 @@ frame.
 
 import os
 from importlib import resources
+from typing import NamedTuple
 
 import moderngl
 import numpy as np
 
 from clapview.errors import ClapviewError
-from clapview.scene import crop_matrix, screen_box, to_right_handed
+from clapview.scene import crop_matrix, pixels_per_unit, screen_box, to_right_handed
 
-CAPSULE_AROUND = 32  # template segments around the axis (SPEC section 12's figure)
-CAPSULE_LATITUDES = 9  # latitude rows per cap: 18 in all
-SLAB_STEPS = 4  # rounded-corner steps of the slab template per face edge
 DEFAULT_SAMPLES = 4
 BOX_STEP = 64  # the multisampled target grows in steps of this many pixels
+# Tessellation follows each primitive's size on screen: on llvmpipe a multisampled
+# triangle costs more than its pixels, so no primitive gets more triangles than its
+# silhouette needs to stay within this distance of the true curve.
+SILHOUETTE_TOLERANCE_PX = 0.5
+CAPSULE_SEGMENTS = (8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
+SLAB_STEPS = (1, 2, 3, 4, 6)  # per rounded edge
+
+
+def _segments_for(radius_px, quarter_turns):
+    """Fewest equal steps over `quarter_turns` quarter circles of this radius whose
+    sagitta r (1 - cos(half step)) stays within the tolerance."""
+    ratio = np.minimum(SILHOUETTE_TOLERANCE_PX / np.maximum(radius_px, 1e-9), 1.0)
+    return np.ceil(quarter_turns * (np.pi / 2) / (2 * np.arccos(1 - ratio)))
+
+
+def capsule_segments(radius_px):
+    """Template segment count (from CAPSULE_SEGMENTS) for a capsule of this radius."""
+    need = _segments_for(np.asarray(radius_px, dtype=np.float64), 4)
+    choices = np.array(CAPSULE_SEGMENTS)
+    return choices[np.minimum(np.searchsorted(choices, need), len(choices) - 1)]
+
+
+def slab_steps(corner_radius_px):
+    """Template steps per rounded edge (from SLAB_STEPS) for a slab of this corner radius."""
+    need = _segments_for(np.asarray(corner_radius_px, dtype=np.float64), 1)
+    choices = np.array(SLAB_STEPS)
+    return choices[np.minimum(np.searchsorted(choices, need), len(choices) - 1)]
 
 
 def create_context(window=False):
@@ -64,33 +89,31 @@ def _shader(name):
     return (resources.files("clapview") / "shaders" / name).read_text()
 
 
-def capsule_template():
-    """(uv, cap) per vertex and triangle indices of the capsule template grid."""
-    rows = []
-    for cap in (0.0, 1.0):
-        for row in range(CAPSULE_LATITUDES):
-            rows.append((row / (CAPSULE_LATITUDES - 1), cap))
-    vertices = [(column / CAPSULE_AROUND, u, cap)
-                for u, cap in rows for column in range(CAPSULE_AROUND)]
+def capsule_template(segments):
+    """(uv, cap) per vertex and triangle indices of a capsule template grid with
+    `segments` around the axis and segments/4 latitude bands per cap."""
+    bands = segments // 4
+    rows = [(row / bands, cap) for cap in (0.0, 1.0) for row in range(bands + 1)]
+    vertices = [(column / segments, u, cap) for u, cap in rows for column in range(segments)]
     indices = []
     for r in range(len(rows) - 1):
-        for c in range(CAPSULE_AROUND):
-            a = r * CAPSULE_AROUND + c
-            b = r * CAPSULE_AROUND + (c + 1) % CAPSULE_AROUND
-            above_a, above_b = a + CAPSULE_AROUND, b + CAPSULE_AROUND
-            indices += [a, b, above_b, a, above_b, above_a]
+        for c in range(segments):
+            a = r * segments + c
+            b = r * segments + (c + 1) % segments
+            indices += [a, b, b + segments, a, b + segments, a + segments]
     return np.array(vertices, dtype="f4"), np.array(indices, dtype="i4")
 
 
-def slab_template():
-    """(normal, sign) per vertex and triangle indices of the rounded-box template.
+def slab_template(steps):
+    """(normal, sign) per vertex and triangle indices of a rounded-box template with
+    `steps` segments across each rounded edge.
 
     Each cube face is a grid whose middle row and column are doubled (once per sign), so
     the strip between them is the flat part of the face and the rest rounds the edges.
     """
-    steps = np.linspace(-1, 1, 2 * SLAB_STEPS + 1)
-    coordinates = np.concatenate([steps[:SLAB_STEPS + 1], steps[SLAB_STEPS:]])
-    signs = np.concatenate([-np.ones(SLAB_STEPS + 1), np.ones(SLAB_STEPS + 1)])
+    grid = np.linspace(-1, 1, 2 * steps + 1)
+    coordinates = np.concatenate([grid[:steps + 1], grid[steps:]])
+    signs = np.concatenate([-np.ones(steps + 1), np.ones(steps + 1)])
     size = len(coordinates)
     vertices, indices = [], []
     for axis in range(3):
@@ -101,18 +124,35 @@ def slab_template():
             base = len(vertices)
             for i in range(size):
                 for j in range(size):
-                    cube = np.zeros(3)
+                    cube, sign = np.zeros(3), np.zeros(3)
                     cube[axis], cube[u_axis], cube[v_axis] = face_sign, coordinates[i], coordinates[j]
-                    # round only where the grid leaves the flat middle of the face
-                    sign = np.zeros(3)
                     sign[axis], sign[u_axis], sign[v_axis] = face_sign, signs[i], signs[j]
-                    normal = cube / np.linalg.norm(cube)
-                    vertices.append((*normal, *sign))
+                    vertices.append((*(cube / np.linalg.norm(cube)), *sign))
             for i in range(size - 1):
                 for j in range(size - 1):
                     a = base + i * size + j
                     indices += [a, a + size, a + size + 1, a, a + size + 1, a + 1]
     return np.array(vertices, dtype="f4"), np.array(indices, dtype="i4")
+
+
+class _InstancedMesh:
+    """One template mesh with its own per-instance buffer: a draw of N instances."""
+
+    def __init__(self, ctx, program, template, template_format, template_names,
+                 instance_format, instance_names, instance_floats, max_instances):
+        vertices, indices = template
+        self.instances = ctx.buffer(reserve=max_instances * instance_floats * 4, dynamic=True)
+        self.vao = ctx.vertex_array(
+            program,
+            [(ctx.buffer(vertices), template_format, *template_names),
+             (self.instances, instance_format, *instance_names)],
+            index_buffer=ctx.buffer(indices),
+        )
+        self.triangles = len(indices) // 3
+
+    def draw(self, rows):
+        self.instances.write(np.ascontiguousarray(rows, dtype="f4").tobytes())
+        self.vao.render(moderngl.TRIANGLES, instances=len(rows))
 
 
 def _right_handed_axes(axes):
@@ -122,6 +162,16 @@ def _right_handed_axes(axes):
     mirrored = np.linalg.det(converted) < 0
     converted[mirrored, 2] *= -1
     return converted
+
+
+class _View(NamedTuple):
+    """One view of a frame: its Scene, where its figure box lies, and its projection."""
+
+    scene: object
+    origin: tuple  # the box's lower-left pixel in the frame
+    box_size: tuple
+    view_size: tuple
+    view_projection: np.ndarray  # cropped to the box
 
 
 class GLRenderer:
@@ -151,23 +201,17 @@ class GLRenderer:
         self.slab_program = ctx.program(vertex_shader=_shader("slab.vert"), fragment_shader=lit)
         self.resolve_program = ctx.program(vertex_shader=_shader("resolve.vert"),
                                            fragment_shader=_shader("resolve.frag"))
-        self.capsule_instances = ctx.buffer(reserve=self.MAX_CAPSULES * 11 * 4, dynamic=True)
-        self.slab_instances = ctx.buffer(reserve=self.MAX_SLABS * 19 * 4, dynamic=True)
-        vertices, indices = capsule_template()
-        self.capsule_vao = ctx.vertex_array(
-            self.capsule_program,
-            [(ctx.buffer(vertices), "2f 1f", "template_uv", "template_cap"),
-             (self.capsule_instances, "4f 4f 3f/i", "start_radius", "end_radius", "colour")],
-            index_buffer=ctx.buffer(indices),
-        )
-        vertices, indices = slab_template()
-        self.slab_vao = ctx.vertex_array(
-            self.slab_program,
-            [(ctx.buffer(vertices), "3f 3f", "template_normal", "template_sign"),
-             (self.slab_instances, "3f 3f 3f 3f 3f 1f 3f/i", "centre", "axis0", "axis1",
-              "axis2", "half_extent", "corner_radius", "colour")],
-            index_buffer=ctx.buffer(indices),
-        )
+        self.capsule_meshes = {
+            n: _InstancedMesh(ctx, self.capsule_program, capsule_template(n), "2f 1f",
+                              ("template_uv", "template_cap"), "4f 4f 3f/i",
+                              ("start_radius", "end_radius", "colour"), 11, self.MAX_CAPSULES)
+            for n in CAPSULE_SEGMENTS}
+        self.slab_meshes = {
+            n: _InstancedMesh(ctx, self.slab_program, slab_template(n), "3f 3f",
+                              ("template_normal", "template_sign"), "3f 3f 3f 3f 3f 1f 3f/i",
+                              ("centre", "axis0", "axis1", "axis2", "half_extent",
+                               "corner_radius", "colour"), 19, self.MAX_SLABS)
+            for n in SLAB_STEPS}
         self.resolve_vao = ctx.vertex_array(self.resolve_program, [])
         self._multisampled = ()  # (framebuffer, colour texture, depth), made on first use
 
@@ -199,7 +243,8 @@ class GLRenderer:
         return [(0, bottom, left, top), (left, bottom, right, top),
                 (0, 0, left, bottom), (left, 0, right, bottom)]
 
-    def _upload(self, scene, view_projection):
+    def _instance_rows(self, scene):
+        """Per-instance rows for the capsule and slab meshes, in the right-handed frame."""
         capsule_count, slab_count = len(scene.capsules), len(scene.slab_centres)
         if capsule_count > self.MAX_CAPSULES or slab_count > self.MAX_SLABS:
             raise ClapviewError("a scene holds more primitives than the renderer's buffers")
@@ -209,14 +254,17 @@ class GLRenderer:
         capsules[:, 4:7] = to_right_handed(scene.capsules[:, 4:7])
         capsules[:, 7] = scene.capsules[:, 7]
         capsules[:, 8:11] = scene.capsule_colours
-        self.capsule_instances.write(capsules.tobytes())
         slabs = np.empty((slab_count, 19), dtype="f4")
         slabs[:, 0:3] = to_right_handed(scene.slab_centres)
         slabs[:, 3:12] = _right_handed_axes(scene.slab_axes).reshape(slab_count, 9)
         slabs[:, 12:15] = scene.slab_half_extents  # along the box's own axes
         slabs[:, 15] = scene.slab_corner_radii
         slabs[:, 16:19] = scene.slab_colours
-        self.slab_instances.write(slabs.tobytes())
+        return capsules, slabs
+
+    def _draw_figure(self, scene, view_projection, view_size):
+        """Draw a Scene's primitives, each with the template its size on screen needs."""
+        capsules, slabs = self._instance_rows(scene)
         light = to_right_handed(scene.light.unit_direction()).astype("f4")
         matrix = view_projection.astype("f4").tobytes()
         for program in (self.capsule_program, self.slab_program):
@@ -224,20 +272,26 @@ class GLRenderer:
             program["light_direction"].write(light.tobytes())
             program["diffuse"].value = scene.light.diffuse
             program["ambient"].value = scene.light.ambient
-        return capsule_count, slab_count
-
-    def _draw_figure(self, scene, view_projection):
-        capsule_count, slab_count = self._upload(scene, view_projection)
+        ends = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7]])
+        scale = pixels_per_unit(scene.camera, ends, *view_size).reshape(2, -1).max(axis=0)
+        radius = np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
+        capsule_lod = capsule_segments(radius * scale)
+        slab_scale = pixels_per_unit(scene.camera, scene.slab_centres, *view_size)
+        slab_lod = slab_steps(scene.slab_corner_radii * slab_scale)
         self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        self.capsule_vao.render(moderngl.TRIANGLES, instances=capsule_count)
-        self.slab_vao.render(moderngl.TRIANGLES, instances=slab_count)
+        for meshes, lods, rows in ((self.capsule_meshes, capsule_lod, capsules),
+                                   (self.slab_meshes, slab_lod, slabs)):
+            for lod in np.unique(lods):
+                meshes[int(lod)].draw(rows[lods == lod])
 
     def render(self, scenes):
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
 
-        Per view: the figure's screen box is drawn multisampled into a target of the box's
-        size (through a projection cropped to the box, so pixels keep their place on the
-        view's grid), then resolved and composited into the frame by a shader.
+        Each view's figure box is drawn multisampled into its own slot of one target (the
+        boxes side by side, through projections cropped to each box, so pixels keep their
+        place on the view's grid), then every box is resolved and composited into the
+        frame by a shader. One target and one clear for all views keeps llvmpipe from
+        flushing between them.
         """
         rects = self.view_rects(len(scenes))
         self.ctx.enable_only(moderngl.NOTHING)
@@ -245,34 +299,46 @@ class GLRenderer:
         self.frame.scissor = None
         self.frame.viewport = (0, 0, *self.size)
         self.frame.clear(*scenes[0].background, 1.0, depth=1.0)  # one full clear: fast path
+        views = []
         for scene, (x, y, w, h) in zip(scenes, rects):
             if scene.background != scenes[0].background:
                 self.frame.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
             box = screen_box(scene, w, h)
-            if box is None:
-                continue
-            x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
-            box_w, box_h = x1 - x0, bottom - top
-            box_origin = (x + x0, y + h - bottom)  # the box's lower-left pixel in the frame
-            view_projection = scene.camera.view_projection(w / h) @ crop_matrix(box, w, h)
-            if self.samples:
-                target, colour = self._multisampled_target((box_w, box_h))
-                target.use()
-                target.scissor = None
-                target.clear(*scene.background, 1.0, depth=1.0)  # whole target: fast path
-                target.viewport = (0, 0, box_w, box_h)
-                self._draw_figure(scene, view_projection)
-                self.frame.use()
-                self.frame.viewport = (*box_origin, box_w, box_h)
-                self.ctx.enable_only(moderngl.NOTHING)
-                colour.use(0)
-                self.resolve_program["colour_samples"].value = 0
-                self.resolve_program["samples"].value = self.samples
-                self.resolve_program["view_origin"].value = box_origin
-                self.resolve_vao.render(moderngl.TRIANGLE_STRIP, vertices=4)
-            else:
-                self.frame.viewport = (*box_origin, box_w, box_h)
-                self._draw_figure(scene, view_projection)
+            if box is not None:
+                x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
+                views.append(_View(scene, (x + x0, y + h - bottom), (x1 - x0, bottom - top),
+                                   (w, h), scene.camera.view_projection(w / h)
+                                   @ crop_matrix(box, w, h)))
+        if not views:
+            return self.frame
+        if not self.samples:
+            for view in views:
+                self.frame.viewport = (*view.origin, *view.box_size)
+                self._draw_figure(view.scene, view.view_projection, view.view_size)
+            self.frame.viewport = (0, 0, *self.size)
+            return self.frame
+        slots = np.cumsum([0] + [view.box_size[0] for view in views]).astype(int)
+        target, colour = self._multisampled_target(
+            (int(slots[-1]), max(view.box_size[1] for view in views)))
+        target.use()
+        target.scissor = None
+        target.clear(*scenes[0].background, 1.0, depth=1.0)  # the whole target: fast path
+        for view, slot in zip(views, slots):
+            slot_rect = (int(slot), 0, *view.box_size)
+            if view.scene.background != scenes[0].background:
+                target.clear(*view.scene.background, 1.0, depth=1.0, viewport=slot_rect)
+            target.viewport = slot_rect
+            self._draw_figure(view.scene, view.view_projection, view.view_size)
+        self.frame.use()
+        self.ctx.enable_only(moderngl.NOTHING)
+        colour.use(0)
+        self.resolve_program["colour_samples"].value = 0
+        self.resolve_program["samples"].value = self.samples
+        for view, slot in zip(views, slots):
+            self.frame.viewport = (*view.origin, *view.box_size)
+            self.resolve_program["sample_offset"].value = (int(slot) - view.origin[0],
+                                                           -view.origin[1])
+            self.resolve_vao.render(moderngl.TRIANGLE_STRIP, vertices=4)
         self.frame.viewport = (0, 0, *self.size)
         return self.frame
 

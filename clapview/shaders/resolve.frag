@@ -4,12 +4,12 @@
 
 uniform sampler2DMS colour_samples;
 uniform int samples;
-uniform ivec2 view_origin;    // the view's lower-left corner in the frame
+uniform ivec2 sample_offset;  // from a frame pixel to its texel in the box's slot
 
 out vec4 f_colour;
 
 void main() {
-    ivec2 texel = ivec2(gl_FragCoord.xy) - view_origin;
+    ivec2 texel = ivec2(gl_FragCoord.xy) + sample_offset;
     vec4 sum = vec4(0.0);
     for (int i = 0; i < samples; ++i) {
         sum += texelFetch(colour_samples, texel, i);
