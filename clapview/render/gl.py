@@ -213,23 +213,30 @@ class GLRenderer:
                                "corner_radius", "colour"), 19, self.MAX_SLABS)
             for n in SLAB_STEPS}
         self.resolve_vao = ctx.vertex_array(self.resolve_program, [])
-        self._multisampled = ()  # (framebuffer, colour texture, depth), made on first use
+        self._multisampled = []  # per view: (framebuffer, colour texture, depth)
 
-    def _multisampled_target(self, box_size):
-        """A multisampled target at least box_size, grown in 64-pixel steps and reused, so
-        the figure box changing from frame to frame rarely reallocates."""
-        current = self._multisampled[0].size if self._multisampled else (0, 0)
-        if box_size[0] > current[0] or box_size[1] > current[1]:
-            grown = tuple(max(c, -(-b // BOX_STEP) * BOX_STEP) for c, b in zip(current, box_size))
-            if self._multisampled:
-                for resource in self._multisampled:
+    def _multisampled_target(self, index, box_size):
+        """View `index`'s multisampled target, at least box_size, grown in 64-pixel steps
+        and reused, so the figure box changing from frame to frame rarely reallocates.
+
+        Every view draws at the origin of a target of its own: moving the viewport by a
+        whole number of pixels still changes llvmpipe's sub-pixel rounding, and a quadrant
+        must match the single view of its condition exactly."""
+        while len(self._multisampled) <= index:
+            self._multisampled.append(None)
+        current = self._multisampled[index]
+        held = current[0].size if current else (0, 0)
+        if box_size[0] > held[0] or box_size[1] > held[1]:
+            grown = tuple(max(c, -(-b // BOX_STEP) * BOX_STEP) for c, b in zip(held, box_size))
+            if current:
+                for resource in current:
                     resource.release()
             colour = self.ctx.texture(grown, 4, samples=self.samples)
             depth = self.ctx.depth_renderbuffer(grown, samples=self.samples)
-            self._multisampled = (
+            self._multisampled[index] = (
                 self.ctx.framebuffer(color_attachments=[colour], depth_attachment=depth),
                 colour, depth)
-        return self._multisampled[0], self._multisampled[1]
+        return self._multisampled[index][:2]
 
     def view_rects(self, count):
         """Viewports (x, y, w, h; GL's lower-left origin) for 1 view or 4 in reading order."""
@@ -287,11 +294,9 @@ class GLRenderer:
     def render(self, scenes):
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
 
-        Each view's figure box is drawn multisampled into its own slot of one target (the
-        boxes side by side, through projections cropped to each box, so pixels keep their
-        place on the view's grid), then every box is resolved and composited into the
-        frame by a shader. One target and one clear for all views keeps llvmpipe from
-        flushing between them.
+        Each view's figure box is drawn multisampled into a target of the box's size
+        (through a projection cropped to the box, so pixels keep their place on the view's
+        grid), then every box is resolved and composited into the frame by a shader.
         """
         rects = self.view_rects(len(scenes))
         self.ctx.enable_only(moderngl.NOTHING)
@@ -317,27 +322,21 @@ class GLRenderer:
                 self._draw_figure(view.scene, view.view_projection, view.view_size)
             self.frame.viewport = (0, 0, *self.size)
             return self.frame
-        slots = np.cumsum([0] + [view.box_size[0] for view in views]).astype(int)
-        target, colour = self._multisampled_target(
-            (int(slots[-1]), max(view.box_size[1] for view in views)))
-        target.use()
-        target.scissor = None
-        target.clear(*scenes[0].background, 1.0, depth=1.0)  # the whole target: fast path
-        for view, slot in zip(views, slots):
-            slot_rect = (int(slot), 0, *view.box_size)
-            if view.scene.background != scenes[0].background:
-                target.clear(*view.scene.background, 1.0, depth=1.0, viewport=slot_rect)
-            target.viewport = slot_rect
+        targets = [self._multisampled_target(i, view.box_size) for i, view in enumerate(views)]
+        for view, (target, _) in zip(views, targets):
+            target.use()
+            target.scissor = None
+            target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast path
+            target.viewport = (0, 0, *view.box_size)
             self._draw_figure(view.scene, view.view_projection, view.view_size)
         self.frame.use()
         self.ctx.enable_only(moderngl.NOTHING)
-        colour.use(0)
         self.resolve_program["colour_samples"].value = 0
         self.resolve_program["samples"].value = self.samples
-        for view, slot in zip(views, slots):
+        for view, (_, colour) in zip(views, targets):
+            colour.use(0)
             self.frame.viewport = (*view.origin, *view.box_size)
-            self.resolve_program["sample_offset"].value = (int(slot) - view.origin[0],
-                                                           -view.origin[1])
+            self.resolve_program["sample_offset"].value = (-view.origin[0], -view.origin[1])
             self.resolve_vao.render(moderngl.TRIANGLE_STRIP, vertices=4)
         self.frame.viewport = (0, 0, *self.size)
         return self.frame

@@ -4,7 +4,7 @@
 
 uniform sampler2DMS colour_samples;
 uniform int samples;
-uniform ivec2 sample_offset;  // from a frame pixel to its texel in the box's slot
+uniform ivec2 sample_offset;  // from a frame pixel to its texel in the box's target
 
 out vec4 f_colour;
 

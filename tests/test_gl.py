@@ -1,0 +1,213 @@
+"""The GL renderer on the machine's rasterizer (Mesa llvmpipe through EGL here).
+
+Golden images were blessed on llvmpipe (LLVM 15, Mesa 22.3). Re-bless after an intended
+change of the picture with:  CLAPVIEW_BLESS=1 python -m pytest tests/test_gl.py -k golden
+A failed comparison writes the rendered image and a diff under tests/failures/.
+"""
+
+import os
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from clapview import scene, stimuli
+from clapview.errors import ClapviewError
+from clapview.render import gl
+
+GOLDEN = Path(__file__).parent / "golden"
+FAILURES = Path(__file__).parent / "failures"
+FRONT = scene.Camera(position=(5.0, 0.0, 0.0), target=(0.0, 0.0, 0.0), fov_y_deg=30.0,
+                     half_width_needed=0.0)
+HEAD_ON = scene.Light(direction=(-1.0, 0.0, 0.0), diffuse=0.75, ambient=0.25)
+
+
+def render(ctx, scenes, size, samples=gl.DEFAULT_SAMPLES):
+    renderer = gl.GLRenderer(ctx, size, samples)
+    renderer.render(scenes)
+    image = renderer.read_rgb().copy()
+    assert ctx.error == "GL_NO_ERROR"
+    return image
+
+
+def lone_primitive_scene(capsules=(), slabs=(), background=(0.1, 0.2, 0.3)):
+    """A Scene of a few given primitives, seen head-on and lit from the camera."""
+    capsules = np.array(capsules, dtype=float).reshape(-1, 8)
+    slab_rows = list(slabs)
+    return scene.Scene(
+        capsules=capsules,
+        capsule_colours=np.tile([0.8, 0.4, 0.2], (len(capsules), 1)),
+        slab_centres=np.array([s[0] for s in slab_rows], dtype=float).reshape(-1, 3),
+        slab_axes=np.array([s[1] for s in slab_rows], dtype=float).reshape(-1, 3, 3),
+        slab_half_extents=np.array([s[2] for s in slab_rows], dtype=float).reshape(-1, 3),
+        slab_corner_radii=np.array([s[3] for s in slab_rows], dtype=float),
+        slab_colours=np.tile([0.2, 0.6, 0.4], (len(slab_rows), 1)),
+        camera=FRONT, light=HEAD_ON, background=background,
+    )
+
+
+def figure_scenes(condition="ii", magnitude="medium", times=(0.1,), **changes):
+    views = scene.StimulusScenes(stimuli.schedule_for(condition, magnitude))
+    return [replace(s, **changes) for s in views.at(list(times))]
+
+
+@pytest.mark.parametrize("samples", [gl.DEFAULT_SAMPLES, 0])
+def test_background_and_a_spheres_centre_pixel_are_exact(gl_context, samples):
+    sphere = [0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.3]  # a capsule of length zero
+    image = render(gl_context, [lone_primitive_scene([sphere])], (64, 48), samples)
+    assert image[0, 0].tolist() == [26, 51, 76]  # round(255 * (0.1, 0.2, 0.3))
+    assert image[-1, -1].tolist() == [26, 51, 76]
+    # facing the camera and the light: colour * (ambient + diffuse) = the colour itself;
+    # the tessellated normal is within a few degrees of the true one, hence 2 levels
+    assert np.all(np.abs(image[24, 32].astype(int) - [204, 102, 51]) <= 2)
+
+
+def test_a_slabs_flat_face_is_lit_exactly(gl_context):
+    slab = ((0.0, 0.0, 0.0), np.eye(3), (0.1, 0.4, 0.4), 0.05)
+    image = render(gl_context, [lone_primitive_scene(slabs=[slab])], (64, 48))
+    assert image[24, 32].tolist() == [51, 153, 102]  # its front face's normal is exact
+
+
+def test_a_capsule_spans_its_length_and_tapers(gl_context):
+    # vertical capsule from y = -0.5 to 0.5, radius 0.2 at the bottom and 0.1 at the top
+    capsule = [0.0, -0.5, 0.0, 0.2, 0.0, 0.5, 0.0, 0.1]
+    size = 240
+    image = render(gl_context, [lone_primitive_scene([capsule])], (size, size))
+    covered = np.any(image != image[0, 0], axis=2)
+    rows = np.where(covered.any(axis=1))[0]
+    tips, _ = scene.project(FRONT, np.array([[0, 0.6, 0], [0, -0.7, 0]]), size, size)
+    assert abs(rows.min() - tips[0, 1]) <= 1.5 and abs(rows.max() - tips[1, 1]) <= 1.5
+    # at each end's centre the width is the diameter there, on screen
+    ends, _ = scene.project(FRONT, np.array([[0, 0.5, 0], [0, -0.5, 0]]), size, size)
+    pixels_per_unit = scene.pixels_per_unit(FRONT, np.zeros((1, 3)), size, size)[0]
+    for (_, y), radius in zip(ends, (0.1, 0.2)):
+        width = covered[int(y)].sum()
+        assert abs(width - 2 * radius * pixels_per_unit) <= 2
+
+
+def test_the_figures_left_hand_is_on_the_viewers_right(gl_context):
+    red, green = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
+    for camera in (scene.Camera(), replace(FRONT, fov_y_deg=28.0, target=(0.0, -0.3, 0.0))):
+        s = figure_scenes(camera=camera)[0]
+        colours = s.slab_colours.copy()
+        colours[1], colours[2] = red, green  # hand_l, hand_r
+        image = render(gl_context, [replace(s, slab_colours=colours)], (320, 256), 0)
+        left = np.argwhere((image[..., 0] > 60) & (image[..., 1] == 0) & (image[..., 2] == 0))
+        right = np.argwhere((image[..., 1] > 60) & (image[..., 0] == 0) & (image[..., 2] == 0))
+        assert len(left) > 20 and len(right) > 20
+        assert left[:, 1].mean() > right[:, 1].mean()
+
+
+def test_contact_and_open_frames_differ_where_the_hands_are(gl_context):
+    closed, opened = figure_scenes("x", times=(0.0, 0.14))  # z_L = 0.0125 and A/2
+    size = (320, 256)
+    a, b = render(gl_context, [closed], size), render(gl_context, [opened], size)
+    changed = np.any(a != b, axis=2)
+    hands, _ = scene.project(closed.camera, np.concatenate(
+        [closed.slab_centres[1:], opened.slab_centres[1:]]), *size)
+    head, _ = scene.project(closed.camera, closed.capsules[1:2, 0:3], *size)
+    torso, _ = scene.project(closed.camera, closed.slab_centres[:1], *size)
+    for x, y in hands.astype(int):
+        assert changed[y - 3:y + 4, x - 3:x + 4].any()
+    for x, y in np.concatenate([head, torso]).astype(int):
+        assert not changed[y - 5:y + 6, x - 5:x + 6].any()
+
+
+def test_the_same_frame_renders_byte_identically_twice(gl_context):
+    scenes = figure_scenes("ix", "large", times=(3.21,))
+    renderer = gl.GLRenderer(gl_context, (256, 200))
+    renderer.render(scenes)
+    first = renderer.read_rgb().tobytes()
+    renderer.render(figure_scenes("ii", times=(9.0,)))  # something else in between
+    renderer.render(scenes)
+    assert renderer.read_rgb().tobytes() == first
+
+
+def test_each_quadrant_equals_the_single_view_at_quadrant_size(gl_context):
+    ids = ["i", "ii", "iii", "x"]
+    scenes = [figure_scenes(cid, times=(1.7,))[0] for cid in ids]
+    quad = render(gl_context, scenes, (640, 480))
+    quadrants = [quad[:240, :320], quad[:240, 320:], quad[240:, :320], quad[240:, 320:]]
+    for s, quadrant in zip(scenes, quadrants):
+        assert np.array_equal(render(gl_context, [s], (320, 240)), quadrant)
+    assert not np.array_equal(quadrants[0], quadrants[3])
+
+
+def test_no_bleed_between_quadrants(gl_context):
+    base = figure_scenes(times=(0.5,))[0]
+    # top-left: a figure pushed half out of its view toward the top-right neighbour,
+    # over a red background; the rest on their own background
+    shifted = replace(base, background=(1.0, 0.0, 0.0),
+                      camera=replace(base.camera, target=(0.1, -0.6, 1.2)))
+    others = [base, base, base]
+    quad = render(gl_context, [shifted] + others, (320, 240))
+    alone = render(gl_context, [base] * 4, (320, 240))
+    assert np.all(quad[:120, :160] != alone[:120, :160], axis=2).any()
+    assert np.array_equal(quad[:120, 160:], alone[:120, 160:])
+    assert np.array_equal(quad[120:], alone[120:])
+    assert not np.all(quad[:120, :160] == [255, 0, 0], axis=2).all()  # the figure is drawn
+
+
+def test_without_samples_only_edges_differ(gl_context):
+    scenes = figure_scenes()
+    smooth = render(gl_context, scenes, (320, 256))
+    sharp = render(gl_context, scenes, (320, 256), samples=0)
+    differ = np.any(smooth != sharp, axis=2)
+    assert 0 < differ.mean() < 0.05
+
+
+def test_size_over_the_driver_limit_is_refused(gl_context):
+    with pytest.raises(ClapviewError, match="limit"):
+        gl.GLRenderer(gl_context, (100000, 64))
+
+
+def test_tessellation_follows_screen_size():
+    assert gl.capsule_segments(np.array([2.0, 40.0, 400.0])).tolist() == [8, 24, 48]
+    assert gl.slab_steps(np.array([0.5, 60.0])).tolist() == [1, 6]
+    for n in gl.CAPSULE_SEGMENTS:
+        radius = gl.SILHOUETTE_TOLERANCE_PX / (1 - np.cos(np.pi / n)) * 0.99
+        assert gl.capsule_segments(radius) <= n
+
+
+def test_templates_face_outward():
+    for steps in gl.SLAB_STEPS:
+        vertices, indices = gl.slab_template(steps)
+        position = vertices[:, 3:] * 0.3 + 0.2 * vertices[:, :3]
+        triangles = position[indices.reshape(-1, 3)]
+        normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+        assert np.all(np.einsum("ij,ij->i", normals, triangles.mean(axis=1)) > 0)
+
+
+GOLDEN_CASES = {
+    "single_ii_medium_t0.5": (["ii"], "medium", 0.5, (320, 256)),
+    "single_ix_large_t2.0": (["ix"], "large", 2.0, (320, 256)),
+    "quad_i_ii_iii_x_t1.0": (["i", "ii", "iii", "x"], "medium", 1.0, (480, 270)),
+}
+# llvmpipe is deterministic, so on the blessing machine images match exactly. Another
+# rasterizer or LLVM version moves edge pixels by a level or two and may flip a few
+# silhouette pixels: allow 2 levels per channel anywhere, and larger differences on at
+# most 0.5% of pixels (about one pixel-wide outline of a hand).
+CHANNEL_TOLERANCE = 2
+OUTLIER_FRACTION = 0.005
+
+
+@pytest.mark.parametrize("name", sorted(GOLDEN_CASES))
+def test_golden_images(gl_context, name):
+    ids, magnitude, time_s, size = GOLDEN_CASES[name]
+    scenes = [figure_scenes(cid, magnitude, times=(time_s,))[0] for cid in ids]
+    image = render(gl_context, scenes, size)
+    path = GOLDEN / f"{name}.png"
+    if os.environ.get("CLAPVIEW_BLESS") == "1":
+        GOLDEN.mkdir(exist_ok=True)
+        Image.fromarray(image).save(path)
+    expected = np.asarray(Image.open(path).convert("RGB"))
+    difference = np.abs(image.astype(int) - expected.astype(int)).max(axis=2)
+    outliers = (difference > CHANNEL_TOLERANCE).mean()
+    if outliers > OUTLIER_FRACTION:
+        FAILURES.mkdir(exist_ok=True)
+        Image.fromarray(image).save(FAILURES / f"{name}.png")
+        Image.fromarray((np.minimum(difference * 16, 255)).astype(np.uint8)).save(
+            FAILURES / f"{name}.diff.png")
+    assert outliers <= OUTLIER_FRACTION, f"{outliers:.2%} of pixels differ from {path.name}"
