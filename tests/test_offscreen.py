@@ -1,0 +1,126 @@
+"""Snapshots, export and bench through the command line, headless."""
+
+import json
+import os
+import subprocess
+import sys
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+from PIL import Image
+
+
+def clapview(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
+                          text=True, timeout=600, env=env)
+
+
+@pytest.fixture(autouse=True)
+def _needs_gl(gl_context):
+    """Every test here renders: skipped (with the reason) where no GL context exists."""
+
+
+def test_snapshot_writes_a_png_of_the_size_asked(tmp_path):
+    out = tmp_path / "a.png"
+    result = clapview("snapshot", "--condition", "ii", "--frame", "30", "--size", "320x256",
+                      "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    image = Image.open(out)
+    assert image.size == (320, 256)
+    pixels = np.asarray(image.convert("RGB"))
+    assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 50  # a figure, not a blank
+
+
+def test_snapshot_by_frame_equals_snapshot_by_time(tmp_path):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    assert clapview("snapshot", "--condition", "v", "--frame", "75", "--size", "160x128",
+                    "--out", str(a)).returncode == 0
+    assert clapview("snapshot", "--condition", "v", "--time", "1.0", "--size", "160x128",
+                    "--out", str(b)).returncode == 0
+    assert np.array_equal(np.asarray(Image.open(a)), np.asarray(Image.open(b)))
+
+
+def test_quad_snapshot(tmp_path):
+    out = tmp_path / "q.png"
+    result = clapview("snapshot", "--quad", "i,ii,iii,x", "--time", "2", "--size", "320x180",
+                      "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert Image.open(out).size == (320, 180)
+
+
+def test_exported_clip_has_75_frames_a_second_exactly(tmp_path):
+    out, frames = tmp_path / "clip.mp4", tmp_path / "frames"
+    result = clapview("export", "--condition", "ii", "--duration", "2", "--size", "160x128",
+                      "--png-dir", str(frames), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "150 frames" in result.stdout
+    assert imageio_ffmpeg.count_frames_and_secs(str(out)) == (150, 2.0)
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = next(reader)
+    assert meta["fps"] == 75 and meta["size"] == (160, 128)
+    reader.close()
+    pngs = sorted(frames.glob("frame_*.png"))
+    assert len(pngs) == 150 and pngs[-1].name == "frame_000149.png"
+    assert not list(tmp_path.glob(".clip.mp4*"))  # no temporary left behind
+
+
+def test_quad_export(tmp_path):
+    out = tmp_path / "quad.mp4"
+    result = clapview("export", "--quad", "i,ii,iii,x", "--duration", "0.4", "--size",
+                      "192x108", "--quiet", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 30
+
+
+def test_bench_json_has_the_contract_fields():
+    result = clapview("bench", "--size", "160x128", "--frames", "5", "--json")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    assert {"renderer", "size", "quad", "frames", "frame_ms_median", "frame_ms_p99"} <= set(report)
+    assert report["frames"] == 5 and report["size"] == "160x128" and report["quad"] is False
+    assert 0 < report["frame_ms_median"] <= report["frame_ms_p99"]
+
+
+@pytest.mark.parametrize("args, words", [
+    (["snapshot", "--condition", "xi", "--frame", "1"], "unknown condition"),
+    (["snapshot", "--condition", "ii", "--frame", "-1"], "--frame"),
+    (["snapshot", "--condition", "ii", "--time", "-0.5"], "--time"),
+    (["snapshot", "--condition", "ii", "--frame", "1", "--size", "12x"], "WIDTHxHEIGHT"),
+    (["snapshot", "--condition", "ii", "--frame", "1", "--size", "0x10"], "positive"),
+    (["snapshot", "--condition", "ii", "--frame", "1", "--size", "99999x100"], "limit"),
+    (["snapshot", "--quad", "i,ii,iii", "--frame", "1"], "four"),
+    (["snapshot", "--frame", "1"], "--condition"),
+    (["export", "--condition", "ii", "--size", "161x128"], "even"),
+    (["export", "--condition", "ii", "--duration", "-2"], "--duration"),
+    (["bench", "--frames", "0"], "--frames"),
+])
+def test_bad_input_is_one_line_exit_2(tmp_path, args, words):
+    result = clapview(*args, "--out", str(tmp_path / "x.png")) if args[0] != "bench" \
+        else clapview(*args)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.count("\n") == 1 and words in result.stderr, result.stderr
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_unwritable_outputs_change_nothing(tmp_path):
+    result = clapview("snapshot", "--condition", "ii", "--frame", "1",
+                      "--out", "/nonexistent/dir/a.png")
+    assert result.returncode == 2 and "cannot write" in result.stderr
+    keep = tmp_path / "keep.mp4"
+    keep.write_bytes(b"precious")
+    result = clapview("export", "--condition", "ii", "--duration", "1", "--size", "161x128",
+                      "--out", str(keep))
+    assert result.returncode == 2 and keep.read_bytes() == b"precious"
+    result = clapview("export", "--condition", "ii", "--duration", "0.2",
+                      "--out", "/nonexistent/dir/a.mp4")
+    assert result.returncode == 2 and "cannot write" in result.stderr
+
+
+def test_no_gl_context_is_one_clear_line(tmp_path):
+    env = dict(os.environ, __EGL_VENDOR_LIBRARY_FILENAMES="/nonexistent/egl.json")
+    env.pop("DISPLAY", None)
+    result = clapview("snapshot", "--condition", "ii", "--frame", "1", "--out",
+                      str(tmp_path / "a.png"), env=env)
+    assert result.returncode == 2
+    assert "no OpenGL 3.3 context" in result.stderr and result.stderr.count("\n") == 1
