@@ -156,7 +156,8 @@ def cmd_export(args):
     if not args.quad and not args.condition:
         raise ClapviewError("export needs --condition ID (or --quad ID,ID,ID,ID)")
     frames = offscreen.export(_views(args), args.out, _size(args.size), args.duration,
-                              args.fps, args.png_dir, progress=not args.quiet)
+                              args.fps, args.png_dir, progress=not args.quiet,
+                              samples=args.samples)
     print(f"{args.out}: {frames} frames at {args.fps:g} fps")
 
 
@@ -227,6 +228,8 @@ def build_parser():
     p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
     p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT, even (default 1280x1024)")
     p.add_argument("--png-dir", help="also write every frame as a PNG into this folder")
+    p.add_argument("--samples", type=int, default=4,
+                   help="MSAA samples (0: no anti-aliasing, faster; default 4)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="MP4 path")
     p.set_defaults(run=cmd_export)

@@ -42,9 +42,10 @@ class Camera:
     """A perspective camera in the paper's frame; vertical field of view in degrees."""
 
     # 4.6 shoulder widths from the target, 25 degrees toward the figure's left and 5 above:
-    # in front, at y = 0.25 (just above the chest), with the backs of the hands in view.
-    position: tuple = (4.2532, 0.2509, 1.9370)
-    target: tuple = (0.1, -0.15, 0.0)
+    # in front, at y = 0.25 (just above the chest), with the backs of the hands in view;
+    # the target sits off the midline so that the figure is centred in the picture.
+    position: tuple = (4.2032, 0.2509, 2.0430)
+    target: tuple = (0.05, -0.15, 0.106)
     up: tuple = (0.0, 1.0, 0.0)
     fov_y_deg: float = 28.0
     near: float = 1.0
@@ -122,15 +123,29 @@ class Scene:
     light: Light = field(default_factory=Light)
     background: tuple = BACKGROUND
 
-    def hull_points(self):
-        """Points whose convex hull holds every primitive: the corners of the cube around
-        each capsule end sphere, and each slab's box corners (its surface lies inside)."""
-        ends = np.concatenate([self.capsules[:, 0:3], self.capsules[:, 4:7]])
-        radii = np.concatenate([self.capsules[:, 3], self.capsules[:, 7]])
-        sphere_cubes = ends[:, None, :] + radii[:, None, None] * _CUBE_CORNERS
+    def hull_pieces(self, pieces_per_capsule=4):
+        """(pieces, 16, 3): point sets whose convex hulls together hold every primitive.
+
+        A capsule is cut into pieces along its axis, each held by the cubes around the
+        spheres at its two ends (at the piece's larger radius); a slab by its box corners
+        (twice, to keep 16 points). Pieces keep a diagonal arm's screen footprint narrow.
+        """
+        starts, ends = self.capsules[:, None, 0:3], self.capsules[:, None, 4:7]
+        cuts = np.linspace(0, 1, pieces_per_capsule + 1)[None, :, None]
+        centres = starts + cuts * (ends - starts)  # (k, pieces + 1, 3)
+        radii = self.capsules[:, None, 3] + cuts[..., 0] * (self.capsules[:, None, 7]
+                                                             - self.capsules[:, None, 3])
+        piece_radii = np.maximum(radii[:, :-1], radii[:, 1:])[..., None, None]
+        near = centres[:, :-1, None, :] + piece_radii * _CUBE_CORNERS
+        far = centres[:, 1:, None, :] + piece_radii * _CUBE_CORNERS
+        capsule_pieces = np.concatenate([near, far], axis=2).reshape(-1, 16, 3)
         slab_corners = self.slab_centres[:, None, :] + np.einsum(
             "kc,mc,mci->mki", _CUBE_CORNERS, self.slab_half_extents, self.slab_axes)
-        return np.concatenate([sphere_cubes.reshape(-1, 3), slab_corners.reshape(-1, 3)])
+        return np.concatenate([capsule_pieces, np.tile(slab_corners, (1, 2, 1))])
+
+    def hull_points(self):
+        """Points whose convex hull holds every primitive."""
+        return self.hull_pieces(1).reshape(-1, 3)
 
 
 def scenes_from_figure(figure, camera=Camera(), light=Light()):
@@ -178,18 +193,31 @@ class StimulusScenes:
                                   self.camera, self.light)
 
 
-def screen_box(scene, width, height, margin_px=2):
-    """The pixel box (x0, y0, x1, y1; top-left origin, x1 and y1 exclusive) that holds the
-    whole figure: the projected hull points (a convex hull projects onto the hull of its
-    projected points), widened by a margin for anti-aliasing. None when nothing is in view."""
-    pixels, _ = project(scene.camera, scene.hull_points(), width, height)
-    low = np.floor(pixels.min(axis=0)) - margin_px
-    high = np.ceil(pixels.max(axis=0)) + margin_px
-    x0, y0 = int(max(low[0], 0)), int(max(low[1], 0))
-    x1, y1 = int(min(high[0], width)), int(min(high[1], height))
+def piece_boxes(scene, width, height, margin_px=2):
+    """Pixel boxes (x0, y0, x1, y1; top-left origin, exclusive ends), one per hull piece,
+    unclipped: a convex hull projects onto the hull of its projected points; the margin
+    leaves room for anti-aliased edges."""
+    pieces = scene.hull_pieces()
+    pixels, _ = project(scene.camera, pieces.reshape(-1, 3), width, height)
+    pixels = pixels.reshape(len(pieces), -1, 2)
+    low = np.floor(pixels.min(axis=1)) - margin_px
+    high = np.ceil(pixels.max(axis=1)) + margin_px
+    return np.concatenate([low, high], axis=1).astype(int)
+
+
+def enclosing_box(boxes, width, height):
+    """The union of pixel boxes, clipped to a width x height view; None when empty."""
+    x0, y0 = max(boxes[:, 0].min(), 0), max(boxes[:, 1].min(), 0)
+    x1, y1 = min(boxes[:, 2].max(), width), min(boxes[:, 3].max(), height)
     if x1 <= x0 or y1 <= y0:
         return None
-    return x0, y0, x1, y1
+    return int(x0), int(y0), int(x1), int(y1)
+
+
+def screen_box(scene, width, height, margin_px=2):
+    """The pixel box (x0, y0, x1, y1; top-left origin, exclusive ends) that holds the
+    whole figure, clipped to the view. None when nothing is in view."""
+    return enclosing_box(piece_boxes(scene, width, height, margin_px), width, height)
 
 
 def crop_matrix(box, width, height):

@@ -19,6 +19,7 @@ from clapview.scene import StimulusScenes
 
 DEFAULT_FPS = 75.0
 DEFAULT_SIZE = (1280, 1024)
+DEFAULT_SAMPLES = 4  # MSAA; the renderer lowers it to what the driver offers
 
 
 def stimulus_views(condition_ids, magnitude="medium", c_f=None, beta=None):
@@ -42,12 +43,11 @@ def scenes_at(views, time_s):
     return [view.at([time_s])[0] for view in views]
 
 
-def open_renderer(size, samples=None):
+def open_renderer(size, samples=DEFAULT_SAMPLES):
     """A headless GL renderer of this size (the context is made once, here)."""
     from clapview.render import gl
 
-    ctx = gl.create_context()
-    return gl.GLRenderer(ctx, size) if samples is None else gl.GLRenderer(ctx, size, samples)
+    return gl.GLRenderer(gl.create_context(), size, samples)
 
 
 def _temporary_beside(path, suffix):
@@ -90,7 +90,7 @@ def snapshot(views, time_s, size, out):
 
 
 def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_dir=None,
-           progress=True):
+           progress=True, samples=DEFAULT_SAMPLES):
     """Write an H.264 MP4 with one video frame per stimulus frame at exactly `fps`.
 
     The video is written beside `out` and renamed into place only when complete, so an
@@ -112,7 +112,7 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
             png_dir.mkdir(parents=True, exist_ok=True)
         except OSError as error:
             raise ClapviewError(f"cannot create {png_dir}: {error.strerror}") from None
-    renderer = open_renderer(size)
+    renderer = open_renderer(size, samples)
     temporary = _temporary_beside(out, ".mp4")
     writer = imageio_ffmpeg.write_frames(
         str(temporary), size, fps=fps, codec="libx264", quality=None, macro_block_size=1,
@@ -139,7 +139,7 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
     return frames
 
 
-def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=None,
+def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_SAMPLES,
           condition_ids=None):
     """Frame times of the GL renderer, from the start of drawing to the finished image."""
     if frames < 1:

@@ -15,10 +15,12 @@ import moderngl
 import numpy as np
 
 from clapview.errors import ClapviewError
-from clapview.scene import crop_matrix, pixels_per_unit, screen_box, to_right_handed
+from clapview.scene import (crop_matrix, enclosing_box, piece_boxes, pixels_per_unit,
+                            to_right_handed)
 
 DEFAULT_SAMPLES = 4
 BOX_STEP = 64  # the multisampled target grows in steps of this many pixels
+RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
 # Tessellation follows each primitive's size on screen: on llvmpipe a multisampled
 # triangle costs more than its pixels, so no primitive gets more triangles than its
 # silhouette needs to stay within this distance of the true curve.
@@ -172,6 +174,28 @@ class _View(NamedTuple):
     box_size: tuple
     view_size: tuple
     view_projection: np.ndarray  # cropped to the box
+    tiles: np.ndarray  # (n, 4) frame-pixel rects x0, y0, x1, y1 of the box that hold figure
+
+
+def covered_tiles(pieces, view_rect, box):
+    """Frame-pixel rects (GL's lower-left origin) of the RESOLVE_TILE tiles of a view's
+    figure box that some piece's pixel box (scene.piece_boxes) reaches."""
+    x, y, w, h = view_rect
+    x0, top, x1, bottom = box
+    columns = -(-(x1 - x0) // RESOLVE_TILE)
+    rows = -(-(bottom - top) // RESOLVE_TILE)
+    marked = np.zeros((rows, columns), dtype=bool)
+    pieces = pieces - np.array([x0, top, x0, top])
+    first = np.clip(pieces[:, :2] // RESOLVE_TILE, 0, [columns - 1, rows - 1])
+    last = np.clip((pieces[:, 2:] - 1) // RESOLVE_TILE, -1, [columns - 1, rows - 1])
+    for (c0, r0), (c1, r1) in zip(first, last):
+        marked[r0:r1 + 1, c0:c1 + 1] = True
+    tile_rows, tile_columns = np.nonzero(marked)
+    left = x0 + tile_columns * RESOLVE_TILE
+    upper = top + tile_rows * RESOLVE_TILE
+    right = np.minimum(left + RESOLVE_TILE, x1)
+    lower = np.minimum(upper + RESOLVE_TILE, bottom)
+    return np.stack([x + left, y + h - lower, x + right, y + h - upper], axis=1)
 
 
 class GLRenderer:
@@ -187,9 +211,11 @@ class GLRenderer:
         if max(size) > limit:
             raise ClapviewError(f"size {size[0]}x{size[1]} is over this driver's limit of {limit}")
         self.size = tuple(size)
-        self.samples = min(samples, ctx.max_samples) if samples > 1 else 0
+        if samples < 0:
+            raise ClapviewError(f"MSAA samples must be 0 (off) or more, got {samples}")
+        self.samples = min(samples, ctx.max_samples)
         if self.samples < 2:
-            self.samples = 0  # the driver offers no multisampling: draw straight into the frame
+            self.samples = 0  # no multisampling (asked, or the driver has none): draw directly
         self.renderer_name = ctx.info["GL_RENDERER"]
         self.frame = ctx.framebuffer(
             color_attachments=[ctx.renderbuffer(self.size, 4)],
@@ -212,7 +238,10 @@ class GLRenderer:
                               ("centre", "axis0", "axis1", "axis2", "half_extent",
                                "corner_radius", "colour"), 19, self.MAX_SLABS)
             for n in SLAB_STEPS}
-        self.resolve_vao = ctx.vertex_array(self.resolve_program, [])
+        most_tiles = (self.size[0] // RESOLVE_TILE + 2) * (self.size[1] // RESOLVE_TILE + 2) * 4
+        self.resolve_vertices = ctx.buffer(reserve=most_tiles * 6 * 2 * 4, dynamic=True)
+        self.resolve_vao = ctx.vertex_array(
+            self.resolve_program, [(self.resolve_vertices, "2f", "position")])
         self._multisampled = []  # per view: (framebuffer, colour texture, depth)
 
     def _multisampled_target(self, index, box_size):
@@ -308,12 +337,14 @@ class GLRenderer:
         for scene, (x, y, w, h) in zip(scenes, rects):
             if scene.background != scenes[0].background:
                 self.frame.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
-            box = screen_box(scene, w, h)
+            pieces = piece_boxes(scene, w, h)
+            box = enclosing_box(pieces, w, h)
             if box is not None:
                 x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
                 views.append(_View(scene, (x + x0, y + h - bottom), (x1 - x0, bottom - top),
                                    (w, h), scene.camera.view_projection(w / h)
-                                   @ crop_matrix(box, w, h)))
+                                   @ crop_matrix(box, w, h),
+                                   covered_tiles(pieces, (x, y, w, h), box)))
         if not views:
             return self.frame
         if not self.samples:
@@ -329,17 +360,29 @@ class GLRenderer:
             target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast path
             target.viewport = (0, 0, *view.box_size)
             self._draw_figure(view.scene, view.view_projection, view.view_size)
+        self._resolve(views, [colour for _, colour in targets])
+        self.frame.viewport = (0, 0, *self.size)
+        return self.frame
+
+    def _resolve(self, views, colours):
+        """Average each covered tile's samples into the frame, one draw per view."""
+        rects = np.concatenate([view.tiles for view in views]).astype("f4")
+        ndc = rects / np.tile(np.array(self.size, dtype="f4"), 2) * 2 - 1
+        x0, y0, x1, y1 = ndc.T
+        triangles = np.stack([x0, y0, x1, y0, x1, y1, x0, y0, x1, y1, x0, y1], axis=1)
+        self.resolve_vertices.write(triangles.astype("f4").tobytes())
         self.frame.use()
+        self.frame.viewport = (0, 0, *self.size)
         self.ctx.enable_only(moderngl.NOTHING)
         self.resolve_program["colour_samples"].value = 0
         self.resolve_program["samples"].value = self.samples
-        for view, (_, colour) in zip(views, targets):
+        first = 0
+        for view, colour in zip(views, colours):
             colour.use(0)
-            self.frame.viewport = (*view.origin, *view.box_size)
             self.resolve_program["sample_offset"].value = (-view.origin[0], -view.origin[1])
-            self.resolve_vao.render(moderngl.TRIANGLE_STRIP, vertices=4)
-        self.frame.viewport = (0, 0, *self.size)
-        return self.frame
+            self.resolve_vao.render(moderngl.TRIANGLES, vertices=6 * len(view.tiles),
+                                    first=first)
+            first += 6 * len(view.tiles)
 
     def read_rgb(self):
         """The frame as an (height, width, 3) uint8 array, top row first."""

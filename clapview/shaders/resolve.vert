@@ -1,7 +1,8 @@
 #version 330 core
-// A quad over the whole viewport; the viewport is set to the figure's screen box.
+// The tiles of a figure box that hold some of the figure, as triangles in NDC.
+
+in vec2 position;
 
 void main() {
-    vec2 corner = vec2(float(gl_VertexID & 1), float((gl_VertexID >> 1) & 1));
-    gl_Position = vec4(corner * 2.0 - 1.0, 0.0, 1.0);
+    gl_Position = vec4(position, 0.0, 1.0);
 }

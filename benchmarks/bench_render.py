@@ -1,0 +1,59 @@
+"""GL renderer frame times and export speed (issue 3's targets), with the host's jitter.
+
+Targets on the 2-core llvmpipe machine, anti-aliasing on: p99 <= 13.3 ms (one 75 Hz
+refresh) for one 1280x1024 view and for 2x2 at 1920x1080; export of the stimulus at
+1280x1024 faster than real time (> 75 frames/s).
+Run: python benchmarks/bench_render.py [--frames N] [--export-seconds S]
+"""
+
+import argparse
+import json
+import os
+import statistics
+import tempfile
+import time
+
+from clapview.apps import offscreen
+
+
+def sleep_jitter(frames):
+    """p99 of how late a 5 ms sleep wakes: the host's own noise floor for p99 figures."""
+    late = []
+    for _ in range(frames):
+        start = time.perf_counter()
+        time.sleep(0.005)
+        late.append((time.perf_counter() - start) * 1000 - 5)
+    late.sort()
+    return {"sleep_late_ms_median": statistics.median(late),
+            "sleep_late_ms_p99": late[int(0.99 * len(late)) - 1]}
+
+
+def export_rate(seconds, samples):
+    with tempfile.TemporaryDirectory() as folder:
+        views = offscreen.stimulus_views(["ii"], "medium")
+        start = time.perf_counter()
+        frames = offscreen.export(views, os.path.join(folder, "b.mp4"), (1280, 1024),
+                                  seconds, progress=False, samples=samples)
+        elapsed = time.perf_counter() - start
+    return {"export_1280x1024_samples": samples, "frames": frames,
+            "frames_per_s": frames / elapsed, "realtime_factor": frames / elapsed / 75}
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--frames", type=int, default=600)
+    parser.add_argument("--export-seconds", type=float, default=10.0)
+    args = parser.parse_args()
+    results = [sleep_jitter(args.frames)]
+    for size, quad in (((1280, 1024), False), ((1920, 1080), True)):
+        for samples in (4, 0):
+            results.append(offscreen.bench(size, quad, args.frames, samples=samples))
+    for samples in (4, 0):
+        results.append(export_rate(args.export_seconds, samples))
+    for result in results:
+        print(json.dumps({k: round(v, 2) if isinstance(v, float) else v
+                          for k, v in result.items()}))
+
+
+if __name__ == "__main__":
+    main()
