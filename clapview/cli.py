@@ -175,6 +175,20 @@ def cmd_bench(args):
               f"max {result['frame_ms_max']:.2f} ms")
 
 
+def cmd_play(args):
+    from clapview.apps import offscreen, player
+
+    options = player.PlayOptions(
+        condition=args.condition, magnitude=args.magnitude,
+        quad=tuple(offscreen.parse_quad(args.quad)) if args.quad else player.DEFAULT_QUAD,
+        start_in_quad=bool(args.quad), fullscreen=args.fullscreen, monitor=args.monitor,
+        refresh_hz=args.refresh, duration_s=args.duration, frame_log=args.frame_log,
+        blind=args.blind, force=args.force, size=_size(args.size), samples=args.samples)
+    if options.refresh_hz <= 0:
+        raise ClapviewError(f"--refresh must be positive, got {args.refresh:g}")
+    player.play(options)
+
+
 def build_parser():
     parser = _Parser(prog="clapview", description=(
         "Hand-clapping animation with 1/f^beta fluctuation (Yamada, Sato, Asoh): "
@@ -205,6 +219,22 @@ def build_parser():
     p.add_argument("--dir", help="folder to check (default: the shipped stimuli)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(run=cmd_stimuli_check)
+
+    p = commands.add_parser("play", help="live presentation in a window at the refresh rate")
+    p.add_argument("--condition", default="ii", help="table-1 condition, i ... x (default ii)")
+    p.add_argument("--magnitude", default="medium", help="small, medium or large (default medium)")
+    p.add_argument("--quad", help="start in 2x2 with these four: ID,ID,ID,ID (Q toggles)")
+    p.add_argument("--fullscreen", action="store_true", help="fullscreen on --monitor")
+    p.add_argument("--monitor", type=int, default=0, help="monitor index (default 0)")
+    p.add_argument("--refresh", type=float, default=75.0, help="refresh rate, Hz (default 75)")
+    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--frame-log", help="frame log CSV (default clapview-frames-<time>.csv)")
+    p.add_argument("--blind", action="store_true", help="no labels, no HUD (participants)")
+    p.add_argument("--force", action="store_true",
+                   help="present even where the refresh is off or unstable")
+    p.add_argument("--size", default="1280x1024", help="window size WIDTHxHEIGHT")
+    p.add_argument("--samples", type=int, default=4, help="MSAA samples (0: none; default 4)")
+    p.set_defaults(run=cmd_play)
 
     p = commands.add_parser("snapshot", help="one frame as a PNG, headless")
     _add_stimulus_options(p)

@@ -30,3 +30,35 @@ def gl_context():
         pytest.skip(f"no headless OpenGL 3.3 (install libegl1 libgl1-mesa-dri): {error}")
     yield ctx
     ctx.release()
+
+
+@pytest.fixture(scope="session")
+def virtual_display():
+    """A private Xvfb display for real glfw windows (no vsync there: the player paces
+    itself). Yields the DISPLAY string."""
+    import shutil
+    import subprocess
+    import time
+    from pathlib import Path
+
+    if not shutil.which("Xvfb"):
+        pytest.skip("Xvfb is not installed (Debian: apt-get install xvfb)")
+    for number in range(91, 120):
+        if not Path(f"/tmp/.X{number}-lock").exists():
+            break
+    else:
+        pytest.skip("no free X display number for Xvfb")
+    server = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "1280x1024x24",
+                               "-nolisten", "tcp"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)
+    socket = Path(f"/tmp/.X11-unix/X{number}")
+    for _ in range(100):
+        if socket.exists():
+            break
+        time.sleep(0.05)
+    else:
+        server.kill()
+        pytest.fail("Xvfb did not start")
+    yield f":{number}"
+    server.terminate()
+    server.wait(timeout=10)

@@ -204,23 +204,16 @@ class GLRenderer:
     MAX_CAPSULES = 64
     MAX_SLABS = 16
 
-    def __init__(self, ctx, size, samples=DEFAULT_SAMPLES):
+    def __init__(self, ctx, size, samples=DEFAULT_SAMPLES, frame=None):
+        """`frame`: the framebuffer to draw into (a window's `ctx.screen`); by default an
+        offscreen RGBA8 renderbuffer of `size`, for snapshots, export and tests."""
         self.ctx = ctx
-        limit = min(ctx.info["GL_MAX_RENDERBUFFER_SIZE"], ctx.info["GL_MAX_TEXTURE_SIZE"],
-                    *ctx.info["GL_MAX_VIEWPORT_DIMS"])
-        if max(size) > limit:
-            raise ClapviewError(f"size {size[0]}x{size[1]} is over this driver's limit of {limit}")
-        self.size = tuple(size)
         if samples < 0:
             raise ClapviewError(f"MSAA samples must be 0 (off) or more, got {samples}")
         self.samples = min(samples, ctx.max_samples)
         if self.samples < 2:
             self.samples = 0  # no multisampling (asked, or the driver has none): draw directly
         self.renderer_name = ctx.info["GL_RENDERER"]
-        self.frame = ctx.framebuffer(
-            color_attachments=[ctx.renderbuffer(self.size, 4)],
-            depth_attachment=None if self.samples else ctx.depth_renderbuffer(self.size),
-        )
         lit = _shader("lit.frag")
         self.capsule_program = ctx.program(vertex_shader=_shader("capsule.vert"),
                                            fragment_shader=lit)
@@ -238,11 +231,33 @@ class GLRenderer:
                               ("centre", "axis0", "axis1", "axis2", "half_extent",
                                "corner_radius", "colour"), 19, self.MAX_SLABS)
             for n in SLAB_STEPS}
-        most_tiles = (self.size[0] // RESOLVE_TILE + 2) * (self.size[1] // RESOLVE_TILE + 2) * 4
-        self.resolve_vertices = ctx.buffer(reserve=most_tiles * 6 * 2 * 4, dynamic=True)
-        self.resolve_vao = ctx.vertex_array(
-            self.resolve_program, [(self.resolve_vertices, "2f", "position")])
         self._multisampled = []  # per view: (framebuffer, colour texture, depth)
+        self.frame = self.resolve_vertices = self.resolve_vao = None
+        self.resize(size, frame)
+
+    def resize(self, size, frame=None):
+        """Draw frames of a new size from now on (into `frame`, or an offscreen one)."""
+        limit = min(self.ctx.info["GL_MAX_RENDERBUFFER_SIZE"],
+                    self.ctx.info["GL_MAX_TEXTURE_SIZE"], *self.ctx.info["GL_MAX_VIEWPORT_DIMS"])
+        if max(size) > limit:
+            raise ClapviewError(f"size {size[0]}x{size[1]} is over this driver's limit of {limit}")
+        if min(size) < 1:
+            raise ClapviewError(f"a frame must be at least 1x1 pixels, got {size[0]}x{size[1]}")
+        for resource in (self.resolve_vao, self.resolve_vertices):
+            if resource is not None:
+                resource.release()
+        if self.frame is not None and self.frame is not frame and self._owns_frame:
+            self.frame.release()
+        self.size = tuple(size)
+        self._owns_frame = frame is None
+        self.frame = frame if frame is not None else self.ctx.framebuffer(
+            color_attachments=[self.ctx.renderbuffer(self.size, 4)],
+            depth_attachment=None if self.samples else self.ctx.depth_renderbuffer(self.size),
+        )
+        most_tiles = (self.size[0] // RESOLVE_TILE + 2) * (self.size[1] // RESOLVE_TILE + 2) * 4
+        self.resolve_vertices = self.ctx.buffer(reserve=most_tiles * 6 * 2 * 4, dynamic=True)
+        self.resolve_vao = self.ctx.vertex_array(
+            self.resolve_program, [(self.resolve_vertices, "2f", "position")])
 
     def _multisampled_target(self, index, box_size):
         """View `index`'s multisampled target, at least box_size, grown in 64-pixel steps
@@ -298,9 +313,7 @@ class GLRenderer:
         slabs[:, 16:19] = scene.slab_colours
         return capsules, slabs
 
-    def _draw_figure(self, scene, view_projection, view_size):
-        """Draw a Scene's primitives, each with the template its size on screen needs."""
-        capsules, slabs = self._instance_rows(scene)
+    def _set_uniforms(self, scene, view_projection):
         light = to_right_handed(scene.light.unit_direction()).astype("f4")
         matrix = view_projection.astype("f4").tobytes()
         for program in (self.capsule_program, self.slab_program):
@@ -308,6 +321,11 @@ class GLRenderer:
             program["light_direction"].write(light.tobytes())
             program["diffuse"].value = scene.light.diffuse
             program["ambient"].value = scene.light.ambient
+
+    def _draw_figure(self, scene, view_projection, view_size):
+        """Draw a Scene's primitives, each with the template its size on screen needs."""
+        capsules, slabs = self._instance_rows(scene)
+        self._set_uniforms(scene, view_projection)
         ends = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7]])
         scale = pixels_per_unit(scene.camera, ends, *view_size).reshape(2, -1).max(axis=0)
         radius = np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
@@ -384,7 +402,25 @@ class GLRenderer:
                                     first=first)
             first += 6 * len(view.tiles)
 
+    def warm_up(self, scene):
+        """Build now every pipeline llvmpipe would otherwise compile on first use (each
+        template, single and 2x2, the resolve), so a presentation's first frames are on
+        time. Leaves the frame holding `scene`."""
+        self.render([scene] * 4)
+        capsules, slabs = self._instance_rows(scene)
+        target = self._multisampled_target(0, (64, 64))[0] if self.samples else self.frame
+        target.use()
+        target.viewport = (0, 0, 64, 64)
+        self._set_uniforms(scene, scene.camera.view_projection(1.0))
+        self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        for mesh in self.capsule_meshes.values():
+            mesh.draw(capsules[:1])
+        for mesh in self.slab_meshes.values():
+            mesh.draw(slabs[:1])
+        self.render([scene])
+        self.ctx.finish()
+
     def read_rgb(self):
         """The frame as an (height, width, 3) uint8 array, top row first."""
-        data = self.frame.read(components=3, alignment=1)
+        data = self.frame.read(viewport=(0, 0, *self.size), components=3, alignment=1)
         return np.frombuffer(data, dtype=np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]

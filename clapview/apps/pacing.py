@@ -1,0 +1,156 @@
+"""Frame timing on the refresh grid (SPEC section 8), pure and driven by an injected clock.
+
+Animation time is the presentation time of a frame on the refresh grid: a frame that is
+late is shown at a later refresh with the pose of that refresh, so a dropped frame skips
+a pose and never slows the motion. Missed refreshes between two flips: round(dt/IFI) - 1.
+"""
+
+import math
+import statistics
+from dataclasses import dataclass
+
+from clapview.errors import ClapviewError
+
+MEASURE_FLIPS = 60  # flips timed at start-up (SPEC: at least 50)
+NO_VSYNC_FRACTION = 0.5  # swaps returning this much faster than a refresh: no vsync
+RATE_TOLERANCE = 0.01  # the measured refresh must be within 1% of the requested one
+UNSTABLE_SD_FRACTION = 0.05  # an interval SD above 5% of the IFI is an unstable refresh
+SPIN_MARGIN_S = 0.002  # self-pacing sleeps until this close to the flip, then spins
+
+
+@dataclass(frozen=True)
+class RefreshCheck:
+    """What the start-up flips showed: the interval to pace by and whether vsync exists."""
+
+    requested_hz: float
+    measured_ifi_s: float
+    measured_sd_s: float
+    vsync: bool
+
+    @property
+    def ifi_s(self):
+        """The refresh interval frames are placed on: the display's own where vsync
+        paces the swaps, the requested one where clapview paces itself."""
+        return self.measured_ifi_s if self.vsync else 1.0 / self.requested_hz
+
+    def describe(self):
+        if not self.vsync:
+            return (f"no vsync (swaps took {self.measured_ifi_s * 1000:.2f} ms): "
+                    f"self-pacing at {self.requested_hz:g} Hz")
+        return (f"vsync at {1 / self.measured_ifi_s:.3f} Hz "
+                f"(interval SD {self.measured_sd_s * 1000:.3f} ms)")
+
+
+def check_refresh(flip_times, requested_hz, force=False):
+    """Judge the start-up flips (timestamps after swap + finish) against the request.
+
+    Raises ClapviewError, unless `force`, where vsync exists but the rate is more than 1%
+    off the request or unstable.
+    """
+    if len(flip_times) < 2:
+        raise ClapviewError("at least two flips are needed to measure the refresh")
+    intervals = [b - a for a, b in zip(flip_times, flip_times[1:])]
+    mean = statistics.fmean(intervals)
+    sd = statistics.pstdev(intervals)
+    requested_ifi = 1.0 / requested_hz
+    check = RefreshCheck(requested_hz, mean, sd, vsync=mean >= NO_VSYNC_FRACTION * requested_ifi)
+    if check.vsync and not force:
+        if abs(mean - requested_ifi) > RATE_TOLERANCE * requested_ifi:
+            raise ClapviewError(
+                f"the display refreshes at {1 / mean:.2f} Hz, not the requested "
+                f"{requested_hz:g} Hz (more than 1% off); set the mode or use --force")
+        if sd > UNSTABLE_SD_FRACTION * requested_ifi:
+            raise ClapviewError(
+                f"the refresh is unstable (interval SD {sd * 1000:.2f} ms at "
+                f"{1 / mean:.2f} Hz); use --force to present anyway")
+    return check
+
+
+class Pacer:
+    """Places frames on the refresh grid that starts at the first flip.
+
+    `clock` returns seconds (monotonic); `sleep` sleeps seconds. With vsync the swap waits
+    for the refresh; without, `wait_for` holds each swap until its refresh is due.
+    """
+
+    def __init__(self, ifi_s, clock, sleep, self_paced):
+        self.ifi_s = ifi_s
+        self.clock = clock
+        self.sleep = sleep
+        self.self_paced = self_paced
+        self.origin = None
+        self.last_refresh = None
+        self.last_flip = None
+
+    def start(self, flip_time):
+        """The grid's refresh 0 is this flip."""
+        self.origin = flip_time
+        self.last_refresh = 0
+        self.last_flip = flip_time
+
+    def next_refresh(self):
+        """The refresh the frame about to be drawn will be shown at: the one after the
+        last flip, or later if that one has already passed (then its pose is skipped)."""
+        elapsed = self.clock() - self.origin
+        return max(self.last_refresh + 1, math.floor(elapsed / self.ifi_s) + 1)
+
+    def wait_for(self, refresh):
+        """Self-pacing: return when refresh's time on the grid has come (sleep, then spin)."""
+        due = self.origin + refresh * self.ifi_s
+        remaining = due - self.clock() - SPIN_MARGIN_S
+        if remaining > 0:
+            self.sleep(remaining)
+        while self.clock() < due:
+            pass
+
+    def record_flip(self, flip_time):
+        """Place a flip on the grid: (refresh index, refreshes missed since the last flip).
+
+        Missed refreshes are round(dt / IFI) - 1 (SPEC section 8) and the refresh index
+        counts on from the last by 1 + missed, so the log's bookkeeping always adds up.
+        """
+        missed = max(round((flip_time - self.last_flip) / self.ifi_s) - 1, 0)
+        refresh = self.last_refresh + 1 + missed
+        self.last_refresh = refresh
+        self.last_flip = flip_time
+        return refresh, missed
+
+
+class StimulusClock:
+    """Stimulus time of a refresh, with pause and restart; times are on the refresh grid."""
+
+    def __init__(self, ifi_s):
+        self.ifi_s = ifi_s
+        self.origin_refresh = 0.0
+        self.paused_time = None
+
+    @property
+    def paused(self):
+        return self.paused_time is not None
+
+    def time_at(self, refresh):
+        if self.paused:
+            return self.paused_time
+        return (refresh - self.origin_refresh) * self.ifi_s
+
+    def toggle_pause(self, refresh):
+        """Freeze at the pose of `refresh`, or go on from the frozen pose at `refresh`."""
+        if self.paused:
+            self.origin_refresh = refresh - self.paused_time / self.ifi_s
+            self.paused_time = None
+        else:
+            self.paused_time = self.time_at(refresh)
+
+    def restart(self, refresh):
+        """Clap 0 starts at `refresh` (a paused clock stays paused, at time 0)."""
+        self.origin_refresh = refresh
+        if self.paused:
+            self.paused_time = 0.0
+
+
+def interval_summary(flip_times):
+    """Mean, SD and max of the flip intervals in milliseconds (zeros with under 2 flips)."""
+    intervals = [(b - a) * 1000 for a, b in zip(flip_times, flip_times[1:])]
+    if not intervals:
+        return 0.0, 0.0, 0.0
+    return statistics.fmean(intervals), statistics.pstdev(intervals), max(intervals)

@@ -1,0 +1,308 @@
+"""Live presentation (SPEC section 8): frames on the refresh grid, a frame log, keys.
+
+The loop: plan the refresh the next frame will be shown at, draw the pose of that
+refresh's time, (self-paced: wait for it), swap, finish, timestamp, log, read keys.
+"""
+
+import csv
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+
+from clapview import stimuli
+from clapview.apps import pacing
+from clapview.errors import ClapviewError
+from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
+from clapview.scene import StimulusScenes
+
+DIGIT_CONDITIONS = {str((i + 1) % 10): cid for i, cid in enumerate(CONDITION_IDS)}  # 0 -> x
+MAGNITUDE_NAMES = tuple(MAGNITUDES)
+DEFAULT_QUAD = ("i", "ii", "iii", "x")  # experiment 2's four
+
+
+@dataclass
+class PlayOptions:
+    condition: str = "ii"
+    magnitude: str = "medium"
+    quad: tuple = DEFAULT_QUAD
+    start_in_quad: bool = False
+    fullscreen: bool = False
+    monitor: int = 0
+    refresh_hz: float = 75.0
+    duration_s: float | None = None
+    frame_log: str | None = None
+    blind: bool = False
+    force: bool = False
+    size: tuple = (1280, 1024)
+    samples: int = 4
+
+
+@dataclass
+class Presentation:
+    """What is on screen: pure state that keys change (no window, no clock)."""
+
+    condition: str
+    magnitude: str
+    quad: tuple
+    quad_mode: bool = False
+    hud: bool = False
+    blind: bool = False
+    _views: dict = field(default_factory=dict)
+
+    def views(self):
+        """StimulusScenes for what is shown now: one condition, or the four of 2x2."""
+        ids = self.quad if self.quad_mode else (self.condition,)
+        return [self._view(cid) for cid in ids]
+
+    def _view(self, cid):
+        key = (cid, self.magnitude)
+        if key not in self._views:
+            self._views[key] = StimulusScenes(stimuli.schedule_for(cid, self.magnitude))
+        return self._views[key]
+
+    def prepare(self):
+        """Build the views of the condition and of the four, raising on a bad one."""
+        for cid in (self.condition, *self.quad):
+            self._view(cid)
+
+    def press(self, key):
+        """Apply a key (except those the loop handles itself); returns what it did."""
+        if key in DIGIT_CONDITIONS:
+            self.condition = DIGIT_CONDITIONS[key]
+            self.quad_mode = False
+            return f"condition {self.condition}"
+        if key in ("left", "right"):
+            step = 1 if key == "right" else -1
+            index = (CONDITION_IDS.index(self.condition) + step) % len(CONDITION_IDS)
+            self.condition = CONDITION_IDS[index]
+            return f"condition {self.condition}"
+        if key in ("up", "down"):
+            step = 1 if key == "up" else -1
+            index = min(max(MAGNITUDE_NAMES.index(self.magnitude) + step, 0),
+                        len(MAGNITUDE_NAMES) - 1)
+            self.magnitude = MAGNITUDE_NAMES[index]
+            return f"magnitude {self.magnitude}"
+        if key == "q":
+            self.quad_mode = not self.quad_mode
+            return "quad " + ("on" if self.quad_mode else "off")
+        if key == "h":
+            if self.blind:
+                return "hud refused (blind)"
+            self.hud = not self.hud
+            return "hud " + ("on" if self.hud else "off")
+        return None
+
+    def label(self):
+        shown = ",".join(self.quad) if self.quad_mode else self.condition
+        return f"{shown} {self.magnitude}"
+
+
+class FrameLog:
+    """The per-frame CSV (SPEC section 11) and, beside it, the key events on the same clock.
+
+    Rows are flushed as written, so a log is complete up to the last frame whatever
+    ends the presentation. An existing log is never overwritten.
+    """
+
+    FRAME_COLUMNS = ["frame", "refresh", "flip_time", "condition", "magnitude", "missed",
+                     "stimulus_time", "paused", "pacing"]
+    EVENT_COLUMNS = ["time", "key", "action", "effective_frame"]
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.events_path = self.path.with_name(self.path.stem + ".events.csv")
+        self._files = []
+        try:
+            self._frames = self._open(self.path, self.FRAME_COLUMNS)
+            self._events = self._open(self.events_path, self.EVENT_COLUMNS)
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self, path, columns):
+        try:
+            stream = open(path, "x", newline="")
+        except FileExistsError:
+            raise ClapviewError(f"{path} exists; a frame log is never overwritten") from None
+        except OSError as error:
+            raise ClapviewError(f"cannot write the frame log {path}: {error.strerror}") from None
+        self._files.append(stream)
+        writer = csv.writer(stream)
+        writer.writerow(columns)
+        stream.flush()
+        return stream, writer
+
+    def frame(self, *row):
+        stream, writer = self._frames
+        writer.writerow(row)
+        stream.flush()
+
+    def event(self, *row):
+        stream, writer = self._events
+        writer.writerow(row)
+        stream.flush()
+
+    def close(self):
+        for stream in self._files:
+            stream.close()
+        self._files = []
+
+
+def default_log_path():
+    return f"clapview-frames-{datetime.now():%Y%m%d-%H%M%S}.csv"
+
+
+def hud_image(lines, font_px=18):
+    """The HUD's text as an RGBA array, drawn by Pillow's FreeType renderer."""
+    import numpy as np
+    from PIL import Image, ImageDraw, ImageFont
+
+    font = ImageFont.load_default(size=font_px)
+    line_height = int(font_px * 1.35)
+    width = int(max(font.getlength(line) for line in lines)) + 16
+    image = Image.new("RGBA", (width, line_height * len(lines) + 12), (0, 0, 0, 150))
+    draw = ImageDraw.Draw(image)
+    for i, line in enumerate(lines):
+        draw.text((8, 6 + i * line_height), line, font=font, fill=(255, 255, 255, 255))
+    return np.asarray(image)
+
+
+def play(options, out=sys.stdout, err=sys.stderr):
+    """Present until Esc, the window closing, or `duration_s`; returns the summary."""
+    from clapview.apps.window import Window
+    from clapview.render import gl
+    from clapview.render.overlay import Overlay
+
+    launched = time.perf_counter()
+    state = Presentation(options.condition, options.magnitude, tuple(options.quad),
+                         quad_mode=options.start_in_quad, blind=options.blind)
+    if len(state.quad) != 4:
+        raise ClapviewError(f"--quad takes four conditions, got {len(state.quad)}")
+    state.prepare()  # refuse bad conditions and magnitudes before anything opens
+    if options.duration_s is not None and options.duration_s <= 0:
+        raise ClapviewError(f"--duration must be positive seconds, got {options.duration_s}")
+    log = FrameLog(options.frame_log or default_log_path())
+    title = "clapview" if options.blind else f"clapview - {state.label()}"
+    try:
+        with Window(title, options.size, options.fullscreen, options.monitor,
+                    options.refresh_hz, options.force) as window:
+            ctx = gl.create_context(window=True)
+            renderer = gl.GLRenderer(ctx, window.framebuffer_size, options.samples,
+                                     frame=ctx.screen)
+            summary = _present(window, ctx, renderer, Overlay(ctx), state, log, options,
+                               launched, err)
+    finally:
+        log.close()
+    print(summary_text(summary, log.path), file=out)
+    return summary
+
+
+def _measure(window, renderer, scenes_background, options):
+    """Time MEASURE_FLIPS swaps of the background: the refresh, and whether vsync exists."""
+    flips = []
+    for _ in range(pacing.MEASURE_FLIPS):
+        renderer.frame.use()
+        renderer.frame.viewport = (0, 0, *renderer.size)
+        renderer.frame.clear(*scenes_background, 1.0)
+        window.swap()
+        renderer.ctx.finish()
+        flips.append(time.perf_counter())
+        window.poll()
+    return pacing.check_refresh(flips, options.refresh_hz, options.force), flips[-1]
+
+
+def _present(window, ctx, renderer, overlay, state, log, options, launched, err):
+    first_scene = state.views()[0].at([0.0])[0]
+    renderer.warm_up(first_scene)
+    check, last_flip = _measure(window, renderer, first_scene.background, options)
+    first_flip = last_flip
+    print(f"clapview: {check.describe()}", file=err)
+    pacer = pacing.Pacer(check.ifi_s, time.perf_counter, time.sleep, not check.vsync)
+    pacer.start(last_flip)
+    clock = pacing.StimulusClock(check.ifi_s)
+    clock.restart(1)
+    pacing_name = "vsync" if check.vsync else "self"
+    end_refresh = None if options.duration_s is None else round(options.duration_s / check.ifi_s)
+    flips, missed_total, frame, hud_text = [], 0, 0, None
+    first_stimulus = None
+    while not window.should_close:
+        refresh = pacer.next_refresh()
+        if end_refresh is not None and refresh > end_refresh:
+            break
+        stimulus_time = clock.time_at(refresh)
+        scenes = [view.at([stimulus_time])[0] for view in state.views()]
+        if window.framebuffer_size != renderer.size:
+            renderer.resize(window.framebuffer_size, ctx.screen)
+        renderer.render(scenes)
+        if state.hud and not state.blind:
+            text = _hud_lines(state, stimulus_time, missed_total, pacing_name)
+            if text != hud_text:
+                overlay.set_image(hud_image(text))
+                hud_text = text
+            overlay.draw(renderer.frame, renderer.size, 12, 12)
+        if pacer.self_paced:
+            pacer.wait_for(refresh)
+        window.swap()
+        ctx.finish()
+        flip = time.perf_counter()
+        refresh, missed = pacer.record_flip(flip)
+        first_stimulus = first_stimulus or flip
+        flips.append(flip)
+        missed_total += missed
+        log.frame(frame, refresh, f"{flip - first_flip:.6f}", state.label().split()[0],
+                  state.magnitude, missed, f"{stimulus_time:.6f}", int(clock.paused),
+                  pacing_name)
+        frame += 1
+        for event_time, key in window.poll():
+            action = _apply_key(key, state, clock, window, pacer.last_refresh + 1)
+            log.event(f"{event_time - first_flip:.6f}", key, action or "", frame)
+            if action == "quit":
+                return _summary(flips, missed_total, check, launched, first_stimulus)
+            if action and not state.blind:
+                window.set_title(f"clapview - {state.label()}")
+    return _summary(flips, missed_total, check, launched, first_stimulus)
+
+
+def _apply_key(key, state, clock, window, next_refresh):
+    if key == "escape":
+        return "quit"
+    if key == "space":
+        clock.toggle_pause(next_refresh)
+        return "pause" if clock.paused else "resume"
+    if key == "r":
+        clock.restart(next_refresh)
+        return "restart"
+    if key == "f":
+        window.toggle_fullscreen()
+        return "fullscreen " + ("on" if window.fullscreen else "off")
+    return state.press(key)
+
+
+def _hud_lines(state, stimulus_time, missed_total, pacing_name):
+    return (f"condition {state.label()}",
+            f"time {stimulus_time:7.1f} s",
+            f"missed refreshes {missed_total}",
+            f"pacing {pacing_name}")
+
+
+def _summary(flips, missed_total, check, launched, first_stimulus):
+    mean, sd, largest = pacing.interval_summary(flips)
+    return {
+        "frames": len(flips),
+        "missed_refreshes": missed_total,
+        "interval_ms_mean": mean,
+        "interval_ms_sd": sd,
+        "interval_ms_max": largest,
+        "pacing": check.describe(),
+        "vsync": check.vsync,
+        "first_stimulus_frame_s": (first_stimulus - launched) if first_stimulus else None,
+    }
+
+
+def summary_text(summary, log_path):
+    return (f"frames {summary['frames']}, missed refreshes {summary['missed_refreshes']}, "
+            f"interval mean {summary['interval_ms_mean']:.3f} ms, "
+            f"SD {summary['interval_ms_sd']:.3f} ms, max {summary['interval_ms_max']:.3f} ms; "
+            f"{summary['pacing']}; frame log {log_path}")

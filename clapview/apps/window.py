@@ -1,0 +1,151 @@
+"""The glfw window: monitor and mode choice, swaps, key events. The only module that
+imports glfw."""
+
+import os
+import time
+
+from clapview.errors import ClapviewError
+
+KEY_NAMES = {}  # glfw key code -> name, filled on first use (glfw imports lazily)
+NO_DISPLAY = ("clapview play needs a display, and none was found: use `clapview export` "
+              "for a video, or run under a virtual display with `xvfb-run clapview play`")
+
+
+def _glfw():
+    try:
+        import glfw
+    except ImportError as error:  # the shared library itself is missing
+        raise ClapviewError(f"glfw is not usable here ({error}); {NO_DISPLAY}") from None
+    if not KEY_NAMES:
+        for digit in range(10):
+            KEY_NAMES[getattr(glfw, f"KEY_{digit}")] = str(digit)
+        for name in ("LEFT", "RIGHT", "UP", "DOWN", "Q", "SPACE", "R", "F", "H", "ESCAPE"):
+            KEY_NAMES[getattr(glfw, f"KEY_{name}")] = name.lower()
+    return glfw
+
+
+def choose_mode(current, modes, refresh_hz, fullscreen, force, monitor_index=0):
+    """The video mode to present in (glfw vidmode tuples: .size, .refresh_rate).
+
+    A monitor that reports no rate (0, as Xvfb's does) keeps its mode and is judged by the
+    measured flips. Otherwise a refresh no mode offers is refused, and so is a window
+    whose monitor runs at another rate (a window cannot change it), unless `force`.
+    """
+    wanted = round(refresh_hz)
+    if not current.refresh_rate or current.refresh_rate == wanted:
+        return current
+    matching = [mode for mode in modes if mode.refresh_rate == wanted]
+    largest = max(matching, key=lambda m: m.size.width * m.size.height, default=None)
+    if force:
+        return largest if largest and fullscreen else current
+    if not matching:
+        rates = ", ".join(f"{rate} Hz" for rate in sorted({m.refresh_rate for m in modes}))
+        raise ClapviewError(f"monitor {monitor_index} cannot refresh at {refresh_hz:g} Hz "
+                            f"(its modes: {rates})")
+    if not fullscreen:
+        raise ClapviewError(
+            f"monitor {monitor_index} runs at {current.refresh_rate} Hz and a window cannot "
+            f"change that: use --fullscreen, or set the display to {refresh_hz:g} Hz")
+    return largest
+
+
+class Window:
+    """A GL 3.3 core window, windowed or fullscreen on a chosen monitor at a refresh rate.
+
+    Use as a context manager; key presses arrive from `poll()` as (time, key name), with
+    times from time.perf_counter, the clock the flips are stamped with.
+    """
+
+    def __init__(self, title, size, fullscreen=False, monitor_index=0, refresh_hz=75.0,
+                 force=False):
+        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise ClapviewError(NO_DISPLAY)
+        glfw = self.glfw = _glfw()
+        if not glfw.init():
+            raise ClapviewError(NO_DISPLAY)
+        try:
+            self._open(title, size, fullscreen, monitor_index, refresh_hz, force)
+        except BaseException:
+            glfw.terminate()
+            raise
+        self._events = []
+        glfw.set_key_callback(self.handle, self._on_key)
+
+    def _open(self, title, size, fullscreen, monitor_index, refresh_hz, force):
+        glfw = self.glfw
+        monitors = glfw.get_monitors()
+        if not 0 <= monitor_index < len(monitors):
+            listing = "; ".join(
+                f"{i}: {glfw.get_monitor_name(m).decode(errors='replace')}"
+                for i, m in enumerate(monitors))
+            raise ClapviewError(f"monitor {monitor_index} does not exist "
+                                f"({len(monitors)} found: {listing or 'none'})")
+        self.monitor = monitors[monitor_index]
+        self.mode = choose_mode(glfw.get_video_mode(self.monitor),
+                                glfw.get_video_modes(self.monitor), refresh_hz, fullscreen,
+                                force, monitor_index)
+        self.refresh_hz = refresh_hz
+        self.windowed_size = tuple(size)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        glfw.window_hint(glfw.DOUBLEBUFFER, True)
+        glfw.window_hint(glfw.RESIZABLE, False)
+        glfw.window_hint(glfw.REFRESH_RATE, round(refresh_hz))
+        if fullscreen:
+            self.handle = glfw.create_window(self.mode.size.width, self.mode.size.height,
+                                             title, self.monitor, None)
+        else:
+            self.handle = glfw.create_window(size[0], size[1], title, None, None)
+        if not self.handle:
+            raise ClapviewError("could not open an OpenGL 3.3 core window on this display")
+        self.fullscreen = fullscreen
+        glfw.make_context_current(self.handle)
+        glfw.swap_interval(1)
+
+    def _on_key(self, handle, key, scancode, action, mods):
+        if action == self.glfw.PRESS and key in KEY_NAMES:
+            self._events.append((time.perf_counter(), KEY_NAMES[key]))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        if self.handle:
+            self.glfw.destroy_window(self.handle)
+            self.handle = None
+        self.glfw.terminate()
+
+    @property
+    def framebuffer_size(self):
+        return tuple(self.glfw.get_framebuffer_size(self.handle))
+
+    @property
+    def should_close(self):
+        return bool(self.glfw.window_should_close(self.handle))
+
+    def swap(self):
+        self.glfw.swap_buffers(self.handle)
+
+    def poll(self):
+        """Key presses since the last poll, as (perf_counter time, key name)."""
+        self.glfw.poll_events()
+        events, self._events = self._events, []
+        return events
+
+    def set_title(self, title):
+        self.glfw.set_window_title(self.handle, title)
+
+    def toggle_fullscreen(self):
+        glfw = self.glfw
+        if self.fullscreen:
+            glfw.set_window_monitor(self.handle, None, 40, 40, *self.windowed_size, 0)
+        else:
+            glfw.set_window_monitor(self.handle, self.monitor, 0, 0, self.mode.size.width,
+                                    self.mode.size.height, round(self.refresh_hz))
+        self.fullscreen = not self.fullscreen
+        glfw.swap_interval(1)

@@ -1,0 +1,152 @@
+"""The player's timing rules with a fake clock: skip poses, never slow the motion."""
+
+import pytest
+
+from clapview.apps import pacing
+from clapview.errors import ClapviewError
+
+IFI = 1 / 75
+
+
+class FakeClock:
+    """A clock that moves when told, when slept on, and by `tick` at each reading (so a
+    spin loop on it ends)."""
+
+    def __init__(self, now=100.0, tick=0.0):
+        self.now = now
+        self.tick = tick
+        self.slept = []
+
+    def __call__(self):
+        self.now += self.tick
+        return self.now
+
+    def sleep(self, seconds):
+        self.slept.append(seconds)
+        self.now += seconds
+
+
+def vsync_run(frame_costs, ifi=IFI):
+    """Drive a Pacer the way a vsync'd player does; each frame costs a given time, and
+    its swap waits for the next refresh boundary after the frame is ready."""
+    clock = FakeClock()
+    pacer = pacing.Pacer(ifi, clock, clock.sleep, self_paced=False)
+    pacer.start(clock.now)
+    shown = []
+    for cost in frame_costs:
+        planned = pacer.next_refresh()
+        clock.now += cost
+        boundary = pacer.origin + ifi * (int((clock.now - pacer.origin) / ifi + 1e-9) + 1)
+        clock.now = boundary  # the swap returns at the vertical blank
+        refresh, missed = pacer.record_flip(clock.now)
+        shown.append((planned, refresh, missed))
+    return shown
+
+
+def test_frames_on_time_show_every_refresh_and_miss_none():
+    shown = vsync_run([0.005] * 10)
+    assert [s[1] for s in shown] == list(range(1, 11))
+    assert all(planned == refresh and missed == 0 for planned, refresh, missed in shown)
+
+
+def test_a_late_frame_skips_one_refresh_and_the_next_pose_catches_up():
+    shown = vsync_run([0.005, 0.018, 0.005, 0.005])
+    assert [s[1] for s in shown] == [1, 3, 4, 5]
+    assert [s[2] for s in shown] == [0, 1, 0, 0]
+    # the frame after the late one is planned for refresh 4: its pose is the grid's, so
+    # the motion did not slow down (a slowed motion would show refresh 3's pose there)
+    assert shown[2][0] == 4
+
+
+def test_a_stalled_frame_of_100_ms_skips_poses_and_counts_the_misses():
+    shown = vsync_run([0.005, 0.100, 0.005])
+    stalled = shown[1]
+    # 100 ms after refresh 1's flip: shown at refresh 9 (8 intervals), 7 refreshes missed
+    assert stalled[1] == 9 and stalled[2] == 7
+    assert shown[2][0] == 10 and shown[2][1] == 10 and shown[2][2] == 0
+
+
+def test_planning_after_a_stall_uses_the_clock_not_the_frame_count():
+    clock = FakeClock()
+    pacer = pacing.Pacer(IFI, clock, clock.sleep, self_paced=True)
+    pacer.start(clock.now)
+    clock.now += 0.1  # the program stalled before planning the next frame
+    assert pacer.next_refresh() == 8  # floor(0.1 / IFI) + 1: refreshes 1-7 are gone
+
+
+def test_self_pacing_sleeps_then_spins_to_the_refresh():
+    clock = FakeClock(tick=1e-5)
+    pacer = pacing.Pacer(IFI, clock, clock.sleep, self_paced=True)
+    pacer.start(clock.now)
+    refresh = pacer.next_refresh()
+    pacer.wait_for(refresh)
+    assert pacer.origin + IFI <= clock.now < pacer.origin + IFI + 2e-5  # spun to the edge
+    assert len(clock.slept) == 1
+    assert clock.slept[0] == pytest.approx(IFI - pacing.SPIN_MARGIN_S, abs=1e-4)
+    assert pacer.record_flip(clock.now) == (1, 0)
+
+
+def test_self_pacing_never_sleeps_past_the_refresh_it_waits_for():
+    clock = FakeClock(tick=1e-5)
+    pacer = pacing.Pacer(IFI, clock, clock.sleep, self_paced=True)
+    pacer.start(clock.now)
+    clock.now += 0.026  # 0.7 ms before refresh 2 is due: too close to sleep
+    refresh = pacer.next_refresh()
+    assert refresh == 2
+    pacer.wait_for(refresh)
+    assert clock.slept == []
+    assert clock.now >= pacer.origin + 2 * IFI
+
+
+def test_missed_refreshes_are_round_dt_over_ifi_minus_one():
+    clock = FakeClock()
+    pacer = pacing.Pacer(IFI, clock, clock.sleep, self_paced=False)
+    pacer.start(0.0)
+    assert pacer.record_flip(IFI * 1.4)[1] == 0
+    assert pacer.record_flip(IFI * 1.4 + IFI * 2.6)[1] == 2
+
+
+def test_refresh_check_finds_vsync_and_its_rate():
+    flips = [i / 75.2 for i in range(60)]
+    check = pacing.check_refresh(flips, 75)
+    assert check.vsync and check.ifi_s == pytest.approx(1 / 75.2)
+
+
+def test_refresh_check_without_vsync_paces_at_the_request():
+    flips = [i * 0.001 for i in range(60)]  # swaps that do not wait
+    check = pacing.check_refresh(flips, 75)
+    assert not check.vsync and check.ifi_s == pytest.approx(1 / 75)
+    assert "self-pacing" in check.describe()
+
+
+def test_refresh_far_from_the_request_is_refused_unless_forced():
+    flips = [i / 60 for i in range(60)]
+    with pytest.raises(ClapviewError, match="60.00 Hz"):
+        pacing.check_refresh(flips, 75)
+    assert pacing.check_refresh(flips, 75, force=True).vsync
+
+
+def test_unstable_refresh_is_refused():
+    flips, t = [], 0.0
+    for i in range(60):
+        t += IFI * (1.3 if i % 2 else 0.7)
+        flips.append(t)
+    with pytest.raises(ClapviewError, match="unstable"):
+        pacing.check_refresh(flips, 75)
+
+
+def test_stimulus_clock_pause_resume_and_restart():
+    clock = pacing.StimulusClock(IFI)
+    assert clock.time_at(75) == pytest.approx(1.0)
+    clock.toggle_pause(75)
+    assert clock.time_at(200) == pytest.approx(1.0)
+    clock.toggle_pause(150)  # resume: go on from 1.0 s at refresh 150
+    assert clock.time_at(150) == pytest.approx(1.0)
+    assert clock.time_at(225) == pytest.approx(2.0)
+    clock.restart(300)
+    assert clock.time_at(300) == 0.0 and clock.time_at(375) == pytest.approx(1.0)
+
+
+def test_interval_summary():
+    mean, sd, largest = pacing.interval_summary([0.0, 0.010, 0.030])
+    assert (mean, sd, largest) == pytest.approx((15.0, 5.0, 20.0))

@@ -1,0 +1,229 @@
+"""The live player in a real glfw window on a private Xvfb display, driven by real X input.
+
+This VM's host stalls every process now and then (a bare sleep-then-spin pacing loop
+misses refreshes here too: 11 stalls in 6 s once), so these tests pin exact bookkeeping
+and the skip-not-slow rule, and bound the late frames well below what a player too slow
+for 75 Hz would show; BENCHMARKS.md records the measured counts.
+"""
+
+import csv
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from clapview.apps import window as window_module
+from clapview.errors import ClapviewError
+
+IFI = 1 / 75
+
+
+def start(display, log, *args):
+    env = dict(os.environ, DISPLAY=display)
+    return subprocess.Popen([sys.executable, "-m", "clapview", "play", "--size", "480x384",
+                             "--frame-log", str(log), *args], env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def frames_of(log):
+    with open(log, newline="") as stream:
+        return list(csv.DictReader(stream))
+
+
+def events_of(log):
+    with open(Path(log).with_name(Path(log).stem + ".events.csv"), newline="") as stream:
+        return list(csv.DictReader(stream))
+
+
+def wait_for_frames(log, count, timeout=30):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if Path(log).exists() and len(frames_of(log)) >= count:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"the player logged fewer than {count} frames")
+
+
+def window_id(display):
+    if not shutil.which("xdotool"):
+        pytest.skip("xdotool is not installed (Debian: apt-get install xdotool)")
+    env = dict(os.environ, DISPLAY=display)
+    found = subprocess.run(["xdotool", "search", "--name", "^clapview"], env=env,
+                           capture_output=True, text=True).stdout.split()
+    assert found, "no clapview window on the display"
+    return found[0], env
+
+
+def press(display, *keys):
+    wid, env = window_id(display)
+    subprocess.run(["xdotool", "windowfocus", "--sync", wid], env=env, check=True)
+    for key in keys:
+        subprocess.run(["xdotool", "key", key], env=env, check=True)
+        time.sleep(0.3)
+
+
+def check_log(rows, first_key_frame=None):
+    """Every frame logged once, refreshes strictly increasing, gaps = missed + 1, and each
+    frame's pose the one of its refresh's time (a late frame skips, never slows)."""
+    assert [int(r["frame"]) for r in rows] == list(range(len(rows)))
+    refreshes = [int(r["refresh"]) for r in rows]
+    missed = [int(r["missed"]) for r in rows]
+    for previous, current, lost in zip(refreshes, refreshes[1:], missed[1:]):
+        assert current - previous - 1 == lost
+    # before any key: stimulus time t was planned for refresh t / IFI + origin
+    origin = int(rows[0]["refresh"]) - round(float(rows[0]["stimulus_time"]) / IFI)
+    for row in rows[:first_key_frame]:
+        planned = round(float(row["stimulus_time"]) / IFI) + origin
+        assert planned <= int(row["refresh"])  # never shown before its time
+        if row["missed"] == "0":
+            assert int(row["refresh"]) - planned <= 1  # on time: its own refresh's pose
+    return sum(missed)
+
+
+def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_path):
+    log = tmp_path / "frames.csv"
+    player = start(virtual_display, log, "--duration", "3")
+    out, err = player.communicate(timeout=60)
+    assert player.returncode == 0, err
+    assert "self-pacing at 75 Hz" in err and "frames " in out and "missed refreshes" in out
+    rows = frames_of(log)
+    missed = check_log(rows)
+    assert len(rows) + missed == int(rows[-1]["refresh"]) - int(rows[0]["refresh"]) + 1
+    assert int(rows[-1]["refresh"]) - int(rows[0]["refresh"]) + 1 == pytest.approx(225, abs=2)
+    intervals = sorted(float(b["flip_time"]) - float(a["flip_time"])
+                       for a, b in zip(rows, rows[1:]) if b["missed"] == "0")
+    assert intervals[len(intervals) // 2] == pytest.approx(IFI, abs=0.0002)
+    # a player too slow for 75 Hz is late on most frames; a host stall makes one frame
+    # late by several refreshes (seen here: 3 late frames, 26 refreshes, in 3 s)
+    late = sum(1 for r in rows if r["missed"] != "0")
+    assert late <= max(2, 0.05 * len(rows)), f"{late} late frames of {len(rows)} ({missed} missed)"
+    assert {r["pacing"] for r in rows} == {"self"}
+
+
+def test_keys_switch_on_a_following_frame_and_are_logged(virtual_display, tmp_path):
+    log = tmp_path / "frames.csv"
+    player = start(virtual_display, log, "--duration", "20")
+    wait_for_frames(log, 20)
+    press(virtual_display, "3", "Right", "Up", "q", "space", "space", "r", "h", "Escape")
+    out, err = player.communicate(timeout=30)
+    assert player.returncode == 0, err
+    events = events_of(log)
+    actions = [e["action"] for e in events]
+    assert actions == ["condition iii", "condition iv", "magnitude large", "quad on",
+                       "pause", "resume", "restart", "hud on", "quit"]
+    rows = frames_of(log)
+    switch = int(events[0]["effective_frame"])
+    check_log(rows, first_key_frame=switch)
+    by_frame = {int(r["frame"]): r for r in rows}
+    assert by_frame[switch - 1]["condition"] == "ii" and by_frame[switch]["condition"] == "iii"
+    quad = int(events[3]["effective_frame"])
+    assert by_frame[quad]["condition"] == "i,ii,iii,x" and by_frame[quad]["magnitude"] == "large"
+    paused = [r for r in rows if r["paused"] == "1"]
+    assert paused and len({r["stimulus_time"] for r in paused}) == 1
+    restart = int(events[6]["effective_frame"])
+    assert float(by_frame[restart]["stimulus_time"]) < 0.05
+    assert int(rows[-1]["frame"]) == int(events[-1]["effective_frame"]) - 1  # Esc: last frame
+
+
+def test_closing_the_window_ends_the_presentation_with_a_complete_log(virtual_display, tmp_path):
+    Xlib_display = pytest.importorskip("Xlib.display", reason="python-xlib (test extra)")
+    from Xlib import X
+    from Xlib.protocol import event
+
+    log = tmp_path / "frames.csv"
+    player = start(virtual_display, log, "--duration", "20")
+    wait_for_frames(log, 20)
+    wid, _ = window_id(virtual_display)
+    display = Xlib_display.Display(virtual_display)
+    window = display.create_resource_object("window", int(wid))
+    protocols = display.intern_atom("WM_PROTOCOLS")
+    delete = display.intern_atom("WM_DELETE_WINDOW")
+    window.send_event(event.ClientMessage(window=window, client_type=protocols,
+                                          data=(32, [delete, X.CurrentTime, 0, 0, 0])))
+    display.flush()
+    out, err = player.communicate(timeout=30)
+    display.close()
+    assert player.returncode == 0, err
+    rows = frames_of(log)
+    check_log(rows)
+    assert events_of(log) == []  # it was the window, not a key
+    assert f"frames {len(rows)}," in out
+
+
+def test_quad_from_the_start_and_blind_titles(virtual_display, tmp_path):
+    log = tmp_path / "frames.csv"
+    player = start(virtual_display, log, "--duration", "20", "--quad", "x,iii,ii,i", "--blind")
+    wait_for_frames(log, 10)
+    wid, env = window_id(virtual_display)
+    title = subprocess.run(["xdotool", "getwindowname", wid], env=env, capture_output=True,
+                           text=True).stdout.strip()
+    assert title == "clapview"  # blind: no label anywhere
+    press(virtual_display, "h", "Escape")
+    player.communicate(timeout=30)
+    assert frames_of(log)[0]["condition"] == "x,iii,ii,i"
+    assert [e["action"] for e in events_of(log)] == ["hud refused (blind)", "quit"]
+
+
+def clapview(*args, env):
+    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
+                          text=True, env=env, timeout=60)
+
+
+def test_no_display_names_the_ways_forward(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    result = clapview("play", "--frame-log", str(tmp_path / "f.csv"), env=env)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1
+    assert "clapview export" in result.stderr and "xvfb-run" in result.stderr
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--monitor", "3"], "monitor 3 does not exist"),
+    (["--condition", "xi"], "unknown condition"),
+    (["--quad", "i,ii"], "four"),
+    (["--refresh", "0"], "--refresh"),
+    (["--duration", "-1"], "--duration"),
+])
+def test_bad_input_is_one_line_and_nothing_is_presented(virtual_display, tmp_path, args, words):
+    log = tmp_path / "f.csv"
+    result = clapview("play", "--frame-log", str(log), *args,
+                      env=dict(os.environ, DISPLAY=virtual_display))
+    assert result.returncode == 2 and words in result.stderr, result.stderr
+    assert result.stderr.count("\n") == 1
+    assert not log.exists() or len(frames_of(log)) == 0
+
+
+def test_an_unwritable_or_existing_frame_log_is_refused(virtual_display, tmp_path):
+    env = dict(os.environ, DISPLAY=virtual_display)
+    result = clapview("play", "--frame-log", "/nonexistent/dir/f.csv", env=env)
+    assert result.returncode == 2 and "cannot write the frame log" in result.stderr
+    existing = tmp_path / "old.csv"
+    existing.write_text("yesterday's log\n")
+    result = clapview("play", "--frame-log", str(existing), env=env)
+    assert result.returncode == 2 and "never overwritten" in result.stderr
+    assert existing.read_text() == "yesterday's log\n"
+
+
+class Mode:
+    """A stand-in for glfw's vidmode tuple."""
+
+    def __init__(self, width, height, rate):
+        self.size = type("Size", (), {"width": width, "height": height})()
+        self.refresh_rate = rate
+
+
+def test_mode_choice_for_a_requested_refresh():
+    at60, at75, at75_small = Mode(1920, 1080, 60), Mode(1920, 1080, 75), Mode(1280, 1024, 75)
+    modes = [at60, at75, at75_small]
+    assert window_module.choose_mode(at75, modes, 75, False, False) is at75
+    assert window_module.choose_mode(at60, modes, 75, True, False) is at75  # largest at 75
+    with pytest.raises(ClapviewError, match="a window cannot"):
+        window_module.choose_mode(at60, modes, 75, False, False)
+    with pytest.raises(ClapviewError, match="cannot refresh at 85 Hz .*60 Hz, 75 Hz"):
+        window_module.choose_mode(at60, modes, 85, True, False)
+    assert window_module.choose_mode(at60, modes, 85, True, True) is at60  # forced
+    unknown = Mode(1280, 1024, 0)  # Xvfb reports no rate: judged by measured flips
+    assert window_module.choose_mode(unknown, [unknown], 75, True, False) is unknown
