@@ -147,7 +147,7 @@ def cmd_snapshot(args):
         raise ClapviewError("snapshot needs --condition ID (or --quad ID,ID,ID,ID)")
     views = _views(args)
     time_s = offscreen.frame_time(views, args.frame, args.time, args.fps)
-    offscreen.snapshot(views, time_s, _size(args.size), args.out)
+    offscreen.snapshot(views, time_s, _size(args.size), args.out, args.backend)
 
 
 def cmd_export(args):
@@ -159,6 +159,21 @@ def cmd_export(args):
                               args.fps, args.png_dir, progress=not args.quiet,
                               samples=args.samples)
     print(f"{args.out}: {frames} frames at {args.fps:g} fps")
+
+
+def cmd_reference(args):
+    from clapview.apps import offscreen
+    from clapview.model import schedule
+
+    if args.jobs is not None and args.jobs < 1:
+        raise ClapviewError(f"--jobs must be at least 1, got {args.jobs}")
+    views = _views(args)
+    total = schedule.frame_count(views[0].duration_s, args.fps)
+    first, last = args.frames
+    frames = range(first, total if last is None else last)
+    rendered, skipped = offscreen.reference(views, frames, args.out, _size(args.size),
+                                            args.fps, args.jobs, progress=not args.quiet)
+    print(f"{args.out}: {rendered} frames traced, {skipped} already there")
 
 
 def cmd_bench(args):
@@ -244,7 +259,8 @@ def build_parser():
     when.add_argument("--time", type=float, help="time in seconds")
     p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
     p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT (default 1280x1024)")
-    p.add_argument("--backend", choices=("gl",), default="gl", help="renderer (default gl)")
+    p.add_argument("--backend", choices=("gl", "povray"), default="gl",
+                   help="gl (default) or povray (the ray-traced reference)")
     p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
     p.add_argument("--out", required=True, help="PNG path")
     p.set_defaults(run=cmd_snapshot)
@@ -263,6 +279,17 @@ def build_parser():
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="MP4 path")
     p.set_defaults(run=cmd_export)
+
+    p = commands.add_parser("reference", help="POV-Ray reference frames, in parallel")
+    _add_stimulus_options(p)
+    p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
+    p.add_argument("--frames", type=_frame_range, required=True, help="A:B, frames A to B-1")
+    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
+    p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT (default 1280x1024)")
+    p.add_argument("--jobs", type=int, help="parallel povray processes (default: all cores)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, help="folder for frame_NNNNNN.png")
+    p.set_defaults(run=cmd_reference)
 
     p = commands.add_parser("bench", help="renderer frame-time benchmark")
     p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT (default 1280x1024)")

@@ -205,6 +205,19 @@ def piece_boxes(scene, width, height, margin_px=2):
     return np.concatenate([low, high], axis=1).astype(int)
 
 
+def view_layout(count, width, height):
+    """Views of a frame as (x, y, w, h) with a top-left origin: the whole frame, or four
+    in 2x2 reading order (top-left, top-right, bottom-left, bottom-right)."""
+    if count == 1:
+        return [(0, 0, width, height)]
+    if count != 4:
+        raise ValueError(f"a frame holds 1 view or 4 (2x2), not {count}")
+    left, top = width // 2, height // 2
+    right, bottom = width - left, height - top
+    return [(0, 0, left, top), (left, 0, right, top), (0, top, left, bottom),
+            (left, top, right, bottom)]
+
+
 def enclosing_box(boxes, width, height):
     """The union of pixel boxes, clipped to a width x height view; None when empty."""
     x0, y0 = max(boxes[:, 0].min(), 0), max(boxes[:, 1].min(), 0)

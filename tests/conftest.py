@@ -62,3 +62,12 @@ def virtual_display():
     yield f":{number}"
     server.terminate()
     server.wait(timeout=10)
+
+
+@pytest.fixture(scope="session")
+def povray_installed():
+    """POV-Ray 3.7 on PATH, or a skip saying how to install it."""
+    import shutil
+
+    if not shutil.which("povray"):
+        pytest.skip("povray is not on PATH (Debian: apt-get install povray)")

@@ -211,3 +211,24 @@ def test_golden_images(gl_context, name):
         Image.fromarray((np.minimum(difference * 16, 255)).astype(np.uint8)).save(
             FAILURES / f"{name}.diff.png")
     assert outliers <= OUTLIER_FRACTION, f"{outliers:.2%} of pixels differ from {path.name}"
+
+
+def test_the_hud_overlay_draws_text_over_the_frame(gl_context):
+    from clapview.apps.player import hud_image
+    from clapview.render.overlay import Overlay
+
+    renderer = gl.GLRenderer(gl_context, (320, 256))
+    renderer.render(figure_scenes())
+    before = renderer.read_rgb().copy()
+    text = hud_image(["condition ii medium", "time 1.0 s"])
+    assert text.shape[2] == 4 and (text[..., :3] == 255).any()  # white glyph pixels
+    overlay = Overlay(gl_context)
+    overlay.set_image(text)
+    overlay.draw(renderer.frame, renderer.size, 12, 12)
+    after = renderer.read_rgb()
+    height, width = text.shape[:2]
+    inside = after[12:12 + height, 12:12 + width]
+    assert (inside != before[12:12 + height, 12:12 + width]).any()
+    assert (inside.min(axis=2) > 200).any()  # text is drawn, light on the dark box
+    assert np.array_equal(after[12 + height + 2:], before[12 + height + 2:])  # only there
+    assert gl_context.error == "GL_NO_ERROR"

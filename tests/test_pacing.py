@@ -98,12 +98,22 @@ def test_self_pacing_never_sleeps_past_the_refresh_it_waits_for():
     assert clock.now >= pacer.origin + 2 * IFI
 
 
-def test_missed_refreshes_are_round_dt_over_ifi_minus_one():
+def test_missed_refreshes_are_round_dt_over_ifi_minus_one_on_the_grid():
     clock = FakeClock()
     pacer = pacing.Pacer(IFI, clock, clock.sleep, self_paced=False)
     pacer.start(0.0)
-    assert pacer.record_flip(IFI * 1.4)[1] == 0
-    assert pacer.record_flip(IFI * 1.4 + IFI * 2.6)[1] == 2
+    assert pacer.record_flip(IFI * 1.0001) == (1, 0)
+    assert pacer.record_flip(IFI * 3.9999) == (4, 2)  # round(dt / IFI) - 1 = 2
+
+
+def test_late_flips_between_refreshes_do_not_lose_missed_refreshes():
+    clock = FakeClock()
+    pacer = pacing.Pacer(IFI, clock, clock.sleep, self_paced=True)
+    pacer.start(0.0)
+    # every frame 1.2 refreshes after the last: per-interval rounding would say 0 missed
+    results = [pacer.record_flip(IFI * 1.2 * k) for k in range(1, 11)]
+    assert results[-1][0] == 12  # 12 refreshes have passed on the grid
+    assert sum(missed for _, missed in results) == 2  # 12 refreshes, 10 frames
 
 
 def test_refresh_check_finds_vsync_and_its_rate():

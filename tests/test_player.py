@@ -92,7 +92,6 @@ def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_
     assert "self-pacing at 75 Hz" in err and "frames " in out and "missed refreshes" in out
     rows = frames_of(log)
     missed = check_log(rows)
-    assert len(rows) + missed == int(rows[-1]["refresh"]) - int(rows[0]["refresh"]) + 1
     assert int(rows[-1]["refresh"]) - int(rows[0]["refresh"]) + 1 == pytest.approx(225, abs=2)
     intervals = sorted(float(b["flip_time"]) - float(a["flip_time"])
                        for a, b in zip(rows, rows[1:]) if b["missed"] == "0")

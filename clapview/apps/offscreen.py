@@ -82,11 +82,73 @@ def frame_time(views, frame=None, time_s=None, fps=DEFAULT_FPS):
     return float(time_s)
 
 
-def snapshot(views, time_s, size, out):
-    """Render one frame and write it as a PNG (atomically)."""
-    renderer = open_renderer(size)
-    renderer.render(scenes_at(views, time_s))
-    stimuli.write_atomic(out, png_bytes(renderer.read_rgb()))
+def povray_frame(scenes, size, threads=None):
+    """One frame ray-traced by POV-Ray: a single view, or four traced at quadrant size
+    and placed in 2x2 reading order, as the GL renderer lays them out."""
+    import io
+
+    from PIL import Image
+
+    from clapview.render import povray
+    from clapview.scene import view_layout
+
+    frame = Image.new("RGB", size)
+    for scene, (x, y, w, h) in zip(scenes, view_layout(len(scenes), *size)):
+        png = povray.render_png(scene, w, h, threads=threads)
+        frame.paste(Image.open(io.BytesIO(png)).convert("RGB"), (x, y))
+    return np.asarray(frame)
+
+
+def snapshot(views, time_s, size, out, backend="gl"):
+    """Render one frame with the GL renderer or POV-Ray; write it as a PNG (atomically)."""
+    if backend == "povray":
+        rgb = povray_frame(scenes_at(views, time_s), size)
+    else:
+        renderer = open_renderer(size)
+        renderer.render(scenes_at(views, time_s))
+        rgb = renderer.read_rgb()
+    stimuli.write_atomic(out, png_bytes(rgb))
+
+
+def reference(views, frames, out_dir, size=DEFAULT_SIZE, fps=DEFAULT_FPS, jobs=None,
+              progress=True):
+    """Ray-trace frames with POV-Ray into out_dir/frame_NNNNNN.png, in parallel.
+
+    A frame whose PNG exists is finished (each is written whole, then renamed into
+    place), so an interrupted batch resumes where it stopped. Returns (rendered, skipped).
+    """
+    from concurrent.futures import ThreadPoolExecutor, as_completed
+
+    from tqdm import tqdm
+
+    from clapview.render import povray
+
+    povray.povray_executable()  # a missing povray is refused before anything starts
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ClapviewError(f"cannot create {out_dir}: {error.strerror}") from None
+    if not os.access(out_dir, os.W_OK):
+        raise ClapviewError(f"cannot write into {out_dir}")
+    todo = [k for k in frames if not (out_dir / f"frame_{k:06d}.png").exists()]
+    jobs = jobs or os.cpu_count() or 1
+
+    def render(k):
+        rgb = povray_frame(scenes_at(views, k / fps), size, threads=1)
+        stimuli.write_atomic(out_dir / f"frame_{k:06d}.png", png_bytes(rgb))
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(render, k) for k in todo]
+        try:
+            for future in tqdm(as_completed(futures), total=len(futures), unit="frame",
+                               disable=not progress, file=sys.stderr, desc=out_dir.name):
+                future.result()
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+    return len(todo), len(frames) - len(todo)
 
 
 def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_dir=None,

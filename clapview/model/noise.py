@@ -6,9 +6,11 @@ noise generation"). SPEC section 3 fixes the length, the white noise and the sca
 """
 
 import numpy as np
-from scipy import signal, stats
 
 from clapview.errors import ClapviewError
+
+# scipy.signal and scipy.stats take ~0.75 s to import, and only the spectral fits need
+# them: they are imported there, so that presenting stimuli starts fast.
 
 FILTER_LENGTH = 535  # N of eq. 8: the sum runs over l = 0..N
 CLAP_COUNT = 535  # 535 claps x 0.28 s = 149.8 s
@@ -47,6 +49,8 @@ def noise_series(beta, seed, n=CLAP_COUNT, length=FILTER_LENGTH):
 
 def periodogram_bins(series):
     """Relative frequencies f >= 0.01 and the periodogram P(f) there (DC excluded)."""
+    from scipy import signal
+
     frequencies, power = signal.periodogram(series, fs=1.0, detrend=False)
     keep = frequencies >= FIT_MIN_FREQUENCY
     return frequencies[keep], power[keep]
@@ -54,6 +58,8 @@ def periodogram_bins(series):
 
 def fit_beta_literal(series):
     """The paper's estimate: minus the least-squares slope of log P against log f."""
+    from scipy import stats
+
     frequencies, power = periodogram_bins(series)
     return -stats.linregress(np.log(frequencies), np.log(power)).slope
 
@@ -64,12 +70,16 @@ def fit_beta_exact(series):
     Kasdin's discrete process has power spectrum proportional to |2 sin(pi f)|^-beta, so
     this estimate has expectation beta, where the literal one has about 0.871 beta.
     """
+    from scipy import stats
+
     frequencies, power = periodogram_bins(series)
     return -stats.linregress(np.log(2 * np.sin(np.pi * frequencies)), np.log(power)).slope
 
 
 def expected_literal_fit(beta, n=CLAP_COUNT):
     """What fit_beta_literal averages to: the literal fit of the exact spectrum's shape."""
+    from scipy import stats
+
     frequencies = np.fft.rfftfreq(n)
     frequencies = frequencies[frequencies >= FIT_MIN_FREQUENCY]
     log_spectrum = -beta * np.log(2 * np.sin(np.pi * frequencies))

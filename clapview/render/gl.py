@@ -16,7 +16,7 @@ import numpy as np
 
 from clapview.errors import ClapviewError
 from clapview.scene import (crop_matrix, enclosing_box, piece_boxes, pixels_per_unit,
-                            to_right_handed)
+                            to_right_handed, view_layout)
 
 DEFAULT_SAMPLES = 4
 BOX_STEP = 64  # the multisampled target grows in steps of this many pixels
@@ -284,15 +284,11 @@ class GLRenderer:
 
     def view_rects(self, count):
         """Viewports (x, y, w, h; GL's lower-left origin) for 1 view or 4 in reading order."""
-        width, height = self.size
-        if count == 1:
-            return [(0, 0, width, height)]
-        if count != 4:
-            raise ClapviewError(f"a frame holds 1 view or 4 (2x2), not {count}")
-        left, top = width // 2, height // 2
-        right, bottom = width - left, height - top
-        return [(0, bottom, left, top), (left, bottom, right, top),
-                (0, 0, left, bottom), (left, 0, right, bottom)]
+        try:
+            layout = view_layout(count, *self.size)
+        except ValueError as error:
+            raise ClapviewError(str(error)) from None
+        return [(x, self.size[1] - y - h, w, h) for x, y, w, h in layout]
 
     def _instance_rows(self, scene):
         """Per-instance rows for the capsule and slab meshes, in the right-handed frame."""
