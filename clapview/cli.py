@@ -204,6 +204,43 @@ def cmd_play(args):
     player.play(options)
 
 
+def cmd_experiment_run(args):
+    from clapview.apps import experiment
+
+    options = experiment.SessionOptions(
+        protocol=args.protocol, participant=args.participant, database=args.data,
+        simulate=args.simulate, speed=args.speed, lang=args.lang,
+        force_new_session=args.force_new_session, seed=args.seed, size=_size(args.size),
+        fullscreen=args.fullscreen, monitor=args.monitor, refresh_hz=args.refresh,
+        force=args.force)
+    if not args.participant.strip():
+        raise ClapviewError("--participant must not be empty")
+    answers = experiment.run(options)
+    print(f"{args.participant}: session complete, {answers} answers in {args.data}")
+
+
+def cmd_experiment_export(args):
+    import csv
+
+    from clapview.experiment.storage import Database
+    from pathlib import Path
+
+    if not Path(args.db).exists():
+        raise ClapviewError(f"no database at {args.db}")
+    db = Database(args.db)
+    try:
+        rows = db.tidy_rows()
+    finally:
+        db.close()
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["participant", "experiment", "magnitude", "condition", "phase", "item",
+                     "score"])
+    writer.writerows(rows)
+    _write_output(args.out, buffer.getvalue().encode())
+    print(f"{args.out}: {len(rows)} rows", file=sys.stderr)
+
+
 def build_parser():
     parser = _Parser(prog="clapview", description=(
         "Hand-clapping animation with 1/f^beta fluctuation (Yamada, Sato, Asoh): "
@@ -298,6 +335,31 @@ def build_parser():
     p.add_argument("--samples", type=int, default=4, help="MSAA samples (0: none; default 4)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(run=cmd_bench)
+
+    experiment = commands.add_parser("experiment", help="run the rating experiments")
+    actions = experiment.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    p = actions.add_parser("run", help="run or resume one participant's session")
+    p.add_argument("protocol", help="exp1, exp2, or a protocol TOML file")
+    p.add_argument("--participant", required=True, help="participant id")
+    p.add_argument("--data", required=True, help="the SQLite database (made if missing)")
+    p.add_argument("--simulate", type=int, metavar="SEED",
+                   help="a simulated participant answers from this seed (marked simulated)")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="presentations shortened this many times (with --simulate)")
+    p.add_argument("--lang", default="ja", help="sheet labels: ja (as in the paper) or en")
+    p.add_argument("--seed", type=int, help="order seed (default: drawn and recorded)")
+    p.add_argument("--force-new-session", action="store_true",
+                   help="a new session for a participant who already finished")
+    p.add_argument("--size", default="1280x1024", help="window size WIDTHxHEIGHT")
+    p.add_argument("--fullscreen", action="store_true")
+    p.add_argument("--monitor", type=int, default=0)
+    p.add_argument("--refresh", type=float, default=75.0)
+    p.add_argument("--force", action="store_true", help="present even where the refresh is off")
+    p.set_defaults(run=cmd_experiment_run)
+    p = actions.add_parser("export", help="the tidy ratings table as CSV")
+    p.add_argument("db", help="a clapview database")
+    p.add_argument("--out", required=True, help="CSV path")
+    p.set_defaults(run=cmd_experiment_export)
 
     p = commands.add_parser("plot", help="the paper's figures 3-5 as PNG")
     p.add_argument("kind", choices=("waveform", "series", "spectrum"))

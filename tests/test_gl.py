@@ -232,3 +232,17 @@ def test_the_hud_overlay_draws_text_over_the_frame(gl_context):
     assert (inside.min(axis=2) > 200).any()  # text is drawn, light on the dark box
     assert np.array_equal(after[12 + height + 2:], before[12 + height + 2:])  # only there
     assert gl_context.error == "GL_NO_ERROR"
+
+
+def test_fxaa_is_the_fallback_and_touches_only_edges(gl_context):
+    scenes = figure_scenes()
+    renderer = gl.GLRenderer(gl_context, (320, 256), antialias="fxaa")
+    assert renderer.antialias == "fxaa" and renderer.samples == 0
+    renderer.render(scenes)
+    soft = renderer.read_rgb().copy()
+    sharp = render(gl_context, scenes, (320, 256), samples=0)
+    differ = np.any(soft != sharp, axis=2)
+    assert 0 < differ.mean() < 0.05
+    assert gl_context.error == "GL_NO_ERROR"
+    with pytest.raises(ClapviewError, match="anti-aliasing"):
+        gl.GLRenderer(gl_context, (32, 32), antialias="ssaa")

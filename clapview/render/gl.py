@@ -20,6 +20,7 @@ from clapview.scene import (crop_matrix, enclosing_box, piece_boxes, pixels_per_
 
 DEFAULT_SAMPLES = 4
 BOX_STEP = 64  # the multisampled target grows in steps of this many pixels
+ANTIALIAS_MODES = ("msaa", "fxaa", "none")
 RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
 # Tessellation follows each primitive's size on screen: on llvmpipe a multisampled
 # triangle costs more than its pixels, so no primitive gets more triangles than its
@@ -204,22 +205,30 @@ class GLRenderer:
     MAX_CAPSULES = 64
     MAX_SLABS = 16
 
-    def __init__(self, ctx, size, samples=DEFAULT_SAMPLES, frame=None):
+    def __init__(self, ctx, size, samples=DEFAULT_SAMPLES, frame=None, antialias="msaa"):
         """`frame`: the framebuffer to draw into (a window's `ctx.screen`); by default an
-        offscreen RGBA8 renderbuffer of `size`, for snapshots, export and tests."""
+        offscreen RGBA8 renderbuffer of `size`, for snapshots, export and tests.
+        `antialias`: "msaa" (`samples` per pixel; FXAA where the driver has none), "fxaa"
+        (a post-pass on the figure's tiles), or "none"."""
         self.ctx = ctx
+        if antialias not in ANTIALIAS_MODES:
+            raise ClapviewError(f"anti-aliasing is one of {', '.join(ANTIALIAS_MODES)}, "
+                                f"not {antialias!r}")
         if samples < 0:
             raise ClapviewError(f"MSAA samples must be 0 (off) or more, got {samples}")
-        self.samples = min(samples, ctx.max_samples)
-        if self.samples < 2:
-            self.samples = 0  # no multisampling (asked, or the driver has none): draw directly
+        self.samples = min(samples, ctx.max_samples) if antialias == "msaa" else 0
+        if antialias == "msaa" and self.samples < 2:
+            # asked for no samples, or the driver has none: the cheap post-pass instead
+            antialias, self.samples = ("fxaa" if samples else "none"), 0
+        self.antialias = antialias
         self.renderer_name = ctx.info["GL_RENDERER"]
         lit = _shader("lit.frag")
         self.capsule_program = ctx.program(vertex_shader=_shader("capsule.vert"),
                                            fragment_shader=lit)
         self.slab_program = ctx.program(vertex_shader=_shader("slab.vert"), fragment_shader=lit)
-        self.resolve_program = ctx.program(vertex_shader=_shader("resolve.vert"),
-                                           fragment_shader=_shader("resolve.frag"))
+        self.resolve_program = ctx.program(
+            vertex_shader=_shader("resolve.vert"),
+            fragment_shader=_shader("fxaa.frag" if antialias == "fxaa" else "resolve.frag"))
         self.capsule_meshes = {
             n: _InstancedMesh(ctx, self.capsule_program, capsule_template(n), "2f 1f",
                               ("template_uv", "template_cap"), "4f 4f 3f/i",
@@ -231,7 +240,7 @@ class GLRenderer:
                               ("centre", "axis0", "axis1", "axis2", "half_extent",
                                "corner_radius", "colour"), 19, self.MAX_SLABS)
             for n in SLAB_STEPS}
-        self._multisampled = []  # per view: (framebuffer, colour texture, depth)
+        self._box_targets = []  # per view: (framebuffer, colour texture, depth)
         self.frame = self.resolve_vertices = self.resolve_vao = None
         self.resize(size, frame)
 
@@ -252,23 +261,25 @@ class GLRenderer:
         self._owns_frame = frame is None
         self.frame = frame if frame is not None else self.ctx.framebuffer(
             color_attachments=[self.ctx.renderbuffer(self.size, 4)],
-            depth_attachment=None if self.samples else self.ctx.depth_renderbuffer(self.size),
+            depth_attachment=(self.ctx.depth_renderbuffer(self.size)
+                              if self.antialias == "none" else None),
         )
         most_tiles = (self.size[0] // RESOLVE_TILE + 2) * (self.size[1] // RESOLVE_TILE + 2) * 4
         self.resolve_vertices = self.ctx.buffer(reserve=most_tiles * 6 * 2 * 4, dynamic=True)
         self.resolve_vao = self.ctx.vertex_array(
             self.resolve_program, [(self.resolve_vertices, "2f", "position")])
 
-    def _multisampled_target(self, index, box_size):
-        """View `index`'s multisampled target, at least box_size, grown in 64-pixel steps
-        and reused, so the figure box changing from frame to frame rarely reallocates.
+    def _box_target(self, index, box_size):
+        """View `index`'s figure-box target (multisampled for MSAA), at least box_size,
+        grown in 64-pixel steps and reused, so the box changing from frame to frame
+        rarely reallocates.
 
         Every view draws at the origin of a target of its own: moving the viewport by a
         whole number of pixels still changes llvmpipe's sub-pixel rounding, and a quadrant
         must match the single view of its condition exactly."""
-        while len(self._multisampled) <= index:
-            self._multisampled.append(None)
-        current = self._multisampled[index]
+        while len(self._box_targets) <= index:
+            self._box_targets.append(None)
+        current = self._box_targets[index]
         held = current[0].size if current else (0, 0)
         if box_size[0] > held[0] or box_size[1] > held[1]:
             grown = tuple(max(c, -(-b // BOX_STEP) * BOX_STEP) for c, b in zip(held, box_size))
@@ -276,11 +287,14 @@ class GLRenderer:
                 for resource in current:
                     resource.release()
             colour = self.ctx.texture(grown, 4, samples=self.samples)
+            if not self.samples:  # FXAA samples between texels, and never wraps around
+                colour.filter = (moderngl.LINEAR, moderngl.LINEAR)
+                colour.repeat_x = colour.repeat_y = False
             depth = self.ctx.depth_renderbuffer(grown, samples=self.samples)
-            self._multisampled[index] = (
+            self._box_targets[index] = (
                 self.ctx.framebuffer(color_attachments=[colour], depth_attachment=depth),
                 colour, depth)
-        return self._multisampled[index][:2]
+        return self._box_targets[index][:2]
 
     def view_rects(self, count):
         """Viewports (x, y, w, h; GL's lower-left origin) for 1 view or 4 in reading order."""
@@ -361,13 +375,13 @@ class GLRenderer:
                                    covered_tiles(pieces, (x, y, w, h), box)))
         if not views:
             return self.frame
-        if not self.samples:
+        if self.antialias == "none":
             for view in views:
                 self.frame.viewport = (*view.origin, *view.box_size)
                 self._draw_figure(view.scene, view.view_projection, view.view_size)
             self.frame.viewport = (0, 0, *self.size)
             return self.frame
-        targets = [self._multisampled_target(i, view.box_size) for i, view in enumerate(views)]
+        targets = [self._box_target(i, view.box_size) for i, view in enumerate(views)]
         for view, (target, _) in zip(views, targets):
             target.use()
             target.scissor = None
@@ -379,7 +393,8 @@ class GLRenderer:
         return self.frame
 
     def _resolve(self, views, colours):
-        """Average each covered tile's samples into the frame, one draw per view."""
+        """Each covered tile of each box into the frame, one draw per view: its samples
+        averaged (MSAA), or its edges blended (FXAA)."""
         rects = np.concatenate([view.tiles for view in views]).astype("f4")
         ndc = rects / np.tile(np.array(self.size, dtype="f4"), 2) * 2 - 1
         x0, y0, x1, y1 = ndc.T
@@ -388,11 +403,15 @@ class GLRenderer:
         self.frame.use()
         self.frame.viewport = (0, 0, *self.size)
         self.ctx.enable_only(moderngl.NOTHING)
-        self.resolve_program["colour_samples"].value = 0
-        self.resolve_program["samples"].value = self.samples
+        program = self.resolve_program
+        program["colour_image" if self.antialias == "fxaa" else "colour_samples"].value = 0
+        if self.samples:
+            program["samples"].value = self.samples
         first = 0
         for view, colour in zip(views, colours):
             colour.use(0)
+            if self.antialias == "fxaa":
+                program["texel_size"].value = (1 / colour.size[0], 1 / colour.size[1])
             self.resolve_program["sample_offset"].value = (-view.origin[0], -view.origin[1])
             self.resolve_vao.render(moderngl.TRIANGLES, vertices=6 * len(view.tiles),
                                     first=first)
@@ -404,7 +423,7 @@ class GLRenderer:
         time. Leaves the frame holding `scene`."""
         self.render([scene] * 4)
         capsules, slabs = self._instance_rows(scene)
-        target = self._multisampled_target(0, (64, 64))[0] if self.samples else self.frame
+        target = self.frame if self.antialias == "none" else self._box_target(0, (64, 64))[0]
         target.use()
         target.viewport = (0, 0, 64, 64)
         self._set_uniforms(scene, scene.camera.view_projection(1.0))

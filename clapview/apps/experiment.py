@@ -1,0 +1,466 @@
+"""A rating session in one window (SPEC section 9): instructions, then per animation the
+presentation and the rating sheet, then (experiment 2) the 2x2 revision phase.
+
+Every answer is committed to the database the moment it is given; a session started
+again with the same participant goes on at the first unfinished step, and a presentation
+cut short is shown again in full (the cut one is marked interrupted). The sheet is Dear
+ImGui (imgui-bundle) over the same glfw window and GL context as the renderer.
+"""
+
+import json
+import os
+import random
+import shutil
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from clapview import stimuli
+from clapview.apps import pacing
+from clapview.apps.player import _measure
+from clapview.errors import ClapviewError
+from clapview.experiment import protocol as protocols
+from clapview.experiment import sheet
+from clapview.experiment.storage import REVISION_TRIAL, Database
+from clapview.scene import StimulusScenes
+
+JAPANESE_FONT_PACKAGE = "fonts-ipafont-gothic"
+
+
+def japanese_font():
+    """A Japanese TrueType font file, found through fontconfig."""
+    if shutil.which("fc-list"):
+        found = subprocess.run(["fc-list", ":lang=ja", "file"], capture_output=True,
+                               text=True).stdout.split("\n")
+        files = sorted(line.split(":")[0].strip() for line in found if line.strip())
+        preferred = [f for f in files if f.endswith("ipag.ttf")]
+        if preferred or files:
+            return (preferred or files)[0]
+    raise ClapviewError("no Japanese font found: install one (Debian: apt-get install "
+                        f"{JAPANESE_FONT_PACKAGE}), or use --lang en")
+
+
+@dataclass
+class SessionOptions:
+    protocol: str
+    participant: str
+    database: str
+    simulate: int | None = None
+    speed: float = 1.0
+    lang: str = "ja"
+    force_new_session: bool = False
+    seed: int | None = None
+    size: tuple = (1280, 1024)
+    fullscreen: bool = False
+    monitor: int = 0
+    refresh_hz: float = 75.0
+    force: bool = False
+
+
+class SimulatedParticipant:
+    """Seeded answers, one every few frames, through the same path as a real participant's.
+
+    Scores and answering order depend only on (seed, trial, item), so a resumed simulated
+    session gives the same answers and skips those already stored."""
+
+    def __init__(self, seed):
+        self.seed = seed
+        self.wait = 0
+
+    def score(self, trial, item, phase="single"):
+        return random.Random(f"{self.seed}:{trial}:{item}:{phase}").choice(sheet.SCORES)
+
+    def order(self, trial):
+        items = list(sheet.ITEM_NUMBERS)
+        random.Random(f"{self.seed}:{trial}:order").shuffle(items)
+        return items
+
+    def revisions(self):
+        """(trial, item, new score) for a few items of the four sheets."""
+        rng = random.Random(f"{self.seed}:revisions")
+        return [(rng.randrange(4), rng.choice(sheet.ITEM_NUMBERS), rng.choice(sheet.SCORES))
+                for _ in range(6)]
+
+    def ready(self):
+        """True every third frame: answers come at a pace a window can show."""
+        self.wait = (self.wait + 1) % 3
+        return self.wait == 0
+
+
+class SheetUI:
+    """The rating sheet and the other screens, drawn with Dear ImGui."""
+
+    def __init__(self, window, lang):
+        from imgui_bundle import imgui
+        from imgui_bundle.python_backends.glfw_backend import GlfwRenderer
+
+        self.imgui = imgui
+        self.lang = lang
+        self.text = sheet.TEXT[lang]
+        imgui.create_context()
+        io = imgui.get_io()
+        io.set_ini_filename("")
+        # the sheet reads its keys itself; ImGui's keyboard navigation would let Enter
+        # tick whichever point had focus
+        io.config_flags &= ~imgui.ConfigFlags_.nav_enable_keyboard.value
+        font_file = japanese_font() if lang == "ja" else None
+        if font_file:
+            self.font = io.fonts.add_font_from_file_ttf(font_file, 24.0)
+        else:
+            self.font = None
+        imgui.get_style().font_scale_main = 1.0 if font_file else 1.6
+        self.renderer = GlfwRenderer(window.handle)
+        self.window = window
+        self.row = 0
+        # Where each point and the Next button are on screen, written to this JSON file
+        # when the layout changes: lets tests aim real mouse clicks (X events) at them.
+        self.layout_file = os.environ.get("CLAPVIEW_LAYOUT_FILE")
+        self._layout, self._written_layout = {}, None
+
+    def _place(self, name):
+        if self.layout_file:
+            low, high = self.imgui.get_item_rect_min(), self.imgui.get_item_rect_max()
+            self._layout[name] = [(low.x + high.x) / 2, (low.y + high.y) / 2]
+
+    def _write_layout(self):
+        if self.layout_file and self._layout != self._written_layout:
+            Path(self.layout_file).write_text(json.dumps(self._layout))
+            self._written_layout = dict(self._layout)
+
+    def frame(self, draw):
+        """One GUI frame over what the GL renderer drew; returns what `draw` returns."""
+        imgui = self.imgui
+        self.window.glfw.poll_events()
+        self.renderer.process_inputs()
+        imgui.new_frame()
+        if self.font:
+            imgui.push_font(self.font, 24.0)
+        result = draw()
+        if self.font:
+            imgui.pop_font()
+        imgui.render()
+        self.renderer.render(imgui.get_draw_data())
+        return result
+
+    def _full_window(self, name, size=None, position=None):
+        imgui = self.imgui
+        width, height = self.window.framebuffer_size
+        imgui.set_next_window_pos(imgui.ImVec2(*(position or (0, 0))))
+        imgui.set_next_window_size(imgui.ImVec2(*(size or (width, height))))
+        flags = (imgui.WindowFlags_.no_decoration | imgui.WindowFlags_.no_move
+                 | imgui.WindowFlags_.no_saved_settings)
+        imgui.begin(name, None, flags)
+
+    def message(self, text, button):
+        """A screen of text and one button (or Enter); True when pressed."""
+        imgui = self.imgui
+        self._full_window("message")
+        imgui.dummy(imgui.ImVec2(0, 80))
+        imgui.text_wrapped(text)
+        imgui.dummy(imgui.ImVec2(0, 40))
+        pressed = imgui.button(button) or imgui.is_key_pressed(imgui.Key.enter)
+        imgui.end()
+        return pressed
+
+    def rating_sheet(self, answers, title=None, allow_next=True, size=None, position=None):
+        """Draw the 19 rows; returns (item, score) given this frame or "next" or None.
+
+        Mouse: click a point. Keyboard: up/down choose the row, 1-5 or left/right choose
+        the point (1 is the left adjective, +2), Enter goes on once every row is answered.
+        """
+        imgui = self.imgui
+        self._full_window("sheet", size, position)
+        given = None
+        if title:
+            imgui.text(title)
+        if imgui.is_key_pressed(imgui.Key.down_arrow):
+            self.row = min(self.row + 1, len(sheet.ITEMS) - 1)
+        if imgui.is_key_pressed(imgui.Key.up_arrow):
+            self.row = max(self.row - 1, 0)
+        for number_key, score in zip((imgui.Key._1, imgui.Key._2, imgui.Key._3,
+                                      imgui.Key._4, imgui.Key._5), sheet.SCORES):
+            if imgui.is_key_pressed(number_key):
+                given = (self.row + 1, score)
+        current = answers.get(self.row + 1)
+        for key, step in ((imgui.Key.left_arrow, -1), (imgui.Key.right_arrow, 1)):
+            if imgui.is_key_pressed(key):
+                position_now = sheet.SCORES.index(current) if current is not None else 2
+                moved = min(max(position_now + step, 0), len(sheet.SCORES) - 1)
+                given = (self.row + 1, sheet.SCORES[moved])
+        if imgui.begin_table("items", 7, imgui.TableFlags_.row_bg):
+            imgui.table_setup_column("##left", imgui.TableColumnFlags_.width_stretch)
+            for score in sheet.SCORES:
+                imgui.table_setup_column(f"{score:+d}" if score else "0",
+                                         imgui.TableColumnFlags_.width_fixed)
+            imgui.table_setup_column("##right", imgui.TableColumnFlags_.width_stretch)
+            imgui.table_headers_row()
+            for item in sheet.ITEM_NUMBERS:
+                left, right = sheet.labels(item, self.lang)
+                imgui.table_next_row()
+                if item - 1 == self.row:
+                    imgui.table_set_bg_color(imgui.TableBgTarget_.row_bg1,
+                                             imgui.get_color_u32(imgui.Col_.header_hovered))
+                imgui.table_next_column()
+                imgui.text(left)
+                for score in sheet.SCORES:
+                    imgui.table_next_column()
+                    if imgui.radio_button(f"##{item}:{score}", answers.get(item) == score):
+                        given = (item, score)
+                        self.row = item - 1
+                    self._place(f"{item}:{score}")
+                imgui.table_next_column()
+                imgui.text(right)
+            imgui.end_table()
+        complete = all(item in answers for item in sheet.ITEM_NUMBERS)
+        if allow_next:
+            if not complete:
+                imgui.text_disabled(self.text["unanswered"])
+            imgui.begin_disabled(not complete)
+            if (imgui.button(self.text["next"]) or imgui.is_key_pressed(imgui.Key.enter)) \
+                    and complete and given is None:
+                given = "next"
+            self._place("next")
+            imgui.end_disabled()
+        imgui.end()
+        self._write_layout()
+        return given
+
+    def close(self):
+        self.renderer.shutdown()
+        self.imgui.destroy_context()
+
+
+def open_session(db, proto, options):
+    """The session to run: the participant's unfinished one, or a new one."""
+    existing = db.sessions_of(options.participant, proto.name)
+    unfinished = [sid for sid, finished in existing if finished is None]
+    if unfinished:
+        return unfinished[-1]
+    if existing and not options.force_new_session:
+        raise ClapviewError(f"participant {options.participant!r} already finished {proto.name} "
+                            "in this database; use --force-new-session for another session")
+    seed = options.seed if options.seed is not None else random.SystemRandom().randrange(2**31)
+    return db.new_session(options.participant, proto, seed, protocols.plan(proto, seed),
+                          options.simulate is not None)
+
+
+def run(options):
+    """Run (or resume) one session; returns the number of answers stored in it."""
+    from clapview.apps.window import Window
+    from clapview.render import gl
+
+    if options.speed <= 0:
+        raise ClapviewError(f"--speed must be positive, got {options.speed:g}")
+    if options.lang not in sheet.TEXT:
+        raise ClapviewError(f"--lang is ja or en, not {options.lang!r}")
+    proto = protocols.load(options.protocol)
+    if options.lang == "ja":
+        japanese_font()  # a missing font is refused before anything opens
+    db = Database(options.database)
+    try:
+        session_id = open_session(db, proto, options)
+        info = db.session(session_id)
+        views = {(t.magnitude, t.condition): StimulusScenes(stimuli.schedule_for(t.condition,
+                                                                               t.magnitude))
+                 for t in info["plan"].trials}
+        title = "clapview" if proto.blind else f"clapview - {proto.name} {options.participant}"
+        with Window(title, options.size, options.fullscreen, options.monitor,
+                    options.refresh_hz, options.force) as window:
+            ctx = gl.create_context(window=True)
+            renderer = gl.GLRenderer(ctx, window.framebuffer_size, frame=ctx.screen)
+            ui = SheetUI(window, options.lang)
+            try:
+                session = _Session(db, session_id, info, proto, options, window, ctx,
+                                   renderer, ui, views)
+                session.run()
+            finally:
+                ui.close()
+        return db.connection.execute("SELECT COUNT(*) FROM answers WHERE session_id = ?",
+                                     (session_id,)).fetchone()[0]
+    finally:
+        db.close()
+
+
+class _Session:
+    def __init__(self, db, session_id, info, proto, options, window, ctx, renderer, ui, views):
+        self.db, self.id, self.info, self.proto = db, session_id, info, proto
+        self.options, self.window, self.ctx, self.renderer, self.ui = (
+            options, window, ctx, renderer, ui)
+        self.views = views
+        self.participant = (SimulatedParticipant(options.simulate)
+                            if options.simulate is not None else None)
+        self.background = next(iter(views.values())).at([0.0])[0].background
+
+    def closed(self):
+        if self.window.should_close:
+            raise ClapviewError("the window was closed: the session is saved and resumes "
+                                "with the same command")
+
+    def blank(self):
+        self.renderer.frame.use()
+        self.renderer.frame.viewport = (0, 0, *self.renderer.size)
+        self.renderer.frame.clear(*self.background, 1.0)
+
+    def gui_frame(self, draw, scenes=None):
+        self.closed()
+        if self.window.framebuffer_size != self.renderer.size:
+            self.renderer.resize(self.window.framebuffer_size, self.ctx.screen)
+        if scenes:
+            self.renderer.render(scenes)
+        else:
+            self.blank()
+        result = self.ui.frame(draw)
+        self.window.swap()
+        return result
+
+    def run(self):
+        plan = self.info["plan"]
+        self.renderer.warm_up(next(iter(self.views.values())).at([0.0])[0])
+        self.check, _ = _measure(self.window, self.renderer, self.background, self.options)
+        fresh = not any(self.db.presented(self.id, t.index) for t in plan.trials)
+        if fresh:
+            self.instructions()
+        for trial in plan.trials:
+            if self.db.sheet_completed(self.id, trial.index, "single"):
+                continue
+            if not self.db.presented(self.id, trial.index):
+                self.present(trial)
+            self.rate(trial)
+        if plan.quad and not self.db.sheet_completed(self.id, REVISION_TRIAL, "revised"):
+            self.revise(plan)
+        self.db.finish_session(self.id)
+        self.goodbye()
+
+    def instructions(self):
+        frames = 0
+        while True:
+            frames += 1
+            pressed = self.gui_frame(lambda: self.ui.message(self.ui.text["instructions"],
+                                                             self.ui.text["start"]))
+            if pressed or (self.participant and frames > 5):
+                return
+
+    def goodbye(self):
+        end = time.monotonic() + (0.1 if self.participant else 1.5)
+        while time.monotonic() < end:
+            self.gui_frame(lambda: self.ui.message(self.ui.text["done"], "OK"))
+
+    def present(self, trial):
+        """The animation for presentation_s / speed, on the refresh grid as in `play`."""
+        view = self.views[(trial.magnitude, trial.condition)]
+        presentation = self.db.start_presentation(self.id, trial.index)
+        frames, missed, flips = self._animate(lambda t: [view.at([t])[0]],
+                                              self.proto.presentation_s / self.options.speed)
+        sd = pacing.interval_summary(flips)[1]
+        self.db.finish_presentation(presentation, frames, missed, sd)
+
+    def _animate(self, scenes_at, duration_s, draw_gui=None):
+        """Frames until duration_s (or until draw_gui returns True); (frames, missed, flips)."""
+        ifi = self.check.ifi_s
+        pacer = pacing.Pacer(ifi, time.perf_counter, time.sleep, not self.check.vsync)
+        pacer.start(time.perf_counter())
+        clock = pacing.StimulusClock(ifi)
+        clock.restart(1)
+        end = None if duration_s is None else round(duration_s / ifi)
+        frames, missed, flips = 0, 0, []
+        while True:
+            self.closed()
+            refresh = pacer.next_refresh()
+            if end is not None and refresh > end:
+                return frames, missed, flips
+            if self.window.framebuffer_size != self.renderer.size:
+                self.renderer.resize(self.window.framebuffer_size, self.ctx.screen)
+            self.renderer.render(scenes_at(clock.time_at(refresh)))
+            if draw_gui:
+                done = self.ui.frame(draw_gui)
+            else:
+                self.window.glfw.poll_events()
+                done = False
+            if pacer.self_paced:
+                pacer.wait_for(refresh)
+            self.window.swap()
+            self.ctx.finish()
+            flip = time.perf_counter()
+            _, lost = pacer.record_flip(flip)
+            frames, missed = frames + 1, missed + lost
+            flips.append(flip)
+            if done:
+                return frames, missed, flips
+
+    def rate(self, trial):
+        answers = self.db.answers(self.id, trial.index, "single")
+        self.ui.row = 0
+        todo = ([i for i in self.participant.order(trial.index) if i not in answers]
+                if self.participant else None)
+        while True:
+            given = self.gui_frame(lambda: self.ui.rating_sheet(answers))
+            if self.participant and self.participant.ready():
+                given = (todo.pop(0), None) if todo else "next"
+                if given != "next":
+                    given = (given[0], self.participant.score(trial.index, given[0]))
+            if given == "next":
+                self.db.complete_sheet(self.id, trial.index, "single")
+                return
+            if given:
+                item, score = given
+                if answers.get(item) != score:
+                    self.db.answer(self.id, trial.index, "single", item, score)
+                    answers[item] = score
+
+    def revise(self, plan):
+        """All four animations in 2x2 while any sheet may be opened and changed; the
+        participant finishes when they like."""
+        trials = {t.condition: t for t in plan.trials}
+        quadrant_trials = [trials[c] for c in plan.quad]
+        views = [self.views[(t.magnitude, t.condition)] for t in quadrant_trials]
+        first = {t.index: self.db.answers(self.id, t.index, "single") for t in quadrant_trials}
+        revised = {t.index: {**first[t.index], **self.db.answers(self.id, t.index, "revised")}
+                   for t in quadrant_trials}
+        state = {"open": None}
+        todo = list(self.participant.revisions()) if self.participant else None
+        presentation = self.db.start_presentation(self.id, REVISION_TRIAL)
+        labels = [f"{self.ui.text['sheet']} {n}" for n in ("1", "2", "3", "4")]
+
+        def draw():
+            imgui = self.ui.imgui
+            width, height = self.window.framebuffer_size
+            if state["open"] is None:
+                self.ui._full_window("revise", (width, 90), (0, height - 90))
+                imgui.text(self.ui.text["revise"])
+                for i, label in enumerate(labels):
+                    if imgui.button(label):
+                        state["open"] = i
+                    imgui.same_line()
+                finished = imgui.button(self.ui.text["finish"])
+                imgui.end()
+                return "finish" if finished else None
+            trial = quadrant_trials[state["open"]]
+            given = self.ui.rating_sheet(revised[trial.index], labels[state["open"]],
+                                         allow_next=True, size=(width // 2, height),
+                                         position=(width // 2 if state["open"] % 2 == 0 else 0, 0))
+            if given == "next":
+                state["open"] = None
+            elif given:
+                self._revise_answer(trial.index, revised, *given)
+            return None
+
+        frames, missed, flips = 0, 0, []
+        while True:  # a real participant ends it with Finish; a simulated one, when done
+            duration = 1.0 / self.options.speed if self.participant else None
+            more_frames, more_missed, more_flips = self._animate(
+                lambda t: [v.at([t])[0] for v in views], duration, draw_gui=draw)
+            frames, missed, flips = frames + more_frames, missed + more_missed, flips + more_flips
+            if not self.participant or not todo:
+                break
+            quadrant, item, score = todo.pop(0)
+            state["open"] = quadrant
+            self._revise_answer(quadrant_trials[quadrant].index, revised, item, score)
+        self.db.finish_presentation(presentation, frames, missed,
+                                    pacing.interval_summary(flips)[1])
+        self.db.complete_sheet(self.id, REVISION_TRIAL, "revised")
+
+    def _revise_answer(self, trial, revised, item, score):
+        if revised[trial].get(item) != score:
+            self.db.answer(self.id, trial, "revised", item, score)
+            revised[trial][item] = score

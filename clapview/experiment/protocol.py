@@ -1,0 +1,134 @@
+"""Experiment protocols: TOML files, `exp1` and `exp2` built in (SPEC sections 5 and 9), and
+the per-participant plan (order and quadrant positions) drawn from a recorded seed."""
+
+import random
+import re
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from clapview.errors import ClapviewError
+from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
+
+BUILT_IN = ("exp1", "exp2")
+FIELDS = {
+    "name": str, "experiment": int, "presentation_s": (int, float), "blind": bool,
+    "order": str, "magnitudes": list, "conditions": list, "revision": bool,
+}
+
+
+@dataclass(frozen=True)
+class Protocol:
+    name: str
+    experiment: int
+    presentation_s: float
+    blind: bool
+    order: str  # "random" or "paper"
+    magnitudes: tuple
+    conditions: tuple
+    revision: bool  # experiment 2's final 2x2 phase with revisable sheets
+    source: str  # the TOML text, stored with every session
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One animation then its sheet."""
+
+    index: int
+    magnitude: str
+    condition: str
+
+
+@dataclass(frozen=True)
+class Plan:
+    trials: tuple
+    quad: tuple  # the revision phase's four conditions in reading order (or ())
+
+    def to_json(self):
+        return {"trials": [[t.magnitude, t.condition] for t in self.trials],
+                "quad": list(self.quad)}
+
+    @classmethod
+    def from_json(cls, data):
+        trials = tuple(Trial(i, m, c) for i, (m, c) in enumerate(data["trials"]))
+        return cls(trials, tuple(data["quad"]))
+
+
+def _line_of(text, key):
+    match = re.search(rf"^\s*{re.escape(key)}\s*=", text, flags=re.MULTILINE)
+    return text.count("\n", 0, match.start()) + 1 if match else None
+
+
+def parse(text, origin="protocol"):
+    """A Protocol from TOML text; every problem names the line and what is wrong."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ClapviewError(f"{origin}: {error}") from None
+
+    def fail(key, problem):
+        line = _line_of(text, key)
+        where = f"{origin} line {line}" if line else origin
+        raise ClapviewError(f"{where}: {problem}")
+
+    for key in data:
+        if key not in FIELDS:
+            fail(key, f"unknown field {key!r} (fields: {', '.join(FIELDS)})")
+    for key, kind in FIELDS.items():
+        if key not in data:
+            raise ClapviewError(f"{origin}: the field {key!r} is missing")
+        if not isinstance(data[key], kind) or isinstance(data[key], bool) != (kind is bool):
+            fail(key, f"{key} has the wrong type ({type(data[key]).__name__})")
+    if data["presentation_s"] <= 0:
+        fail("presentation_s", "presentation_s must be positive seconds")
+    if data["order"] not in ("random", "paper"):
+        fail("order", f"order is \"random\" or \"paper\", not {data['order']!r}")
+    for magnitude in data["magnitudes"]:
+        if magnitude not in MAGNITUDES:
+            fail("magnitudes", f"unknown magnitude {magnitude!r} (use {', '.join(MAGNITUDES)})")
+    for condition in data["conditions"]:
+        if condition not in CONDITION_IDS:
+            fail("conditions", f"unknown condition {condition!r} (use {', '.join(CONDITION_IDS)})")
+    if not data["conditions"] or not data["magnitudes"]:
+        fail("conditions", "a protocol needs at least one condition and one magnitude")
+    if len(set(data["conditions"])) != len(data["conditions"]):
+        fail("conditions", "a condition is listed twice")
+    if data["revision"] and (len(data["conditions"]) != 4 or len(data["magnitudes"]) != 1):
+        fail("revision", "the 2x2 revision phase needs exactly four conditions at one magnitude")
+    return Protocol(data["name"], data["experiment"], float(data["presentation_s"]),
+                    data["blind"], data["order"], tuple(data["magnitudes"]),
+                    tuple(data["conditions"]), data["revision"], text)
+
+
+def load(name_or_path):
+    """A built-in protocol by name (exp1, exp2) or a TOML file."""
+    if name_or_path in BUILT_IN:
+        text = (resources.files("clapview") / "protocols" / f"{name_or_path}.toml").read_text()
+        return parse(text, name_or_path)
+    path = Path(name_or_path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ClapviewError(f"no protocol {name_or_path!r}: name a built-in one "
+                            f"({', '.join(BUILT_IN)}) or a TOML file") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ClapviewError(f"cannot read the protocol {path}: {error}") from None
+    return parse(text, str(path))
+
+
+def plan(protocol, seed):
+    """The participant's order: magnitude blocks in the protocol's order, the conditions
+    shuffled within each block from `seed` (or in table order for order = "paper"); the
+    revision phase's quadrant positions shuffled from the same seed."""
+    rng = random.Random(seed)
+    trials = []
+    for magnitude in protocol.magnitudes:
+        block = list(protocol.conditions)
+        if protocol.order == "random":
+            rng.shuffle(block)
+        trials += [Trial(len(trials) + i, magnitude, c) for i, c in enumerate(block)]
+    quad = list(protocol.conditions) if protocol.revision else []
+    if protocol.order == "random":
+        rng.shuffle(quad)
+    return Plan(tuple(trials), tuple(quad))

@@ -1,0 +1,61 @@
+"""The rating sheet of the paper's figure 6 (SPEC section 6): 19 adjective pairs, 5 points,
+the left adjective +2 and the right -2. Scores are stored as on the sheet, never re-keyed."""
+
+ITEMS = (
+    # (left, +2), (right, -2), English
+    ("飽きのくる", "飽きのこない", "tiresome", "not tiresome"),
+    ("アクティブな", "アクティブでない", "active", "inactive"),
+    ("生き生きしていない", "生き生きした", "not lively", "lively"),
+    ("印象的でない", "印象的な", "unimpressive", "impressive"),
+    ("違和感のない", "違和感のある", "not odd", "odd"),
+    ("おもしろい", "つまらない", "interesting", "dull"),
+    ("おもちゃっぽい", "本物っぽい", "toy-like", "real"),
+    ("重々しい", "軽やかな", "heavy", "light"),
+    ("機械的な", "機械的でない", "mechanical", "not mechanical"),
+    ("元気一杯な", "元気がない", "energetic", "listless"),
+    ("心地わるい", "心地よい", "unpleasant", "pleasant"),
+    ("不自然な", "自然な", "unnatural", "natural"),
+    ("親しみやすい", "親しみにくい", "approachable", "unapproachable"),
+    ("好きでない", "好きな", "disliked", "liked"),
+    ("単調な", "複雑な", "monotonous", "complex"),
+    ("滑らかな", "滑らかでない", "smooth", "not smooth"),
+    ("人間らしくない", "人間らしい", "not human-like", "human-like"),
+    ("メリハリのある", "メリハリのない", "crisp", "flat"),
+    ("ありふれた", "めずらしい", "ordinary", "unusual"),
+)
+ITEM_NUMBERS = tuple(range(1, len(ITEMS) + 1))
+SCORES = (2, 1, 0, -1, -2)  # left to right on the sheet
+
+
+def labels(item, lang="ja"):
+    """(left, right) adjectives of item 1..19 in Japanese (as in the paper) or English."""
+    left_ja, right_ja, left_en, right_en = ITEMS[item - 1]
+    return (left_ja, right_ja) if lang == "ja" else (left_en, right_en)
+
+
+TEXT = {
+    "ja": {
+        "instructions": ("これから拍手をするCGアニメーションを見ていただきます。"
+                         "各アニメーションの後に評価票が表示されます。"
+                         "それぞれの形容詞の組について、当てはまる位置を選んでください。"),
+        "start": "始める",
+        "next": "次へ",
+        "unanswered": "すべての項目に答えてください",
+        "revise": "4つのアニメーションを見ながら、評価を修正できます。",
+        "finish": "終了",
+        "sheet": "評価票",
+        "done": "ご協力ありがとうございました。",
+    },
+    "en": {
+        "instructions": ("You will see animations of a figure clapping its hands. After each "
+                         "one a rating sheet appears: for each pair of adjectives, choose the "
+                         "point that fits."),
+        "start": "Start",
+        "next": "Next",
+        "unanswered": "Please answer every row",
+        "revise": "You may revise your ratings while watching the four animations.",
+        "finish": "Finish",
+        "sheet": "Sheet",
+        "done": "Thank you for taking part.",
+    },
+}

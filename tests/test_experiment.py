@@ -1,0 +1,311 @@
+"""The experiment runner end to end in real windows on Xvfb, with real storage."""
+
+import csv
+import json
+import os
+import random
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from clapview.apps.experiment import SimulatedParticipant
+from clapview.errors import ClapviewError
+from clapview.experiment import protocol, sheet
+from clapview.experiment.storage import REVISION_TRIAL, Database
+
+pytestmark = pytest.mark.usefixtures("virtual_display")
+
+
+@pytest.fixture
+def env(virtual_display):
+    return dict(os.environ, DISPLAY=virtual_display)
+
+
+def command(*args):
+    return [sys.executable, "-m", "clapview", "experiment", *args]
+
+
+def run(env, *args, timeout=300):
+    return subprocess.run(command(*args), env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def answers_of(db_path):
+    with sqlite3.connect(f"file:{db_path}?mode=ro", uri=True) as db:
+        return db.execute("SELECT id, session_id, trial, phase, item, score FROM answers "
+                          "ORDER BY id").fetchall()
+
+
+def integrity(db_path):
+    with sqlite3.connect(db_path) as db:
+        return db.execute("PRAGMA integrity_check").fetchone()[0]
+
+
+def expected_answers(seed, plan):
+    """What the simulated participant of `seed` answers: single sheets and revisions."""
+    participant = SimulatedParticipant(seed)
+    single = {(t.index, item): participant.score(t.index, item)
+              for t in plan.trials for item in sheet.ITEM_NUMBERS}
+    revised = {}
+    if plan.quad:
+        trial_of = {t.condition: t.index for t in plan.trials}
+        for quadrant, item, score in participant.revisions():
+            revised[(trial_of[plan.quad[quadrant]], item)] = score
+    return single, revised
+
+
+def check_session(db_path, seed, session_id=1):
+    db = Database(db_path)
+    info = db.session(session_id)
+    db.close()
+    single, revised = expected_answers(seed, info["plan"])
+    rows = [r for r in answers_of(db_path) if r[1] == session_id]
+    given_single = [(r[2], r[4]) for r in rows if r[3] == "single"]
+    assert len(given_single) == len(set(given_single)) == len(single)  # none twice
+    assert {(r[2], r[4]): r[5] for r in rows if r[3] == "single"} == single
+    if info["plan"].quad:
+        latest = {}
+        for r in rows:
+            if r[3] == "revised":
+                latest[(r[2], r[4])] = r[5]
+        assert set(latest) <= set(revised)  # nothing revised that the participant did not
+        for key, score in revised.items():
+            assert latest.get(key, single[key]) == score
+    return info
+
+
+def test_a_simulated_experiment_2_completes(env, tmp_path):
+    db = tmp_path / "e2.db"
+    result = run(env, "run", "exp2", "--participant", "p1", "--data", str(db),
+                 "--simulate", "3", "--speed", "100", "--seed", "42", "--lang", "en")
+    assert result.returncode == 0, result.stderr
+    info = check_session(db, 3)
+    assert info["simulated"] and info["finished"] and info["seed"] == 42
+    assert info["plan"] == protocol.plan(protocol.load("exp2"), 42)
+    out = tmp_path / "e2.csv"
+    assert run(env, "export", str(db), "--out", str(out)).returncode == 0
+    rows = list(csv.DictReader(open(out)))
+    assert len(rows) == 4 * 19 + 4 * 19
+    assert {r["phase"] for r in rows} == {"single", "revised"}
+    assert set(rows[0]) == {"participant", "experiment", "magnitude", "condition", "phase",
+                            "item", "score"}
+
+
+def test_a_simulated_experiment_1_completes_fast(env, tmp_path):
+    db = tmp_path / "e1.db"
+    result = run(env, "run", "exp1", "--participant", "p1", "--data", str(db),
+                 "--simulate", "5", "--speed", "1000", "--lang", "en")
+    assert result.returncode == 0, result.stderr
+    assert "570 answers" in result.stdout
+    check_session(db, 5)
+    again = run(env, "run", "exp1", "--participant", "p1", "--data", str(db),
+                "--simulate", "5", "--speed", "1000", "--lang", "en")
+    assert again.returncode == 2 and "--force-new-session" in again.stderr
+    with sqlite3.connect(db) as connection:
+        presentations = connection.execute(
+            "SELECT COUNT(*), SUM(interrupted), MIN(frames) FROM presentations").fetchone()
+    assert presentations[0] == 30 and presentations[1] == 0 and presentations[2] > 0
+
+
+def state_of(db_path):
+    """What the session is doing now, read from the database."""
+    if not Path(db_path).exists():
+        return None
+    try:
+        with sqlite3.connect(f"file:{db_path}?mode=ro", uri=True, timeout=5) as db:
+            open_presentation = db.execute(
+                "SELECT trial FROM presentations WHERE finished_at IS NULL "
+                "AND interrupted = 0").fetchone()
+            half_done = db.execute(
+                "SELECT COUNT(*) FROM answers a WHERE phase = 'single' AND NOT EXISTS "
+                "(SELECT 1 FROM sheets s WHERE s.session_id = a.session_id AND "
+                "s.trial = a.trial AND s.phase = 'single')").fetchone()[0]
+    except sqlite3.OperationalError:
+        return None
+    if open_presentation is not None:
+        return "revision" if open_presentation[0] == REVISION_TRIAL else "presentation"
+    return "sheet" if 0 < half_done < 19 else "between"
+
+
+def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_path):
+    db = tmp_path / "kill.db"
+    args = command("run", "exp2", "--participant", "k", "--data", str(db), "--simulate", "9",
+                   "--speed", "30", "--lang", "en")
+    targets = ["presentation", "sheet", "presentation", "sheet", "revision", "sheet"]
+    rng = random.Random(1)
+    before, kills = [], []
+    for target in targets + [None] * 3:
+        player = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 60
+        while player.poll() is None and time.monotonic() < deadline:
+            if target and state_of(db) == target:
+                time.sleep(rng.uniform(0.0, 0.15))
+                player.kill()
+                kills.append(target)
+                break
+            time.sleep(0.02)
+        player.wait(timeout=60)
+        assert integrity(db) == "ok"
+        now = answers_of(db)
+        assert now[:len(before)] == before  # nothing lost, nothing changed
+        before = now
+        if player.returncode == 0:
+            break
+    assert player.returncode == 0, player.stderr.read()
+    assert {"presentation", "sheet"} <= set(kills)
+    check_session(db, 9)
+    with sqlite3.connect(db) as connection:
+        interrupted = connection.execute(
+            "SELECT COUNT(*) FROM presentations WHERE interrupted = 1").fetchone()[0]
+        finished = connection.execute(
+            "SELECT trial, COUNT(*) FROM presentations WHERE finished_at IS NOT NULL "
+            "GROUP BY trial").fetchall()
+    assert interrupted >= kills.count("presentation")
+    assert all(count == 1 for _, count in finished) and len(finished) == 5  # 4 + revision
+
+
+def test_two_sessions_write_one_database_at_once(env, tmp_path):
+    db = tmp_path / "shared.db"
+    runs = [subprocess.Popen(command("run", "exp2", "--participant", name, "--data", str(db),
+                                     "--simulate", str(seed), "--speed", "100", "--lang", "en"),
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            for name, seed in (("a", 21), ("b", 22))]
+    for process in runs:
+        _, err = process.communicate(timeout=300)
+        assert process.returncode == 0, err
+    assert integrity(db) == "ok"
+    database = Database(db)
+    ids = {database.session(i)["participant"]: i for i in (1, 2)}
+    database.close()
+    check_session(db, 21, ids["a"])
+    check_session(db, 22, ids["b"])
+
+
+def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path):
+    import shutil
+
+    if not shutil.which("xdotool"):
+        pytest.skip("xdotool is not installed (Debian: apt-get install xdotool)")
+    quick = tmp_path / "quick.toml"
+    quick.write_text('name = "quick"\nexperiment = 1\npresentation_s = 0.5\nblind = true\n'
+                     'order = "paper"\nmagnitudes = ["medium"]\nconditions = ["ii"]\n'
+                     'revision = false\n')
+    db, layout = tmp_path / "q.db", tmp_path / "layout.json"
+    process = subprocess.Popen(command("run", str(quick), "--participant", "human",
+                                       "--data", str(db), "--size", "1000x800"),
+                               env=dict(env, CLAPVIEW_LAYOUT_FILE=str(layout)),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def xdotool(*args):
+        subprocess.run(["xdotool", *args], env=env, check=True)
+
+    deadline = time.monotonic() + 30
+    while not Path(db).exists() or state_of(db) is None:
+        assert time.monotonic() < deadline and process.poll() is None
+        time.sleep(0.1)
+    time.sleep(1.5)
+    window = subprocess.run(["xdotool", "search", "--name", "^clapview"], env=env,
+                            capture_output=True, text=True).stdout.split()[0]
+    xdotool("windowfocus", "--sync", window)
+    xdotool("key", "Return")  # instructions -> presentation
+    while not layout.exists():
+        assert time.monotonic() < deadline + 30 and process.poll() is None
+        time.sleep(0.1)
+    time.sleep(0.3)
+    places = json.loads(layout.read_text())
+    # row 1 by mouse: click the -1 point; rows 2-19 by keyboard: Down, then a digit
+    x, y = places["1:-1"]
+    xdotool("mousemove", "--window", window, str(int(x)), str(int(y)))
+    xdotool("click", "1")
+    time.sleep(0.2)
+    keys = []
+    for item in range(2, 20):
+        keys += ["Down", str(1 + (item % 5))]  # digit k: the k-th point from the left
+    for key in keys:
+        xdotool("key", key)
+        time.sleep(0.05)
+    time.sleep(0.3)
+    xdotool("key", "Return")  # next: the session ends
+    out, err = process.communicate(timeout=30)
+    assert process.returncode == 0, err
+    stored = {(r[2], r[4]): r[5] for r in answers_of(db)}
+    assert stored[(0, 1)] == -1
+    for item in range(2, 20):
+        assert stored[(0, item)] == sheet.SCORES[item % 5]
+
+
+def test_bad_protocols_name_the_line_and_problem(env, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\nexperiment = 1\npresentation_s = 90\nblind = true\n'
+                   'order = "random"\nmagnitudes = ["medium"]\nconditions = ["i", "xi"]\n'
+                   'revision = false\n')
+    result = run(env, "run", str(bad), "--participant", "p", "--data", str(tmp_path / "a.db"))
+    assert result.returncode == 2 and "line 7" in result.stderr and "'xi'" in result.stderr
+    bad.write_text('name = "bad"\nexperiment = = 1\nblind = true\n')
+    result = run(env, "run", str(bad), "--participant", "p", "--data", str(tmp_path / "a.db"))
+    assert result.returncode == 2 and "line 2" in result.stderr
+    result = run(env, "run", "exp9", "--participant", "p", "--data", str(tmp_path / "a.db"))
+    assert result.returncode == 2 and "no protocol" in result.stderr
+    assert not (tmp_path / "a.db").exists()
+
+
+def test_foreign_databases_are_refused_untouched(env, tmp_path):
+    other = tmp_path / "other.db"
+    with sqlite3.connect(other) as db:
+        db.execute("CREATE TABLE notes (text)")
+        db.execute("INSERT INTO notes VALUES ('keep me')")
+    data = other.read_bytes()
+    result = run(env, "run", "exp2", "--participant", "p", "--data", str(other),
+                 "--simulate", "1", "--lang", "en")
+    assert result.returncode == 2 and "not a clapview database" in result.stderr
+    assert other.read_bytes() == data
+    text = tmp_path / "notes.txt"
+    text.write_text("not a database at all\n")
+    result = run(env, "export", str(text), "--out", str(tmp_path / "x.csv"))
+    assert result.returncode == 2 and "not a clapview database" in result.stderr
+    assert text.read_text() == "not a database at all\n"
+
+
+def test_a_read_only_database_is_refused(env, tmp_path):
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    db = folder / "r.db"
+    assert run(env, "run", "exp2", "--participant", "p", "--data", str(db), "--simulate", "1",
+               "--speed", "500", "--lang", "en").returncode == 0
+    snapshot = answers_of(db)
+    readonly = subprocess.run(["chattr", "+i", str(db), str(folder)], capture_output=True)
+    if readonly.returncode != 0:
+        pytest.skip(f"cannot make a file read-only here: {readonly.stderr.decode().strip()}")
+    try:
+        result = run(env, "run", "exp2", "--participant", "q", "--data", str(db),
+                     "--simulate", "2", "--speed", "500", "--lang", "en")
+    finally:
+        subprocess.run(["chattr", "-i", str(db), str(folder)])
+    assert result.returncode == 2 and "cannot write the database" in result.stderr
+    assert answers_of(db) == snapshot
+
+
+def test_a_missing_japanese_font_is_named(env, tmp_path):
+    no_fonts = dict(env, PATH=os.path.dirname(sys.executable))  # no fc-list, no fonts
+    result = run(no_fonts, "run", "exp2", "--participant", "p", "--data",
+                 str(tmp_path / "f.db"), "--simulate", "1")
+    assert result.returncode == 2 and "fonts-ipafont-gothic" in result.stderr
+    assert result.stderr.count("\n") == 1 and not (tmp_path / "f.db").exists()
+
+
+def test_protocol_plan_is_seeded_and_paper_order_is_fixed():
+    exp1 = protocol.load("exp1")
+    assert protocol.plan(exp1, 5) == protocol.plan(exp1, 5)
+    assert protocol.plan(exp1, 5) != protocol.plan(exp1, 6)
+    trials = protocol.plan(exp1, 5).trials
+    assert [t.magnitude for t in trials] == ["small"] * 10 + ["medium"] * 10 + ["large"] * 10
+    assert sorted(t.condition for t in trials[:10]) == sorted(exp1.conditions)
+    paper = protocol.parse(exp1.source.replace('order = "random"', 'order = "paper"'))
+    assert [t.condition for t in protocol.plan(paper, 1).trials[:10]] == list(exp1.conditions)
+    with pytest.raises(ClapviewError, match="line"):
+        protocol.parse(exp1.source.replace("presentation_s = 90.0", "presentation_s = -1"))
