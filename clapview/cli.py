@@ -241,6 +241,20 @@ def cmd_experiment_export(args):
     print(f"{args.out}: {len(rows)} rows", file=sys.stderr)
 
 
+def cmd_analyze(args):
+    from clapview.analysis import report
+
+    results = report.analyze(args.inputs, args.out, args.factors, args.method, args.alpha)
+    if args.json:
+        print(json.dumps(results, indent=1))
+    else:
+        for r in results:
+            significant = sum(c["significant"] for c in r["comparisons"])
+            print(f"experiment {r['experiment']}: {r['sheets']} sheets, {r['n_factors']} "
+                  f"factors, {significant} of {len(r['comparisons'])} pairs significant")
+        print(f"report: {args.out}/report.html")
+
+
 def build_parser():
     parser = _Parser(prog="clapview", description=(
         "Hand-clapping animation with 1/f^beta fluctuation (Yamada, Sato, Asoh): "
@@ -360,6 +374,16 @@ def build_parser():
     p.add_argument("db", help="a clapview database")
     p.add_argument("--out", required=True, help="CSV path")
     p.set_defaults(run=cmd_experiment_export)
+
+    p = commands.add_parser("analyze", help="the paper's analysis of collected ratings")
+    p.add_argument("inputs", nargs="+", help="clapview databases and/or tidy CSV files")
+    p.add_argument("--out", required=True, help="report folder")
+    p.add_argument("--factors", type=int, help="number of factors (default: eigenvalues >= 1)")
+    p.add_argument("--method", choices=("wsd", "hsd"), default="wsd",
+                   help="Tukey's WSD (default, as the paper) or HSD")
+    p.add_argument("--alpha", type=float, default=0.01, help="level (default 0.01)")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.set_defaults(run=cmd_analyze)
 
     p = commands.add_parser("plot", help="the paper's figures 3-5 as PNG")
     p.add_argument("kind", choices=("waveform", "series", "spectrum"))

@@ -71,3 +71,23 @@ def povray_installed():
 
     if not shutil.which("povray"):
         pytest.skip("povray is not on PATH (Debian: apt-get install povray)")
+
+
+@pytest.fixture
+def spawn():
+    """Popen for tests, whose processes are killed if a test ends before they do (so a
+    failed test never leaves a window on the shared virtual display)."""
+    import subprocess
+
+    started = []
+
+    def start(*args, **kwargs):
+        process = subprocess.Popen(*args, **kwargs)
+        started.append(process)
+        return process
+
+    yield start
+    for process in started:
+        if process.poll() is None:
+            process.kill()
+            process.wait()

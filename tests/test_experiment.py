@@ -131,7 +131,7 @@ def state_of(db_path):
     return "sheet" if 0 < half_done < 19 else "between"
 
 
-def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_path):
+def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_path, spawn):
     db = tmp_path / "kill.db"
     args = command("run", "exp2", "--participant", "k", "--data", str(db), "--simulate", "9",
                    "--speed", "30", "--lang", "en")
@@ -139,7 +139,7 @@ def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_p
     rng = random.Random(1)
     before, kills = [], []
     for target in targets + [None] * 3:
-        player = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
+        player = spawn(args, env=env, stdout=subprocess.DEVNULL,
                                   stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 60
         while player.poll() is None and time.monotonic() < deadline:
@@ -169,9 +169,9 @@ def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_p
     assert all(count == 1 for _, count in finished) and len(finished) == 5  # 4 + revision
 
 
-def test_two_sessions_write_one_database_at_once(env, tmp_path):
+def test_two_sessions_write_one_database_at_once(env, tmp_path, spawn):
     db = tmp_path / "shared.db"
-    runs = [subprocess.Popen(command("run", "exp2", "--participant", name, "--data", str(db),
+    runs = [spawn(command("run", "exp2", "--participant", name, "--data", str(db),
                                      "--simulate", str(seed), "--speed", "100", "--lang", "en"),
                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             for name, seed in (("a", 21), ("b", 22))]
@@ -186,7 +186,7 @@ def test_two_sessions_write_one_database_at_once(env, tmp_path):
     check_session(db, 22, ids["b"])
 
 
-def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path):
+def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path, spawn):
     import shutil
 
     if not shutil.which("xdotool"):
@@ -196,7 +196,7 @@ def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path):
                      'order = "paper"\nmagnitudes = ["medium"]\nconditions = ["ii"]\n'
                      'revision = false\n')
     db, layout = tmp_path / "q.db", tmp_path / "layout.json"
-    process = subprocess.Popen(command("run", str(quick), "--participant", "human",
+    process = spawn(command("run", str(quick), "--participant", "human",
                                        "--data", str(db), "--size", "1000x800"),
                                env=dict(env, CLAPVIEW_LAYOUT_FILE=str(layout)),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -204,34 +204,42 @@ def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path):
     def xdotool(*args):
         subprocess.run(["xdotool", *args], env=env, check=True)
 
-    deadline = time.monotonic() + 30
-    while not Path(db).exists() or state_of(db) is None:
-        assert time.monotonic() < deadline and process.poll() is None
-        time.sleep(0.1)
-    time.sleep(1.5)
-    window = subprocess.run(["xdotool", "search", "--name", "^clapview"], env=env,
-                            capture_output=True, text=True).stdout.split()[0]
-    xdotool("windowfocus", "--sync", window)
-    xdotool("key", "Return")  # instructions -> presentation
-    while not layout.exists():
-        assert time.monotonic() < deadline + 30 and process.poll() is None
-        time.sleep(0.1)
-    time.sleep(0.3)
-    places = json.loads(layout.read_text())
-    # row 1 by mouse: click the -1 point; rows 2-19 by keyboard: Down, then a digit
-    x, y = places["1:-1"]
-    xdotool("mousemove", "--window", window, str(int(x)), str(int(y)))
-    xdotool("click", "1")
-    time.sleep(0.2)
-    keys = []
-    for item in range(2, 20):
-        keys += ["Down", str(1 + (item % 5))]  # digit k: the k-th point from the left
-    for key in keys:
-        xdotool("key", key)
-        time.sleep(0.05)
-    time.sleep(0.3)
-    xdotool("key", "Return")  # next: the session ends
-    out, err = process.communicate(timeout=30)
+    def wait_for_layout(name):
+        deadline = time.monotonic() + 60
+        while True:
+            assert time.monotonic() < deadline and process.poll() is None, "no such screen"
+            try:
+                places = json.loads(layout.read_text())
+                if name in places:
+                    return places
+            except (FileNotFoundError, ValueError):
+                pass
+            time.sleep(0.05)
+
+    try:
+        wait_for_layout("button")  # the instruction screen is up
+        window = subprocess.run(["xdotool", "search", "--pid", str(process.pid), "--name",
+                                 "^clapview"], env=env, capture_output=True,
+                                text=True).stdout.split()[0]
+        xdotool("windowfocus", "--sync", window)
+        xdotool("key", "Return")  # instructions -> presentation -> sheet
+        places = wait_for_layout("1:-1")
+        # row 1 by mouse: click the -1 point; rows 2-19 by keyboard: Down, then a digit
+        x, y = places["1:-1"]
+        xdotool("mousemove", "--window", window, str(int(x)), str(int(y)))
+        xdotool("click", "1")
+        time.sleep(0.2)
+        for item in range(2, 20):
+            for key in ("Down", str(1 + (item % 5))):  # digit k: the k-th point from the left
+                xdotool("key", key)
+                time.sleep(0.05)
+        time.sleep(0.3)
+        xdotool("key", "Return")  # next: the session ends
+        out, err = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
     assert process.returncode == 0, err
     stored = {(r[2], r[4]): r[5] for r in answers_of(db)}
     assert stored[(0, 1)] == -1

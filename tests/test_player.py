@@ -22,9 +22,9 @@ from clapview.errors import ClapviewError
 IFI = 1 / 75
 
 
-def start(display, log, *args):
+def start(spawn, display, log, *args):
     env = dict(os.environ, DISPLAY=display)
-    return subprocess.Popen([sys.executable, "-m", "clapview", "play", "--size", "480x384",
+    return spawn([sys.executable, "-m", "clapview", "play", "--size", "480x384",
                              "--frame-log", str(log), *args], env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
@@ -48,18 +48,18 @@ def wait_for_frames(log, count, timeout=30):
     raise AssertionError(f"the player logged fewer than {count} frames")
 
 
-def window_id(display):
+def window_id(display, player):
     if not shutil.which("xdotool"):
         pytest.skip("xdotool is not installed (Debian: apt-get install xdotool)")
     env = dict(os.environ, DISPLAY=display)
-    found = subprocess.run(["xdotool", "search", "--name", "^clapview"], env=env,
-                           capture_output=True, text=True).stdout.split()
+    found = subprocess.run(["xdotool", "search", "--pid", str(player.pid), "--name",
+                            "^clapview"], env=env, capture_output=True, text=True).stdout.split()
     assert found, "no clapview window on the display"
     return found[0], env
 
 
-def press(display, *keys):
-    wid, env = window_id(display)
+def press(display, player, *keys):
+    wid, env = window_id(display, player)
     subprocess.run(["xdotool", "windowfocus", "--sync", wid], env=env, check=True)
     for key in keys:
         subprocess.run(["xdotool", "key", key], env=env, check=True)
@@ -84,9 +84,9 @@ def check_log(rows, first_key_frame=None):
     return sum(missed)
 
 
-def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_path):
+def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_path, spawn):
     log = tmp_path / "frames.csv"
-    player = start(virtual_display, log, "--duration", "3")
+    player = start(spawn, virtual_display, log, "--duration", "3")
     out, err = player.communicate(timeout=60)
     assert player.returncode == 0, err
     assert "self-pacing at 75 Hz" in err and "frames " in out and "missed refreshes" in out
@@ -103,11 +103,11 @@ def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_
     assert {r["pacing"] for r in rows} == {"self"}
 
 
-def test_keys_switch_on_a_following_frame_and_are_logged(virtual_display, tmp_path):
+def test_keys_switch_on_a_following_frame_and_are_logged(virtual_display, tmp_path, spawn):
     log = tmp_path / "frames.csv"
-    player = start(virtual_display, log, "--duration", "20")
+    player = start(spawn, virtual_display, log, "--duration", "20")
     wait_for_frames(log, 20)
-    press(virtual_display, "3", "Right", "Up", "q", "space", "space", "r", "h", "Escape")
+    press(virtual_display, player, "3", "Right", "Up", "q", "space", "space", "r", "h", "Escape")
     out, err = player.communicate(timeout=30)
     assert player.returncode == 0, err
     events = events_of(log)
@@ -128,15 +128,16 @@ def test_keys_switch_on_a_following_frame_and_are_logged(virtual_display, tmp_pa
     assert int(rows[-1]["frame"]) == int(events[-1]["effective_frame"]) - 1  # Esc: last frame
 
 
-def test_closing_the_window_ends_the_presentation_with_a_complete_log(virtual_display, tmp_path):
+def test_closing_the_window_ends_the_presentation_with_a_complete_log(virtual_display, tmp_path,
+                                                                    spawn):
     Xlib_display = pytest.importorskip("Xlib.display", reason="python-xlib (test extra)")
     from Xlib import X
     from Xlib.protocol import event
 
     log = tmp_path / "frames.csv"
-    player = start(virtual_display, log, "--duration", "20")
+    player = start(spawn, virtual_display, log, "--duration", "20")
     wait_for_frames(log, 20)
-    wid, _ = window_id(virtual_display)
+    wid, _ = window_id(virtual_display, player)
     display = Xlib_display.Display(virtual_display)
     window = display.create_resource_object("window", int(wid))
     protocols = display.intern_atom("WM_PROTOCOLS")
@@ -153,15 +154,15 @@ def test_closing_the_window_ends_the_presentation_with_a_complete_log(virtual_di
     assert f"frames {len(rows)}," in out
 
 
-def test_quad_from_the_start_and_blind_titles(virtual_display, tmp_path):
+def test_quad_from_the_start_and_blind_titles(virtual_display, tmp_path, spawn):
     log = tmp_path / "frames.csv"
-    player = start(virtual_display, log, "--duration", "20", "--quad", "x,iii,ii,i", "--blind")
+    player = start(spawn, virtual_display, log, "--duration", "20", "--quad", "x,iii,ii,i", "--blind")
     wait_for_frames(log, 10)
-    wid, env = window_id(virtual_display)
+    wid, env = window_id(virtual_display, player)
     title = subprocess.run(["xdotool", "getwindowname", wid], env=env, capture_output=True,
                            text=True).stdout.strip()
     assert title == "clapview"  # blind: no label anywhere
-    press(virtual_display, "h", "Escape")
+    press(virtual_display, player, "h", "Escape")
     player.communicate(timeout=30)
     assert frames_of(log)[0]["condition"] == "x,iii,ii,i"
     assert [e["action"] for e in events_of(log)] == ["hud refused (blind)", "quit"]

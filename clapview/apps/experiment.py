@@ -131,6 +131,7 @@ class SheetUI:
     def frame(self, draw):
         """One GUI frame over what the GL renderer drew; returns what `draw` returns."""
         imgui = self.imgui
+        self._layout = {}
         self.window.glfw.poll_events()
         self.renderer.process_inputs()
         imgui.new_frame()
@@ -160,7 +161,9 @@ class SheetUI:
         imgui.text_wrapped(text)
         imgui.dummy(imgui.ImVec2(0, 40))
         pressed = imgui.button(button) or imgui.is_key_pressed(imgui.Key.enter)
+        self._place("button")
         imgui.end()
+        self._write_layout()
         return pressed
 
     def rating_sheet(self, answers, title=None, allow_next=True, size=None, position=None):

@@ -78,7 +78,10 @@ class Database:
             application = self.connection.execute("PRAGMA application_id").fetchone()[0]
         except sqlite3.DatabaseError as error:
             raise ClapviewError(f"{path} is not a clapview database ({error})") from None
-        if exists and self.path.stat().st_size > 0 and application != APPLICATION_ID:
+        if application != APPLICATION_ID and (application != 0 or self.connection.execute(
+                "SELECT COUNT(*) FROM sqlite_master").fetchone()[0]):
+            # another application's file (a file being made by another clapview process
+            # at this moment has no tables yet: it is joined below)
             self.connection.close()
             raise ClapviewError(f"{path} is not a clapview database (another application's "
                                 "SQLite file); nothing was changed")

@@ -1,0 +1,125 @@
+"""Ratings in: clapview databases and tidy CSVs, checked and merged into final sheets."""
+
+import csv
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from clapview.errors import ClapviewError
+from clapview.experiment.sheet import ITEM_NUMBERS, SCORES
+from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
+
+COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item", "score")
+
+
+@dataclass(frozen=True)
+class Sheets:
+    """The final sheets of one experiment: scores[sheet, item] with each sheet's keys."""
+
+    experiment: int
+    participants: tuple  # per sheet
+    magnitudes: tuple
+    conditions: tuple
+    scores: np.ndarray  # (sheets, 19) int
+
+    def matrix(self, magnitude, item_index):
+        """participants x conditions of one item at one magnitude (participants sorted,
+        conditions in table order); raises where a participant lacks a condition."""
+        people = sorted(set(self.participants))
+        conditions = [c for c in CONDITION_IDS if c in set(self.conditions)]
+        cells = {(p, c): self.scores[i, item_index]
+                 for i, (p, m, c) in enumerate(zip(self.participants, self.magnitudes,
+                                                   self.conditions)) if m == magnitude}
+        for p in people:
+            for c in conditions:
+                if (p, c) not in cells:
+                    raise ClapviewError(
+                        f"experiment {self.experiment}: participant {p} has no sheet for "
+                        f"condition {c} at {magnitude}; the within-participant comparison "
+                        "needs every participant to rate every condition")
+        return people, conditions, np.array([[cells[(p, c)] for c in conditions]
+                                             for p in people], dtype=float)
+
+
+def _read_csv(path):
+    try:
+        with open(path, newline="", encoding="utf-8") as stream:
+            reader = csv.DictReader(stream)
+            missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+            if missing:
+                raise ClapviewError(f"{path}: missing columns: {', '.join(missing)}")
+            return [(f"{path} row {n}", row) for n, row in enumerate(reader, start=2)]
+    except (OSError, UnicodeDecodeError) as error:
+        raise ClapviewError(f"cannot read {path}: {error}") from None
+
+
+def _read_database(path):
+    from clapview.experiment.storage import Database
+
+    db = Database(path)
+    try:
+        rows = db.tidy_rows()
+    finally:
+        db.close()
+    return [(f"{path} sheet row {n}", dict(zip(COLUMNS, map(str, row))))
+            for n, row in enumerate(rows, start=1)]
+
+
+def read(paths):
+    """Every row of every input, checked; returns {experiment: Sheets} of final sheets."""
+    rows = []
+    for path in paths:
+        if not Path(path).exists():
+            raise ClapviewError(f"no such input: {path}")
+        is_sqlite = Path(path).read_bytes()[:16] == b"SQLite format 3\x00"
+        rows += _read_database(path) if is_sqlite else _read_csv(path)
+    if not rows:
+        raise ClapviewError("the inputs hold no ratings")
+    sheets = defaultdict(dict)  # (participant, experiment, magnitude, condition, phase)
+    first_seen = {}
+    for where, row in rows:
+        try:
+            experiment, item, score = int(row["experiment"]), int(row["item"]), int(row["score"])
+        except (TypeError, ValueError):
+            raise ClapviewError(f"{where}: experiment, item and score must be whole numbers")
+        if score not in SCORES:
+            raise ClapviewError(f"{where}: score {score} is outside -2..2")
+        if item not in ITEM_NUMBERS:
+            raise ClapviewError(f"{where}: item {item} is not one of 1-19")
+        if row["condition"] not in CONDITION_IDS:
+            raise ClapviewError(f"{where}: unknown condition {row['condition']!r}")
+        if row["magnitude"] not in MAGNITUDES:
+            raise ClapviewError(f"{where}: unknown magnitude {row['magnitude']!r}")
+        if row["phase"] not in ("single", "revised"):
+            raise ClapviewError(f"{where}: phase is single or revised, not {row['phase']!r}")
+        key = (row["participant"], experiment, row["magnitude"], row["condition"], row["phase"])
+        if item in sheets[key]:
+            raise ClapviewError(f"{where}: a second answer for item {item} of the sheet of "
+                                f"{describe(key)} (the first: {first_seen[key + (item,)]})")
+        sheets[key][item] = score
+        first_seen[key + (item,)] = where
+    for key, items in sheets.items():
+        if len(items) != len(ITEM_NUMBERS):
+            absent = sorted(set(ITEM_NUMBERS) - set(items))
+            raise ClapviewError(f"the sheet of {describe(key)} is incomplete: items "
+                                f"{', '.join(map(str, absent))} missing")
+    final = {}
+    for key, items in sheets.items():
+        base = key[:4]
+        if key[4] == "revised" or base not in final:
+            final[base] = items
+    by_experiment = defaultdict(list)
+    for (participant, experiment, magnitude, condition), items in sorted(final.items()):
+        by_experiment[experiment].append((participant, magnitude, condition,
+                                          [items[i] for i in ITEM_NUMBERS]))
+    return {e: Sheets(e, *map(tuple, zip(*[r[:3] for r in rs])),
+                      np.array([r[3] for r in rs], dtype=int))
+            for e, rs in sorted(by_experiment.items())}
+
+
+def describe(key):
+    participant, experiment, magnitude, condition, phase = key
+    return (f"participant {participant}, experiment {experiment}, {magnitude}, condition "
+            f"{condition} ({phase})")

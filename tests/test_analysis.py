@@ -1,0 +1,233 @@
+"""The analysis against independent computations, on synthetic ratings."""
+
+import base64
+import csv
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from scipy import stats
+
+from clapview.analysis import ratings, report
+from clapview.analysis.statistics import factor_analysis, tukey_comparisons
+from clapview.model.conditions import CONDITION_IDS
+
+HEADER = ["participant", "experiment", "magnitude", "condition", "phase", "item", "score"]
+
+
+def synthetic_rows(experiment=2, participants=14, conditions=("i", "ii", "iii", "x"),
+                   magnitudes=("medium",), seed=0):
+    """Ratings driven by two latent factors (items 1-10 and 11-19), condition effects on
+    the first, rounded and clipped to the sheet's -2..2."""
+    rng = np.random.default_rng(seed)
+    effect = {c: 0.8 * i for i, c in enumerate(conditions)}
+    rows = []
+    for p in range(participants):
+        bias = rng.normal(0, 0.3)
+        for m in magnitudes:
+            for c in conditions:
+                latent = rng.normal(size=2) + [effect[c], 0]
+                for item in range(1, 20):
+                    factor = 0 if item <= 10 else 1
+                    value = 1.1 * latent[factor] + bias + rng.normal(0, 0.5)
+                    rows.append([f"p{p}", experiment, m, c, "single", item,
+                                 int(np.clip(np.round(value), -2, 2))])
+    return rows
+
+
+def write_csv(path, rows, header=HEADER):
+    with open(path, "w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(header)
+        writer.writerows(rows)
+    return path
+
+
+def independent_paf_varimax(data, factors, iterations=1000):
+    """A second implementation from the textbook definitions (numpy only)."""
+    r = np.corrcoef(data, rowvar=False)
+    h = 1 - 1 / np.diag(np.linalg.inv(r))  # squared multiple correlations
+    for _ in range(iterations):
+        reduced = r.copy()
+        np.fill_diagonal(reduced, h)
+        values, vectors = np.linalg.eigh(reduced)
+        order = np.argsort(values)[::-1][:factors]
+        loadings = vectors[:, order] * np.sqrt(np.maximum(values[order], 0))
+        new = np.sum(loadings**2, axis=1)
+        if np.max(np.abs(new - h)) < 1e-12:
+            break
+        h = new
+    norms = np.sqrt(np.sum(loadings**2, axis=1, keepdims=True))
+    a = loadings / norms
+    rotation = np.eye(factors)
+    for _ in range(1000):
+        b = a @ rotation
+        u, _, vt = np.linalg.svd(a.T @ (b**3 - b @ np.diag(np.sum(b**2, axis=0)) / len(a)))
+        new_rotation = u @ vt
+        if np.max(np.abs(new_rotation - rotation)) < 1e-13:
+            break
+        rotation = new_rotation
+    return (a @ rotation) * norms
+
+
+def matched(a, b):
+    """b's columns reordered and signed to match a's."""
+    out = np.empty_like(b)
+    for j in range(a.shape[1]):
+        scores = [abs(np.dot(a[:, j], b[:, k])) for k in range(b.shape[1])]
+        k = int(np.argmax(scores))
+        out[:, j] = b[:, k] * np.sign(np.dot(a[:, j], b[:, k]))
+    return out
+
+
+@pytest.fixture(scope="module")
+def sheets(tmp_path_factory):
+    path = write_csv(tmp_path_factory.mktemp("data") / "exp2.csv", synthetic_rows())
+    return ratings.read([path])[2]
+
+
+def test_eigenvalues_are_numpys(sheets):
+    solution = factor_analysis(sheets.scores, list(range(1, 20)))
+    expected = np.sort(np.linalg.eigvalsh(np.corrcoef(sheets.scores, rowvar=False)))[::-1]
+    assert np.allclose(solution.eigenvalues, expected)
+    assert solution.loadings.shape[1] == int(np.sum(expected >= 1))
+
+
+def test_loadings_equal_an_independent_implementation(sheets):
+    solution = factor_analysis(sheets.scores, list(range(1, 20)), n_factors=2)
+    other = independent_paf_varimax(sheets.scores.astype(float), 2)
+    assert np.max(np.abs(matched(solution.loadings, other) - solution.loadings)) < 1e-3
+    assert np.argmax(np.abs(solution.loadings[:10]), axis=1).tolist() == [
+        np.argmax(np.abs(solution.loadings[0]))] * 10  # items 1-10 share a factor
+
+
+def test_varimax_keeps_communalities_and_is_orthogonal(sheets):
+    solution = factor_analysis(sheets.scores, list(range(1, 20)), n_factors=2)
+    assert np.allclose(np.sum(solution.loadings**2, axis=1), solution.communalities)
+    from statsmodels.multivariate.factor import Factor
+
+    unrotated = np.asarray(Factor(corr=np.corrcoef(sheets.scores, rowvar=False), n_factor=2,
+                                  method="pa", nobs=len(sheets.scores)).fit(
+                                      maxiter=1000, tol=1e-10).loadings)
+    rotation, *_ = np.linalg.lstsq(unrotated, solution.loadings, rcond=None)
+    assert np.allclose(rotation.T @ rotation, np.eye(2), atol=1e-6)
+
+
+def test_tukey_with_two_conditions_is_the_paired_t_test():
+    rng = np.random.default_rng(3)
+    matrix = rng.normal(size=(12, 2)) + [0, 0.9]
+    [pair] = tukey_comparisons(matrix, ["a", "b"], alpha=0.01, method="hsd")
+    t = stats.ttest_rel(matrix[:, 0], matrix[:, 1])
+    n = len(matrix)
+    critical_t = stats.t.ppf(1 - 0.005, n - 1) * np.std(matrix[:, 0] - matrix[:, 1], ddof=1) \
+        / np.sqrt(n)
+    assert pair["critical"] == pytest.approx(critical_t, rel=1e-9)
+    assert pair["significant"] == (t.pvalue < 0.01)
+    [wsd] = tukey_comparisons(matrix, ["a", "b"], alpha=0.01, method="wsd")
+    assert wsd["critical"] == pytest.approx(critical_t, rel=1e-9)  # r = k = 2
+
+
+def test_a_constant_per_participant_changes_nothing():
+    rng = np.random.default_rng(4)
+    matrix = rng.normal(size=(10, 4))
+    shifted = matrix + rng.normal(size=(10, 1)) * 5
+    for a, b in zip(tukey_comparisons(matrix, list("abcd")),
+                    tukey_comparisons(shifted, list("abcd"))):
+        assert a["diff"] == pytest.approx(b["diff"]) and a["critical"] == pytest.approx(b["critical"])
+        assert a["significant"] == b["significant"]
+
+
+def test_studentized_range_quantile_and_wsd_between_newman_keuls_and_hsd():
+    assert stats.studentized_range.ppf(0.99, 4, 96) == pytest.approx(4.5211, abs=5e-5)
+    rng = np.random.default_rng(5)
+    matrix = rng.normal(size=(25, 5)) + np.arange(5) * 0.3
+    wsd = tukey_comparisons(matrix, list("abcde"), method="wsd")
+    hsd = tukey_comparisons(matrix, list("abcde"), method="hsd")
+    df = wsd[0]["df"]
+    error = np.sqrt(wsd[0]["mse"] / 25)
+    for w, h in zip(wsd, hsd):
+        newman_keuls = stats.studentized_range.ppf(0.99, w["steps"], df) * error
+        assert newman_keuls - 1e-12 <= w["critical"] <= h["critical"] + 1e-12
+        if w["steps"] == 5:
+            assert w["critical"] == pytest.approx(h["critical"])
+
+
+def clapview(*args):
+    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_the_report_and_its_json(tmp_path):
+    exp2 = write_csv(tmp_path / "exp2.csv", synthetic_rows())
+    exp1 = write_csv(tmp_path / "exp1.csv", synthetic_rows(
+        1, participants=8, conditions=CONDITION_IDS, magnitudes=("small", "medium", "large"),
+        seed=1))
+    out = tmp_path / "report"
+    result = clapview("analyze", str(exp1), str(exp2), "--out", str(out), "--json")
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert [d["experiment"] for d in data] == [1, 2]
+    for d in data:
+        assert {"experiment", "eigenvalues", "n_factors", "loadings", "means",
+                "comparisons"} <= set(d)
+        assert all(len(v) == d["n_factors"] for v in d["loadings"].values())
+        assert {"item", "a", "b", "diff", "critical", "significant"} <= set(d["comparisons"][0])
+    assert len(data[1]["comparisons"]) == 19 * 6  # 4 conditions: 6 pairs per item
+    assert set(data[0]["ranges"]) == {"small", "medium", "large"}
+    # the condition effect on items 1-10 is found: x (largest effect) against i
+    item1 = [c for c in data[1]["comparisons"] if c["item"] == 1 and {c["a"], c["b"]} == {"i", "x"}]
+    assert item1[0]["significant"]
+    page = (out / "report.html").read_text()
+    pngs = sorted(out.glob("*.png"))
+    assert len(pngs) == 2 + 3 + 2 + 1  # scree + loadings + means per magnitude, twice
+    embedded = dict(re.findall(r'title="([^"]+)" src="data:image/png;base64,([^"]+)"', page))
+    for png in pngs:
+        assert png.name in embedded and base64.b64decode(embedded[png.name]) == png.read_bytes()
+        Image.open(png).verify()
+    assert (out / "report.md").exists() and (out / "exp1_ranges.csv").exists()
+
+
+@pytest.mark.parametrize("mutate, words", [
+    (lambda rows: [r[:-1] for r in rows], "missing columns: score"),  # header lacks it too
+    (lambda rows: [r if i != 5 else r[:6] + [3] for i, r in enumerate(rows)], "score 3 is outside"),
+    (lambda rows: [r if i != 7 else r[:3] + ["xi"] + r[4:] for i, r in enumerate(rows)],
+     "unknown condition 'xi'"),
+    (lambda rows: rows + [rows[0]], "a second answer for item 1"),
+    (lambda rows: rows[1:], "is incomplete: items 1 missing"),
+])
+def test_bad_input_names_the_first_offending_rows(tmp_path, mutate, words):
+    rows = synthetic_rows(participants=4)
+    header = HEADER[:-1] if words.startswith("missing columns") else HEADER
+    path = write_csv(tmp_path / "bad.csv", mutate(rows), header)
+    out = tmp_path / "report"
+    result = clapview("analyze", str(path), "--out", str(out))
+    assert result.returncode == 2 and words in result.stderr, result.stderr
+    assert result.stderr.count("\n") == 1
+    assert "row" in result.stderr or "sheet" in result.stderr or "columns" in result.stderr
+    assert not out.exists()  # no partial report
+
+
+def test_a_zero_variance_item_is_left_out_with_a_warning(tmp_path):
+    rows = [r[:6] + [1] if r[5] == 7 else r for r in synthetic_rows()]
+    out = tmp_path / "report"
+    result = clapview("analyze", str(write_csv(tmp_path / "z.csv", rows)), "--out", str(out),
+                      "--json")
+    assert result.returncode == 0, result.stderr
+    assert "item 7 has zero variance" in result.stderr
+    data = json.loads(result.stdout)[0]
+    assert 7 not in data["items_analysed"] and str(7) not in data["loadings"]
+
+
+def test_final_sheets_prefer_the_revised_one(tmp_path):
+    rows = synthetic_rows(participants=4)
+    revised = [r[:4] + ["revised", r[5], -r[6]] for r in rows if r[0] == "p0" and r[3] == "ii"]
+    read = ratings.read([write_csv(tmp_path / "r.csv", rows + revised)])[2]
+    index = [i for i, (p, c) in enumerate(zip(read.participants, read.conditions))
+             if p == "p0" and c == "ii"][0]
+    assert read.scores[index].tolist() == [r[6] for r in revised]
+    assert len(read.scores) == 16
