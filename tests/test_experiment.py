@@ -109,6 +109,15 @@ def test_a_simulated_experiment_1_completes_fast(env, tmp_path):
         presentations = connection.execute(
             "SELECT COUNT(*), SUM(interrupted), MIN(frames) FROM presentations").fetchone()
     assert presentations[0] == 30 and presentations[1] == 0 and presentations[2] > 0
+    logs = sorted((tmp_path / "e1-frames").glob("session1-trial*-presentation*.csv"))
+    assert len(logs) == 30
+    with sqlite3.connect(db) as connection:
+        counted = dict(connection.execute("SELECT id, frames FROM presentations"))
+    for log in logs:
+        with open(log, newline="") as stream:
+            frames = list(csv.DictReader(stream))
+        assert len(frames) == counted[int(log.stem.split("presentation")[1])]
+        assert {"frame", "refresh", "flip_time", "condition", "missed"} <= set(frames[0])
 
 
 def state_of(db_path):

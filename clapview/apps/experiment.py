@@ -18,7 +18,7 @@ from pathlib import Path
 
 from clapview import stimuli
 from clapview.apps import pacing
-from clapview.apps.player import _measure
+from clapview.apps.player import FrameLog, _measure
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
 from clapview.experiment import sheet
@@ -353,13 +353,31 @@ class _Session:
         """The animation for presentation_s / speed, on the refresh grid as in `play`."""
         view = self.views[(trial.magnitude, trial.condition)]
         presentation = self.db.start_presentation(self.id, trial.index)
-        frames, missed, flips = self._animate(lambda t: [view.at([t])[0]],
-                                              self.proto.presentation_s / self.options.speed)
+        log = self.frame_log(presentation, trial.index)
+        try:
+            frames, missed, flips = self._animate(
+                lambda t: [view.at([t])[0]], self.proto.presentation_s / self.options.speed,
+                log=log, label=(trial.condition, trial.magnitude))
+        finally:
+            log.close()
         sd = pacing.interval_summary(flips)[1]
         self.db.finish_presentation(presentation, frames, missed, sd)
 
-    def _animate(self, scenes_at, duration_s, draw_gui=None):
-        """Frames until duration_s (or until draw_gui returns True); (frames, missed, flips)."""
+    def frame_log(self, presentation, trial):
+        """The presentation's frame log (as `play` writes), in a folder beside the database:
+        <database>-frames/session<S>-trial<T>-presentation<P>.csv."""
+        folder = Path(self.options.database)
+        folder = folder.with_name(folder.stem + "-frames")
+        try:
+            folder.mkdir(exist_ok=True)
+        except OSError as error:
+            raise ClapviewError(f"cannot create the frame-log folder {folder}: "
+                                f"{error.strerror}") from None
+        return FrameLog(folder / f"session{self.id}-trial{trial}-presentation{presentation}.csv")
+
+    def _animate(self, scenes_at, duration_s, draw_gui=None, log=None, label=("", "")):
+        """Frames until duration_s (or until draw_gui returns True); (frames, missed, flips).
+        Each frame goes to `log` (a FrameLog), if given."""
         ifi = self.check.ifi_s
         pacer = pacing.Pacer(ifi, time.perf_counter, time.sleep, not self.check.vsync)
         pacer.start(time.perf_counter())
@@ -374,7 +392,8 @@ class _Session:
                 return frames, missed, flips
             if self.window.framebuffer_size != self.renderer.size:
                 self.renderer.resize(self.window.framebuffer_size, self.ctx.screen)
-            self.renderer.render(scenes_at(clock.time_at(refresh)))
+            stimulus_time = clock.time_at(refresh)
+            self.renderer.render(scenes_at(stimulus_time))
             if draw_gui:
                 done = self.ui.frame(draw_gui)
             else:
@@ -385,7 +404,10 @@ class _Session:
             self.window.swap()
             self.ctx.finish()
             flip = time.perf_counter()
-            _, lost = pacer.record_flip(flip)
+            shown, lost = pacer.record_flip(flip)
+            if log:
+                log.frame(frames, shown, f"{flip - pacer.origin:.6f}", *label, lost,
+                          f"{stimulus_time:.6f}", 0, "vsync" if self.check.vsync else "self")
             frames, missed = frames + 1, missed + lost
             flips.append(flip)
             if done:
