@@ -373,7 +373,8 @@ class _Session:
         except OSError as error:
             raise ClapviewError(f"cannot create the frame-log folder {folder}: "
                                 f"{error.strerror}") from None
-        return FrameLog(folder / f"session{self.id}-trial{trial}-presentation{presentation}.csv")
+        return FrameLog(folder / f"session{self.id}-trial{trial}-presentation{presentation}.csv",
+                        events=False)
 
     def _animate(self, scenes_at, duration_s, draw_gui=None, log=None, label=("", "")):
         """Frames until duration_s (or until draw_gui returns True); (frames, missed, flips).

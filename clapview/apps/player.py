@@ -110,13 +110,15 @@ class FrameLog:
                      "stimulus_time", "paused", "pacing"]
     EVENT_COLUMNS = ["time", "key", "action", "effective_frame"]
 
-    def __init__(self, path):
+    def __init__(self, path, events=True):
+        """`events`: also keep the key-event log beside it (the player's keys)."""
         self.path = Path(path)
         self.events_path = self.path.with_name(self.path.stem + ".events.csv")
         self._files = []
         try:
             self._frames = self._open(self.path, self.FRAME_COLUMNS)
-            self._events = self._open(self.events_path, self.EVENT_COLUMNS)
+            if events:
+                self._events = self._open(self.events_path, self.EVENT_COLUMNS)
         except BaseException:
             self.close()
             raise
