@@ -221,9 +221,9 @@ def cmd_experiment_run(args):
 
 def cmd_experiment_export(args):
     import csv
+    from pathlib import Path
 
     from clapview.experiment.storage import Database
-    from pathlib import Path
 
     if not Path(args.db).exists():
         raise ClapviewError(f"no database at {args.db}")

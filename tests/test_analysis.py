@@ -4,16 +4,14 @@ import base64
 import csv
 import json
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_clapview as clapview
 from PIL import Image
 from scipy import stats
 
-from clapview.analysis import ratings, report
+from clapview.analysis import ratings
 from clapview.analysis.statistics import factor_analysis, tukey_comparisons
 from clapview.model.conditions import CONDITION_IDS
 
@@ -157,9 +155,6 @@ def test_studentized_range_quantile_and_wsd_between_newman_keuls_and_hsd():
             assert w["critical"] == pytest.approx(h["critical"])
 
 
-def clapview(*args):
-    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
-                          text=True, timeout=300)
 
 
 def test_the_report_and_its_json(tmp_path):

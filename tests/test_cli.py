@@ -3,18 +3,12 @@
 import csv
 import io
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from helpers import run_clapview as clapview
 
 from clapview.model.motion import TRAJECTORY_COLUMNS
-
-
-def clapview(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
 
 
 def test_conditions_json():

@@ -2,18 +2,12 @@
 
 import json
 import os
-import subprocess
-import sys
 
 import imageio_ffmpeg
 import numpy as np
 import pytest
+from helpers import run_clapview as clapview
 from PIL import Image
-
-
-def clapview(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
-                          text=True, timeout=600, env=env)
 
 
 @pytest.fixture(autouse=True)

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import run_clapview as clapview
 
 from clapview.apps import window as window_module
 from clapview.errors import ClapviewError
@@ -168,9 +169,6 @@ def test_quad_from_the_start_and_blind_titles(virtual_display, tmp_path, spawn):
     assert [e["action"] for e in events_of(log)] == ["hud refused (blind)", "quit"]
 
 
-def clapview(*args, env):
-    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
-                          text=True, env=env, timeout=60)
 
 
 def test_no_display_names_the_ways_forward(tmp_path):

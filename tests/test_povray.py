@@ -2,13 +2,13 @@
 
 import io
 import os
-import subprocess
 import sys
 import tempfile
 from dataclasses import replace
 
 import numpy as np
 import pytest
+from helpers import run_clapview as clapview
 from PIL import Image
 
 from clapview import scene, stimuli
@@ -101,9 +101,6 @@ def test_a_parse_failure_passes_povrays_message_and_leaves_nothing(tmp_path, mon
     assert list(tmp_path.iterdir()) == []
 
 
-def clapview(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
-                          text=True, timeout=600, env=env)
 
 
 def test_snapshot_with_povray_single_and_quad(tmp_path):

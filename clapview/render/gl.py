@@ -15,8 +15,14 @@ import moderngl
 import numpy as np
 
 from clapview.errors import ClapviewError
-from clapview.scene import (crop_matrix, enclosing_box, piece_boxes, pixels_per_unit,
-                            to_right_handed, view_layout)
+from clapview.scene import (
+    crop_matrix,
+    enclosing_box,
+    piece_boxes,
+    pixels_per_unit,
+    to_right_handed,
+    view_layout,
+)
 
 DEFAULT_SAMPLES = 4
 BOX_STEP = 64  # the multisampled target grows in steps of this many pixels
@@ -88,7 +94,8 @@ def parse_size(text):
     return width, height
 
 
-def _shader(name):
+def load_shader(name):
+    """A shader's source from the package's shaders/ folder."""
     return (resources.files("clapview") / "shaders" / name).read_text()
 
 
@@ -222,13 +229,13 @@ class GLRenderer:
             antialias, self.samples = ("fxaa" if samples else "none"), 0
         self.antialias = antialias
         self.renderer_name = ctx.info["GL_RENDERER"]
-        lit = _shader("lit.frag")
-        self.capsule_program = ctx.program(vertex_shader=_shader("capsule.vert"),
+        lit = load_shader("lit.frag")
+        self.capsule_program = ctx.program(vertex_shader=load_shader("capsule.vert"),
                                            fragment_shader=lit)
-        self.slab_program = ctx.program(vertex_shader=_shader("slab.vert"), fragment_shader=lit)
+        self.slab_program = ctx.program(vertex_shader=load_shader("slab.vert"), fragment_shader=lit)
         self.resolve_program = ctx.program(
-            vertex_shader=_shader("resolve.vert"),
-            fragment_shader=_shader("fxaa.frag" if antialias == "fxaa" else "resolve.frag"))
+            vertex_shader=load_shader("resolve.vert"),
+            fragment_shader=load_shader("fxaa.frag" if antialias == "fxaa" else "resolve.frag"))
         self.capsule_meshes = {
             n: _InstancedMesh(ctx, self.capsule_program, capsule_template(n), "2f 1f",
                               ("template_uv", "template_cap"), "4f 4f 3f/i",

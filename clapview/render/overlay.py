@@ -1,13 +1,9 @@
 """An RGBA image (the experimenter's HUD) blended over a frame at a pixel position."""
 
-from importlib import resources
-
 import moderngl
 import numpy as np
 
-
-def _shader(name):
-    return (resources.files("clapview") / "shaders" / name).read_text()
+from clapview.render.gl import load_shader
 
 
 class Overlay:
@@ -15,8 +11,8 @@ class Overlay:
 
     def __init__(self, ctx):
         self.ctx = ctx
-        self.program = ctx.program(vertex_shader=_shader("overlay.vert"),
-                                   fragment_shader=_shader("overlay.frag"))
+        self.program = ctx.program(vertex_shader=load_shader("overlay.vert"),
+                                   fragment_shader=load_shader("overlay.frag"))
         self.vao = ctx.vertex_array(self.program, [])
         self.texture = None
 
