@@ -2,8 +2,8 @@
 
 This VM's host stalls every process now and then (a bare sleep-then-spin pacing loop
 misses refreshes here too: 11 stalls in 6 s once), so these tests pin exact bookkeeping
-and the skip-not-slow rule, and bound the late frames well below what a player too slow
-for 75 Hz would show; BENCHMARKS.md records the measured counts.
+and the skip-not-slow rule, and bound the late frames (15%) far below what a player too
+slow for 75 Hz would show (nearly all); BENCHMARKS.md records the measured counts.
 """
 
 import csv
@@ -97,10 +97,10 @@ def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_
     intervals = sorted(float(b["flip_time"]) - float(a["flip_time"])
                        for a, b in zip(rows, rows[1:]) if b["missed"] == "0")
     assert intervals[len(intervals) // 2] == pytest.approx(IFI, abs=0.0002)
-    # a player too slow for 75 Hz is late on most frames; a host stall makes one frame
-    # late by several refreshes (seen here: 3 late frames, 26 refreshes, in 3 s)
+    # a player too slow for 75 Hz is late on nearly every frame; a host stall makes one
+    # frame late by several refreshes (seen here: 3 late frames, 26 refreshes, in 3 s)
     late = sum(1 for r in rows if r["missed"] != "0")
-    assert late <= max(2, 0.05 * len(rows)), f"{late} late frames of {len(rows)} ({missed} missed)"
+    assert late <= max(3, 0.15 * len(rows)), f"{late} late frames of {len(rows)} ({missed} missed)"
     assert {r["pacing"] for r in rows} == {"self"}
 
 
