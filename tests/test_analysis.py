@@ -185,6 +185,10 @@ def test_the_report_and_its_json(tmp_path):
         assert png.name in embedded and base64.b64decode(embedded[png.name]) == png.read_bytes()
         Image.open(png).verify()
     assert (out / "report.md").exists() and (out / "exp1_ranges.csv").exists()
+    strong = [v for d in data for values in d["loadings"].values() for v in values
+              if abs(v) >= 0.8]
+    assert strong and page.count("<b>") == len(strong)  # |loading| >= 0.8 marked
+    assert (out / "report.md").read_text().count("**") == 2 * page.count("<b>")
 
 
 @pytest.mark.parametrize("mutate, words", [

@@ -186,6 +186,14 @@ def _markdown_table(header, rows):
     return "\n".join(lines)
 
 
+def _html_cell(value):
+    """A table cell, with Markdown's **strong** loadings in <b>."""
+    text = html.escape(str(value))
+    if text.startswith("**") and text.endswith("**"):
+        return f"<b>{text[2:-2]}</b>"
+    return text
+
+
 def _strong(values):
     return [f"**{v:.3f}**" if abs(v) >= STRONG_LOADING else f"{v:.3f}" for v in values]
 
@@ -235,9 +243,8 @@ def write_report(results, out_dir):
                 body += [f"<h3>{html.escape(name)}</h3>", "<table>",
                          "<tr>" + "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
                          + "</tr>"]
-                body += ["<tr>" + "".join(
-                    f"<td>{html.escape(str(v)).replace('**', '')}</td>" for v in row) + "</tr>"
-                    for row in shown]
+                body += ["<tr>" + "".join(f"<td>{_html_cell(v)}</td>" for v in row) + "</tr>"
+                         for row in shown]
                 body.append("</table>")
         (staging / "report.md").write_text("\n".join(markdown) + "\n", encoding="utf-8")
         page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>clapview analysis"
