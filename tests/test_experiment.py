@@ -308,7 +308,8 @@ def test_a_read_only_database_is_refused(env, tmp_path):
 
 
 def test_a_missing_japanese_font_is_named(env, tmp_path):
-    no_fonts = dict(env, PATH=os.path.dirname(sys.executable))  # no fc-list, no fonts
+    (tmp_path / "fonts").mkdir()
+    no_fonts = dict(env, CLAPVIEW_FONT_DIRS=str(tmp_path / "fonts"))
     result = run(no_fonts, "run", "exp2", "--participant", "p", "--data",
                  str(tmp_path / "f.db"), "--simulate", "1")
     assert result.returncode == 2 and "fonts-ipafont-gothic" in result.stderr

@@ -10,8 +10,6 @@ ImGui (imgui-bundle) over the same glfw window and GL context as the renderer.
 import json
 import os
 import random
-import shutil
-import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,15 +26,24 @@ from clapview.scene import StimulusScenes
 JAPANESE_FONT_PACKAGE = "fonts-ipafont-gothic"
 
 
+FONT_DIRS = ("/usr/share/fonts", "/usr/local/share/fonts", "~/.local/share/fonts", "~/.fonts")
+JAPANESE_FONTS = ("ipag.ttf", "ipagp.ttf", "fonts-japanese-gothic.ttf", "NotoSansCJK-Regular.ttc",
+                  "NotoSansCJKjp-Regular.otf", "NotoSansJP-Regular.otf")
+
+
 def japanese_font():
-    """A Japanese TrueType font file, found through fontconfig."""
-    if shutil.which("fc-list"):
-        found = subprocess.run(["fc-list", ":lang=ja", "file"], capture_output=True,
-                               text=True).stdout.split("\n")
-        files = sorted(line.split(":")[0].strip() for line in found if line.strip())
-        preferred = [f for f in files if f.endswith("ipag.ttf")]
-        if preferred or files:
-            return (preferred or files)[0]
+    """A Japanese font file: the first of JAPANESE_FONTS (IPA Gothic first, as the paper's
+    era would have it) under the font folders, or those in $CLAPVIEW_FONT_DIRS."""
+    folders = os.environ.get("CLAPVIEW_FONT_DIRS")
+    folders = folders.split(os.pathsep) if folders else FONT_DIRS
+    found = {}
+    for folder in folders:
+        for path in Path(folder).expanduser().rglob("*"):
+            if path.name in JAPANESE_FONTS and path.is_file():
+                found.setdefault(path.name, path)
+    for name in JAPANESE_FONTS:
+        if name in found:
+            return str(found[name])
     raise ClapviewError("no Japanese font found: install one (Debian: apt-get install "
                         f"{JAPANESE_FONT_PACKAGE}), or use --lang en")
 
