@@ -16,7 +16,7 @@ from pathlib import Path
 
 from clapview import stimuli
 from clapview.apps import pacing
-from clapview.apps.player import FrameLog, _measure
+from clapview.apps.player import FrameLog, flip_on_grid, measure_refresh
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
 from clapview.experiment import sheet
@@ -327,7 +327,8 @@ class _Session:
     def run(self):
         plan = self.info["plan"]
         self.renderer.warm_up(next(iter(self.views.values())).at([0.0])[0])
-        self.check, _ = _measure(self.window, self.renderer, self.background, self.options)
+        self.check, _ = measure_refresh(self.window, self.renderer, self.background,
+                                        self.options.refresh_hz, self.options.force)
         fresh = not any(self.db.presented(self.id, t.index) for t in plan.trials)
         if fresh:
             self.instructions()
@@ -407,12 +408,7 @@ class _Session:
             else:
                 self.window.glfw.poll_events()
                 done = False
-            if pacer.self_paced:
-                pacer.wait_for(refresh)
-            self.window.swap()
-            self.ctx.finish()
-            flip = time.perf_counter()
-            shown, lost = pacer.record_flip(flip)
+            flip, shown, lost = flip_on_grid(self.window, self.ctx, pacer, refresh)
             if log:
                 log.frame(frames, shown, f"{flip - pacer.origin:.6f}", *label, lost,
                           f"{stimulus_time:.6f}", 0, "vsync" if self.check.vsync else "self")

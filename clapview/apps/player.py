@@ -201,24 +201,38 @@ def play(options, out=sys.stdout, err=sys.stderr):
     return summary
 
 
-def _measure(window, renderer, scenes_background, options):
-    """Time MEASURE_FLIPS swaps of the background: the refresh, and whether vsync exists."""
+def measure_refresh(window, renderer, background, refresh_hz, force):
+    """Time MEASURE_FLIPS swaps of the background: the refresh, and whether vsync exists.
+    Returns the RefreshCheck and the last flip's time."""
     flips = []
     for _ in range(pacing.MEASURE_FLIPS):
         renderer.frame.use()
         renderer.frame.viewport = (0, 0, *renderer.size)
-        renderer.frame.clear(*scenes_background, 1.0)
+        renderer.frame.clear(*background, 1.0)
         window.swap()
         renderer.ctx.finish()
         flips.append(time.perf_counter())
         window.poll()
-    return pacing.check_refresh(flips, options.refresh_hz, options.force), flips[-1]
+    return pacing.check_refresh(flips, refresh_hz, force), flips[-1]
+
+
+def flip_on_grid(window, ctx, pacer, refresh):
+    """Show the frame just drawn at `refresh`: wait for it when self-paced, swap, finish,
+    then stamp the flip on the monotonic clock. Returns (flip time, refresh, missed)."""
+    if pacer.self_paced:
+        pacer.wait_for(refresh)
+    window.swap()
+    ctx.finish()
+    flip = time.perf_counter()
+    shown, missed = pacer.record_flip(flip)
+    return flip, shown, missed
 
 
 def _present(window, ctx, renderer, overlay, state, log, options, launched, err):
     first_scene = state.views()[0].at([0.0])[0]
     renderer.warm_up(first_scene)
-    check, last_flip = _measure(window, renderer, first_scene.background, options)
+    check, last_flip = measure_refresh(window, renderer, first_scene.background,
+                                       options.refresh_hz, options.force)
     first_flip = last_flip
     print(f"clapview: {check.describe()}", file=err)
     pacer = pacing.Pacer(check.ifi_s, time.perf_counter, time.sleep, not check.vsync)
@@ -244,12 +258,7 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
                 overlay.set_image(hud_image(text))
                 hud_text = text
             overlay.draw(renderer.frame, renderer.size, 12, 12)
-        if pacer.self_paced:
-            pacer.wait_for(refresh)
-        window.swap()
-        ctx.finish()
-        flip = time.perf_counter()
-        refresh, missed = pacer.record_flip(flip)
+        flip, refresh, missed = flip_on_grid(window, ctx, pacer, refresh)
         first_stimulus = first_stimulus or flip
         flips.append(flip)
         missed_total += missed
