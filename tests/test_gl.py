@@ -165,7 +165,11 @@ def test_size_over_the_driver_limit_is_refused(gl_context):
 
 def test_tessellation_follows_screen_size():
     assert gl.capsule_segments(np.array([2.0, 40.0, 400.0])).tolist() == [8, 24, 48]
-    assert gl.slab_steps(np.array([0.5, 60.0])).tolist() == [1, 6]
+    assert gl.slab_steps(np.array([0.5, 4.6, 65.0, 400.0])).tolist() == [1, 1, 4, 6]
+    for steps in gl.SLAB_STEPS[:-1]:  # the widest segment's sagitta is within the tolerance
+        widest = np.arctan(1 / steps)
+        largest_radius = gl.SILHOUETTE_TOLERANCE_PX / (1 - np.cos(widest / 2))
+        assert gl.slab_steps(largest_radius * 0.99) <= steps
     for n in gl.CAPSULE_SEGMENTS:
         radius = gl.SILHOUETTE_TOLERANCE_PX / (1 - np.cos(np.pi / n)) * 0.99
         assert gl.capsule_segments(radius) <= n

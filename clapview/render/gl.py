@@ -51,8 +51,14 @@ def capsule_segments(radius_px):
 
 
 def slab_steps(corner_radius_px):
-    """Template steps per rounded edge (from SLAB_STEPS) for a slab of this corner radius."""
-    need = _segments_for(np.asarray(corner_radius_px, dtype=np.float64), 1)
+    """Template steps (from SLAB_STEPS) for a slab of this corner radius on screen.
+
+    A rounded edge of the cube-sphere template turns through 90 degrees in 2 x steps
+    segments, the widest (next to a face's middle) atan(1 / steps) wide; its sagitta must
+    stay within the tolerance."""
+    radius = np.maximum(np.asarray(corner_radius_px, dtype=np.float64), 1e-9)
+    half_angle = np.arccos(1 - np.minimum(SILHOUETTE_TOLERANCE_PX / radius, 1.0))
+    need = np.ceil(1 / np.tan(np.minimum(2 * half_angle, np.pi / 4)) - 1e-9)
     choices = np.array(SLAB_STEPS)
     return choices[np.minimum(np.searchsorted(choices, need), len(choices) - 1)]
 
