@@ -229,9 +229,13 @@ def cmd_experiment_export(args):
         raise ClapviewError(f"no database at {args.db}")
     db = Database(args.db)
     try:
-        rows = db.tidy_rows()
+        rows = db.tidy_rows(args.include_simulated)
+        left_out = 0 if args.include_simulated else db.simulated_sessions()
     finally:
         db.close()
+    if left_out:
+        print(f"clapview: {left_out} simulated session(s) left out (--include-simulated)",
+              file=sys.stderr)
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(["participant", "experiment", "magnitude", "condition", "phase", "item",
@@ -244,7 +248,8 @@ def cmd_experiment_export(args):
 def cmd_analyze(args):
     from clapview.analysis import report
 
-    results = report.analyze(args.inputs, args.out, args.factors, args.method, args.alpha)
+    results = report.analyze(args.inputs, args.out, args.factors, args.method, args.alpha,
+                             args.include_simulated)
     if args.json:
         print(json.dumps(results, indent=1))
     else:
@@ -373,6 +378,8 @@ def build_parser():
     p = actions.add_parser("export", help="the tidy ratings table as CSV")
     p.add_argument("db", help="a clapview database")
     p.add_argument("--out", required=True, help="CSV path")
+    p.add_argument("--include-simulated", action="store_true",
+                   help="also simulated participants' sessions (left out by default)")
     p.set_defaults(run=cmd_experiment_export)
 
     p = commands.add_parser("analyze", help="the paper's analysis of collected ratings")
@@ -383,6 +390,8 @@ def build_parser():
                    help="Tukey's WSD (default, as the paper) or HSD")
     p.add_argument("--alpha", type=float, default=0.01, help="level (default 0.01)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.add_argument("--include-simulated", action="store_true",
+                   help="count simulated participants' sessions in databases")
     p.set_defaults(run=cmd_analyze)
 
     p = commands.add_parser("plot", help="the paper's figures 3-5 as PNG")

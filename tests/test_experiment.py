@@ -87,7 +87,10 @@ def test_a_simulated_experiment_2_completes(env, tmp_path):
     assert info["simulated"] and info["finished"] and info["seed"] == 42
     assert info["plan"] == protocol.plan(protocol.load("exp2"), 42)
     out = tmp_path / "e2.csv"
-    assert run(env, "export", str(db), "--out", str(out)).returncode == 0
+    plain = run(env, "export", str(db), "--out", str(out))
+    assert plain.returncode == 0 and "1 simulated session(s) left out" in plain.stderr
+    assert list(csv.DictReader(open(out))) == []  # demos never mix with real data
+    assert run(env, "export", str(db), "--out", str(out), "--include-simulated").returncode == 0
     rows = list(csv.DictReader(open(out)))
     assert len(rows) == 4 * 19 + 4 * 19
     assert {r["phase"] for r in rows} == {"single", "revised"}
@@ -193,6 +196,9 @@ def test_two_sessions_write_one_database_at_once(env, tmp_path, spawn):
     database.close()
     check_session(db, 21, ids["a"])
     check_session(db, 22, ids["b"])
+    analysed = subprocess.run([sys.executable, "-m", "clapview", "analyze", str(db), "--out",
+                               str(tmp_path / "report")], capture_output=True, text=True)
+    assert analysed.returncode == 2 and "--include-simulated" in analysed.stderr
 
 
 def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path, spawn):

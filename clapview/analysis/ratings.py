@@ -55,28 +55,30 @@ def _read_csv(path):
         raise ClapviewError(f"cannot read {path}: {error}") from None
 
 
-def _read_database(path):
+def _read_database(path, include_simulated):
     from clapview.experiment.storage import Database
 
     db = Database(path)
     try:
-        rows = db.tidy_rows()
+        rows = db.tidy_rows(include_simulated)
     finally:
         db.close()
     return [(f"{path} sheet row {n}", dict(zip(COLUMNS, map(str, row))))
             for n, row in enumerate(rows, start=1)]
 
 
-def read(paths):
-    """Every row of every input, checked; returns {experiment: Sheets} of final sheets."""
+def read(paths, include_simulated=False):
+    """Every row of every input, checked; returns {experiment: Sheets} of final sheets.
+    Simulated participants' sessions in databases count only with include_simulated."""
     rows = []
     for path in paths:
         if not Path(path).exists():
             raise ClapviewError(f"no such input: {path}")
         is_sqlite = Path(path).read_bytes()[:16] == b"SQLite format 3\x00"
-        rows += _read_database(path) if is_sqlite else _read_csv(path)
+        rows += _read_database(path, include_simulated) if is_sqlite else _read_csv(path)
     if not rows:
-        raise ClapviewError("the inputs hold no ratings")
+        raise ClapviewError("the inputs hold no ratings (simulated sessions count only with "
+                            "--include-simulated)")
     sheets = defaultdict(dict)  # (participant, experiment, magnitude, condition, phase)
     first_seen = {}
     for where, row in rows:

@@ -266,7 +266,7 @@ def write_report(results, out_dir):
         raise
 
 
-def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01):
+def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_simulated=False):
     """Read, analyse and report; returns SPEC section 11's list of objects."""
     if not 0 < alpha < 1:
         raise ClapviewError(f"--alpha must lie between 0 and 1, got {alpha}")
@@ -274,7 +274,7 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01):
     def warn(message):
         print(f"clapview: warning: {message}", file=sys.stderr)
 
-    experiments = ratings.read(paths)
+    experiments = ratings.read(paths, include_simulated)
     results = [analyse_experiment(sheets, n_factors, method, alpha, warn)
                for sheets in experiments.values()]
     write_report(results, out_dir)

@@ -205,12 +205,18 @@ class Database:
             "SELECT 1 FROM sheets WHERE session_id = ? AND trial = ? AND phase = ?",
             (session_id, trial, phase)).fetchone() is not None
 
-    def tidy_rows(self):
+    def simulated_sessions(self):
+        return self.connection.execute(
+            "SELECT COUNT(*) FROM sessions WHERE simulated = 1").fetchone()[0]
+
+    def tidy_rows(self, include_simulated=False):
         """SPEC section 11's tidy table: the final single sheets, and for experiment 2 the
-        revised ones (an item not revised keeps its first answer)."""
+        revised ones (an item not revised keeps its first answer). Simulated participants'
+        sessions are left out unless asked for: demos never mix with real data."""
         rows = []
         sessions = self.connection.execute(
-            "SELECT id, participant, experiment, plan FROM sessions ORDER BY id").fetchall()
+            "SELECT id, participant, experiment, plan FROM sessions WHERE simulated = 0 OR ? "
+            "ORDER BY id", (int(include_simulated),)).fetchall()
         for session_id, participant, experiment, plan_text in sessions:
             plan = Plan.from_json(json.loads(plan_text))
             for trial in plan.trials:
