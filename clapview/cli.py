@@ -48,7 +48,7 @@ def _schedule(args):
 
 def _write_output(path, data):
     """Bytes to a file atomically (an unwritable path changes nothing), or to stdout."""
-    from clapview.stimuli import write_atomic
+    from clapview.files import write_atomic
 
     if path in (None, "-"):
         sys.stdout.buffer.write(data)
@@ -146,7 +146,7 @@ def cmd_snapshot(args):
     if not args.quad and not args.condition:
         raise ClapviewError("snapshot needs --condition ID (or --quad ID,ID,ID,ID)")
     views = _views(args)
-    time_s = offscreen.frame_time(views, args.frame, args.time, args.fps)
+    time_s = offscreen.frame_time(args.frame, args.time, args.fps)
     offscreen.snapshot(views, time_s, _size(args.size), args.out, args.backend)
 
 

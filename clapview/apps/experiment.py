@@ -16,7 +16,7 @@ from pathlib import Path
 
 from clapview import stimuli
 from clapview.apps import pacing
-from clapview.apps.player import FrameLog, flip_on_grid, measure_refresh
+from clapview.apps.player import FrameLog, fit_to_window, flip_on_grid, measure_refresh
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
 from clapview.experiment import sheet
@@ -314,8 +314,7 @@ class _Session:
 
     def gui_frame(self, draw, scenes=None):
         self.closed()
-        if self.window.framebuffer_size != self.renderer.size:
-            self.renderer.resize(self.window.framebuffer_size, self.ctx.screen)
+        fit_to_window(self.window, self.ctx, self.renderer)
         if scenes:
             self.renderer.render(scenes)
         else:
@@ -399,8 +398,7 @@ class _Session:
             refresh = pacer.next_refresh()
             if end is not None and refresh > end:
                 return frames, missed, flips
-            if self.window.framebuffer_size != self.renderer.size:
-                self.renderer.resize(self.window.framebuffer_size, self.ctx.screen)
+            fit_to_window(self.window, self.ctx, self.renderer)
             stimulus_time = clock.time_at(refresh)
             self.renderer.render(scenes_at(stimulus_time))
             if draw_gui:

@@ -14,6 +14,7 @@ import numpy as np
 
 from clapview import stimuli
 from clapview.errors import ClapviewError
+from clapview.files import write_atomic
 from clapview.model import schedule
 from clapview.scene import StimulusScenes
 
@@ -71,7 +72,7 @@ def png_bytes(rgb):
     return buffer.getvalue()
 
 
-def frame_time(views, frame=None, time_s=None, fps=DEFAULT_FPS):
+def frame_time(frame=None, time_s=None, fps=DEFAULT_FPS):
     """The stimulus time of a snapshot: frame K at t = K / fps, or a time in seconds."""
     if frame is not None:
         if frame < 0:
@@ -107,7 +108,7 @@ def snapshot(views, time_s, size, out, backend="gl"):
         renderer = open_renderer(size)
         renderer.render(scenes_at(views, time_s))
         rgb = renderer.read_rgb()
-    stimuli.write_atomic(out, png_bytes(rgb))
+    write_atomic(out, png_bytes(rgb))
 
 
 def reference(views, frames, out_dir, size=DEFAULT_SIZE, fps=DEFAULT_FPS, jobs=None,
@@ -136,7 +137,7 @@ def reference(views, frames, out_dir, size=DEFAULT_SIZE, fps=DEFAULT_FPS, jobs=N
 
     def render(k):
         rgb = povray_frame(scenes_at(views, k / fps), size, threads=1)
-        stimuli.write_atomic(out_dir / f"frame_{k:06d}.png", png_bytes(rgb))
+        write_atomic(out_dir / f"frame_{k:06d}.png", png_bytes(rgb))
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = [pool.submit(render, k) for k in todo]
@@ -189,7 +190,7 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
             rgb = renderer.read_rgb()
             writer.send(np.ascontiguousarray(rgb))
             if png_dir is not None:
-                stimuli.write_atomic(png_dir / f"frame_{k:06d}.png", png_bytes(rgb))
+                write_atomic(png_dir / f"frame_{k:06d}.png", png_bytes(rgb))
             bar.update()
         bar.close()
         writer.close()

@@ -94,9 +94,12 @@ class Presentation:
             return "hud " + ("on" if self.hud else "off")
         return None
 
+    def shown(self):
+        """The condition on screen, or the four of 2x2 joined by commas."""
+        return ",".join(self.quad) if self.quad_mode else self.condition
+
     def label(self):
-        shown = ",".join(self.quad) if self.quad_mode else self.condition
-        return f"{shown} {self.magnitude}"
+        return f"{self.shown()} {self.magnitude}"
 
 
 class FrameLog:
@@ -216,6 +219,12 @@ def measure_refresh(window, renderer, background, refresh_hz, force):
     return pacing.check_refresh(flips, refresh_hz, force), flips[-1]
 
 
+def fit_to_window(window, ctx, renderer):
+    """Follow the window's framebuffer size (fullscreen toggles, resizes)."""
+    if window.framebuffer_size != renderer.size:
+        renderer.resize(window.framebuffer_size, ctx.screen)
+
+
 def flip_on_grid(window, ctx, pacer, refresh):
     """Show the frame just drawn at `refresh`: wait for it when self-paced, swap, finish,
     then stamp the flip on the monotonic clock. Returns (flip time, refresh, missed)."""
@@ -249,8 +258,7 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
             break
         stimulus_time = clock.time_at(refresh)
         scenes = [view.at([stimulus_time])[0] for view in state.views()]
-        if window.framebuffer_size != renderer.size:
-            renderer.resize(window.framebuffer_size, ctx.screen)
+        fit_to_window(window, ctx, renderer)
         renderer.render(scenes)
         if state.hud and not state.blind:
             text = _hud_lines(state, stimulus_time, missed_total, pacing_name)
@@ -262,7 +270,7 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
         first_stimulus = first_stimulus or flip
         flips.append(flip)
         missed_total += missed
-        log.frame(frame, refresh, f"{flip - first_flip:.6f}", state.label().split()[0],
+        log.frame(frame, refresh, f"{flip - first_flip:.6f}", state.shown(),
                   state.magnitude, missed, f"{stimulus_time:.6f}", int(clock.paused),
                   pacing_name)
         frame += 1

@@ -6,8 +6,6 @@ verifies the files (SPEC section 3).
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
@@ -15,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from clapview.errors import ClapviewError
+from clapview.files import write_atomic
 from clapview.model import conditions, motion, noise
 
 BASE_SEED = 20090  # recorded base seed; each series takes the first passing seed from here
@@ -83,24 +82,6 @@ def generated_files(base_seed=BASE_SEED):
     }
     files[MANIFEST] = (json.dumps(manifest, indent=2) + "\n").encode()
     return files
-
-
-def write_atomic(path, data):
-    """Write bytes to path through a synced temporary file in the same folder, then rename."""
-    path = Path(path)
-    try:
-        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    except OSError as error:
-        raise ClapviewError(f"cannot write {path}: {error.strerror}") from None
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
 
 
 def generate(directory, base_seed=BASE_SEED, force=False):
