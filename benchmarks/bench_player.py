@@ -2,7 +2,9 @@
 
 Targets: 0 missed refreshes, flip-interval SD under 0.5 ms, resident memory flat (growth
 under 5 MB), and under 1.5 s from the command to the first presented frame.
-Run: python benchmarks/bench_player.py [--seconds 90]   (starts its own Xvfb)
+Run: python benchmarks/bench_player.py [--seconds 90] [--antialias analytic,none]
+(starts its own Xvfb). First it paces 90 s of frames with nothing drawn: what the host
+alone makes a process miss, the floor under every figure after it.
 """
 
 import argparse
@@ -16,6 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from clapview.apps import pacing
+
 
 def rss_mb(pid):
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
@@ -24,10 +28,29 @@ def rss_mb(pid):
     return None
 
 
-def present(display, seconds, quad, samples, folder):
-    log = Path(folder) / f"frames-{'quad' if quad else 'single'}-{samples}.csv"
+def host_floor(seconds, hz=75.0):
+    """The same self-pacing with nothing drawn or presented: the refreshes this host
+    itself makes a process miss (its vCPUs descheduled), the floor under the player's."""
+    ifi = 1 / hz
+    pacer = pacing.Pacer(ifi, time.perf_counter, time.sleep, self_paced=True)
+    pacer.start(time.perf_counter())
+    missed, flips, end = 0, [], time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        refresh = pacer.next_refresh()
+        pacer.wait_for(refresh)
+        flip = time.perf_counter()
+        missed += pacer.record_flip(flip)[1]
+        flips.append(flip)
+    intervals = [(b - a) * 1000 for a, b in zip(flips, flips[1:])]
+    return {"mode": "host floor: pacing alone", "seconds": seconds, "frames": len(flips),
+            "missed_refreshes": missed, "interval_ms_sd": statistics.pstdev(intervals),
+            "interval_ms_max": max(intervals)}
+
+
+def present(display, seconds, quad, antialias, folder):
+    log = Path(folder) / f"frames-{'quad' if quad else 'single'}-{antialias}.csv"
     args = [sys.executable, "-m", "clapview", "play", "--size", "1280x1024",
-            "--duration", str(seconds), "--frame-log", str(log), "--samples", str(samples)]
+            "--duration", str(seconds), "--frame-log", str(log), "--antialias", antialias]
     if quad:
         args += ["--quad", "i,ii,iii,x"]
     launched = time.monotonic()
@@ -49,7 +72,7 @@ def present(display, seconds, quad, samples, folder):
     missed = [int(r["missed"]) for r in rows]
     settled = [m for t, m in memory if t > 5]  # after start-up and the first allocations
     return {
-        "mode": "2x2" if quad else "single", "samples": samples, "size": "1280x1024",
+        "mode": "2x2" if quad else "single", "antialias": antialias, "size": "1280x1024",
         "seconds": seconds,
         "frames": len(rows), "missed_refreshes": sum(missed),
         "late_frames": sum(1 for m in missed if m),
@@ -69,6 +92,8 @@ def present(display, seconds, quad, samples, folder):
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--seconds", type=float, default=90.0)
+    parser.add_argument("--antialias", default="analytic,none",
+                        help="comma-separated modes to present with (default analytic,none)")
     args = parser.parse_args()
     number = 97
     server = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "1280x1024x24",
@@ -76,11 +101,13 @@ def main():
     time.sleep(1.0)
     try:
         with tempfile.TemporaryDirectory() as folder:
-            for samples in (4, 0):
-                for quad in (False, True):
-                    result = present(f":{number}", args.seconds, quad, samples, folder)
-                    print(json.dumps({k: round(v, 3) if isinstance(v, float) else v
-                                      for k, v in result.items()}), flush=True)
+            runs = [lambda: host_floor(args.seconds)] + [
+                lambda quad=quad, antialias=antialias: present(
+                    f":{number}", args.seconds, quad, antialias, folder)
+                for antialias in args.antialias.split(",") for quad in (False, True)]
+            for run in runs:
+                print(json.dumps({k: round(v, 3) if isinstance(v, float) else v
+                                  for k, v in run().items()}), flush=True)
     finally:
         server.terminate()
 

@@ -28,14 +28,17 @@ def sleep_jitter(frames):
             "sleep_late_ms_p99": late[int(0.99 * len(late)) - 1]}
 
 
-def export_rate(seconds, samples):
+MODES = ("analytic", "msaa", "none")  # the default, 4x MSAA, and no anti-aliasing
+
+
+def export_rate(seconds, antialias):
     with tempfile.TemporaryDirectory() as folder:
         views = offscreen.stimulus_views(["ii"], "medium")
         start = time.perf_counter()
         frames = offscreen.export(views, os.path.join(folder, "b.mp4"), (1280, 1024),
-                                  seconds, progress=False, samples=samples)
+                                  seconds, progress=False, antialias=antialias)
         elapsed = time.perf_counter() - start
-    return {"export_1280x1024_samples": samples, "frames": frames,
+    return {"export_1280x1024": antialias, "frames": frames,
             "frames_per_s": frames / elapsed, "realtime_factor": frames / elapsed / 75}
 
 
@@ -46,10 +49,10 @@ def main():
     args = parser.parse_args()
     results = [sleep_jitter(args.frames)]
     for size, quad in (((1280, 1024), False), ((1920, 1080), True)):
-        for samples in (4, 0):
-            results.append(offscreen.bench(size, quad, args.frames, samples=samples))
-    for samples in (4, 0):
-        results.append(export_rate(args.export_seconds, samples))
+        for antialias in MODES:
+            results.append(offscreen.bench(size, quad, args.frames, antialias=antialias))
+    for antialias in MODES:
+        results.append(export_rate(args.export_seconds, antialias))
     for result in results:
         print(json.dumps({k: round(v, 2) if isinstance(v, float) else v
                           for k, v in result.items()}))

@@ -40,6 +40,17 @@ def _add_stimulus_options(parser, condition_required=False):
                         help="a custom exponent instead of the condition's (not for x)")
 
 
+ANTIALIAS_CHOICES = ("analytic", "msaa", "fxaa", "none")  # clapview.render.gl's modes
+
+
+def _add_antialias_options(parser):
+    parser.add_argument("--antialias", choices=ANTIALIAS_CHOICES, default="analytic",
+                        help="edge anti-aliasing: analytic (exact coverage, default), msaa, "
+                             "fxaa or none")
+    parser.add_argument("--samples", type=int, default=4,
+                        help="MSAA samples with --antialias msaa (default 4)")
+
+
 def _schedule(args):
     from clapview import stimuli
 
@@ -147,7 +158,8 @@ def cmd_snapshot(args):
         raise ClapviewError("snapshot needs --condition ID (or --quad ID,ID,ID,ID)")
     views = _views(args)
     time_s = offscreen.frame_time(args.frame, args.time, args.fps)
-    offscreen.snapshot(views, time_s, _size(args.size), args.out, args.backend)
+    offscreen.snapshot(views, time_s, _size(args.size), args.out, args.backend,
+                       samples=args.samples, antialias=args.antialias)
 
 
 def cmd_export(args):
@@ -157,7 +169,7 @@ def cmd_export(args):
         raise ClapviewError("export needs --condition ID (or --quad ID,ID,ID,ID)")
     frames = offscreen.export(_views(args), args.out, _size(args.size), args.duration,
                               args.fps, args.png_dir, progress=not args.quiet,
-                              samples=args.samples)
+                              samples=args.samples, antialias=args.antialias)
     print(f"{args.out}: {frames} frames at {args.fps:g} fps")
 
 
@@ -180,12 +192,12 @@ def cmd_bench(args):
     from clapview.apps import offscreen
 
     result = offscreen.bench(_size(args.size), args.quad, args.frames,
-                             samples=args.samples)
+                             samples=args.samples, antialias=args.antialias)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         print(f"{result['renderer']}, {result['size']}{' 2x2' if args.quad else ''}, "
-              f"{result['samples']}x MSAA, {result['frames']} frames: median "
+              f"{result['antialias_label']}, {result['frames']} frames: median "
               f"{result['frame_ms_median']:.2f} ms, p99 {result['frame_ms_p99']:.2f} ms, "
               f"max {result['frame_ms_max']:.2f} ms")
 
@@ -198,7 +210,8 @@ def cmd_play(args):
         quad=tuple(offscreen.parse_quad(args.quad)) if args.quad else player.DEFAULT_QUAD,
         start_in_quad=bool(args.quad), fullscreen=args.fullscreen, monitor=args.monitor,
         refresh_hz=args.refresh, duration_s=args.duration, frame_log=args.frame_log,
-        blind=args.blind, force=args.force, size=_size(args.size), samples=args.samples)
+        blind=args.blind, force=args.force, size=_size(args.size), samples=args.samples,
+        antialias=args.antialias)
     if options.refresh_hz <= 0:
         raise ClapviewError(f"--refresh must be positive, got {args.refresh:g}")
     player.play(options)
@@ -304,7 +317,7 @@ def build_parser():
     p.add_argument("--force", action="store_true",
                    help="present even where the refresh is off or unstable")
     p.add_argument("--size", default="1280x1024", help="window size WIDTHxHEIGHT")
-    p.add_argument("--samples", type=int, default=4, help="MSAA samples (0: none; default 4)")
+    _add_antialias_options(p)
     p.set_defaults(run=cmd_play)
 
     p = commands.add_parser("snapshot", help="one frame as a PNG, headless")
@@ -318,6 +331,7 @@ def build_parser():
     p.add_argument("--backend", choices=("gl", "povray"), default="gl",
                    help="gl (default) or povray (the ray-traced reference)")
     p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
+    _add_antialias_options(p)
     p.add_argument("--out", required=True, help="PNG path")
     p.set_defaults(run=cmd_snapshot)
 
@@ -330,8 +344,7 @@ def build_parser():
     p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
     p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT, even (default 1280x1024)")
     p.add_argument("--png-dir", help="also write every frame as a PNG into this folder")
-    p.add_argument("--samples", type=int, default=4,
-                   help="MSAA samples (0: no anti-aliasing, faster; default 4)")
+    _add_antialias_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="MP4 path")
     p.set_defaults(run=cmd_export)
@@ -351,7 +364,7 @@ def build_parser():
     p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT (default 1280x1024)")
     p.add_argument("--quad", action="store_true", help="the 2x2 mode (i, ii, iii, x)")
     p.add_argument("--frames", type=int, default=600, help="frames timed (default 600)")
-    p.add_argument("--samples", type=int, default=4, help="MSAA samples (0: none; default 4)")
+    _add_antialias_options(p)
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(run=cmd_bench)
 

@@ -251,10 +251,14 @@ def crop_matrix(box, width, height):
     return matrix
 
 
+def focal_pixels(camera, width, height):
+    """Pixels spanned by one shoulder width at unit depth in a width x height view."""
+    return height / (2 * np.tan(np.radians(camera.fov_y_for(width / height)) / 2))
+
+
 def pixels_per_unit(camera, points, width, height):
     """Screen pixels spanned by one shoulder width at each paper-frame point's depth."""
     points = to_right_handed(np.asarray(points, dtype=np.float64))
     homogeneous = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
     depth = -(homogeneous @ camera.view())[..., 2]  # the camera looks down -Z
-    focal = height / (2 * np.tan(np.radians(camera.fov_y_for(width / height)) / 2))
-    return focal / np.maximum(depth, camera.near)
+    return focal_pixels(camera, width, height) / np.maximum(depth, camera.near)

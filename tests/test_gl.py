@@ -24,8 +24,11 @@ FRONT = scene.Camera(position=(5.0, 0.0, 0.0), target=(0.0, 0.0, 0.0), fov_y_deg
 HEAD_ON = scene.Light(direction=(-1.0, 0.0, 0.0), diffuse=0.75, ambient=0.25)
 
 
-def render(ctx, scenes, size, samples=gl.DEFAULT_SAMPLES):
-    renderer = gl.GLRenderer(ctx, size, samples)
+FLAT = scene.Light(direction=(-1.0, 0.0, 0.0), diffuse=0.0, ambient=1.0)  # colour as given
+
+
+def render(ctx, scenes, size, antialias=gl.DEFAULT_ANTIALIAS, samples=gl.DEFAULT_SAMPLES):
+    renderer = gl.GLRenderer(ctx, size, samples, antialias=antialias)
     renderer.render(scenes)
     image = renderer.read_rgb().copy()
     assert ctx.error == "GL_NO_ERROR"
@@ -53,10 +56,10 @@ def figure_scenes(condition="ii", magnitude="medium", times=(0.1,), **changes):
     return [replace(s, **changes) for s in views.at(list(times))]
 
 
-@pytest.mark.parametrize("samples", [gl.DEFAULT_SAMPLES, 0])
-def test_background_and_a_spheres_centre_pixel_are_exact(gl_context, samples):
+@pytest.mark.parametrize("antialias", gl.ANTIALIAS_MODES)
+def test_background_and_a_spheres_centre_pixel_are_exact(gl_context, antialias):
     sphere = [0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.3]  # a capsule of length zero
-    image = render(gl_context, [lone_primitive_scene([sphere])], (64, 48), samples)
+    image = render(gl_context, [lone_primitive_scene([sphere])], (64, 48), antialias)
     assert image[0, 0].tolist() == [26, 51, 76]  # round(255 * (0.1, 0.2, 0.3))
     assert image[-1, -1].tolist() == [26, 51, 76]
     # facing the camera and the light: colour * (ambient + diffuse) = the colour itself;
@@ -70,21 +73,35 @@ def test_a_slabs_flat_face_is_lit_exactly(gl_context):
     assert image[24, 32].tolist() == [51, 153, 102]  # its front face's normal is exact
 
 
-def test_a_capsule_spans_its_length_and_tapers(gl_context):
+def coverage_of(image, colour, background):
+    """Per pixel, the share of the primitive's flat colour over the background, each as
+    the frame stores it (8 bits, rounded)."""
+    top, bottom = np.round(np.array(colour) * 255), np.round(np.array(background) * 255)
+    channel = int(np.argmax(np.abs(top - bottom)))
+    return (image[..., channel] - bottom[channel]) / (top[channel] - bottom[channel])
+
+
+@pytest.mark.parametrize("antialias", ["analytic", "msaa"])
+def test_a_capsule_spans_its_length_and_tapers(gl_context, antialias):
     # vertical capsule from y = -0.5 to 0.5, radius 0.2 at the bottom and 0.1 at the top
     capsule = [0.0, -0.5, 0.0, 0.2, 0.0, 0.5, 0.0, 0.1]
     size = 240
-    image = render(gl_context, [lone_primitive_scene([capsule])], (size, size))
-    covered = np.any(image != image[0, 0], axis=2)
-    rows = np.where(covered.any(axis=1))[0]
+    lone = replace(lone_primitive_scene([capsule]), light=FLAT)
+    image = render(gl_context, [lone], (size, size), antialias).astype(float)
+    coverage = coverage_of(image, lone.capsule_colours[0], lone.background)
+    rows = np.where((coverage > 0.5).any(axis=1))[0]
     tips, _ = scene.project(FRONT, np.array([[0, 0.6, 0], [0, -0.7, 0]]), size, size)
-    assert abs(rows.min() - tips[0, 1]) <= 1.5 and abs(rows.max() - tips[1, 1]) <= 1.5
+    assert abs(rows.min() + 0.5 - tips[0, 1]) <= 1 and abs(rows.max() + 0.5 - tips[1, 1]) <= 1
     # at each end's centre the width is the diameter there, on screen
     ends, _ = scene.project(FRONT, np.array([[0, 0.5, 0], [0, -0.5, 0]]), size, size)
     pixels_per_unit = scene.pixels_per_unit(FRONT, np.zeros((1, 3)), size, size)[0]
+    taper = np.sqrt(1 - (0.2 - 0.1) ** 2)  # cos of the tangent cone's angle (length 1)
+    # analytic coverage is exact up to rounding; MSAA's four samples and the tessellated
+    # silhouette (up to SILHOUETTE_TOLERANCE_PX inside each side) take up to a pixel off
+    tolerance = 0.25 if antialias == "analytic" else 2 * gl.SILHOUETTE_TOLERANCE_PX
     for (_, y), radius in zip(ends, (0.1, 0.2)):
-        width = covered[int(y)].sum()
-        assert abs(width - 2 * radius * pixels_per_unit) <= 2
+        width = coverage[int(y)].sum()  # the tangents pass the end's centre row at r / cos
+        assert abs(width - 2 * radius / taper * pixels_per_unit) <= tolerance
 
 
 def test_the_figures_left_hand_is_on_the_viewers_right(gl_context):
@@ -93,7 +110,7 @@ def test_the_figures_left_hand_is_on_the_viewers_right(gl_context):
         s = figure_scenes(camera=camera)[0]
         colours = s.slab_colours.copy()
         colours[1], colours[2] = red, green  # hand_l, hand_r
-        image = render(gl_context, [replace(s, slab_colours=colours)], (320, 256), 0)
+        image = render(gl_context, [replace(s, slab_colours=colours)], (320, 256), "none")
         left = np.argwhere((image[..., 0] > 60) & (image[..., 1] == 0) & (image[..., 2] == 0))
         right = np.argwhere((image[..., 1] > 60) & (image[..., 0] == 0) & (image[..., 2] == 0))
         assert len(left) > 20 and len(right) > 20
@@ -150,12 +167,31 @@ def test_no_bleed_between_quadrants(gl_context):
     assert not np.all(quad[:120, :160] == [255, 0, 0], axis=2).all()  # the figure is drawn
 
 
-def test_without_samples_only_edges_differ(gl_context):
+def edge_band(image, step=24, reach=2):
+    """Pixels within `reach` of a jump of more than `step` levels between neighbours."""
+    from scipy import ndimage
+
+    levels = image.astype(int)
+    jumps = np.zeros(levels.shape[:2], dtype=bool)
+    jumps[:, 1:] |= np.abs(np.diff(levels, axis=1)).max(axis=2) > step
+    jumps[1:, :] |= np.abs(np.diff(levels, axis=0)).max(axis=2) > step
+    return ndimage.binary_dilation(jumps, iterations=reach)
+
+
+@pytest.mark.parametrize("antialias", ["analytic", "msaa"])
+def test_anti_aliasing_changes_the_edges_only(gl_context, antialias):
     scenes = figure_scenes()
-    smooth = render(gl_context, scenes, (320, 256))
-    sharp = render(gl_context, scenes, (320, 256), samples=0)
-    differ = np.any(smooth != sharp, axis=2)
-    assert 0 < differ.mean() < 0.05
+    smooth = render(gl_context, scenes, (320, 256), antialias).astype(int)
+    sharp = render(gl_context, scenes, (320, 256), "none").astype(int)
+    difference = np.abs(smooth - sharp).max(axis=2)
+    assert (difference[edge_band(sharp, reach=2)] > 16).mean() > 0.1  # edges are smoothed
+    # away from edges the surface is the same. Analytic coverage draws a surface half a
+    # pixel smaller, then a pixel and a half larger, each with the normal carried back to
+    # the exact surface's at its vertices; between vertices that differs from the exact
+    # mesh's interpolation where the normal turns fastest, a few pixels inside an outline
+    interior = ~edge_band(sharp, reach=5)
+    assert difference[interior].max() <= (12 if antialias == "analytic" else 2)
+    assert (difference[interior] > 4).mean() < 0.002
 
 
 def test_size_over_the_driver_limit_is_refused(gl_context):
@@ -197,11 +233,13 @@ CHANNEL_TOLERANCE = 2
 OUTLIER_FRACTION = 0.005
 
 
-@pytest.mark.parametrize("name", sorted(GOLDEN_CASES))
-def test_golden_images(gl_context, name):
-    ids, magnitude, time_s, size = GOLDEN_CASES[name]
+@pytest.mark.parametrize("antialias", ["analytic", "msaa"])
+@pytest.mark.parametrize("case", sorted(GOLDEN_CASES))
+def test_golden_images(gl_context, case, antialias):
+    ids, magnitude, time_s, size = GOLDEN_CASES[case]
     scenes = [figure_scenes(cid, magnitude, times=(time_s,))[0] for cid in ids]
-    image = render(gl_context, scenes, size)
+    image = render(gl_context, scenes, size, antialias)
+    name = f"{antialias}_{case}"
     path = GOLDEN / f"{name}.png"
     if os.environ.get("CLAPVIEW_BLESS") == "1":
         GOLDEN.mkdir(exist_ok=True)
@@ -244,9 +282,83 @@ def test_fxaa_is_the_fallback_and_touches_only_edges(gl_context):
     assert renderer.antialias == "fxaa" and renderer.samples == 0
     renderer.render(scenes)
     soft = renderer.read_rgb().copy()
-    sharp = render(gl_context, scenes, (320, 256), samples=0)
+    sharp = render(gl_context, scenes, (320, 256), "none")
     differ = np.any(soft != sharp, axis=2)
     assert 0 < differ.mean() < 0.05
     assert gl_context.error == "GL_NO_ERROR"
     with pytest.raises(ClapviewError, match="anti-aliasing"):
         gl.GLRenderer(gl_context, (32, 32), antialias="ssaa")
+
+
+def disc_share(size, centre, radius, subsamples=16):
+    """Each pixel's share covered by a disc, from subsamples x subsamples points per pixel."""
+    offsets = (np.arange(subsamples) + 0.5) / subsamples
+    y = (np.arange(size[1])[:, None] + offsets[None, :]).reshape(-1)
+    x = (np.arange(size[0])[:, None] + offsets[None, :]).reshape(-1)
+    inside = (x[None, :] - centre[0]) ** 2 + (y[:, None] - centre[1]) ** 2 <= radius ** 2
+    return inside.reshape(size[1], subsamples, size[0], subsamples).mean(axis=(1, 3))
+
+
+def test_analytic_coverage_is_each_pixels_share_of_a_sphere(gl_context):
+    radius, distance, size = 0.3, 5.0, (96, 80)
+    sphere = replace(lone_primitive_scene([[0, 0, 0, radius, 0, 0, 0, radius]]), light=FLAT)
+    image = render(gl_context, [sphere], size, "analytic").astype(float)
+    coverage = coverage_of(image, sphere.capsule_colours[0], sphere.background)
+    focal = scene.focal_pixels(FRONT, *size)
+    outline = focal * radius / np.sqrt(distance ** 2 - radius ** 2)  # the tangent cone's
+    exact = disc_share(size, (size[0] / 2, size[1] / 2), outline)
+    edge = (exact > 0) & (exact < 1)
+    # the coverage shader takes the outline as straight within a pixel, and 8-bit colour
+    # rounds to 1/178 of this span: a pixel's share within 0.06, the total within 0.5%
+    assert np.abs(coverage - exact).max() <= 0.06
+    assert abs(coverage.sum() - exact.sum()) <= 0.005 * exact.sum()
+    assert ((coverage[edge] > 0.1) & (coverage[edge] < 0.9)).sum() > 0.5 * edge.sum()
+
+
+def test_analytic_coverage_of_a_rounded_box_fills_its_outline(gl_context):
+    # seen head-on: its outline is the front core face's rim, a rounded square
+    half_depth, half_side, corner = 0.1, 0.4, 0.05
+    slab = ((0.0, 0.0, 0.0), np.eye(3), (half_depth, half_side, half_side), corner)
+    lone = replace(lone_primitive_scene(slabs=[slab]), light=FLAT)
+    size = (200, 200)
+    image = render(gl_context, [lone], size, "analytic").astype(float)
+    coverage = coverage_of(image, lone.slab_colours[0], lone.background)
+    scale = scene.focal_pixels(FRONT, *size) / (5.0 - (half_depth - corner))
+    side, rounding = 2 * half_side * scale, corner * scale
+    area = side ** 2 - (4 - np.pi) * rounding ** 2
+    assert abs(coverage.sum() - area) <= 0.005 * area
+    middle_row = coverage[size[1] // 2]
+    assert abs(middle_row.sum() - side) <= 0.5
+    assert np.all((middle_row > 0.999) | (middle_row < 0.001)
+                  | (np.abs(np.arange(size[0]) + 0.5 - size[0] / 2) > side / 2 - 1.5))
+
+
+def test_an_analytic_edge_over_another_primitive_mixes_only_their_colours(gl_context):
+    """The edge pass blends an edge over what the opaque pass drew behind it: where a near
+    capsule's outline crosses a far one, pixels mix the two colours with no trace of the
+    background; and both outlines still meet the background smoothly."""
+    from scipy import ndimage
+
+    near, far = np.array([0.9, 0.9, 0.1]), np.array([0.1, 0.3, 0.9])
+    near_capsule = [1.0, -0.6, -0.5, 0.08, 1.0, 0.6, 0.5, 0.08]  # slanted, nearer the camera
+    far_capsule = [0.0, 0.0, -0.9, 0.35, 0.0, 0.0, 0.9, 0.35]
+    pair = replace(lone_primitive_scene([near_capsule, far_capsule]), light=FLAT,
+                   capsule_colours=np.array([near, far]), background=(0.0, 0.0, 0.0))
+    size = (240, 200)
+    image = render(gl_context, [pair], size, "analytic").astype(float) / 255
+    # over black, a pixel is a near + b far: solve red and blue for the shares, and green
+    # must agree (no third colour)
+    red, green, blue = image[..., 0], image[..., 1], image[..., 2]
+    a, b = (0.9 * red - 0.1 * blue) / 0.8, (0.9 * blue - 0.1 * red) / 0.8
+    assert np.abs(0.9 * a + 0.3 * b - green).max() <= 2.5 / 255
+    alone = render(gl_context, [replace(pair, capsules=pair.capsules[1:],
+                                        capsule_colours=pair.capsule_colours[1:])],
+                   size, "analytic").astype(float) / 255
+    inside_far = ndimage.binary_erosion(alone[..., 2] >= 0.9 - 0.5 / 255, iterations=2)
+    mixed = inside_far & (a > 0.02) & (a < 0.98)
+    assert mixed.sum() > 40  # the near outline's two sides across the far capsule
+    assert np.abs(a + b - 1)[inside_far].max() <= 3 / 255
+    assert ((a[mixed] > 0.2) & (a[mixed] < 0.8)).sum() > 0.4 * mixed.sum()
+    for share, other in ((a, b), (b, a)):  # each outline against the background, blended
+        against_background = (other < 0.01) & (share > 0.02) & (share < 0.98)
+        assert against_background.sum() > 40

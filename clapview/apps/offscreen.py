@@ -20,7 +20,8 @@ from clapview.scene import StimulusScenes
 
 DEFAULT_FPS = 75.0
 DEFAULT_SIZE = (1280, 1024)
-DEFAULT_SAMPLES = 4  # MSAA; the renderer lowers it to what the driver offers
+DEFAULT_SAMPLES = 4  # MSAA's; the renderer lowers it to what the driver offers
+DEFAULT_ANTIALIAS = "analytic"  # clapview.render.gl.DEFAULT_ANTIALIAS, without importing GL
 
 
 def stimulus_views(condition_ids, magnitude="medium", c_f=None, beta=None):
@@ -44,11 +45,11 @@ def scenes_at(views, time_s):
     return [view.at([time_s])[0] for view in views]
 
 
-def open_renderer(size, samples=DEFAULT_SAMPLES):
+def open_renderer(size, samples=DEFAULT_SAMPLES, antialias=DEFAULT_ANTIALIAS):
     """A headless GL renderer of this size (the context is made once, here)."""
     from clapview.render import gl
 
-    return gl.GLRenderer(gl.create_context(), size, samples)
+    return gl.GLRenderer(gl.create_context(), size, samples, antialias=antialias)
 
 
 def _temporary_beside(path, suffix):
@@ -100,12 +101,13 @@ def povray_frame(scenes, size, threads=None):
     return np.asarray(frame)
 
 
-def snapshot(views, time_s, size, out, backend="gl"):
+def snapshot(views, time_s, size, out, backend="gl", samples=DEFAULT_SAMPLES,
+             antialias=DEFAULT_ANTIALIAS):
     """Render one frame with the GL renderer or POV-Ray; write it as a PNG (atomically)."""
     if backend == "povray":
         rgb = povray_frame(scenes_at(views, time_s), size)
     else:
-        renderer = open_renderer(size)
+        renderer = open_renderer(size, samples, antialias)
         renderer.render(scenes_at(views, time_s))
         rgb = renderer.read_rgb()
     write_atomic(out, png_bytes(rgb))
@@ -153,7 +155,7 @@ def reference(views, frames, out_dir, size=DEFAULT_SIZE, fps=DEFAULT_FPS, jobs=N
 
 
 def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_dir=None,
-           progress=True, samples=DEFAULT_SAMPLES):
+           progress=True, samples=DEFAULT_SAMPLES, antialias=DEFAULT_ANTIALIAS):
     """Write an H.264 MP4 with one video frame per stimulus frame at exactly `fps`.
 
     The video is written beside `out` and renamed into place only when complete, so an
@@ -175,7 +177,7 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
             png_dir.mkdir(parents=True, exist_ok=True)
         except OSError as error:
             raise ClapviewError(f"cannot create {png_dir}: {error.strerror}") from None
-    renderer = open_renderer(size, samples)
+    renderer = open_renderer(size, samples, antialias)
     temporary = _temporary_beside(out, ".mp4")
     writer = imageio_ffmpeg.write_frames(
         str(temporary), size, fps=fps, codec="libx264", quality=None, macro_block_size=1,
@@ -203,13 +205,13 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
 
 
 def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_SAMPLES,
-          condition_ids=None):
+          condition_ids=None, antialias=DEFAULT_ANTIALIAS):
     """Frame times of the GL renderer, from the start of drawing to the finished image."""
     if frames < 1:
         raise ClapviewError(f"--frames must be at least 1, got {frames}")
     ids = condition_ids or (["i", "ii", "iii", "x"] if quad else ["ii"])
     views = stimulus_views(ids, "large")
-    renderer = open_renderer(size, samples)
+    renderer = open_renderer(size, samples, antialias)
     timings = []
     for k in range(warmup + frames):
         scenes = scenes_at(views, k / DEFAULT_FPS)
@@ -223,7 +225,9 @@ def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_
         "renderer": renderer.renderer_name,
         "size": f"{size[0]}x{size[1]}",
         "quad": quad,
+        "antialias": renderer.antialias,
         "samples": renderer.samples,
+        "antialias_label": renderer.antialias_label(),
         "frames": frames,
         "frame_ms_median": statistics.median(timings),
         "frame_ms_p99": ordered[min(len(ordered) - 1, int(np.ceil(0.99 * len(ordered))) - 1)],

@@ -36,7 +36,8 @@ class PlayOptions:
     blind: bool = False
     force: bool = False
     size: tuple = (1280, 1024)
-    samples: int = 4
+    samples: int = 4  # with antialias "msaa"
+    antialias: str = "analytic"
 
 
 @dataclass
@@ -195,7 +196,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
                     options.refresh_hz, options.force) as window:
             ctx = gl.create_context(window=True)
             renderer = gl.GLRenderer(ctx, window.framebuffer_size, options.samples,
-                                     frame=ctx.screen)
+                                     frame=ctx.screen, antialias=options.antialias)
             summary = _present(window, ctx, renderer, Overlay(ctx), state, log, options,
                                launched, err)
     finally:

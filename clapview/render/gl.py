@@ -1,10 +1,14 @@
 """The GL renderer: draws Scenes with moderngl (OpenGL 3.3 core), nothing else.
 
-Live, exported and test frames all run this code: a Scene is drawn into a multisampled
-target confined to the figure's screen box, resolved and composited into a single-sample
-frame by a shader (SPEC section 12: on a software rasterizer the cost is per pixel, so
-anti-aliasing the whole frame would not fit a 75 Hz refresh). The window only presents the
-frame.
+Live, exported and test frames all run this code: a Scene is drawn into a target confined
+to the figure's screen box and composited into a single-sample frame by a shader (SPEC
+section 12: on a software rasterizer the cost is per pixel, so anti-aliasing the whole frame
+would not fit a 75 Hz refresh). The window only presents the frame.
+
+Anti-aliasing, by default, is analytic: every fragment knows how much of its pixel its
+primitive's silhouette covers (shaders/coverage.glsl), and the edges are blended in a second
+single-sample pass. 4x MSAA (a multisampled box target resolved by a shader) and FXAA remain
+as choices; on llvmpipe they cost two to three times as much (BENCHMARKS.md).
 """
 
 import os
@@ -18,15 +22,26 @@ from clapview.errors import ClapviewError
 from clapview.scene import (
     crop_matrix,
     enclosing_box,
+    focal_pixels,
     piece_boxes,
     pixels_per_unit,
     to_right_handed,
     view_layout,
 )
 
-DEFAULT_SAMPLES = 4
-BOX_STEP = 64  # the multisampled target grows in steps of this many pixels
-ANTIALIAS_MODES = ("msaa", "fxaa", "none")
+DEFAULT_SAMPLES = 4  # for MSAA
+DEFAULT_ANTIALIAS = "analytic"
+ANTIALIAS_MODES = ("analytic", "msaa", "fxaa", "none")
+BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
+# Analytic coverage: the opaque pass draws each surface pulled in by half a pixel (only
+# pixels it covers fully); the edge pass draws it pushed out so that every pixel its
+# silhouette partly covers (up to half a pixel outside it) gets a fragment although the
+# tessellated silhouette may lie SILHOUETTE_TOLERANCE_PX inside the true one. The edge pass
+# takes its depth this many pixels' worth behind the surface, so that a surface's own
+# inside, drawn by the opaque pass, is rejected before the edge shader runs.
+EROSION_PX = 0.5
+DILATION_PX = 1.5
+EDGE_DEPTH_PUSH_PX = 2.0
 RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
 # Tessellation follows each primitive's size on screen: on llvmpipe a multisampled
 # triangle costs more than its pixels, so no primitive gets more triangles than its
@@ -101,8 +116,11 @@ def parse_size(text):
 
 
 def load_shader(name):
-    """A shader's source from the package's shaders/ folder."""
-    return (resources.files("clapview") / "shaders" / name).read_text()
+    """A shader's source from the package's shaders/ folder, each `#include "file"` line
+    replaced by that file's text (GLSL has no includes of its own)."""
+    lines = (resources.files("clapview") / "shaders" / name).read_text().splitlines()
+    return "\n".join(load_shader(line.split('"')[1]) if line.startswith("#include ") else line
+                     for line in lines) + "\n"
 
 
 def capsule_template(segments):
@@ -152,23 +170,33 @@ def slab_template(steps):
 
 
 class _InstancedMesh:
-    """One template mesh with its own per-instance buffer: a draw of N instances."""
+    """One template mesh with its own per-instance buffer: a draw of N instances, by any
+    of the programs it was built for (they share the vertex shader's inputs)."""
 
-    def __init__(self, ctx, program, template, template_format, template_names,
+    def __init__(self, ctx, programs, template, template_format, template_names,
                  instance_format, instance_names, instance_floats, max_instances):
         vertices, indices = template
         self.instances = ctx.buffer(reserve=max_instances * instance_floats * 4, dynamic=True)
-        self.vao = ctx.vertex_array(
-            program,
-            [(ctx.buffer(vertices), template_format, *template_names),
-             (self.instances, instance_format, *instance_names)],
-            index_buffer=ctx.buffer(indices),
-        )
+        vertex_buffer, index_buffer = ctx.buffer(vertices), ctx.buffer(indices)
+        self.vaos = [ctx.vertex_array(program,
+                                      [(vertex_buffer, template_format, *template_names),
+                                       (self.instances, instance_format, *instance_names)],
+                                      index_buffer=index_buffer)
+                     for program in programs]
         self.triangles = len(indices) // 3
 
-    def draw(self, rows):
+    def draw(self, rows, program=0):
         self.instances.write(np.ascontiguousarray(rows, dtype="f4").tobytes())
-        self.vao.render(moderngl.TRIANGLES, instances=len(rows))
+        self.vaos[program].render(moderngl.TRIANGLES, instances=len(rows))
+
+
+def _view_depths(scene):
+    """Distance along the camera's view of each capsule's middle, then each slab's centre."""
+    camera = scene.camera
+    forward = np.subtract(camera.target, camera.position)
+    forward /= np.linalg.norm(forward)
+    middles = (scene.capsules[:, 0:3] + scene.capsules[:, 4:7]) / 2
+    return np.concatenate([middles, scene.slab_centres]) @ forward
 
 
 def _right_handed_axes(axes):
@@ -218,11 +246,13 @@ class GLRenderer:
     MAX_CAPSULES = 64
     MAX_SLABS = 16
 
-    def __init__(self, ctx, size, samples=DEFAULT_SAMPLES, frame=None, antialias="msaa"):
+    def __init__(self, ctx, size, samples=DEFAULT_SAMPLES, frame=None,
+                 antialias=DEFAULT_ANTIALIAS):
         """`frame`: the framebuffer to draw into (a window's `ctx.screen`); by default an
         offscreen RGBA8 renderbuffer of `size`, for snapshots, export and tests.
-        `antialias`: "msaa" (`samples` per pixel; FXAA where the driver has none), "fxaa"
-        (a post-pass on the figure's tiles), or "none"."""
+        `antialias`: "analytic" (exact edge coverage, two single-sample passes), "msaa"
+        (`samples` per pixel; FXAA where the driver has none), "fxaa" (a post-pass on the
+        figure's tiles), or "none"."""
         self.ctx = ctx
         if antialias not in ANTIALIAS_MODES:
             raise ClapviewError(f"anti-aliasing is one of {', '.join(ANTIALIAS_MODES)}, "
@@ -235,20 +265,25 @@ class GLRenderer:
             antialias, self.samples = ("fxaa" if samples else "none"), 0
         self.antialias = antialias
         self.renderer_name = ctx.info["GL_RENDERER"]
-        lit = load_shader("lit.frag")
-        self.capsule_program = ctx.program(vertex_shader=load_shader("capsule.vert"),
-                                           fragment_shader=lit)
-        self.slab_program = ctx.program(vertex_shader=load_shader("slab.vert"), fragment_shader=lit)
-        self.resolve_program = ctx.program(
-            vertex_shader=load_shader("resolve.vert"),
-            fragment_shader=load_shader("fxaa.frag" if antialias == "fxaa" else "resolve.frag"))
+        # program 0 draws opaque (every mode); program 1 the analytic mode's edges
+        self.capsule_programs = [ctx.program(vertex_shader=load_shader("capsule.vert"),
+                                             fragment_shader=load_shader(fragment))
+                                 for fragment in ("lit.frag", "capsule_coverage.frag")
+                                 [:2 if antialias == "analytic" else 1]]
+        self.slab_programs = [ctx.program(vertex_shader=load_shader("slab.vert"),
+                                          fragment_shader=load_shader(fragment))
+                              for fragment in ("lit.frag", "slab_coverage.frag")
+                              [:2 if antialias == "analytic" else 1]]
+        resolve = {"msaa": "resolve.frag", "fxaa": "fxaa.frag"}.get(antialias, "copy.frag")
+        self.resolve_program = ctx.program(vertex_shader=load_shader("resolve.vert"),
+                                           fragment_shader=load_shader(resolve))
         self.capsule_meshes = {
-            n: _InstancedMesh(ctx, self.capsule_program, capsule_template(n), "2f 1f",
+            n: _InstancedMesh(ctx, self.capsule_programs, capsule_template(n), "2f 1f",
                               ("template_uv", "template_cap"), "4f 4f 3f/i",
                               ("start_radius", "end_radius", "colour"), 11, self.MAX_CAPSULES)
             for n in CAPSULE_SEGMENTS}
         self.slab_meshes = {
-            n: _InstancedMesh(ctx, self.slab_program, slab_template(n), "3f 3f",
+            n: _InstancedMesh(ctx, self.slab_programs, slab_template(n), "3f 3f",
                               ("template_normal", "template_sign"), "3f 3f 3f 3f 3f 1f 3f/i",
                               ("centre", "axis0", "axis1", "axis2", "half_extent",
                                "corner_radius", "colour"), 19, self.MAX_SLABS)
@@ -256,6 +291,11 @@ class GLRenderer:
         self._box_targets = []  # per view: (framebuffer, colour texture, depth)
         self.frame = self.resolve_vertices = self.resolve_vao = None
         self.resize(size, frame)
+
+    def antialias_label(self):
+        """'analytic coverage', '4x MSAA', 'FXAA' or 'no anti-aliasing'."""
+        return {"analytic": "analytic coverage", "msaa": f"{self.samples}x MSAA",
+                "fxaa": "FXAA", "none": "no anti-aliasing"}[self.antialias]
 
     def resize(self, size, frame=None):
         """Draw frames of a new size from now on (into `frame`, or an offscreen one)."""
@@ -300,7 +340,7 @@ class GLRenderer:
                 for resource in current:
                     resource.release()
             colour = self.ctx.texture(grown, 4, samples=self.samples)
-            if not self.samples:  # FXAA samples between texels, and never wraps around
+            if self.antialias == "fxaa":  # it samples between texels, and never wraps around
                 colour.filter = (moderngl.LINEAR, moderngl.LINEAR)
                 colour.repeat_x = colour.repeat_y = False
             depth = self.ctx.depth_renderbuffer(grown, samples=self.samples)
@@ -336,30 +376,61 @@ class GLRenderer:
         slabs[:, 16:19] = scene.slab_colours
         return capsules, slabs
 
-    def _set_uniforms(self, scene, view_projection):
+    def _set_uniforms(self, scene, view_projection, target_size, view_size):
         light = to_right_handed(scene.light.unit_direction()).astype("f4")
         matrix = view_projection.astype("f4").tobytes()
-        for program in (self.capsule_program, self.slab_program):
-            program["view_projection"].write(matrix)
-            program["light_direction"].write(light.tobytes())
-            program["diffuse"].value = scene.light.diffuse
-            program["ambient"].value = scene.light.ambient
+        eye = to_right_handed(np.array(scene.camera.position, dtype=np.float64))
+        values = {
+            "light_direction": tuple(light), "diffuse": scene.light.diffuse,
+            "ambient": scene.light.ambient, "target_size": tuple(target_size),
+            "focal_px": focal_pixels(scene.camera, *view_size), "eye": tuple(eye),
+        }
+        analytic = self.antialias == "analytic"
+        passes = ((-EROSION_PX if analytic else 0.0, 0.0), (DILATION_PX, EDGE_DEPTH_PUSH_PX))
+        for programs in (self.capsule_programs, self.slab_programs):
+            for program, (dilation, push) in zip(programs, passes):
+                program["view_projection"].write(matrix)
+                values["dilation_px"], values["depth_push_px"] = dilation, push
+                for name, value in values.items():
+                    if name in program:
+                        program[name].value = value
 
-    def _draw_figure(self, scene, view_projection, view_size):
-        """Draw a Scene's primitives, each with the template its size on screen needs."""
+    def _passes(self):
+        """Set up each pass of a figure's draw in turn and yield the program it draws
+        with: the opaque pass, and for analytic coverage the edge pass, blended over the
+        first and depth-tested against it (so an edge never shows over what lies in front
+        of it, and a primitive's own inside costs no second shading)."""
+        self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        yield 0
+        if self.antialias != "analytic":
+            return
+        self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
+        self.ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
+                               moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
+        yield 1
+
+    def _draw_figure(self, scene, view_projection, target_size, view_size):
+        """Draw a Scene's primitives, each with the template its size on screen needs.
+
+        Primitives go nearest first: where two edges share a pixel (a joint's outline),
+        the nearer one's blend then keeps the farther one's out by the depth test."""
+        order = np.argsort(_view_depths(scene))
+        capsule_order = order[order < len(scene.capsules)]
+        slab_order = order[order >= len(scene.capsules)] - len(scene.capsules)
         capsules, slabs = self._instance_rows(scene)
-        self._set_uniforms(scene, view_projection)
+        capsules, slabs = capsules[capsule_order], slabs[slab_order]
+        self._set_uniforms(scene, view_projection, target_size, view_size)
         ends = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7]])
         scale = pixels_per_unit(scene.camera, ends, *view_size).reshape(2, -1).max(axis=0)
         radius = np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
-        capsule_lod = capsule_segments(radius * scale)
+        capsule_lod = capsule_segments(radius * scale)[capsule_order]
         slab_scale = pixels_per_unit(scene.camera, scene.slab_centres, *view_size)
-        slab_lod = slab_steps(scene.slab_corner_radii * slab_scale)
-        self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        for meshes, lods, rows in ((self.capsule_meshes, capsule_lod, capsules),
-                                   (self.slab_meshes, slab_lod, slabs)):
-            for lod in np.unique(lods):
-                meshes[int(lod)].draw(rows[lods == lod])
+        slab_lod = slab_steps(scene.slab_corner_radii * slab_scale)[slab_order]
+        for program in self._passes():
+            for meshes, lods, rows in ((self.capsule_meshes, capsule_lod, capsules),
+                                       (self.slab_meshes, slab_lod, slabs)):
+                for lod in np.unique(lods):
+                    meshes[int(lod)].draw(rows[lods == lod], program)
 
     def render(self, scenes):
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
@@ -391,7 +462,8 @@ class GLRenderer:
         if self.antialias == "none":
             for view in views:
                 self.frame.viewport = (*view.origin, *view.box_size)
-                self._draw_figure(view.scene, view.view_projection, view.view_size)
+                self._draw_figure(view.scene, view.view_projection, view.box_size,
+                                  view.view_size)
             self.frame.viewport = (0, 0, *self.size)
             return self.frame
         targets = [self._box_target(i, view.box_size) for i, view in enumerate(views)]
@@ -400,14 +472,15 @@ class GLRenderer:
             target.scissor = None
             target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast path
             target.viewport = (0, 0, *view.box_size)
-            self._draw_figure(view.scene, view.view_projection, view.view_size)
+            self._draw_figure(view.scene, view.view_projection, view.box_size,
+                              view.view_size)
         self._resolve(views, [colour for _, colour in targets])
         self.frame.viewport = (0, 0, *self.size)
         return self.frame
 
     def _resolve(self, views, colours):
-        """Each covered tile of each box into the frame, one draw per view: its samples
-        averaged (MSAA), or its edges blended (FXAA)."""
+        """Each covered tile of each box into the frame, one draw per view: copied
+        (analytic coverage), its samples averaged (MSAA), or its edges blended (FXAA)."""
         rects = np.concatenate([view.tiles for view in views]).astype("f4")
         ndc = rects / np.tile(np.array(self.size, dtype="f4"), 2) * 2 - 1
         x0, y0, x1, y1 = ndc.T
@@ -417,7 +490,7 @@ class GLRenderer:
         self.frame.viewport = (0, 0, *self.size)
         self.ctx.enable_only(moderngl.NOTHING)
         program = self.resolve_program
-        program["colour_image" if self.antialias == "fxaa" else "colour_samples"].value = 0
+        program["colour_samples" if self.samples else "colour_image"].value = 0
         if self.samples:
             program["samples"].value = self.samples
         first = 0
@@ -439,12 +512,12 @@ class GLRenderer:
         target = self.frame if self.antialias == "none" else self._box_target(0, (64, 64))[0]
         target.use()
         target.viewport = (0, 0, 64, 64)
-        self._set_uniforms(scene, scene.camera.view_projection(1.0))
-        self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        for mesh in self.capsule_meshes.values():
-            mesh.draw(capsules[:1])
-        for mesh in self.slab_meshes.values():
-            mesh.draw(slabs[:1])
+        self._set_uniforms(scene, scene.camera.view_projection(1.0), (64, 64), (64, 64))
+        for program in self._passes():
+            for mesh in self.capsule_meshes.values():
+                mesh.draw(capsules[:1], program)
+            for mesh in self.slab_meshes.values():
+                mesh.draw(slabs[:1], program)
         self.render([scene])
         self.ctx.finish()
 

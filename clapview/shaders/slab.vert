@@ -1,8 +1,18 @@
 #version 330 core
 // A rounded box: the template is a cube-sphere whose vertices carry a unit normal and the
 // sign of the core-box corner they belong to; faces between duplicated rows come out flat.
+//
+// For analytic edge coverage the surface is pushed out by `dilation_px` pixels (in, where
+// negative; never past the core box), keeping the exact surface's depth, and the
+// core box (the box the corner radius is swept around) is handed on: its eight corners
+// projected to pixels (x, y, corner radius), and its frame for the view ray's own test.
 
 uniform mat4 view_projection;
+uniform vec2 target_size;   // the target's size in pixels
+uniform float focal_px;     // pixels spanned by one unit at unit depth
+uniform vec3 eye;           // the camera's position
+uniform float depth_push_px;  // depth taken this many pixels' worth farther from the eye
+uniform float dilation_px;  // 0 draws the exact surface; < 0 shrinks it
 
 in vec3 template_normal;
 in vec3 template_sign;
@@ -17,11 +27,62 @@ in vec3 colour;
 
 out vec3 v_normal;
 out vec3 v_colour;
+out vec3 v_position;         // the fragment's point, right-handed frame
+flat out vec3 v_centre;
+flat out mat3 v_axes;
+flat out vec3 v_core;        // the core box's half extents
+flat out vec3 v_corners_px[8];  // corner i has the sign of bit k of i along axis k
+
+// The normal the exact surface has at the pixel where a vertex pushed `offset` along its
+// normal n lands: for a sphere or cylinder of radius r seen from afar, the part of the
+// normal across the view scales by (r + offset) / r.
+vec3 normal_at_pixel(vec3 n, vec3 exact, float radius, float offset) {
+    if (offset == 0.0 || radius <= 0.0) {
+        return n;
+    }
+    vec3 toward_eye = normalize(eye - exact);
+    float facing = dot(n, toward_eye);
+    vec3 across = (n - toward_eye * facing) * ((radius + offset) / radius);
+    float across2 = dot(across, across);
+    if (across2 > 1.0) {
+        across /= sqrt(across2);
+        across2 = 1.0;
+    }
+    return across + toward_eye * (sign(facing) * sqrt(1.0 - across2));
+}
 
 void main() {
-    vec3 local = template_sign * (half_extent - corner_radius) + corner_radius * template_normal;
+    vec3 core = half_extent - corner_radius;
+    vec3 local = template_sign * core + corner_radius * template_normal;
     mat3 axes = mat3(axis0, axis1, axis2);
-    v_normal = axes * template_normal;
+    vec3 normal = axes * template_normal;
+    vec3 position = centre + axes * local;
+    vec4 clip = view_projection * vec4(position, 1.0);
+    vec3 exact = position;
+    float offset = max(dilation_px * clip.w / focal_px, -corner_radius);
+    if (dilation_px != 0.0) {
+        position += normal * offset;
+        vec4 dilated = view_projection * vec4(position, 1.0);
+        // keep the exact surface's depth (pushed back where asked), so that occlusion (a
+        // joint, a piece through another) is decided where the exact surfaces decide it
+        vec3 away = normalize(exact - eye) * (depth_push_px * clip.w / focal_px);
+        vec4 pushed = view_projection * vec4(exact + away, 1.0);
+        clip = vec4(dilated.xy, pushed.z / pushed.w * dilated.w, dilated.w);
+    }
+    for (int i = 0; i < 8; ++i) {
+        vec3 sign = vec3(float(i & 1), float((i >> 1) & 1), float((i >> 2) & 1)) * 2.0 - 1.0;
+        vec4 corner = view_projection * vec4(centre + axes * (sign * core), 1.0);
+        v_corners_px[i] = vec3((corner.xy / corner.w * 0.5 + 0.5) * target_size,
+                               corner_radius * focal_px / corner.w);
+    }
+    // flat faces keep their normal; the rounded edges and corners (a normal off every
+    // axis) turn like a cylinder or sphere of the corner radius
+    bool rounded = dot(step(1e-4, abs(template_normal)), vec3(1.0)) >= 2.0;
+    v_normal = rounded ? normal_at_pixel(normal, exact, corner_radius, offset) : normal;
     v_colour = colour;
-    gl_Position = view_projection * vec4(centre + axes * local, 1.0);
+    v_position = position;
+    v_centre = centre;
+    v_axes = axes;
+    v_core = core;
+    gl_Position = clip;
 }

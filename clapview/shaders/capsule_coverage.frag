@@ -1,0 +1,12 @@
+#version 330 core
+// A tapered capsule's fragment with analytic edge coverage: its outline on screen is the
+// outline of the two projected end discs and their tangents.
+
+#include "coverage.glsl"
+
+flat in vec3 v_start_px;
+flat in vec3 v_end_px;
+
+void main() {
+    shade(-capsule_distance(gl_FragCoord.xy, v_start_px, v_end_px));
+}

@@ -1,0 +1,48 @@
+#version 330 core
+// A rounded box's fragment with analytic edge coverage. The box is its core box swept by
+// the corner radius, so on screen it is the projected core box grown by the projected
+// radius: where the view ray passes through the core box the pixel is inside by at least
+// that radius; elsewhere the outline is the nearest of the twelve edges swept as capsules.
+
+#include "coverage.glsl"
+
+uniform vec3 eye;  // the camera's position, right-handed frame
+
+in vec3 v_position;
+flat in vec3 v_centre;
+flat in mat3 v_axes;
+flat in vec3 v_core;
+flat in vec3 v_corners_px[8];
+
+const float DEEP_INSIDE_PX = 1e4;
+
+bool ray_meets_core() {
+    mat3 to_local = transpose(v_axes);
+    vec3 origin = to_local * (eye - v_centre);
+    vec3 direction = to_local * (v_position - eye);
+    vec3 inverse = 1.0 / direction;  // infinities where the ray runs along a face
+    vec3 t0 = (-v_core - origin) * inverse;
+    vec3 t1 = (v_core - origin) * inverse;
+    vec3 near = min(t0, t1);
+    vec3 far = max(t0, t1);
+    float enter = max(max(near.x, near.y), near.z);
+    float leave = min(min(far.x, far.y), far.z);
+    return enter <= leave && leave > 0.0;
+}
+
+void main() {
+    if (ray_meets_core()) {
+        shade(DEEP_INSIDE_PX);
+        return;
+    }
+    float nearest = DEEP_INSIDE_PX;
+    for (int i = 0; i < 8; ++i) {
+        for (int k = 0; k < 3; ++k) {
+            if ((i & (1 << k)) == 0) {
+                nearest = min(nearest, capsule_distance(gl_FragCoord.xy, v_corners_px[i],
+                                                        v_corners_px[i | (1 << k)]));
+            }
+        }
+    }
+    shade(-nearest);
+}
