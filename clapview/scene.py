@@ -9,6 +9,7 @@ clip = [X, Y, Z, 1] @ view_projection, in the right-handed frame. pyrr's matrice
 exactly the memory layout GLSL expects for `mat4 * vec4`, so they upload unchanged.
 """
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,12 +62,7 @@ class Camera:
         return max(self.fov_y_deg, needed)
 
     def view(self):
-        return matrix44.create_look_at(
-            to_right_handed(np.array(self.position, dtype=np.float64)),
-            to_right_handed(np.array(self.target, dtype=np.float64)),
-            to_right_handed(np.array(self.up, dtype=np.float64)),
-            dtype=np.float64,
-        )
+        return _view_matrix(self).copy()
 
     def projection(self, aspect):
         return matrix44.create_perspective_projection(
@@ -75,7 +71,24 @@ class Camera:
 
     def view_projection(self, aspect):
         """Row-vector matrix: clip = [X, Y, Z, 1] @ M for right-handed points."""
-        return self.view() @ self.projection(aspect)
+        return _view_projection_matrix(self, aspect).copy()
+
+
+# A frame asks for the same camera's matrices many times (per view, per primitive size,
+# per projection of its hull); cameras are frozen, so each is built once.
+@functools.lru_cache(maxsize=64)
+def _view_matrix(camera):
+    return matrix44.create_look_at(
+        to_right_handed(np.array(camera.position, dtype=np.float64)),
+        to_right_handed(np.array(camera.target, dtype=np.float64)),
+        to_right_handed(np.array(camera.up, dtype=np.float64)),
+        dtype=np.float64,
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def _view_projection_matrix(camera, aspect):
+    return _view_matrix(camera) @ camera.projection(aspect)
 
 
 def project(camera, points, width, height):

@@ -32,6 +32,7 @@ from clapview.scene import (
 DEFAULT_SAMPLES = 4  # for MSAA
 DEFAULT_ANTIALIAS = "analytic"
 ANTIALIAS_MODES = ("analytic", "msaa", "fxaa", "none")
+IN_PLACE_MODES = ("analytic", "none")  # single-sample, drawn where the view lies
 BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
 # Analytic coverage: the opaque pass draws each surface pulled in by half a pixel (only
 # pixels it covers fully); the edge pass draws it pushed out so that every pixel its
@@ -209,14 +210,23 @@ def _right_handed_axes(axes):
 
 
 class _View(NamedTuple):
-    """One view of a frame: its Scene, where its figure box lies, and its projection."""
+    """One view of a frame: its Scene, where it and its figure box lie, and its projection."""
 
     scene: object
-    origin: tuple  # the box's lower-left pixel in the frame
+    rect: tuple  # the view in the frame: x, y, w, h (GL's lower-left origin)
+    box_origin: tuple  # the figure box's lower-left pixel in the view
     box_size: tuple
-    view_size: tuple
     view_projection: np.ndarray  # cropped to the box
     tiles: np.ndarray  # (n, 4) frame-pixel rects x0, y0, x1, y1 of the box that hold figure
+
+    @property
+    def origin(self):
+        """The figure box's lower-left pixel in the frame."""
+        return self.rect[0] + self.box_origin[0], self.rect[1] + self.box_origin[1]
+
+    @property
+    def view_size(self):
+        return self.rect[2:]
 
 
 def covered_tiles(pieces, view_rect, box):
@@ -315,7 +325,7 @@ class GLRenderer:
         self.frame = frame if frame is not None else self.ctx.framebuffer(
             color_attachments=[self.ctx.renderbuffer(self.size, 4)],
             depth_attachment=(self.ctx.depth_renderbuffer(self.size)
-                              if self.antialias == "none" else None),
+                              if self.antialias in IN_PLACE_MODES else None),
         )
         most_tiles = (self.size[0] // RESOLVE_TILE + 2) * (self.size[1] // RESOLVE_TILE + 2) * 4
         self.resolve_vertices = self.ctx.buffer(reserve=most_tiles * 6 * 2 * 4, dynamic=True)
@@ -376,13 +386,14 @@ class GLRenderer:
         slabs[:, 16:19] = scene.slab_colours
         return capsules, slabs
 
-    def _set_uniforms(self, scene, view_projection, target_size, view_size):
+    def _set_uniforms(self, scene, view_projection, viewport_size, view_size, viewport_origin):
         light = to_right_handed(scene.light.unit_direction()).astype("f4")
         matrix = view_projection.astype("f4").tobytes()
         eye = to_right_handed(np.array(scene.camera.position, dtype=np.float64))
         values = {
             "light_direction": tuple(light), "diffuse": scene.light.diffuse,
-            "ambient": scene.light.ambient, "target_size": tuple(target_size),
+            "ambient": scene.light.ambient, "viewport_size": tuple(viewport_size),
+            "viewport_origin": tuple(viewport_origin),
             "focal_px": focal_pixels(scene.camera, *view_size), "eye": tuple(eye),
         }
         analytic = self.antialias == "analytic"
@@ -409,17 +420,22 @@ class GLRenderer:
                                moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
         yield 1
 
-    def _draw_figure(self, scene, view_projection, target_size, view_size):
-        """Draw a Scene's primitives, each with the template its size on screen needs.
+    def _draw_figure(self, view, target_origin=None):
+        """Draw a view's primitives into the current target's viewport, each with the
+        template its size on screen needs. `target_origin`: the box's lower-left pixel in
+        the target (by default where it lies in its view).
 
         Primitives go nearest first: where two edges share a pixel (a joint's outline),
         the nearer one's blend then keeps the farther one's out by the depth test."""
+        scene = view.scene
         order = np.argsort(_view_depths(scene))
         capsule_order = order[order < len(scene.capsules)]
         slab_order = order[order >= len(scene.capsules)] - len(scene.capsules)
         capsules, slabs = self._instance_rows(scene)
         capsules, slabs = capsules[capsule_order], slabs[slab_order]
-        self._set_uniforms(scene, view_projection, target_size, view_size)
+        view_size = view.view_size
+        self._set_uniforms(scene, view.view_projection, view.box_size, view_size,
+                           view.box_origin if target_origin is None else target_origin)
         ends = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7]])
         scale = pixels_per_unit(scene.camera, ends, *view_size).reshape(2, -1).max(axis=0)
         radius = np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
@@ -435,9 +451,14 @@ class GLRenderer:
     def render(self, scenes):
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
 
-        Each view's figure box is drawn multisampled into a target of the box's size
-        (through a projection cropped to the box, so pixels keep their place on the view's
-        grid), then every box is resolved and composited into the frame by a shader.
+        Each view's figure is drawn only over its figure box, through a projection cropped
+        to the box (pixels keep their place on the view's grid). Single-sample modes draw
+        a lone view straight into the frame and each view of a 2x2 into a target of its
+        own at the same place, whose covered tiles a shader then copies into the frame:
+        moving the viewport by a whole number of pixels still changes llvmpipe's sub-pixel
+        rounding, and a quadrant must match the single view of its condition exactly.
+        MSAA draws each box into a multisampled target of the box's size, resolved into
+        the frame by a shader; FXAA likewise into a single-sample one.
         """
         rects = self.view_rects(len(scenes))
         self.ctx.enable_only(moderngl.NOTHING)
@@ -453,34 +474,29 @@ class GLRenderer:
             box = enclosing_box(pieces, w, h)
             if box is not None:
                 x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
-                views.append(_View(scene, (x + x0, y + h - bottom), (x1 - x0, bottom - top),
-                                   (w, h), scene.camera.view_projection(w / h)
-                                   @ crop_matrix(box, w, h),
+                views.append(_View(scene, (x, y, w, h), (x0, h - bottom), (x1 - x0, bottom - top),
+                                   scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
                                    covered_tiles(pieces, (x, y, w, h), box)))
-        if not views:
-            return self.frame
-        if self.antialias == "none":
-            for view in views:
-                self.frame.viewport = (*view.origin, *view.box_size)
-                self._draw_figure(view.scene, view.view_projection, view.box_size,
-                                  view.view_size)
-            self.frame.viewport = (0, 0, *self.size)
-            return self.frame
-        targets = [self._box_target(i, view.box_size) for i, view in enumerate(views)]
-        for view, (target, _) in zip(views, targets):
-            target.use()
-            target.scissor = None
-            target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast path
-            target.viewport = (0, 0, *view.box_size)
-            self._draw_figure(view.scene, view.view_projection, view.box_size,
-                              view.view_size)
-        self._resolve(views, [colour for _, colour in targets])
+        if views and self.antialias in IN_PLACE_MODES and len(rects) == 1:
+            self.frame.viewport = (*views[0].box_origin, *views[0].box_size)
+            self._draw_figure(views[0])
+        elif views:
+            in_place = self.antialias in IN_PLACE_MODES
+            targets = [self._box_target(i, view.view_size if in_place else view.box_size)
+                       for i, view in enumerate(views)]
+            for view, (target, _) in zip(views, targets):
+                target.use()
+                target.scissor = None
+                target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast
+                target.viewport = (*(view.box_origin if in_place else (0, 0)), *view.box_size)
+                self._draw_figure(view, target_origin=None if in_place else (0, 0))
+            self._resolve(views, [colour for _, colour in targets], in_place)
         self.frame.viewport = (0, 0, *self.size)
         return self.frame
 
-    def _resolve(self, views, colours):
+    def _resolve(self, views, colours, in_place):
         """Each covered tile of each box into the frame, one draw per view: copied
-        (analytic coverage), its samples averaged (MSAA), or its edges blended (FXAA)."""
+        (a view's own target), its samples averaged (MSAA), or its edges blended (FXAA)."""
         rects = np.concatenate([view.tiles for view in views]).astype("f4")
         ndc = rects / np.tile(np.array(self.size, dtype="f4"), 2) * 2 - 1
         x0, y0, x1, y1 = ndc.T
@@ -498,7 +514,8 @@ class GLRenderer:
             colour.use(0)
             if self.antialias == "fxaa":
                 program["texel_size"].value = (1 / colour.size[0], 1 / colour.size[1])
-            self.resolve_program["sample_offset"].value = (-view.origin[0], -view.origin[1])
+            target_origin = view.rect[:2] if in_place else view.origin
+            program["sample_offset"].value = (-target_origin[0], -target_origin[1])
             self.resolve_vao.render(moderngl.TRIANGLES, vertices=6 * len(view.tiles),
                                     first=first)
             first += 6 * len(view.tiles)
@@ -509,10 +526,10 @@ class GLRenderer:
         time. Leaves the frame holding `scene`."""
         self.render([scene] * 4)
         capsules, slabs = self._instance_rows(scene)
-        target = self.frame if self.antialias == "none" else self._box_target(0, (64, 64))[0]
+        target = self._box_target(0, (64, 64))[0]
         target.use()
         target.viewport = (0, 0, 64, 64)
-        self._set_uniforms(scene, scene.camera.view_projection(1.0), (64, 64), (64, 64))
+        self._set_uniforms(scene, scene.camera.view_projection(1.0), (64, 64), (64, 64), (0, 0))
         for program in self._passes():
             for mesh in self.capsule_meshes.values():
                 mesh.draw(capsules[:1], program)
