@@ -118,3 +118,58 @@ def test_no_gl_context_is_one_clear_line(tmp_path):
                       str(tmp_path / "a.png"), env=env)
     assert result.returncode == 2
     assert "no OpenGL 3.3 context" in result.stderr and result.stderr.count("\n") == 1
+
+
+def test_exported_frames_are_the_renderers_the_right_way_up(tmp_path):
+    out, snapshot = tmp_path / "clip.mp4", tmp_path / "frame.png"
+    assert clapview("export", "--condition", "ix", "--duration", "0.2", "--size", "320x256",
+                    "--quiet", "--out", str(out)).returncode == 0
+    assert clapview("snapshot", "--condition", "ix", "--frame", "10", "--size", "320x256",
+                    "--out", str(snapshot)).returncode == 0
+    reader = imageio_ffmpeg.read_frames(str(out))
+    next(reader)
+    decoded = [np.frombuffer(frame, np.uint8).reshape(256, 320, 3) for frame in reader]
+    expected = np.asarray(Image.open(snapshot).convert("RGB")).astype(int)
+    # H.264 at CRF 18 changes levels a little; upside down or another frame, a lot
+    assert np.abs(decoded[10].astype(int) - expected).mean() < 2
+    assert np.abs(decoded[10][::-1].astype(int) - expected).mean() > 5
+    assert np.abs(decoded[0].astype(int) - expected).mean() > 0.5
+
+
+def test_an_encoder_that_stops_fails_the_export_cleanly(tmp_path, monkeypatch):
+    from clapview.apps import offscreen
+    from clapview.errors import ClapviewError
+
+    def failing_writer(*args, **kwargs):
+        yield
+        for _ in range(3):
+            yield
+        raise OSError("[Errno 32] Broken pipe\n\nFFMPEG COMMAND: ...")
+
+    monkeypatch.setattr(imageio_ffmpeg, "write_frames", failing_writer)
+    out = tmp_path / "clip.mp4"
+    out.write_bytes(b"an earlier export")
+    views = offscreen.stimulus_views(["ii"])
+    with pytest.raises(ClapviewError, match=r"encoder \(ffmpeg\) stopped: \[Errno 32\] Broken pipe$"):
+        offscreen.export(views, out, (64, 48), 1.0, progress=False)
+    assert out.read_bytes() == b"an earlier export"  # untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.mp4"]  # no temporary left
+
+
+def test_the_encoder_feeder_sends_every_frame_in_order():
+    from clapview.apps.offscreen import _Feeder
+
+    received = []
+
+    def recording_writer():
+        while True:
+            frame = yield
+            if frame is not None:
+                received.append(frame)
+
+    writer = recording_writer()
+    feeder = _Feeder(writer)
+    for k in range(50):
+        feeder.put(k)
+    feeder.finish()
+    assert received == list(range(50))

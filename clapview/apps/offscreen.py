@@ -4,9 +4,11 @@ The only module here with a clock; rendering is the GL renderer's, geometry the 
 """
 
 import os
+import queue
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -22,6 +24,9 @@ DEFAULT_FPS = 75.0
 DEFAULT_SIZE = (1280, 1024)
 DEFAULT_SAMPLES = 4  # MSAA's; the renderer lowers it to what the driver offers
 DEFAULT_ANTIALIAS = "analytic"  # clapview.render.gl.DEFAULT_ANTIALIAS, without importing GL
+# x264's fastest preset: at CRF 18 the quality is the same and the file about four times
+# larger than "veryfast", but on two cores encoding then leaves room to draw in real time
+ENCODER_PRESET = "ultrafast"
 
 
 def stimulus_views(condition_ids, magnitude="medium", c_f=None, beta=None):
@@ -181,27 +186,79 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
     temporary = _temporary_beside(out, ".mp4")
     writer = imageio_ffmpeg.write_frames(
         str(temporary), size, fps=fps, codec="libx264", quality=None, macro_block_size=1,
-        ffmpeg_log_level="error", output_params=["-preset", "veryfast", "-crf", "18"],
+        pix_fmt_in="rgba",
+        ffmpeg_log_level="error", output_params=["-vf", "vflip", "-preset", ENCODER_PRESET, "-crf", "18"],
     )
+    feeder = _Feeder(writer)
     try:
-        writer.send(None)
         bar = tqdm(total=frames, unit="frame", desc=Path(out).name, disable=not progress,
                    file=sys.stderr)
         for k in range(frames):
             renderer.render(scenes_at(views, k / fps))
-            rgb = renderer.read_rgb()
-            writer.send(np.ascontiguousarray(rgb))
+            bottom_up = renderer.read_bottom_up(components=4)
+            feeder.put(bottom_up)  # ffmpeg's vflip turns it the right way up, copying nothing
             if png_dir is not None:
+                rgba = np.frombuffer(bottom_up, np.uint8).reshape(size[1], size[0], 4)
+                rgb = np.ascontiguousarray(rgba[::-1, :, :3])
                 write_atomic(png_dir / f"frame_{k:06d}.png", png_bytes(rgb))
             bar.update()
+        feeder.finish()
         bar.close()
-        writer.close()
         os.replace(temporary, out)
     except BaseException:
-        writer.close()
+        feeder.abandon()
         temporary.unlink(missing_ok=True)
         raise
     return frames
+
+
+class _Feeder:
+    """Hands frames to the encoder from a thread of its own, so that the next frame is
+    drawn while ffmpeg takes this one in (the pipe holds far less than a frame)."""
+
+    DEPTH = 3  # frames waiting at most
+
+    def __init__(self, writer):
+        self.writer = writer
+        self.frames = queue.Queue(self.DEPTH)
+        self.error = None
+        writer.send(None)  # starts ffmpeg
+        self.thread = threading.Thread(target=self._run, name="clapview-encoder", daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        try:
+            while (frame := self.frames.get()) is not None:
+                self.writer.send(frame)
+        except Exception as error:  # reported to the drawing thread at its next put
+            text = str(error).strip()
+            reason = text.splitlines()[0] if text else repr(error)
+            self.error = ClapviewError(f"the encoder (ffmpeg) stopped: {reason}")
+            while self.frames.get() is not None:  # let the drawing thread go on to fail
+                pass
+
+    def put(self, frame):
+        if self.error is not None:
+            raise self.error
+        self.frames.put(frame)
+
+    def finish(self):
+        self.frames.put(None)
+        self.thread.join()
+        if self.error is not None:
+            raise self.error
+        self.writer.close()
+
+    def abandon(self):
+        """Stop after the frame being sent, if any, and close the encoder."""
+        while True:  # what still waits is dropped; then there is room for the stop
+            try:
+                self.frames.get_nowait()
+            except queue.Empty:
+                break
+        self.frames.put(None)
+        self.thread.join()
+        self.writer.close()
 
 
 def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_SAMPLES,

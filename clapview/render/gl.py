@@ -11,6 +11,7 @@ single-sample pass. 4x MSAA (a multisampled box target resolved by a shader) and
 as choices; on llvmpipe they cost two to three times as much (BENCHMARKS.md).
 """
 
+import itertools
 import os
 from importlib import resources
 from typing import NamedTuple
@@ -192,12 +193,11 @@ class _InstancedMesh:
 
 
 def _view_depths(scene):
-    """Distance along the camera's view of each capsule's middle, then each slab's centre."""
-    camera = scene.camera
-    forward = np.subtract(camera.target, camera.position)
-    forward /= np.linalg.norm(forward)
+    """Distance along the camera's view of each capsule's middle, then each slab's centre
+    (up to a constant)."""
+    forward = -scene.camera.view()[0:3, 2]  # the camera looks down -Z, in the swapped frame
     middles = (scene.capsules[:, 0:3] + scene.capsules[:, 4:7]) / 2
-    return np.concatenate([middles, scene.slab_centres]) @ forward
+    return np.concatenate([middles, scene.slab_centres])[:, ::-1] @ forward
 
 
 def _right_handed_axes(axes):
@@ -299,6 +299,7 @@ class GLRenderer:
                                "corner_radius", "colour"), 19, self.MAX_SLABS)
             for n in SLAB_STEPS}
         self._box_targets = []  # per view: (framebuffer, colour texture, depth)
+        self._uniforms_held = {}  # per program: the uniform values last written
         self.frame = self.resolve_vertices = self.resolve_vao = None
         self.resize(size, frame)
 
@@ -402,9 +403,10 @@ class GLRenderer:
             for program, (dilation, push) in zip(programs, passes):
                 program["view_projection"].write(matrix)
                 values["dilation_px"], values["depth_push_px"] = dilation, push
+                held = self._uniforms_held.setdefault(program.glo, {})
                 for name, value in values.items():
-                    if name in program:
-                        program[name].value = value
+                    if held.get(name) != value and name in program:
+                        program[name].value = held[name] = value
 
     def _passes(self):
         """Set up each pass of a figure's draw in turn and yield the program it draws
@@ -453,8 +455,9 @@ class GLRenderer:
 
         Each view's figure is drawn only over its figure box, through a projection cropped
         to the box (pixels keep their place on the view's grid). Single-sample modes draw
-        a lone view straight into the frame and each view of a 2x2 into a target of its
-        own at the same place, whose covered tiles a shader then copies into the frame:
+        a view whose corner is the frame's (a lone view, the 2x2's bottom-left) straight
+        into the frame, and each other view into a target of its own at the same place,
+        whose covered tiles a shader then copies into the frame:
         moving the viewport by a whole number of pixels still changes llvmpipe's sub-pixel
         rounding, and a quadrant must match the single view of its condition exactly.
         MSAA draws each box into a multisampled target of the box's size, resolved into
@@ -477,20 +480,24 @@ class GLRenderer:
                 views.append(_View(scene, (x, y, w, h), (x0, h - bottom), (x1 - x0, bottom - top),
                                    scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
                                    covered_tiles(pieces, (x, y, w, h), box)))
-        if views and self.antialias in IN_PLACE_MODES and len(rects) == 1:
-            self.frame.viewport = (*views[0].box_origin, *views[0].box_size)
-            self._draw_figure(views[0])
-        elif views:
-            in_place = self.antialias in IN_PLACE_MODES
-            targets = [self._box_target(i, view.view_size if in_place else view.box_size)
-                       for i, view in enumerate(views)]
-            for view, (target, _) in zip(views, targets):
-                target.use()
-                target.scissor = None
-                target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast
-                target.viewport = (*(view.box_origin if in_place else (0, 0)), *view.box_size)
-                self._draw_figure(view, target_origin=None if in_place else (0, 0))
-            self._resolve(views, [colour for _, colour in targets], in_place)
+        in_place = self.antialias in IN_PLACE_MODES
+        # a view whose corner is the frame's draws straight into it: the lone view, and
+        # the 2x2's bottom-left (GL counts rows from the bottom)
+        direct = [in_place and view.rect[:2] == (0, 0) for view in views]
+        for view in itertools.compress(views, direct):
+            self.frame.viewport = (*view.box_origin, *view.box_size)
+            self._draw_figure(view)
+        copied = [view for view, is_direct in zip(views, direct) if not is_direct]
+        targets = [self._box_target(i, view.view_size if in_place else view.box_size)
+                   for i, view in enumerate(copied)]
+        for view, (target, _) in zip(copied, targets):
+            target.use()
+            target.scissor = None
+            target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast path
+            target.viewport = (*(view.box_origin if in_place else (0, 0)), *view.box_size)
+            self._draw_figure(view, target_origin=None if in_place else (0, 0))
+        if copied:
+            self._resolve(copied, [colour for _, colour in targets], in_place)
         self.frame.viewport = (0, 0, *self.size)
         return self.frame
 
@@ -538,7 +545,13 @@ class GLRenderer:
         self.render([scene])
         self.ctx.finish()
 
+    def read_bottom_up(self, components=3):
+        """The frame's RGB (or RGBA: no conversion, the fastest read) bytes as GL keeps
+        them: bottom row first."""
+        return self.frame.read(viewport=(0, 0, *self.size), components=components,
+                               alignment=1)
+
     def read_rgb(self):
         """The frame as an (height, width, 3) uint8 array, top row first."""
-        data = self.frame.read(viewport=(0, 0, *self.size), components=3, alignment=1)
+        data = self.read_bottom_up()
         return np.frombuffer(data, dtype=np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
