@@ -8,12 +8,26 @@ Run: python benchmarks/bench_render.py [--frames N] [--export-seconds S]
 
 import argparse
 import json
+import math
 import os
 import statistics
 import tempfile
 import time
 
 from clapview.apps import offscreen
+
+
+def null_frames(frames, length_ms):
+    """p99 of `frames` busy-waits of `length_ms` each, timed like a frame: what this host
+    alone adds to the p99 of work that long, with no rendering at all."""
+    times = []
+    for _ in range(frames):
+        start = time.perf_counter()
+        while time.perf_counter() - start < length_ms / 1000:
+            pass
+        times.append((time.perf_counter() - start) * 1000)
+    times.sort()
+    return times[min(len(times) - 1, math.ceil(0.99 * len(times)) - 1)]  # as bench's p99
 
 
 def sleep_jitter(frames):
@@ -50,7 +64,9 @@ def main():
     results = [sleep_jitter(args.frames)]
     for size, quad in (((1280, 1024), False), ((1920, 1080), True)):
         for antialias in MODES:
-            results.append(offscreen.bench(size, quad, args.frames, antialias=antialias))
+            result = offscreen.bench(size, quad, args.frames, antialias=antialias)
+            result["host_floor_p99_ms"] = null_frames(args.frames, result["frame_ms_median"])
+            results.append(result)
     for antialias in MODES:
         results.append(export_rate(args.export_seconds, antialias))
     for result in results:

@@ -185,13 +185,41 @@ def test_anti_aliasing_changes_the_edges_only(gl_context, antialias):
     sharp = render(gl_context, scenes, (320, 256), "none").astype(int)
     difference = np.abs(smooth - sharp).max(axis=2)
     assert (difference[edge_band(sharp, reach=2)] > 16).mean() > 0.1  # edges are smoothed
-    # away from edges the surface is the same. Analytic coverage draws a surface half a
-    # pixel smaller, then a pixel and a half larger, each with the normal carried back to
-    # the exact surface's at its vertices; between vertices that differs from the exact
-    # mesh's interpolation where the normal turns fastest, a few pixels inside an outline
     interior = ~edge_band(sharp, reach=5)
-    assert difference[interior].max() <= (12 if antialias == "analytic" else 2)
-    assert (difference[interior] > 4).mean() < 0.002
+    if antialias == "msaa":  # the same mesh, sampled four times at edges only
+        assert difference[interior].max() <= 2
+    else:  # a coarser mesh (its outline is not the mesh's): the same surface within a
+        # few levels, normals interpolated over larger facets (exactness: the next test)
+        assert difference[interior].mean() < 1 and difference[interior].max() <= 24
+
+
+@pytest.mark.parametrize("antialias", ["analytic", "none"])
+def test_a_spheres_shading_matches_the_exact_sphere(gl_context, antialias):
+    """Each pixel against the Lambert shading of the true sphere under that pixel's
+    centre. Analytic coverage shades near an outline from the outline itself, exactly;
+    elsewhere both modes interpolate the mesh's normals."""
+    from scipy import ndimage
+
+    radius, distance, size = 0.3, 5.0, (160, 160)
+    sphere = lone_primitive_scene([[0, 0, 0, radius, 0, 0, 0, radius]])
+    image = render(gl_context, [sphere], size, antialias).astype(float)[..., 0]
+    focal = scene.focal_pixels(FRONT, *size)
+    rows, columns = np.mgrid[0:size[1], 0:size[0]] + 0.5
+    ray = np.stack([-np.ones(size[::-1]), (size[1] / 2 - rows) / focal,
+                    (columns - size[0] / 2) / focal], axis=-1)
+    ray /= np.linalg.norm(ray, axis=-1, keepdims=True)
+    eye = np.array([distance, 0.0, 0.0])
+    half_b = ray @ eye
+    discriminant = half_b ** 2 - (eye @ eye - radius ** 2)
+    hit = eye + (-half_b - np.sqrt(np.maximum(discriminant, 0)))[..., None] * ray
+    facing = np.clip(hit[..., 0] / radius, 0, None)  # n . (the light's reverse) = n_x
+    exact = np.round(255 * 0.8 * (0.25 + 0.75 * facing))
+    inside = ndimage.binary_erosion(discriminant > 0, iterations=2)  # away from AA'd edge
+    error = np.abs(image - exact)[inside]
+    assert error.max() <= 10 and error.mean() <= 2.5
+    near_outline = inside & ~ndimage.binary_erosion(discriminant > 0, iterations=4)
+    if antialias == "analytic":
+        assert np.abs(image - exact)[near_outline].mean() <= 1.0
 
 
 def test_size_over_the_driver_limit_is_refused(gl_context):

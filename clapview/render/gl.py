@@ -35,46 +35,48 @@ DEFAULT_ANTIALIAS = "analytic"
 ANTIALIAS_MODES = ("analytic", "msaa", "fxaa", "none")
 IN_PLACE_MODES = ("analytic", "none")  # single-sample, drawn where the view lies
 BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
+RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
+# Tessellation follows each primitive's size on screen: on llvmpipe a triangle costs more
+# than its pixels, so no primitive gets more triangles than its silhouette needs to stay
+# within this distance of the true curve. With analytic coverage the outline on screen
+# comes from the exact shape, not the mesh, which only has to reach it: twice as far will do.
+SILHOUETTE_TOLERANCE_PX = 0.5
+ANALYTIC_TOLERANCE_PX = 1.0
 # Analytic coverage: the opaque pass draws each surface pulled in by half a pixel (only
 # pixels it covers fully); the edge pass draws it pushed out so that every pixel its
-# silhouette partly covers (up to half a pixel outside it) gets a fragment although the
-# tessellated silhouette may lie SILHOUETTE_TOLERANCE_PX inside the true one. The edge pass
+# outline partly covers (up to half a pixel outside it) gets a fragment although the
+# tessellated surface may lie ANALYTIC_TOLERANCE_PX inside the true one. The edge pass
 # takes its depth this many pixels' worth behind the surface, so that a surface's own
 # inside, drawn by the opaque pass, is rejected before the edge shader runs.
 EROSION_PX = 0.5
-DILATION_PX = 1.5
+DILATION_PX = 0.5 + ANALYTIC_TOLERANCE_PX + 0.5
 EDGE_DEPTH_PUSH_PX = 2.0
-RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
-# Tessellation follows each primitive's size on screen: on llvmpipe a multisampled
-# triangle costs more than its pixels, so no primitive gets more triangles than its
-# silhouette needs to stay within this distance of the true curve.
-SILHOUETTE_TOLERANCE_PX = 0.5
 CAPSULE_SEGMENTS = (8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
 SLAB_STEPS = (1, 2, 3, 4, 6)  # per rounded edge
 
 
-def _segments_for(radius_px, quarter_turns):
+def _segments_for(radius_px, quarter_turns, tolerance_px):
     """Fewest equal steps over `quarter_turns` quarter circles of this radius whose
     sagitta r (1 - cos(half step)) stays within the tolerance."""
-    ratio = np.minimum(SILHOUETTE_TOLERANCE_PX / np.maximum(radius_px, 1e-9), 1.0)
+    ratio = np.minimum(tolerance_px / np.maximum(radius_px, 1e-9), 1.0)
     return np.ceil(quarter_turns * (np.pi / 2) / (2 * np.arccos(1 - ratio)))
 
 
-def capsule_segments(radius_px):
+def capsule_segments(radius_px, tolerance_px=SILHOUETTE_TOLERANCE_PX):
     """Template segment count (from CAPSULE_SEGMENTS) for a capsule of this radius."""
-    need = _segments_for(np.asarray(radius_px, dtype=np.float64), 4)
+    need = _segments_for(np.asarray(radius_px, dtype=np.float64), 4, tolerance_px)
     choices = np.array(CAPSULE_SEGMENTS)
     return choices[np.minimum(np.searchsorted(choices, need), len(choices) - 1)]
 
 
-def slab_steps(corner_radius_px):
+def slab_steps(corner_radius_px, tolerance_px=SILHOUETTE_TOLERANCE_PX):
     """Template steps (from SLAB_STEPS) for a slab of this corner radius on screen.
 
     A rounded edge of the cube-sphere template turns through 90 degrees in 2 x steps
     segments, the widest (next to a face's middle) atan(1 / steps) wide; its sagitta must
     stay within the tolerance."""
     radius = np.maximum(np.asarray(corner_radius_px, dtype=np.float64), 1e-9)
-    half_angle = np.arccos(1 - np.minimum(SILHOUETTE_TOLERANCE_PX / radius, 1.0))
+    half_angle = np.arccos(1 - np.minimum(tolerance_px / radius, 1.0))
     need = np.ceil(1 / np.tan(np.minimum(2 * half_angle, np.pi / 4)) - 1e-9)
     choices = np.array(SLAB_STEPS)
     return choices[np.minimum(np.searchsorted(choices, need), len(choices) - 1)]
@@ -391,11 +393,13 @@ class GLRenderer:
         light = to_right_handed(scene.light.unit_direction()).astype("f4")
         matrix = view_projection.astype("f4").tobytes()
         eye = to_right_handed(np.array(scene.camera.position, dtype=np.float64))
+        camera_view = scene.camera.view()  # its columns: the camera's right, up and back
         values = {
             "light_direction": tuple(light), "diffuse": scene.light.diffuse,
             "ambient": scene.light.ambient, "viewport_size": tuple(viewport_size),
             "viewport_origin": tuple(viewport_origin),
             "focal_px": focal_pixels(scene.camera, *view_size), "eye": tuple(eye),
+            "camera_right": tuple(camera_view[0:3, 0]), "camera_up": tuple(camera_view[0:3, 1]),
         }
         analytic = self.antialias == "analytic"
         passes = ((-EROSION_PX if analytic else 0.0, 0.0), (DILATION_PX, EDGE_DEPTH_PUSH_PX))
@@ -441,9 +445,11 @@ class GLRenderer:
         ends = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7]])
         scale = pixels_per_unit(scene.camera, ends, *view_size).reshape(2, -1).max(axis=0)
         radius = np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
-        capsule_lod = capsule_segments(radius * scale)[capsule_order]
+        tolerance = (ANALYTIC_TOLERANCE_PX if self.antialias == "analytic"
+                     else SILHOUETTE_TOLERANCE_PX)
+        capsule_lod = capsule_segments(radius * scale, tolerance)[capsule_order]
         slab_scale = pixels_per_unit(scene.camera, scene.slab_centres, *view_size)
-        slab_lod = slab_steps(scene.slab_corner_radii * slab_scale)[slab_order]
+        slab_lod = slab_steps(scene.slab_corner_radii * slab_scale, tolerance)[slab_order]
         for program in self._passes():
             for meshes, lods, rows in ((self.capsule_meshes, capsule_lod, capsules),
                                        (self.slab_meshes, slab_lod, slabs)):

@@ -25,6 +25,7 @@ in vec3 colour;
 
 out vec3 v_normal;
 out vec3 v_colour;
+out vec3 v_position;       // the vertex's point, right-handed frame
 flat out vec3 v_start_px;  // x, y, radius, in the target's pixels (gl_FragCoord's)
 flat out vec3 v_end_px;
 
@@ -83,6 +84,7 @@ void main() {
     }
     v_normal = normal_at_pixel(n, exact, radius, offset);
     v_colour = colour;
+    v_position = position;
     v_start_px = to_pixels(a, start_radius.w);
     v_end_px = to_pixels(b, end_radius.w);
     gl_Position = clip;

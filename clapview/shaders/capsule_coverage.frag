@@ -8,5 +8,6 @@ flat in vec3 v_start_px;
 flat in vec3 v_end_px;
 
 void main() {
-    shade(-capsule_distance(gl_FragCoord.xy, v_start_px, v_end_px));
+    Outline outline = capsule_outline(gl_FragCoord.xy, v_start_px, v_end_px);
+    shade(-outline.distance, outline_normal(outline, -outline.distance));
 }

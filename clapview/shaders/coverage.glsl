@@ -11,37 +11,74 @@
 uniform vec3 light_direction;  // where the light travels, unit length
 uniform float diffuse;
 uniform float ambient;
+uniform vec3 eye;              // the camera's position, right-handed frame
+uniform vec3 camera_right;     // the directions of the screen's x and y there
+uniform vec3 camera_up;
 
 in vec3 v_normal;
 in vec3 v_colour;
+in vec3 v_position;            // the fragment's point on the (grown) surface
 
 out vec4 f_colour;
 
-// Signed distance from p to the union of two discs and the band between their outer
-// tangents (the outline of a tapered capsule), each disc given as (x, y, radius).
-float capsule_distance(vec2 p, vec3 a, vec3 b) {
+// Where a pixel lies against an outline on screen: the signed distance to it (pixels,
+// negative inside), the outline's outward direction there, and the radius (pixels) of
+// the disc or band that forms that stretch of it.
+struct Outline {
+    float distance;
+    vec2 outward;
+    float radius;
+};
+
+// The outline of a tapered capsule: two discs, each (x, y, radius), and the band between
+// their outer tangents.
+Outline capsule_outline(vec2 p, vec3 a, vec3 b) {
     vec2 axis = b.xy - a.xy;
     float h = length(axis);
     float dr = a.z - b.z;
     if (h <= abs(dr)) {  // one disc holds the other
         vec3 big = dr >= 0.0 ? a : b;
-        return length(p - big.xy) - big.z;
+        vec2 from_centre = p - big.xy;
+        float r = length(from_centre);
+        return Outline(r - big.z, r > 0.0 ? from_centre / r : vec2(1.0, 0.0), big.z);
     }
     vec2 u = axis / h;
+    vec2 side = vec2(-u.y, u.x);
     vec2 rel = p - a.xy;
-    vec2 q = vec2(dot(rel, u), abs(dot(rel, vec2(-u.y, u.x))));  // along, across the axis
+    float across = dot(rel, side);
+    vec2 q = vec2(dot(rel, u), abs(across));  // along, across the axis
     // The tangent touches disc a at a.z * n and disc b at (h, 0) + b.z * n, with
     // n = (sin, cos) of the taper angle; beyond either touching point a disc is nearest.
     float sin_t = dr / h;
     float cos_t = sqrt(1.0 - sin_t * sin_t);
     float along = q.x * cos_t - q.y * sin_t;
-    if (along < 0.0) return length(q) - a.z;
-    if (along > h * cos_t) return length(q - vec2(h, 0.0)) - b.z;
-    return q.x * sin_t + q.y * cos_t - a.z;
+    if (along < 0.0) {
+        float r = length(rel);
+        return Outline(r - a.z, r > 0.0 ? rel / r : -u, a.z);
+    }
+    if (along > h * cos_t) {
+        vec2 from_b = p - b.xy;
+        float r = length(from_b);
+        return Outline(r - b.z, r > 0.0 ? from_b / r : u, b.z);
+    }
+    vec2 outward = sin_t * u + cos_t * (across < 0.0 ? -side : side);
+    return Outline(q.x * sin_t + q.y * cos_t - a.z, outward,
+                   mix(a.z, b.z, along / (h * cos_t)));
 }
 
-void shade(float inside_px) {
+// The normal at a pixel this near an outline, taking the surface there for the sphere or
+// cylinder of the outline's radius: far more exact, so close to an outline, than a normal
+// interpolated over a tessellated (and grown) surface, whose facets turn fastest there.
+vec3 outline_normal(Outline outline, float inside_px) {
+    float across = clamp(1.0 - inside_px / max(outline.radius, 1e-3), 0.0, 1.0);
+    vec3 toward_eye = normalize(eye - v_position);
+    vec3 lateral = outline.outward.x * camera_right + outline.outward.y * camera_up;
+    lateral = normalize(lateral - toward_eye * dot(lateral, toward_eye));
+    return across * lateral + sqrt(1.0 - across * across) * toward_eye;
+}
+
+void shade(float inside_px, vec3 normal) {
     float coverage = clamp(inside_px + 0.5, 0.0, 1.0);
-    float lambert = max(dot(normalize(v_normal), -light_direction), 0.0);
+    float lambert = max(dot(normalize(normal), -light_direction), 0.0);
     f_colour = vec4(v_colour * (ambient + diffuse * lambert), coverage);
 }

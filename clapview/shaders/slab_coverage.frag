@@ -6,9 +6,7 @@
 
 #include "coverage.glsl"
 
-uniform vec3 eye;  // the camera's position, right-handed frame
 
-in vec3 v_position;
 flat in vec3 v_centre;
 flat in mat3 v_axes;
 flat in vec3 v_core;
@@ -32,17 +30,26 @@ bool ray_meets_core() {
 
 void main() {
     if (ray_meets_core()) {
-        shade(DEEP_INSIDE_PX);
+        shade(DEEP_INSIDE_PX, v_normal);
         return;
     }
     float nearest = DEEP_INSIDE_PX;
+    int from = 0;
+    int to = 1;
     for (int i = 0; i < 8; ++i) {
         for (int k = 0; k < 3; ++k) {
-            if ((i & (1 << k)) == 0) {
-                nearest = min(nearest, capsule_distance(gl_FragCoord.xy, v_corners_px[i],
-                                                        v_corners_px[i | (1 << k)]));
+            int j = i | (1 << k);
+            if (j != i) {
+                float distance = capsule_outline(gl_FragCoord.xy, v_corners_px[i],
+                                                 v_corners_px[j]).distance;
+                if (distance < nearest) {
+                    nearest = distance;
+                    from = i;
+                    to = j;
+                }
             }
         }
     }
-    shade(-nearest);
+    Outline outline = capsule_outline(gl_FragCoord.xy, v_corners_px[from], v_corners_px[to]);
+    shade(-outline.distance, outline_normal(outline, -outline.distance));
 }
