@@ -160,3 +160,30 @@ def test_stimulus_clock_pause_resume_and_restart():
 def test_interval_summary():
     mean, sd, largest = pacing.interval_summary([0.0, 0.010, 0.030])
     assert (mean, sd, largest) == pytest.approx((15.0, 5.0, 20.0))
+
+
+def test_a_self_paced_frame_is_drawn_before_the_wait_not_inside_the_swap():
+    """llvmpipe rasterizes when flushed: the frame must be finished before waiting for its
+    refresh, so that only the presentation is left for the swap."""
+    from clapview.apps.player import flip_on_grid
+
+    calls = []
+    clock = FakeClock(tick=1e-4)  # the spin after the sleep reads the clock forward
+
+    class Recorder:
+        def finish(self):
+            calls.append("finish")
+
+        def swap(self):
+            calls.append("swap")
+
+    pacer = pacing.Pacer(IFI, clock, lambda s: (calls.append("wait"), clock.sleep(s)),
+                         self_paced=True)
+    pacer.start(clock.now)
+    flip_on_grid(Recorder(), Recorder(), pacer, pacer.next_refresh())  # stamps real time
+    assert calls == ["finish", "wait", "swap", "finish"]
+    calls.clear()
+    vsync = pacing.Pacer(IFI, clock, clock.sleep, self_paced=False)
+    vsync.start(clock.now)
+    flip_on_grid(Recorder(), Recorder(), vsync, vsync.next_refresh())
+    assert calls == ["swap", "finish"]  # with vsync the swap itself waits

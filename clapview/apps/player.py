@@ -227,9 +227,14 @@ def fit_to_window(window, ctx, renderer):
 
 
 def flip_on_grid(window, ctx, pacer, refresh):
-    """Show the frame just drawn at `refresh`: wait for it when self-paced, swap, finish,
-    then stamp the flip on the monotonic clock. Returns (flip time, refresh, missed)."""
+    """Show the frame just drawn at `refresh`: when self-paced, finish drawing it and wait
+    for its refresh; swap, finish, then stamp the flip on the monotonic clock.
+    Returns (flip time, refresh, missed).
+
+    llvmpipe rasterizes only when flushed: without the first finish the whole frame would
+    be drawn inside the swap, after the wait, and every flip would be late by that long."""
     if pacer.self_paced:
+        ctx.finish()
         pacer.wait_for(refresh)
     window.swap()
     ctx.finish()
