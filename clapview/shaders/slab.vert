@@ -33,6 +33,7 @@ flat out vec3 v_centre;
 flat out mat3 v_axes;
 flat out vec3 v_core;        // the core box's half extents
 flat out vec3 v_corners_px[8];  // corner i has the sign of bit k of i along axis k
+flat out int v_outline_edges;   // bit 3i + k: the edge from corner i along axis k outlines it
 
 // The normal the exact surface has at the pixel where a vertex pushed `offset` along its
 // normal n lands: for a sphere or cylinder of radius r seen from afar, the part of the
@@ -80,6 +81,28 @@ void main() {
     // axis) turn like a cylinder or sphere of the corner radius
     bool rounded = dot(step(1e-4, abs(template_normal)), vec3(1.0)) >= 2.0;
     v_normal = rounded ? normal_at_pixel(normal, exact, corner_radius, offset) : normal;
+    // An edge of the core box outlines it on screen where one of its two faces turns to
+    // the eye and the other away (or either is seen edge-on); only those need testing.
+    vec3 eye_local = transpose(axes) * (eye - centre);
+    vec3 towards = step(core, eye_local) - step(eye_local, -core);  // +1, -1, or 0 between
+    int edges = 0;
+    for (int i = 0; i < 8; ++i) {
+        vec3 sign = vec3(float(i & 1), float((i >> 1) & 1), float((i >> 2) & 1)) * 2.0 - 1.0;
+        for (int k = 0; k < 3; ++k) {
+            if ((i & (1 << k)) != 0) {
+                continue;
+            }
+            // the edge runs along axis k; its faces are the corner's sides on the other two
+            int k1 = (k + 1) % 3;
+            int k2 = (k + 2) % 3;
+            bool sees1 = towards[k1] == sign[k1];
+            bool sees2 = towards[k2] == sign[k2];
+            if (sees1 != sees2 || towards[k1] == 0.0 || towards[k2] == 0.0) {
+                edges |= 1 << (3 * i + k);
+            }
+        }
+    }
+    v_outline_edges = edges;
     v_colour = colour;
     v_position = position;
     v_centre = centre;

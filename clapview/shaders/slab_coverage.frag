@@ -2,7 +2,8 @@
 // A rounded box's fragment with analytic edge coverage. The box is its core box swept by
 // the corner radius, so on screen it is the projected core box grown by the projected
 // radius: where the view ray passes through the core box the pixel is inside by at least
-// that radius; elsewhere the outline is the nearest of the twelve edges swept as capsules.
+// that radius; elsewhere the outline is the nearest of the edges that outline the core box
+// (at most six of the twelve), swept as capsules.
 
 #include "coverage.glsl"
 
@@ -11,6 +12,7 @@ flat in vec3 v_centre;
 flat in mat3 v_axes;
 flat in vec3 v_core;
 flat in vec3 v_corners_px[8];
+flat in int v_outline_edges;  // bit 3i + k: the edge from corner i along axis k
 
 const float DEEP_INSIDE_PX = 1e4;
 
@@ -39,7 +41,7 @@ void main() {
     for (int i = 0; i < 8; ++i) {
         for (int k = 0; k < 3; ++k) {
             int j = i | (1 << k);
-            if (j != i) {
+            if ((v_outline_edges & (1 << (3 * i + k))) != 0) {
                 float distance = capsule_outline(gl_FragCoord.xy, v_corners_px[i],
                                                  v_corners_px[j]).distance;
                 if (distance < nearest) {
