@@ -196,8 +196,8 @@ def test_anti_aliasing_changes_the_edges_only(gl_context, antialias):
 @pytest.mark.parametrize("antialias", ["analytic", "none"])
 def test_a_spheres_shading_matches_the_exact_sphere(gl_context, antialias):
     """Each pixel against the Lambert shading of the true sphere under that pixel's
-    centre. Analytic coverage shades near an outline from the outline itself, exactly;
-    elsewhere both modes interpolate the mesh's normals."""
+    centre. Analytic coverage shades capsules from their outline on screen, exactly; the
+    other modes interpolate the mesh's normals."""
     from scipy import ndimage
 
     radius, distance, size = 0.3, 5.0, (160, 160)
@@ -216,10 +216,10 @@ def test_a_spheres_shading_matches_the_exact_sphere(gl_context, antialias):
     exact = np.round(255 * 0.8 * (0.25 + 0.75 * facing))
     inside = ndimage.binary_erosion(discriminant > 0, iterations=2)  # away from AA'd edge
     error = np.abs(image - exact)[inside]
-    assert error.max() <= 10 and error.mean() <= 2.5
-    near_outline = inside & ~ndimage.binary_erosion(discriminant > 0, iterations=4)
-    if antialias == "analytic":
-        assert np.abs(image - exact)[near_outline].mean() <= 1.0
+    if antialias == "analytic":  # the outline's sphere is the sphere: rounding only
+        assert error.max() <= 2 and error.mean() <= 0.5
+    else:  # normals interpolated over facets, worst near the outline
+        assert error.max() <= 10 and error.mean() <= 2.5
 
 
 def test_size_over_the_driver_limit_is_refused(gl_context):

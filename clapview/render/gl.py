@@ -38,19 +38,27 @@ BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
 RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
 # Tessellation follows each primitive's size on screen: on llvmpipe a triangle costs more
 # than its pixels, so no primitive gets more triangles than its silhouette needs to stay
-# within this distance of the true curve. With analytic coverage the outline on screen
-# comes from the exact shape, not the mesh, which only has to reach it: twice as far will do.
+# within this distance of the true curve (MSAA, FXAA, none; analytic coverage below).
 SILHOUETTE_TOLERANCE_PX = 0.5
-ANALYTIC_TOLERANCE_PX = 1.0
 # Analytic coverage: the opaque pass draws each surface pulled in by half a pixel (only
 # pixels it covers fully); the edge pass draws it pushed out so that every pixel its
 # outline partly covers (up to half a pixel outside it) gets a fragment although the
-# tessellated surface may lie ANALYTIC_TOLERANCE_PX inside the true one. The edge pass
+# tessellated surface may lie the edge pass's tolerance inside the true one. The outline on
+# screen is computed, not the mesh's, and capsules are shaded from it in both passes (a
+# sphere or cylinder of the outline's radius), so their meshes may be coarse; rounded boxes
+# keep their mesh's normals inside, so their opaque pass keeps a finer mesh. The edge pass
 # takes its depth this many pixels' worth behind the surface, so that a surface's own
 # inside, drawn by the opaque pass, is rejected before the edge shader runs.
 EROSION_PX = 0.5
-DILATION_PX = 0.5 + ANALYTIC_TOLERANCE_PX + 0.5
+EDGE_TOLERANCE_PX = 2.0
+DILATION_PX = 0.5 + EDGE_TOLERANCE_PX + 0.5
 EDGE_DEPTH_PUSH_PX = 2.0
+# tessellation tolerance (pixels) per mode and pass: (capsules, slabs) in the opaque pass,
+# then in the edge pass
+PASS_TOLERANCES_PX = {
+    "analytic": ((2.0, 1.0), (EDGE_TOLERANCE_PX, EDGE_TOLERANCE_PX)),
+    "other": ((SILHOUETTE_TOLERANCE_PX, SILHOUETTE_TOLERANCE_PX),),
+}
 CAPSULE_SEGMENTS = (8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
 SLAB_STEPS = (1, 2, 3, 4, 6)  # per rounded edge
 
@@ -278,10 +286,11 @@ class GLRenderer:
         self.antialias = antialias
         self.renderer_name = ctx.info["GL_RENDERER"]
         # program 0 draws opaque (every mode); program 1 the analytic mode's edges
+        capsule_fragments = (("capsule_opaque.frag", "capsule_coverage.frag")
+                             if antialias == "analytic" else ("lit.frag",))
         self.capsule_programs = [ctx.program(vertex_shader=load_shader("capsule.vert"),
                                              fragment_shader=load_shader(fragment))
-                                 for fragment in ("lit.frag", "capsule_coverage.frag")
-                                 [:2 if antialias == "analytic" else 1]]
+                                 for fragment in capsule_fragments]
         self.slab_programs = [ctx.program(vertex_shader=load_shader("slab.vert"),
                                           fragment_shader=load_shader(fragment))
                               for fragment in ("lit.frag", "slab_coverage.frag")
@@ -416,7 +425,8 @@ class GLRenderer:
         """Set up each pass of a figure's draw in turn and yield the program it draws
         with: the opaque pass, and for analytic coverage the edge pass, blended over the
         first and depth-tested against it (so an edge never shows over what lies in front
-        of it, and a primitive's own inside costs no second shading)."""
+        of it, and a primitive's own inside costs no second shading) without writing depth,
+        so that edges which share a pixel all blend into it, farthest first."""
         self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         yield 0
         if self.antialias != "analytic":
@@ -424,17 +434,19 @@ class GLRenderer:
         self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
         self.ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
                                moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
+        self.ctx.fbo.depth_mask = False
         yield 1
+        self.ctx.fbo.depth_mask = True
 
     def _draw_figure(self, view, target_origin=None):
         """Draw a view's primitives into the current target's viewport, each with the
         template its size on screen needs. `target_origin`: the box's lower-left pixel in
         the target (by default where it lies in its view).
 
-        Primitives go nearest first: where two edges share a pixel (a joint's outline),
-        the nearer one's blend then keeps the farther one's out by the depth test."""
+        Primitives go farthest first (within each template's draw): where two outlines
+        cross, the nearer edge blends over the farther one's, as it lies."""
         scene = view.scene
-        order = np.argsort(_view_depths(scene))
+        order = np.argsort(-_view_depths(scene))
         capsule_order = order[order < len(scene.capsules)]
         slab_order = order[order >= len(scene.capsules)] - len(scene.capsules)
         capsules, slabs = self._instance_rows(scene)
@@ -445,12 +457,13 @@ class GLRenderer:
         ends = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7]])
         scale = pixels_per_unit(scene.camera, ends, *view_size).reshape(2, -1).max(axis=0)
         radius = np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
-        tolerance = (ANALYTIC_TOLERANCE_PX if self.antialias == "analytic"
-                     else SILHOUETTE_TOLERANCE_PX)
-        capsule_lod = capsule_segments(radius * scale, tolerance)[capsule_order]
         slab_scale = pixels_per_unit(scene.camera, scene.slab_centres, *view_size)
-        slab_lod = slab_steps(scene.slab_corner_radii * slab_scale, tolerance)[slab_order]
         for program in self._passes():
+            capsule_tolerance, slab_tolerance = PASS_TOLERANCES_PX[
+                "analytic" if self.antialias == "analytic" else "other"][program]
+            capsule_lod = capsule_segments(radius * scale, capsule_tolerance)[capsule_order]
+            slab_lod = slab_steps(scene.slab_corner_radii * slab_scale,
+                                  slab_tolerance)[slab_order]
             for meshes, lods, rows in ((self.capsule_meshes, capsule_lod, capsules),
                                        (self.slab_meshes, slab_lod, slabs)):
                 for lod in np.unique(lods):

@@ -21,6 +21,8 @@ in vec3 v_position;            // the fragment's point on the (grown) surface
 
 out vec4 f_colour;
 
+const float DEEP_INSIDE_PX = 1e4;  // coverage 1
+
 // Where a pixel lies against an outline on screen: the signed distance to it (pixels,
 // negative inside), the outline's outward direction there, and the radius (pixels) of
 // the disc or band that forms that stretch of it.

@@ -14,8 +14,6 @@ flat in vec3 v_core;
 flat in vec3 v_corners_px[8];
 flat in int v_outline_edges;  // bit 3i + k: the edge from corner i along axis k
 
-const float DEEP_INSIDE_PX = 1e4;
-
 bool ray_meets_core() {
     mat3 to_local = transpose(v_axes);
     vec3 origin = to_local * (eye - v_centre);

@@ -1,0 +1,15 @@
+#version 330 core
+// A tapered capsule's fully covered pixels (analytic coverage's opaque pass), shaded like
+// its edges from its outline on screen: a sphere or cylinder of the outline's radius, so
+// the shading is the exact surface's wherever the mesh's facets fall, and the two passes
+// meet without a seam.
+
+#include "coverage.glsl"
+
+flat in vec3 v_start_px;
+flat in vec3 v_end_px;
+
+void main() {
+    Outline outline = capsule_outline(gl_FragCoord.xy, v_start_px, v_end_px);
+    shade(DEEP_INSIDE_PX, outline_normal(outline, -outline.distance));
+}
