@@ -53,6 +53,7 @@ EROSION_PX = 0.5
 EDGE_TOLERANCE_PX = 2.0
 DILATION_PX = 0.5 + EDGE_TOLERANCE_PX + 0.5
 EDGE_DEPTH_PUSH_PX = 2.0
+EDGE_SLOPE_OFFSET = DILATION_PX + EROSION_PX + 1.0  # glPolygonOffset's factor
 # tessellation tolerance (pixels) per mode and pass: (capsules, slabs) in the opaque pass,
 # then in the edge pass
 PASS_TOLERANCES_PX = {
@@ -435,7 +436,11 @@ class GLRenderer:
         self.ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
                                moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
         self.ctx.fbo.depth_mask = False
+        # its triangles lie up to DILATION_PX beside the opaque pass's: where a surface is
+        # seen at a slant its depth there moves by that many pixels' worth of slope
+        self.ctx.polygon_offset = (EDGE_SLOPE_OFFSET, 0.0)
         yield 1
+        self.ctx.polygon_offset = (0.0, 0.0)
         self.ctx.fbo.depth_mask = True
 
     def _draw_figure(self, view, target_origin=None):

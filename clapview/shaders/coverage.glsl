@@ -2,11 +2,11 @@
 //
 // A primitive is drawn in two passes. The first draws its surface shrunk by half a pixel,
 // opaque and depth-tested, so it writes only pixels the primitive covers fully. The second
-// draws it grown by a pixel and a half through this code: each fragment knows how far its
-// pixel's centre lies inside the primitive's silhouette, in pixels (negative outside), so
-// what share of the pixel the primitive covers, and blends that share over whatever the
-// first pass left nearer than it. Four MSAA samples give five levels of coverage; this
-// gives the exact share.
+// draws it grown (gl.py's DILATION_PX) through this code: each fragment knows how far its
+// pixel's centre lies inside the primitive's outline on screen, in pixels (negative
+// outside), so what share of the pixel the primitive covers, and blends that share over
+// whatever the first pass left behind it. Four MSAA samples give five levels of coverage;
+// this gives the exact share.
 
 uniform vec3 light_direction;  // where the light travels, unit length
 uniform float diffuse;
