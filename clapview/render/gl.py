@@ -345,20 +345,21 @@ class GLRenderer:
         self.resolve_vao = self.ctx.vertex_array(
             self.resolve_program, [(self.resolve_vertices, "2f", "position")])
 
-    def _box_target(self, index, box_size):
-        """View `index`'s figure-box target (multisampled for MSAA), at least box_size,
-        grown in 64-pixel steps and reused, so the box changing from frame to frame
-        rarely reallocates.
+    def _box_target(self, index, size):
+        """A target of view `index`'s own (multisampled for MSAA), at least `size` (the
+        figure box's for MSAA and FXAA, drawn at its origin; the view's in the
+        single-sample modes, drawn where the box lies in the view), grown in 64-pixel
+        steps and reused, so the box changing from frame to frame rarely reallocates.
 
-        Every view draws at the origin of a target of its own: moving the viewport by a
-        whole number of pixels still changes llvmpipe's sub-pixel rounding, and a quadrant
-        must match the single view of its condition exactly."""
+        A view draws where it would in a frame of its own: moving the viewport by a whole
+        number of pixels still changes llvmpipe's sub-pixel rounding, and a quadrant must
+        match the single view of its condition exactly."""
         while len(self._box_targets) <= index:
             self._box_targets.append(None)
         current = self._box_targets[index]
         held = current[0].size if current else (0, 0)
-        if box_size[0] > held[0] or box_size[1] > held[1]:
-            grown = tuple(max(c, -(-b // BOX_STEP) * BOX_STEP) for c, b in zip(held, box_size))
+        if size[0] > held[0] or size[1] > held[1]:
+            grown = tuple(max(c, -(-b // BOX_STEP) * BOX_STEP) for c, b in zip(held, size))
             if current:
                 for resource in current:
                     resource.release()
