@@ -390,3 +390,14 @@ def test_an_analytic_edge_over_another_primitive_mixes_only_their_colours(gl_con
     for share, other in ((a, b), (b, a)):  # each outline against the background, blended
         against_background = (other < 0.01) & (share > 0.02) & (share < 0.98)
         assert against_background.sum() > 40
+
+
+def test_the_command_line_offers_the_renderers_anti_aliasing_modes():
+    """cli and offscreen name the modes without importing GL (start-up time); they must
+    stay the renderer's."""
+    from clapview import cli
+    from clapview.apps import offscreen
+
+    assert cli.ANTIALIAS_CHOICES == gl.ANTIALIAS_MODES
+    assert offscreen.DEFAULT_ANTIALIAS == gl.DEFAULT_ANTIALIAS
+    assert cli.build_parser().parse_args(["bench"]).antialias == gl.DEFAULT_ANTIALIAS

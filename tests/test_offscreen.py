@@ -88,6 +88,9 @@ def test_bench_json_has_the_contract_fields():
     (["export", "--condition", "ii", "--size", "161x128"], "even"),
     (["export", "--condition", "ii", "--duration", "-2"], "--duration"),
     (["bench", "--frames", "0"], "--frames"),
+    (["bench", "--antialias", "ssaa"], "invalid choice"),
+    (["bench", "--antialias", "msaa", "--samples", "-1"], "MSAA samples"),
+    (["snapshot", "--condition", "ii", "--frame", "1", "--antialias", "4x"], "--antialias"),
 ])
 def test_bad_input_is_one_line_exit_2(tmp_path, args, words):
     result = clapview(*args, "--out", str(tmp_path / "x.png")) if args[0] != "bench" \
