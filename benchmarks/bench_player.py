@@ -70,12 +70,19 @@ def present(display, seconds, quad, antialias, folder):
     flips = [float(r["flip_time"]) for r in rows]
     intervals = [(b - a) * 1000 for a, b in zip(flips, flips[1:])]
     missed = [int(r["missed"]) for r in rows]
+    draw_ms = [float(r["draw_ms"]) for r in rows]
+    refresh_ms = 1000 / 75
     settled = [m for t, m in memory if t > 5]  # after start-up and the first allocations
     return {
         "mode": "2x2" if quad else "single", "antialias": antialias, "size": "1280x1024",
         "seconds": seconds,
         "frames": len(rows), "missed_refreshes": sum(missed),
         "late_frames": sum(1 for m in missed if m),
+        # late although drawn within a refresh: the machine held them up, not the frame
+        "late_frames_drawn_in_time": sum(1 for m, d in zip(missed, draw_ms)
+                                         if m and d < refresh_ms),
+        "draw_ms_median": statistics.median(draw_ms),
+        "frames_drawn_over_a_refresh": sum(1 for d in draw_ms if d >= refresh_ms),
         "interval_ms_mean": statistics.fmean(intervals),
         "interval_ms_sd": statistics.pstdev(intervals),
         "interval_ms_sd_on_time_frames": statistics.pstdev(

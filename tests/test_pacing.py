@@ -185,5 +185,6 @@ def test_a_self_paced_frame_is_drawn_before_the_wait_not_inside_the_swap():
     calls.clear()
     vsync = pacing.Pacer(IFI, clock, clock.sleep, self_paced=False)
     vsync.start(clock.now)
-    flip_on_grid(Recorder(), Recorder(), vsync, vsync.next_refresh())
-    assert calls == ["swap", "finish"]  # with vsync the swap itself waits
+    flip, _, _, drawn = flip_on_grid(Recorder(), Recorder(), vsync, vsync.next_refresh())
+    assert calls == ["finish", "swap", "finish"]  # with vsync the swap itself waits
+    assert drawn <= flip  # the drawing's end, logged as draw_ms, comes before the flip

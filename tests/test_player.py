@@ -102,6 +102,7 @@ def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_
     late = sum(1 for r in rows if r["missed"] != "0")
     assert late <= max(3, 0.15 * len(rows)), f"{late} late frames of {len(rows)} ({missed} missed)"
     assert {r["pacing"] for r in rows} == {"self"}
+    assert all(float(r["draw_ms"]) > 0 for r in rows)  # each frame's drawing time, logged
 
 
 def test_keys_switch_on_a_following_frame_and_are_logged(virtual_display, tmp_path, spawn):

@@ -398,6 +398,7 @@ class _Session:
             refresh = pacer.next_refresh()
             if end is not None and refresh > end:
                 return frames, missed, flips
+            started = time.perf_counter()
             fit_to_window(self.window, self.ctx, self.renderer)
             stimulus_time = clock.time_at(refresh)
             self.renderer.render(scenes_at(stimulus_time))
@@ -406,10 +407,11 @@ class _Session:
             else:
                 self.window.glfw.poll_events()
                 done = False
-            flip, shown, lost = flip_on_grid(self.window, self.ctx, pacer, refresh)
+            flip, shown, lost, drawn = flip_on_grid(self.window, self.ctx, pacer, refresh)
             if log:
                 log.frame(frames, shown, f"{flip - pacer.origin:.6f}", *label, lost,
-                          f"{stimulus_time:.6f}", 0, "vsync" if self.check.vsync else "self")
+                          f"{stimulus_time:.6f}", 0, "vsync" if self.check.vsync else "self",
+                          f"{(drawn - started) * 1000:.3f}")
             frames, missed = frames + 1, missed + lost
             flips.append(flip)
             if done:

@@ -110,8 +110,10 @@ class FrameLog:
     ends the presentation. An existing log is never overwritten.
     """
 
+    # draw_ms: from the frame's start to its drawing done, before any wait for its refresh;
+    # a late frame with a short draw_ms was held up by the machine, not by the frame
     FRAME_COLUMNS = ["frame", "refresh", "flip_time", "condition", "magnitude", "missed",
-                     "stimulus_time", "paused", "pacing"]
+                     "stimulus_time", "paused", "pacing", "draw_ms"]
     EVENT_COLUMNS = ["time", "key", "action", "effective_frame"]
 
     def __init__(self, path, events=True):
@@ -227,20 +229,21 @@ def fit_to_window(window, ctx, renderer):
 
 
 def flip_on_grid(window, ctx, pacer, refresh):
-    """Show the frame just drawn at `refresh`: when self-paced, finish drawing it and wait
-    for its refresh; swap, finish, then stamp the flip on the monotonic clock.
-    Returns (flip time, refresh, missed).
+    """Show the frame just drawn at `refresh`: finish drawing it (the moment is returned),
+    wait for its refresh when self-paced, swap, finish, then stamp the flip on the
+    monotonic clock. Returns (flip time, refresh, missed, time the drawing was done).
 
     llvmpipe rasterizes only when flushed: without the first finish the whole frame would
     be drawn inside the swap, after the wait, and every flip would be late by that long."""
+    ctx.finish()
+    drawn = time.perf_counter()
     if pacer.self_paced:
-        ctx.finish()
         pacer.wait_for(refresh)
     window.swap()
     ctx.finish()
     flip = time.perf_counter()
     shown, missed = pacer.record_flip(flip)
-    return flip, shown, missed
+    return flip, shown, missed, drawn
 
 
 def _present(window, ctx, renderer, overlay, state, log, options, launched, err):
@@ -262,6 +265,7 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
         refresh = pacer.next_refresh()
         if end_refresh is not None and refresh > end_refresh:
             break
+        started = time.perf_counter()
         stimulus_time = clock.time_at(refresh)
         scenes = [view.at([stimulus_time])[0] for view in state.views()]
         fit_to_window(window, ctx, renderer)
@@ -272,13 +276,13 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
                 overlay.set_image(hud_image(text))
                 hud_text = text
             overlay.draw(renderer.frame, renderer.size, 12, 12)
-        flip, refresh, missed = flip_on_grid(window, ctx, pacer, refresh)
+        flip, refresh, missed, drawn = flip_on_grid(window, ctx, pacer, refresh)
         first_stimulus = first_stimulus or flip
         flips.append(flip)
         missed_total += missed
         log.frame(frame, refresh, f"{flip - first_flip:.6f}", state.shown(),
                   state.magnitude, missed, f"{stimulus_time:.6f}", int(clock.paused),
-                  pacing_name)
+                  pacing_name, f"{(drawn - started) * 1000:.3f}")
         frame += 1
         for event_time, key in window.poll():
             action = _apply_key(key, state, clock, window, pacer.last_refresh + 1)
