@@ -333,3 +333,22 @@ def test_protocol_plan_is_seeded_and_paper_order_is_fixed():
     assert [t.condition for t in protocol.plan(paper, 1).trials[:10]] == list(exp1.conditions)
     with pytest.raises(ClapviewError, match="line"):
         protocol.parse(exp1.source.replace("presentation_s = 90.0", "presentation_s = -1"))
+
+
+def test_opening_a_new_database_waits_while_another_process_holds_it(tmp_path):
+    """Switching a new file to WAL needs it to itself, and SQLite does not wait for that
+    (busy_timeout does not apply): two sessions starting on one new database at once saw
+    "database is locked". Opening now waits until the other lets go."""
+    import threading
+
+    path = tmp_path / "new.db"
+    holder = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
+    holder.execute("BEGIN IMMEDIATE")  # as another process starting on the file holds it
+    with pytest.raises(sqlite3.OperationalError, match="locked"):  # what SQLite alone does
+        sqlite3.connect(path, timeout=5, isolation_level=None).execute(
+            "PRAGMA journal_mode = WAL")
+    threading.Timer(0.3, holder.rollback).start()
+    database = Database(path)  # waits, then makes the schema
+    assert database.connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    database.close()
+    holder.close()

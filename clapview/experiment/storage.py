@@ -7,6 +7,7 @@ Several processes may write one database at once (each in its own short transact
 
 import json
 import sqlite3
+import time
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -86,7 +87,7 @@ class Database:
             raise ClapviewError(f"{path} is not a clapview database (another application's "
                                 "SQLite file); nothing was changed")
         try:
-            self.connection.execute("PRAGMA journal_mode = WAL")
+            self._switch_to_wal()
             self.connection.execute("PRAGMA synchronous = FULL")
             self.connection.execute("PRAGMA foreign_keys = ON")
             if application != APPLICATION_ID:  # new: made in one transaction (and another
@@ -102,6 +103,23 @@ class Database:
         except sqlite3.OperationalError as error:
             self.connection.close()
             raise ClapviewError(f"cannot write the database {path}: {error}") from None
+
+    WAL_SWITCH_WAIT_S = 30.0
+
+    def _switch_to_wal(self):
+        """PRAGMA journal_mode = WAL, waiting while another process holds the file: the
+        switch needs the file to itself and SQLite does not wait for that (busy_timeout
+        does not apply), so two sessions opening a new database at once would otherwise
+        fail with "database is locked"."""
+        deadline = time.monotonic() + self.WAL_SWITCH_WAIT_S
+        while True:
+            try:
+                self.connection.execute("PRAGMA journal_mode = WAL")
+                return
+            except sqlite3.OperationalError as error:
+                if "locked" not in str(error) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.02)
 
     class _Transaction:
         def __init__(self, connection):
