@@ -71,9 +71,15 @@ void main() {
         vec4 pushed = view_projection * vec4(exact + away, 1.0);
         clip = vec4(dilated.xy, pushed.z / pushed.w * dilated.w, dilated.w);
     }
+    // the projection is linear before the divide: a corner's clip position is the
+    // centre's plus or minus each half axis's
+    vec4 centre_clip = view_projection * vec4(centre, 1.0);
+    mat4 half_axes_clip = view_projection * mat4(vec4(axis0 * core.x, 0.0),
+                                                 vec4(axis1 * core.y, 0.0),
+                                                 vec4(axis2 * core.z, 0.0), vec4(0.0));
     for (int i = 0; i < 8; ++i) {
         vec3 sign = vec3(float(i & 1), float((i >> 1) & 1), float((i >> 2) & 1)) * 2.0 - 1.0;
-        vec4 corner = view_projection * vec4(centre + axes * (sign * core), 1.0);
+        vec4 corner = centre_clip + half_axes_clip * vec4(sign, 0.0);
         v_corners_px[i] = vec3((corner.xy / corner.w * 0.5 + 0.5) * viewport_size + viewport_origin,
                                corner_radius * focal_px / corner.w);
     }
