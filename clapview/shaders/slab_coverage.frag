@@ -40,8 +40,14 @@ void main() {
         for (int k = 0; k < 3; ++k) {
             int j = i | (1 << k);
             if ((v_outline_edges & (1 << (3 * i + k))) != 0) {
-                float distance = capsule_outline(gl_FragCoord.xy, v_corners_px[i],
-                                                 v_corners_px[j]).distance;
+                // the search takes each edge for a capsule of its mean radius (no
+                // branches: cheap for a SIMD rasterizer); the nearest is then exact
+                vec2 a = v_corners_px[i].xy;
+                vec2 ab = v_corners_px[j].xy - a;
+                vec2 ap = gl_FragCoord.xy - a;
+                float h = clamp(dot(ap, ab) / max(dot(ab, ab), 1e-12), 0.0, 1.0);
+                float distance = length(ap - h * ab)
+                                 - mix(v_corners_px[i].z, v_corners_px[j].z, h);
                 if (distance < nearest) {
                     nearest = distance;
                     from = i;
