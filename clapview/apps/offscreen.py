@@ -182,12 +182,14 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
             png_dir.mkdir(parents=True, exist_ok=True)
         except OSError as error:
             raise ClapviewError(f"cannot create {png_dir}: {error.strerror}") from None
+    from clapview.render import gl
+
     renderer = open_renderer(size, samples, antialias)
     temporary = _temporary_beside(out, ".mp4")
     writer = imageio_ffmpeg.write_frames(
         str(temporary), size, fps=fps, codec="libx264", quality=None, macro_block_size=1,
-        pix_fmt_in="rgba",
-        ffmpeg_log_level="error", output_params=["-vf", "vflip", "-preset", ENCODER_PRESET, "-crf", "18"],
+        pix_fmt_in="rgba", ffmpeg_log_level="error",
+        output_params=["-vf", "vflip", "-preset", ENCODER_PRESET, "-crf", "18"],
     )
     feeder = _Feeder(writer)
     try:
@@ -198,8 +200,7 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
             bottom_up = renderer.read_bottom_up(components=4)
             feeder.put(bottom_up)  # ffmpeg's vflip turns it the right way up, copying nothing
             if png_dir is not None:
-                rgba = np.frombuffer(bottom_up, np.uint8).reshape(size[1], size[0], 4)
-                rgb = np.ascontiguousarray(rgba[::-1, :, :3])
+                rgb = np.ascontiguousarray(gl.top_row_first(bottom_up, size))
                 write_atomic(png_dir / f"frame_{k:06d}.png", png_bytes(rgb))
             bar.update()
         feeder.finish()

@@ -54,11 +54,27 @@ EDGE_TOLERANCE_PX = 2.0
 DILATION_PX = 0.5 + EDGE_TOLERANCE_PX + 0.5
 EDGE_DEPTH_PUSH_PX = 2.0
 EDGE_SLOPE_OFFSET = DILATION_PX + EROSION_PX + 1.0  # glPolygonOffset's factor
-# tessellation tolerance (pixels) per mode and pass: (capsules, slabs) in the opaque pass,
-# then in the edge pass
-PASS_TOLERANCES_PX = {
-    "analytic": ((2.0, 1.0), (EDGE_TOLERANCE_PX, EDGE_TOLERANCE_PX)),
-    "other": ((SILHOUETTE_TOLERANCE_PX, SILHOUETTE_TOLERANCE_PX),),
+
+
+class _Pass(NamedTuple):
+    """How one pass of a figure's draw draws capsules and slabs."""
+
+    capsule_fragment: str
+    slab_fragment: str
+    capsule_tolerance_px: float  # tessellation
+    slab_tolerance_px: float
+    dilation_px: float  # the surface pushed out (in, where negative) along its normal
+    depth_push_px: float
+
+
+# per mode: its passes, opaque first
+PASSES = {
+    "analytic": (
+        _Pass("capsule_opaque.frag", "lit.frag", 2.0, 1.0, -EROSION_PX, 0.0),
+        _Pass("capsule_coverage.frag", "slab_coverage.frag", EDGE_TOLERANCE_PX,
+              EDGE_TOLERANCE_PX, DILATION_PX, EDGE_DEPTH_PUSH_PX)),
+    "other": (_Pass("lit.frag", "lit.frag", SILHOUETTE_TOLERANCE_PX,
+                    SILHOUETTE_TOLERANCE_PX, 0.0, 0.0),),
 }
 CAPSULE_SEGMENTS = (8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
 SLAB_STEPS = (1, 2, 3, 4, 6)  # per rounded edge
@@ -196,7 +212,6 @@ class _InstancedMesh:
                                        (self.instances, instance_format, *instance_names)],
                                       index_buffer=index_buffer)
                      for program in programs]
-        self.triangles = len(indices) // 3
 
     def draw(self, rows, program=0):
         self.instances.write(np.ascontiguousarray(rows, dtype="f4").tobytes())
@@ -286,16 +301,15 @@ class GLRenderer:
             antialias, self.samples = ("fxaa" if samples else "none"), 0
         self.antialias = antialias
         self.renderer_name = ctx.info["GL_RENDERER"]
-        # program 0 draws opaque (every mode); program 1 the analytic mode's edges
-        capsule_fragments = (("capsule_opaque.frag", "capsule_coverage.frag")
-                             if antialias == "analytic" else ("lit.frag",))
-        self.capsule_programs = [ctx.program(vertex_shader=load_shader("capsule.vert"),
-                                             fragment_shader=load_shader(fragment))
-                                 for fragment in capsule_fragments]
-        self.slab_programs = [ctx.program(vertex_shader=load_shader("slab.vert"),
-                                          fragment_shader=load_shader(fragment))
-                              for fragment in ("lit.frag", "slab_coverage.frag")
-                              [:2 if antialias == "analytic" else 1]]
+        # one program per pass: the opaque pass (every mode), the analytic mode's edges
+        analytic = antialias == "analytic"
+        self._passes_settings = PASSES["analytic" if analytic else "other"]
+        self.capsule_programs, self.slab_programs = (
+            [ctx.program(vertex_shader=load_shader(vertex),
+                         fragment_shader=load_shader(getattr(settings, fragments)))
+             for settings in self._passes_settings]
+            for vertex, fragments in (("capsule.vert", "capsule_fragment"),
+                                      ("slab.vert", "slab_fragment")))
         resolve = {"msaa": "resolve.frag", "fxaa": "fxaa.frag"}.get(antialias, "copy.frag")
         self.resolve_program = ctx.program(vertex_shader=load_shader("resolve.vert"),
                                            fragment_shader=load_shader(resolve))
@@ -412,12 +426,11 @@ class GLRenderer:
             "focal_px": focal_pixels(scene.camera, *view_size), "eye": tuple(eye),
             "camera_right": tuple(camera_view[0:3, 0]), "camera_up": tuple(camera_view[0:3, 1]),
         }
-        analytic = self.antialias == "analytic"
-        passes = ((-EROSION_PX if analytic else 0.0, 0.0), (DILATION_PX, EDGE_DEPTH_PUSH_PX))
         for programs in (self.capsule_programs, self.slab_programs):
-            for program, (dilation, push) in zip(programs, passes):
+            for program, settings in zip(programs, self._passes_settings):
                 program["view_projection"].write(matrix)
-                values["dilation_px"], values["depth_push_px"] = dilation, push
+                values["dilation_px"] = settings.dilation_px
+                values["depth_push_px"] = settings.depth_push_px
                 held = self._uniforms_held.setdefault(program.glo, {})
                 for name, value in values.items():
                     if held.get(name) != value and name in program:
@@ -444,10 +457,10 @@ class GLRenderer:
         self.ctx.polygon_offset = (0.0, 0.0)
         self.ctx.fbo.depth_mask = True
 
-    def _draw_figure(self, view, target_origin=None):
+    def _draw_figure(self, view, box_in_target):
         """Draw a view's primitives into the current target's viewport, each with the
-        template its size on screen needs. `target_origin`: the box's lower-left pixel in
-        the target (by default where it lies in its view).
+        template its size on screen needs. `box_in_target`: the box's lower-left pixel
+        in the target.
 
         Primitives go farthest first (within each template's draw): where two outlines
         cross, the nearer edge blends over the farther one's, as it lies."""
@@ -459,17 +472,17 @@ class GLRenderer:
         capsules, slabs = capsules[capsule_order], slabs[slab_order]
         view_size = view.view_size
         self._set_uniforms(scene, view.view_projection, view.box_size, view_size,
-                           view.box_origin if target_origin is None else target_origin)
+                           box_in_target)
         ends = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7]])
         scale = pixels_per_unit(scene.camera, ends, *view_size).reshape(2, -1).max(axis=0)
         radius = np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
         slab_scale = pixels_per_unit(scene.camera, scene.slab_centres, *view_size)
         for program in self._passes():
-            capsule_tolerance, slab_tolerance = PASS_TOLERANCES_PX[
-                "analytic" if self.antialias == "analytic" else "other"][program]
-            capsule_lod = capsule_segments(radius * scale, capsule_tolerance)[capsule_order]
+            settings = self._passes_settings[program]
+            capsule_lod = capsule_segments(radius * scale,
+                                           settings.capsule_tolerance_px)[capsule_order]
             slab_lod = slab_steps(scene.slab_corner_radii * slab_scale,
-                                  slab_tolerance)[slab_order]
+                                  settings.slab_tolerance_px)[slab_order]
             for meshes, lods, rows in ((self.capsule_meshes, capsule_lod, capsules),
                                        (self.slab_meshes, slab_lod, slabs)):
                 for lod in np.unique(lods):
@@ -511,25 +524,28 @@ class GLRenderer:
         direct = [in_place and view.rect[:2] == (0, 0) for view in views]
         for view in itertools.compress(views, direct):
             self.frame.viewport = (*view.box_origin, *view.box_size)
-            self._draw_figure(view)
-        copied = [view for view, is_direct in zip(views, direct) if not is_direct]
-        targets = [self._box_target(i, view.view_size if in_place else view.box_size)
-                   for i, view in enumerate(copied)]
-        for view, (target, _) in zip(copied, targets):
+            self._draw_figure(view, view.box_origin)
+        copied = []  # (view, its target's colour, where its box lies in the target)
+        for view in itertools.compress(views, [not d for d in direct]):
+            target, colour = self._box_target(len(copied), view.view_size if in_place
+                                              else view.box_size)
+            box_in_target = view.box_origin if in_place else (0, 0)
             target.use()
             target.scissor = None
             target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast path
-            target.viewport = (*(view.box_origin if in_place else (0, 0)), *view.box_size)
-            self._draw_figure(view, target_origin=None if in_place else (0, 0))
+            target.viewport = (*box_in_target, *view.box_size)
+            self._draw_figure(view, box_in_target)
+            copied.append((view, colour, box_in_target))
         if copied:
-            self._resolve(copied, [colour for _, colour in targets], in_place)
+            self._resolve(copied)
         self.frame.viewport = (0, 0, *self.size)
         return self.frame
 
-    def _resolve(self, views, colours, in_place):
+    def _resolve(self, copied):
         """Each covered tile of each box into the frame, one draw per view: copied
-        (a view's own target), its samples averaged (MSAA), or its edges blended (FXAA)."""
-        rects = np.concatenate([view.tiles for view in views]).astype("f4")
+        (a view's own target), its samples averaged (MSAA), or its edges blended (FXAA).
+        `copied`: (view, its target's colour, the box's lower-left pixel in the target)."""
+        rects = np.concatenate([view.tiles for view, _, _ in copied]).astype("f4")
         ndc = rects / np.tile(np.array(self.size, dtype="f4"), 2) * 2 - 1
         x0, y0, x1, y1 = ndc.T
         triangles = np.stack([x0, y0, x1, y0, x1, y1, x0, y0, x1, y1, x0, y1], axis=1)
@@ -542,12 +558,13 @@ class GLRenderer:
         if self.samples:
             program["samples"].value = self.samples
         first = 0
-        for view, colour in zip(views, colours):
+        for view, colour, (box_x, box_y) in copied:
             colour.use(0)
             if self.antialias == "fxaa":
                 program["texel_size"].value = (1 / colour.size[0], 1 / colour.size[1])
-            target_origin = view.rect[:2] if in_place else view.origin
-            program["sample_offset"].value = (-target_origin[0], -target_origin[1])
+            # from a frame pixel to its texel: the target's corner lies in the frame at the
+            # box's frame pixel less the box's place in the target
+            program["sample_offset"].value = (box_x - view.origin[0], box_y - view.origin[1])
             self.resolve_vao.render(moderngl.TRIANGLES, vertices=6 * len(view.tiles),
                                     first=first)
             first += 6 * len(view.tiles)
@@ -578,5 +595,11 @@ class GLRenderer:
 
     def read_rgb(self):
         """The frame as an (height, width, 3) uint8 array, top row first."""
-        data = self.read_bottom_up()
-        return np.frombuffer(data, dtype=np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
+        return top_row_first(self.read_bottom_up(), self.size)
+
+
+def top_row_first(bottom_up, size):
+    """GL's bottom-up RGB or RGBA bytes of a width x height frame as an (height, width, 3)
+    uint8 array, top row first (a view: no copy)."""
+    pixels = np.frombuffer(bottom_up, dtype=np.uint8).reshape(size[1], size[0], -1)
+    return pixels[::-1, :, :3]
