@@ -142,14 +142,31 @@ def test_the_same_frame_renders_byte_identically_twice(gl_context):
     assert renderer.read_rgb().tobytes() == first
 
 
-def test_each_quadrant_equals_the_single_view_at_quadrant_size(gl_context):
+# A quadrant is drawn where it lies in the frame, and llvmpipe computes depth and the
+# interpolated values from a pixel's place in the frame, so their rounding differs from the
+# single view's: measured over 15 times x 4 conditions, 1 pixel in 10^4 differed, by 1
+# level, and at 1920x1080 two pixels by 8 and 10 (where two surfaces' depths tie, the
+# other one won). Coverage is computed from the pixel's place in its view and matches.
+QUADRANT_DIFFERING_SHARE = 0.001
+QUADRANT_MOST_LEVELS = 1  # nearly all of them
+QUADRANT_TIE_PIXELS = 3  # may differ by more
+QUADRANT_TIE_LEVELS = 24
+
+
+@pytest.mark.parametrize("size", [(640, 480), (1920, 1080)])
+def test_each_quadrant_equals_the_single_view_at_quadrant_size(gl_context, size):
     ids = ["i", "ii", "iii", "x"]
-    scenes = [figure_scenes(cid, times=(1.7,))[0] for cid in ids]
-    quad = render(gl_context, scenes, (640, 480))
-    quadrants = [quad[:240, :320], quad[:240, 320:], quad[240:, :320], quad[240:, 320:]]
-    for s, quadrant in zip(scenes, quadrants):
-        assert np.array_equal(render(gl_context, [s], (320, 240)), quadrant)
-    assert not np.array_equal(quadrants[0], quadrants[3])
+    w, h = size[0] // 2, size[1] // 2
+    for time_s in (1.7, 6.3):
+        scenes = [figure_scenes(cid, times=(time_s,))[0] for cid in ids]
+        quad = render(gl_context, scenes, size)
+        quadrants = [quad[:h, :w], quad[:h, w:], quad[h:, :w], quad[h:, w:]]
+        for s, quadrant in zip(scenes, quadrants):
+            levels = np.abs(render(gl_context, [s], (w, h)).astype(int) - quadrant).max(axis=2)
+            assert (levels > 0).mean() <= QUADRANT_DIFFERING_SHARE
+            assert (levels > QUADRANT_MOST_LEVELS).sum() <= QUADRANT_TIE_PIXELS
+            assert levels.max() <= QUADRANT_TIE_LEVELS
+        assert not np.array_equal(quadrants[0], quadrants[3])
 
 
 def test_no_bleed_between_quadrants(gl_context):

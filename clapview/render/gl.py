@@ -1,17 +1,17 @@
 """The GL renderer: draws Scenes with moderngl (OpenGL 3.3 core), nothing else.
 
-Live, exported and test frames all run this code: a Scene is drawn into a target confined
-to the figure's screen box and composited into a single-sample frame by a shader (SPEC
-section 12: on a software rasterizer the cost is per pixel, so anti-aliasing the whole frame
-would not fit a 75 Hz refresh). The window only presents the frame.
+Live, exported and test frames all run this code: a Scene is drawn only over the figure's
+box on screen (SPEC section 12: on a software rasterizer the cost is per pixel). The window
+only presents the frame.
 
 Anti-aliasing, by default, is analytic: every fragment knows how much of its pixel its
 primitive's silhouette covers (shaders/coverage.glsl), and the edges are blended in a second
-single-sample pass. 4x MSAA (a multisampled box target resolved by a shader) and FXAA remain
-as choices; on llvmpipe they cost two to three times as much (BENCHMARKS.md).
+single-sample pass, straight into the frame. 4x MSAA (a multisampled box target resolved
+into the frame by a shader) and FXAA remain as choices; on llvmpipe they cost two to three
+times as much (BENCHMARKS.md).
 """
 
-import itertools
+import ctypes
 import os
 from importlib import resources
 from typing import NamedTuple
@@ -133,6 +133,20 @@ def create_context(window=False):
     )
 
 
+def _gl_flush():
+    """glFlush, which moderngl does not wrap, through GL's vendor-neutral library (it
+    reaches whichever context is current, EGL's or GLX's); where there is none, nothing.
+
+    llvmpipe rasterizes a frame only once it is flushed, on threads of its own; flushed
+    view by view, one view is rasterized while Python prepares the next."""
+    for name in ("libOpenGL.so.0", "libGL.so.1"):
+        try:
+            return ctypes.CDLL(name).glFlush
+        except (OSError, AttributeError):
+            continue
+    return lambda: None
+
+
 def parse_size(text):
     """'1280x1024' -> (1280, 1024)."""
     try:
@@ -243,7 +257,8 @@ class _View(NamedTuple):
     box_origin: tuple  # the figure box's lower-left pixel in the view
     box_size: tuple
     view_projection: np.ndarray  # cropped to the box
-    tiles: np.ndarray  # (n, 4) frame-pixel rects x0, y0, x1, y1 of the box that hold figure
+    pieces: np.ndarray  # the Scene's pieces' pixel boxes in the view (scene.piece_boxes)
+    box: tuple  # the figure box in the view: x0, top, x1, bottom (top-left origin)
 
     @property
     def origin(self):
@@ -301,6 +316,7 @@ class GLRenderer:
             antialias, self.samples = ("fxaa" if samples else "none"), 0
         self.antialias = antialias
         self.renderer_name = ctx.info["GL_RENDERER"]
+        self._flush = _gl_flush()
         # one program per pass: the opaque pass (every mode), the analytic mode's edges
         analytic = antialias == "analytic"
         self._passes_settings = PASSES["analytic" if analytic else "other"]
@@ -310,9 +326,11 @@ class GLRenderer:
              for settings in self._passes_settings]
             for vertex, fragments in (("capsule.vert", "capsule_fragment"),
                                       ("slab.vert", "slab_fragment")))
-        resolve = {"msaa": "resolve.frag", "fxaa": "fxaa.frag"}.get(antialias, "copy.frag")
-        self.resolve_program = ctx.program(vertex_shader=load_shader("resolve.vert"),
-                                           fragment_shader=load_shader(resolve))
+        # MSAA and FXAA draw each figure box into a target of its own, resolved into the
+        # frame; the single-sample modes draw straight into the frame
+        resolve = {"msaa": "resolve.frag", "fxaa": "fxaa.frag"}.get(antialias)
+        self.resolve_program = resolve and ctx.program(
+            vertex_shader=load_shader("resolve.vert"), fragment_shader=load_shader(resolve))
         self.capsule_meshes = {
             n: _InstancedMesh(ctx, self.capsule_programs, capsule_template(n), "2f 1f",
                               ("template_uv", "template_cap"), "4f 4f 3f/i",
@@ -354,20 +372,17 @@ class GLRenderer:
             depth_attachment=(self.ctx.depth_renderbuffer(self.size)
                               if self.antialias in IN_PLACE_MODES else None),
         )
-        most_tiles = (self.size[0] // RESOLVE_TILE + 2) * (self.size[1] // RESOLVE_TILE + 2) * 4
-        self.resolve_vertices = self.ctx.buffer(reserve=most_tiles * 6 * 2 * 4, dynamic=True)
-        self.resolve_vao = self.ctx.vertex_array(
-            self.resolve_program, [(self.resolve_vertices, "2f", "position")])
+        if self.resolve_program:
+            most_tiles = ((self.size[0] // RESOLVE_TILE + 2) * (self.size[1] // RESOLVE_TILE + 2)
+                          * 4)
+            self.resolve_vertices = self.ctx.buffer(reserve=most_tiles * 6 * 2 * 4, dynamic=True)
+            self.resolve_vao = self.ctx.vertex_array(
+                self.resolve_program, [(self.resolve_vertices, "2f", "position")])
 
     def _box_target(self, index, size):
-        """A target of view `index`'s own (multisampled for MSAA), at least `size` (the
-        figure box's for MSAA and FXAA, drawn at its origin; the view's in the
-        single-sample modes, drawn where the box lies in the view), grown in 64-pixel
-        steps and reused, so the box changing from frame to frame rarely reallocates.
-
-        A view draws where it would in a frame of its own: moving the viewport by a whole
-        number of pixels still changes llvmpipe's sub-pixel rounding, and a quadrant must
-        match the single view of its condition exactly."""
+        """A target of view `index`'s own for MSAA (multisampled) and FXAA, at least `size`
+        (the figure box's, drawn at its corner), grown in 64-pixel steps and reused, so
+        the box changing from frame to frame rarely reallocates."""
         while len(self._box_targets) <= index:
             self._box_targets.append(None)
         current = self._box_targets[index]
@@ -492,14 +507,14 @@ class GLRenderer:
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
 
         Each view's figure is drawn only over its figure box, through a projection cropped
-        to the box (pixels keep their place on the view's grid). Single-sample modes draw
-        a view whose corner is the frame's (a lone view, the 2x2's bottom-left) straight
-        into the frame, and each other view into a target of its own at the same place,
-        whose covered tiles a shader then copies into the frame:
-        moving the viewport by a whole number of pixels still changes llvmpipe's sub-pixel
-        rounding, and a quadrant must match the single view of its condition exactly.
-        MSAA draws each box into a multisampled target of the box's size, resolved into
-        the frame by a shader; FXAA likewise into a single-sample one.
+        to the box (pixels keep their place on the view's grid). The single-sample modes
+        draw it straight into the frame. Coverage is computed from the pixel's place in
+        the box, so it does not depend on where the view lies; what still does is
+        llvmpipe's rounding of depth and interpolated values, which it computes from a
+        pixel's place in the frame: a 2x2 quadrant matches the single view of its
+        condition but for about one pixel in 10^4, by 1 level (a few where two surfaces'
+        depths tie). MSAA draws each box into a multisampled target of the box's size,
+        resolved into the frame by a shader; FXAA likewise into a single-sample one.
         """
         rects = self.view_rects(len(scenes))
         self.ctx.enable_only(moderngl.NOTHING)
@@ -517,35 +532,33 @@ class GLRenderer:
                 x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
                 views.append(_View(scene, (x, y, w, h), (x0, h - bottom), (x1 - x0, bottom - top),
                                    scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
-                                   covered_tiles(pieces, (x, y, w, h), box)))
-        in_place = self.antialias in IN_PLACE_MODES
-        # a view whose corner is the frame's draws straight into it: the lone view, and
-        # the 2x2's bottom-left (GL counts rows from the bottom)
-        direct = [in_place and view.rect[:2] == (0, 0) for view in views]
-        for view in itertools.compress(views, direct):
-            self.frame.viewport = (*view.box_origin, *view.box_size)
-            self._draw_figure(view, view.box_origin)
-        copied = []  # (view, its target's colour, where its box lies in the target)
-        for view in itertools.compress(views, [not d for d in direct]):
-            target, colour = self._box_target(len(copied), view.view_size if in_place
-                                              else view.box_size)
-            box_in_target = view.box_origin if in_place else (0, 0)
-            target.use()
-            target.scissor = None
-            target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast path
-            target.viewport = (*box_in_target, *view.box_size)
-            self._draw_figure(view, box_in_target)
-            copied.append((view, colour, box_in_target))
-        if copied:
-            self._resolve(copied)
+                                   pieces, box))
+        if self.antialias in IN_PLACE_MODES:
+            for view in views:
+                self.frame.viewport = (*view.origin, *view.box_size)
+                self._draw_figure(view, view.origin)
+                self._flush()
+        else:
+            colours = []
+            for index, view in enumerate(views):
+                target, colour = self._box_target(index, view.box_size)
+                target.use()
+                target.scissor = None
+                target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast path
+                target.viewport = (0, 0, *view.box_size)
+                self._draw_figure(view, (0, 0))
+                colours.append(colour)
+            if views:
+                self._resolve(views, colours)
         self.frame.viewport = (0, 0, *self.size)
         return self.frame
 
-    def _resolve(self, copied):
-        """Each covered tile of each box into the frame, one draw per view: copied
-        (a view's own target), its samples averaged (MSAA), or its edges blended (FXAA).
-        `copied`: (view, its target's colour, the box's lower-left pixel in the target)."""
-        rects = np.concatenate([view.tiles for view, _, _ in copied]).astype("f4")
+    def _resolve(self, views, colours):
+        """Each covered tile of each view's box target (`colours`, its colour, the box at
+        its corner) into the frame, one draw per view: its samples averaged (MSAA), or its
+        edges blended (FXAA)."""
+        tiles = [covered_tiles(view.pieces, view.rect, view.box) for view in views]
+        rects = np.concatenate(tiles).astype("f4")
         ndc = rects / np.tile(np.array(self.size, dtype="f4"), 2) * 2 - 1
         x0, y0, x1, y1 = ndc.T
         triangles = np.stack([x0, y0, x1, y0, x1, y1, x0, y0, x1, y1, x0, y1], axis=1)
@@ -558,16 +571,15 @@ class GLRenderer:
         if self.samples:
             program["samples"].value = self.samples
         first = 0
-        for view, colour, (box_x, box_y) in copied:
+        for view, colour, view_tiles in zip(views, colours, tiles):
             colour.use(0)
             if self.antialias == "fxaa":
                 program["texel_size"].value = (1 / colour.size[0], 1 / colour.size[1])
-            # from a frame pixel to its texel: the target's corner lies in the frame at the
-            # box's frame pixel less the box's place in the target
-            program["sample_offset"].value = (box_x - view.origin[0], box_y - view.origin[1])
-            self.resolve_vao.render(moderngl.TRIANGLES, vertices=6 * len(view.tiles),
+            # from a frame pixel to its texel: the target's corner is the box's frame pixel
+            program["sample_offset"].value = (-view.origin[0], -view.origin[1])
+            self.resolve_vao.render(moderngl.TRIANGLES, vertices=6 * len(view_tiles),
                                     first=first)
-            first += 6 * len(view.tiles)
+            first += 6 * len(view_tiles)
 
     def warm_up(self, scene):
         """Build now every pipeline llvmpipe would otherwise compile on first use (each
@@ -575,7 +587,7 @@ class GLRenderer:
         time. Leaves the frame holding `scene`."""
         self.render([scene] * 4)
         capsules, slabs = self._instance_rows(scene)
-        target = self._box_target(0, (64, 64))[0]
+        target = self._box_target(0, (64, 64))[0] if self.resolve_program else self.frame
         target.use()
         target.viewport = (0, 0, 64, 64)
         self._set_uniforms(scene, scene.camera.view_projection(1.0), (64, 64), (64, 64), (0, 0))

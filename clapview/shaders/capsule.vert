@@ -10,7 +10,6 @@
 
 uniform mat4 view_projection;
 uniform vec2 viewport_size;    // the viewport's size in pixels
-uniform vec2 viewport_origin;  // its lower-left pixel in the target
 uniform float focal_px;     // pixels spanned by one unit at unit depth
 uniform vec3 eye;           // the camera's position
 uniform float depth_push_px;  // depth taken this many pixels' worth farther from the eye
@@ -26,7 +25,7 @@ in vec3 colour;
 out vec3 v_normal;
 out vec3 v_colour;
 out vec3 v_position;       // the vertex's point, right-handed frame
-flat out vec3 v_start_px;  // x, y, radius, in the target's pixels (gl_FragCoord's)
+flat out vec3 v_start_px;  // x, y, radius, in pixels from the viewport's corner
 flat out vec3 v_end_px;
 
 const float PI = 3.14159265358979;
@@ -51,7 +50,7 @@ vec3 normal_at_pixel(vec3 n, vec3 exact, float radius, float offset) {
 
 vec3 to_pixels(vec3 centre, float radius) {
     vec4 clip = view_projection * vec4(centre, 1.0);
-    return vec3((clip.xy / clip.w * 0.5 + 0.5) * viewport_size + viewport_origin, radius * focal_px / clip.w);
+    return vec3((clip.xy / clip.w * 0.5 + 0.5) * viewport_size, radius * focal_px / clip.w);
 }
 
 void main() {

@@ -10,6 +10,6 @@ flat in vec3 v_start_px;
 flat in vec3 v_end_px;
 
 void main() {
-    Outline outline = capsule_outline(gl_FragCoord.xy, v_start_px, v_end_px);
+    Outline outline = capsule_outline(pixel_in_viewport(), v_start_px, v_end_px);
     shade(DEEP_INSIDE_PX, outline_normal(outline, -outline.distance));
 }

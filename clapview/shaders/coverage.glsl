@@ -14,6 +14,7 @@ uniform float ambient;
 uniform vec3 eye;              // the camera's position, right-handed frame
 uniform vec3 camera_right;     // the directions of the screen's x and y there
 uniform vec3 camera_up;
+uniform vec2 viewport_origin;  // the viewport's lower-left pixel in the target
 
 in vec3 v_normal;
 in vec3 v_colour;
@@ -22,6 +23,14 @@ in vec3 v_position;            // the fragment's point on the (grown) surface
 out vec4 f_colour;
 
 const float DEEP_INSIDE_PX = 1e4;  // coverage 1
+
+// This fragment's pixel centre in pixels from the viewport's corner: outlines are
+// computed there, not in the target's pixels, so that a view's coverage does not depend
+// on where in a frame it lies (a 2x2 quadrant's is the single view's: subtracting a whole
+// number is exact, while a larger coordinate would round differently).
+vec2 pixel_in_viewport() {
+    return gl_FragCoord.xy - viewport_origin;
+}
 
 // Where a pixel lies against an outline on screen: the signed distance to it (pixels,
 // negative inside), the outline's outward direction there, and the radius (pixels) of

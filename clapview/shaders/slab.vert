@@ -9,7 +9,6 @@
 
 uniform mat4 view_projection;
 uniform vec2 viewport_size;    // the viewport's size in pixels
-uniform vec2 viewport_origin;  // its lower-left pixel in the target
 uniform float focal_px;     // pixels spanned by one unit at unit depth
 uniform vec3 eye;           // the camera's position
 uniform float depth_push_px;  // depth taken this many pixels' worth farther from the eye
@@ -80,7 +79,7 @@ void main() {
     for (int i = 0; i < 8; ++i) {
         vec3 sign = vec3(float(i & 1), float((i >> 1) & 1), float((i >> 2) & 1)) * 2.0 - 1.0;
         vec4 corner = centre_clip + half_axes_clip * vec4(sign, 0.0);
-        v_corners_px[i] = vec3((corner.xy / corner.w * 0.5 + 0.5) * viewport_size + viewport_origin,
+        v_corners_px[i] = vec3((corner.xy / corner.w * 0.5 + 0.5) * viewport_size,
                                corner_radius * focal_px / corner.w);
     }
     // flat faces keep their normal; the rounded edges and corners (a normal off every

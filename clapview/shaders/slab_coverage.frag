@@ -33,6 +33,7 @@ void main() {
         shade(DEEP_INSIDE_PX, v_normal);
         return;
     }
+    vec2 pixel = pixel_in_viewport();
     float nearest = DEEP_INSIDE_PX;
     int from = 0;
     int to = 1;
@@ -44,7 +45,7 @@ void main() {
                 // branches: cheap for a SIMD rasterizer); the nearest is then exact
                 vec2 a = v_corners_px[i].xy;
                 vec2 ab = v_corners_px[j].xy - a;
-                vec2 ap = gl_FragCoord.xy - a;
+                vec2 ap = pixel - a;
                 float h = clamp(dot(ap, ab) / max(dot(ab, ab), 1e-12), 0.0, 1.0);
                 float distance = length(ap - h * ab)
                                  - mix(v_corners_px[i].z, v_corners_px[j].z, h);
@@ -56,6 +57,6 @@ void main() {
             }
         }
     }
-    Outline outline = capsule_outline(gl_FragCoord.xy, v_corners_px[from], v_corners_px[to]);
+    Outline outline = capsule_outline(pixel, v_corners_px[from], v_corners_px[to]);
     shade(-outline.distance, outline_normal(outline, -outline.distance));
 }
