@@ -87,7 +87,9 @@ void main() {
     bool rounded = dot(step(1e-4, abs(template_normal)), vec3(1.0)) >= 2.0;
     v_normal = rounded ? normal_at_pixel(normal, exact, corner_radius, offset) : normal;
     // An edge of the core box outlines it on screen where one of its two faces turns to
-    // the eye and the other away (or either is seen edge-on); only those need testing.
+    // the eye and the other away: those edges (four or six) bound its projection, a
+    // convex polygon, and only they need testing. (A face turns to the eye where the eye
+    // lies beyond its plane; between a pair of planes neither face does.)
     vec3 eye_local = transpose(axes) * (eye - centre);
     vec3 towards = step(core, eye_local) - step(eye_local, -core);  // +1, -1, or 0 between
     int edges = 0;
@@ -102,7 +104,7 @@ void main() {
             int k2 = (k + 2) % 3;
             bool sees1 = towards[k1] == sign[k1];
             bool sees2 = towards[k2] == sign[k2];
-            if (sees1 != sees2 || towards[k1] == 0.0 || towards[k2] == 0.0) {
+            if (sees1 != sees2) {
                 edges |= 1 << (3 * i + k);
             }
         }
