@@ -344,6 +344,7 @@ class GLRenderer:
             for n in SLAB_STEPS}
         self._box_targets = []  # per view: (framebuffer, colour texture, depth)
         self._uniforms_held = {}  # per program: the uniform values last written
+        self._uniform_names = {}  # per program: its uniforms' names
         self.frame = self.resolve_vertices = self.resolve_vao = None
         self.resize(size, frame)
 
@@ -447,8 +448,9 @@ class GLRenderer:
                 values["dilation_px"] = settings.dilation_px
                 values["depth_push_px"] = settings.depth_push_px
                 held = self._uniforms_held.setdefault(program.glo, {})
+                names = self._uniform_names.setdefault(program.glo, set(program))
                 for name, value in values.items():
-                    if held.get(name) != value and name in program:
+                    if held.get(name) != value and name in names:
                         program[name].value = held[name] = value
 
     def _passes(self):
@@ -522,23 +524,28 @@ class GLRenderer:
         self.frame.scissor = None
         self.frame.viewport = (0, 0, *self.size)
         self.frame.clear(*scenes[0].background, 1.0, depth=1.0)  # one full clear: fast path
+        in_place = self.antialias in IN_PLACE_MODES
         views = []
+        # each view drawn (in place) as soon as it is prepared and flushed: llvmpipe
+        # rasterizes the clear and each view while Python prepares the next
+        self._flush()
         for scene, (x, y, w, h) in zip(scenes, rects):
             if scene.background != scenes[0].background:
                 self.frame.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
             pieces = piece_boxes(scene, w, h)
             box = enclosing_box(pieces, w, h)
-            if box is not None:
-                x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
-                views.append(_View(scene, (x, y, w, h), (x0, h - bottom), (x1 - x0, bottom - top),
-                                   scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
-                                   pieces, box))
-        if self.antialias in IN_PLACE_MODES:
-            for view in views:
+            if box is None:
+                continue
+            x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
+            view = _View(scene, (x, y, w, h), (x0, h - bottom), (x1 - x0, bottom - top),
+                         scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
+                         pieces, box)
+            views.append(view)
+            if in_place:
                 self.frame.viewport = (*view.origin, *view.box_size)
                 self._draw_figure(view, view.origin)
                 self._flush()
-        else:
+        if not in_place:
             colours = []
             for index, view in enumerate(views):
                 target, colour = self._box_target(index, view.box_size)
