@@ -199,7 +199,8 @@ def cmd_bench(args):
         print(f"{result['renderer']}, {result['size']}{' 2x2' if args.quad else ''}, "
               f"{result['antialias_label']}, {result['frames']} frames: median "
               f"{result['frame_ms_median']:.2f} ms, p99 {result['frame_ms_p99']:.2f} ms, "
-              f"max {result['frame_ms_max']:.2f} ms")
+              f"max {result['frame_ms_max']:.2f} ms; CPU (all threads) median "
+              f"{result['cpu_ms_median']:.2f} ms")
 
 
 def cmd_play(args):

@@ -74,6 +74,7 @@ def test_bench_json_has_the_contract_fields():
     assert {"renderer", "size", "quad", "frames", "frame_ms_median", "frame_ms_p99"} <= set(report)
     assert report["frames"] == 5 and report["size"] == "160x128" and report["quad"] is False
     assert 0 < report["frame_ms_median"] <= report["frame_ms_p99"]
+    assert report["cpu_ms_median"] > 0
 
 
 @pytest.mark.parametrize("args, words", [

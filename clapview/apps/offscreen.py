@@ -264,20 +264,23 @@ class _Feeder:
 
 def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_SAMPLES,
           condition_ids=None, antialias=DEFAULT_ANTIALIAS):
-    """Frame times of the GL renderer, from the start of drawing to the finished image."""
+    """Frame times of the GL renderer, from the start of drawing to the finished image,
+    and the CPU time the process spent on each (all its threads: llvmpipe's rasterizer
+    threads included), which a busy host changes far less than the wall time."""
     if frames < 1:
         raise ClapviewError(f"--frames must be at least 1, got {frames}")
     ids = condition_ids or (["i", "ii", "iii", "x"] if quad else ["ii"])
     views = stimulus_views(ids, "large")
     renderer = open_renderer(size, samples, antialias)
-    timings = []
+    timings, cpu = [], []
     for k in range(warmup + frames):
         scenes = scenes_at(views, k / DEFAULT_FPS)
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         renderer.render(scenes)
         renderer.ctx.finish()
         if k >= warmup:
             timings.append((time.perf_counter() - start) * 1000)
+            cpu.append((time.process_time() - start_cpu) * 1000)
     ordered = sorted(timings)
     return {
         "renderer": renderer.renderer_name,
@@ -291,4 +294,5 @@ def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_
         "frame_ms_p99": ordered[min(len(ordered) - 1, int(np.ceil(0.99 * len(ordered))) - 1)],
         "frame_ms_mean": statistics.fmean(timings),
         "frame_ms_max": ordered[-1],
+        "cpu_ms_median": statistics.median(cpu),
     }
