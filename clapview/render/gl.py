@@ -526,9 +526,9 @@ class GLRenderer:
         self.frame.clear(*scenes[0].background, 1.0, depth=1.0)  # one full clear: fast path
         in_place = self.antialias in IN_PLACE_MODES
         views = []
-        # each view drawn (in place) as soon as it is prepared and flushed: llvmpipe
-        # rasterizes the clear and each view while Python prepares the next
-        self._flush()
+        # each view drawn (in place) as soon as it is prepared, and flushed: llvmpipe
+        # rasterizes it while Python prepares the next (the clear is not flushed on its
+        # own: at the start of a flush llvmpipe clears each tile as it draws it)
         for scene, (x, y, w, h) in zip(scenes, rects):
             if scene.background != scenes[0].background:
                 self.frame.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
