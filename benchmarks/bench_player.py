@@ -93,6 +93,8 @@ def present(display, seconds, quad, antialias, folder):
         "rss_growth_mb": (settled[-1] - settled[0]) if settled else None,
         "seconds_to_first_stimulus_frame": first_frame,
         "summary": out.strip(),
+        "exit_status": player.returncode,
+        "stderr_last_line": (err.strip().splitlines() or [""])[-1],
     }
 
 
