@@ -250,15 +250,16 @@ def _right_handed_axes(axes):
 
 
 class _View(NamedTuple):
-    """One view of a frame: its Scene, where it and its figure box lie, and its projection."""
+    """One view of a frame: its Scene, where it and what is drawn of it lie (the figure's
+    box for MSAA and FXAA, the whole view in the single-sample modes), and its projection."""
 
     scene: object
     rect: tuple  # the view in the frame: x, y, w, h (GL's lower-left origin)
-    box_origin: tuple  # the figure box's lower-left pixel in the view
+    box_origin: tuple  # the drawn box's lower-left pixel in the view
     box_size: tuple
     view_projection: np.ndarray  # cropped to the box
-    pieces: np.ndarray  # the Scene's pieces' pixel boxes in the view (scene.piece_boxes)
-    box: tuple  # the figure box in the view: x0, top, x1, bottom (top-left origin)
+    pieces: np.ndarray  # MSAA, FXAA: the Scene's pieces' pixel boxes (scene.piece_boxes)
+    box: tuple  # MSAA, FXAA: the figure box in the view: x0, top, x1, bottom (top-left origin)
 
     @property
     def origin(self):
@@ -508,15 +509,16 @@ class GLRenderer:
     def render(self, scenes):
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
 
-        Each view's figure is drawn only over its figure box, through a projection cropped
-        to the box (pixels keep their place on the view's grid). The single-sample modes
-        draw it straight into the frame. Coverage is computed from the pixel's place in
-        the box, so it does not depend on where the view lies; what still does is
+        The single-sample modes draw each view straight into the frame (only the figure's
+        own pixels cost anything there). Coverage is computed from the pixel's place in
+        the view, so it does not depend on where the view lies; what still does is
         llvmpipe's rounding of depth and interpolated values, which it computes from a
         pixel's place in the frame: a 2x2 quadrant matches the single view of its
         condition but for about one pixel in 10^4, by 1 level (a few where two surfaces'
-        depths tie). MSAA draws each box into a multisampled target of the box's size,
-        resolved into the frame by a shader; FXAA likewise into a single-sample one.
+        depths tie). MSAA draws each view's figure box (found from its pieces' pixel
+        boxes) into a multisampled target of the box's size, through a projection cropped
+        to the box (pixels keep their place on the view's grid), resolved into the frame
+        by a shader; FXAA likewise into a single-sample one.
         """
         rects = self.view_rects(len(scenes))
         self.ctx.enable_only(moderngl.NOTHING)
@@ -532,19 +534,21 @@ class GLRenderer:
         for scene, (x, y, w, h) in zip(scenes, rects):
             if scene.background != scenes[0].background:
                 self.frame.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
-            pieces = piece_boxes(scene, w, h)
-            box = enclosing_box(pieces, w, h)
-            if box is None:
-                continue
-            x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
-            view = _View(scene, (x, y, w, h), (x0, h - bottom), (x1 - x0, bottom - top),
-                         scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
-                         pieces, box)
-            views.append(view)
-            if in_place:
-                self.frame.viewport = (*view.origin, *view.box_size)
+            if in_place:  # drawn over the whole view: only the figure's pixels cost anything
+                view = _View(scene, (x, y, w, h), (0, 0), (w, h),
+                             scene.camera.view_projection(w / h), None, None)
+                self.frame.viewport = view.rect
                 self._draw_figure(view, view.origin)
                 self._flush()
+                continue
+            pieces = piece_boxes(scene, w, h)
+            box = enclosing_box(pieces, w, h)
+            if box is not None:
+                x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
+                views.append(_View(scene, (x, y, w, h), (x0, h - bottom),
+                                   (x1 - x0, bottom - top),
+                                   scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
+                                   pieces, box))
         if not in_place:
             colours = []
             for index, view in enumerate(views):
