@@ -245,7 +245,7 @@ def test_size_over_the_driver_limit_is_refused(gl_context):
 
 
 def test_tessellation_follows_screen_size():
-    assert gl.capsule_segments(np.array([2.0, 40.0, 400.0])).tolist() == [8, 24, 48]
+    assert gl.capsule_segments(np.array([2.0, 40.0, 400.0])).tolist() == [6, 24, 48]
     assert gl.slab_steps(np.array([0.5, 4.6, 65.0, 400.0])).tolist() == [1, 1, 4, 6]
     for steps in gl.SLAB_STEPS[:-1]:  # the widest segment's sagitta is within the tolerance
         widest = np.arctan(1 / steps)
@@ -254,6 +254,10 @@ def test_tessellation_follows_screen_size():
     for n in gl.CAPSULE_SEGMENTS:
         radius = gl.SILHOUETTE_TOLERANCE_PX / (1 - np.cos(np.pi / n)) * 0.99
         assert gl.capsule_segments(radius) <= n
+        # a cap's latitude bands are never coarser than the steps around the axis
+        vertices, _ = gl.capsule_template(n)
+        bands = len(vertices) // n // 2 - 1
+        assert 90 / bands <= 360 / n
 
 
 def test_templates_face_outward():

@@ -76,7 +76,8 @@ PASSES = {
     "other": (_Pass("lit.frag", "lit.frag", SILHOUETTE_TOLERANCE_PX,
                     SILHOUETTE_TOLERANCE_PX, 0.0, 0.0),),
 }
-CAPSULE_SEGMENTS = (8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
+CAPSULE_SEGMENTS = (6, 8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
+                                                # (rounded up: never coarser along than around)
 SLAB_STEPS = (1, 2, 3, 4, 6)  # per rounded edge
 
 
@@ -169,7 +170,7 @@ def load_shader(name):
 def capsule_template(segments):
     """(uv, cap) per vertex and triangle indices of a capsule template grid with
     `segments` around the axis and segments/4 latitude bands per cap."""
-    bands = segments // 4
+    bands = -(-segments // 4)
     rows = [(row / bands, cap) for cap in (0.0, 1.0) for row in range(bands + 1)]
     vertices = [(column / segments, u, cap) for u, cap in rows for column in range(segments)]
     indices = []
@@ -449,7 +450,9 @@ class GLRenderer:
                 values["dilation_px"] = settings.dilation_px
                 values["depth_push_px"] = settings.depth_push_px
                 held = self._uniforms_held.setdefault(program.glo, {})
-                names = self._uniform_names.setdefault(program.glo, set(program))
+                names = self._uniform_names.get(program.glo)
+                if names is None:
+                    names = self._uniform_names[program.glo] = set(program)
                 for name, value in values.items():
                     if held.get(name) != value and name in names:
                         program[name].value = held[name] = value
