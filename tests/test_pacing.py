@@ -1,9 +1,13 @@
 """The player's timing rules with a fake clock: skip poses, never slow the motion."""
 
+import numpy as np
 import pytest
 
+from clapview import stimuli
 from clapview.apps import pacing
+from clapview.apps.player import ScenesAhead
 from clapview.errors import ClapviewError
+from clapview.scene import StimulusScenes
 
 IFI = 1 / 75
 
@@ -188,3 +192,58 @@ def test_a_self_paced_frame_is_drawn_before_the_wait_not_inside_the_swap():
     flip, _, _, drawn = flip_on_grid(Recorder(), Recorder(), vsync, vsync.next_refresh())
     assert calls == ["finish", "swap", "finish"]  # with vsync the swap itself waits
     assert drawn <= flip  # the drawing's end, logged as draw_ms, comes before the flip
+
+
+class CountingView:
+    """A StimulusScenes that counts the model's batched evaluations."""
+
+    def __init__(self, condition="ii"):
+        self.view = StimulusScenes(stimuli.schedule_for(condition, "medium"))
+        self.calls = 0
+
+    def at(self, times):
+        self.calls += 1
+        return self.view.at(times)
+
+
+def same_scene(a, b):
+    return (np.allclose(a.capsules, b.capsules, rtol=0, atol=1e-12)
+            and np.allclose(a.slab_centres, b.slab_centres, rtol=0, atol=1e-12)
+            and np.allclose(a.slab_axes, b.slab_axes, rtol=0, atol=1e-12))
+
+
+def test_scenes_ahead_are_the_scenes_of_each_refresh_computed_once_a_block():
+    view, clock, ahead = CountingView(), pacing.StimulusClock(1 / 75), ScenesAhead()
+    clock.restart(1)
+    for refresh in range(1, 1 + 2 * ScenesAhead.BLOCK, 7):  # late frames skip refreshes
+        scene = ahead.scene(view, clock, refresh)
+        assert same_scene(scene, view.view.at([clock.time_at(refresh)])[0])
+    assert view.calls == 2  # refreshes 1..75, then 76..150
+
+
+def test_scenes_ahead_follow_a_pause_and_a_restart():
+    view, clock, ahead = CountingView(), pacing.StimulusClock(1 / 75), ScenesAhead()
+    clock.restart(1)
+    ahead.scene(view, clock, 30)
+    clock.toggle_pause(40)
+    paused = ahead.scene(view, clock, 41)
+    assert same_scene(paused, ahead.scene(view, clock, 500))  # frozen at refresh 40's pose
+    assert same_scene(paused, view.view.at([39 / 75])[0])
+    clock.restart(600)  # clap 0 again, still paused: time 0
+    assert same_scene(ahead.scene(view, clock, 601), view.view.at([0.0])[0])
+    clock.toggle_pause(601)
+    assert same_scene(ahead.scene(view, clock, 610), view.view.at([(610 - 601) / 75])[0])
+
+
+def test_scenes_ahead_stagger_the_views_of_a_frame():
+    views = [CountingView(cid) for cid in ("i", "ii", "iii", "x")]
+    clock, ahead = pacing.StimulusClock(1 / 75), ScenesAhead()
+    clock.restart(1)
+    refills = []
+    for refresh in range(1, 1 + 10 * ScenesAhead.BLOCK):
+        before = sum(v.calls for v in views)
+        for place, view in enumerate(views):
+            ahead.scene(view, clock, refresh, place)
+        refills.append(sum(v.calls for v in views) - before)
+    assert refills[0] == 4  # the first frame computes every view's block
+    assert max(refills[1:]) <= 2  # after it, never all four on one frame

@@ -16,7 +16,8 @@ from pathlib import Path
 
 from clapview import stimuli
 from clapview.apps import pacing
-from clapview.apps.player import FrameLog, fit_to_window, flip_on_grid, measure_refresh
+from clapview.apps.player import (FrameLog, ScenesAhead, fit_to_window, flip_on_grid,
+                                  measure_refresh)
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
 from clapview.experiment import sheet
@@ -363,7 +364,7 @@ class _Session:
         log = self.frame_log(presentation, trial.index)
         try:
             frames, missed, flips = self._animate(
-                lambda t: [view.at([t])[0]], self.proto.presentation_s / self.options.speed,
+                [view], self.proto.presentation_s / self.options.speed,
                 log=log, label=(trial.condition, trial.magnitude))
         finally:
             log.close()
@@ -383,9 +384,10 @@ class _Session:
         return FrameLog(folder / f"session{self.id}-trial{trial}-presentation{presentation}.csv",
                         events=False)
 
-    def _animate(self, scenes_at, duration_s, draw_gui=None, log=None, label=("", "")):
-        """Frames until duration_s (or until draw_gui returns True); (frames, missed, flips).
-        Each frame goes to `log` (a FrameLog), if given."""
+    def _animate(self, views, duration_s, draw_gui=None, log=None, label=("", "")):
+        """Frames of `views` (StimulusScenes: one, or four in 2x2) until duration_s (or
+        until draw_gui returns True); (frames, missed, flips). Each frame goes to `log` (a
+        FrameLog), if given."""
         ifi = self.check.ifi_s
         pacer = pacing.Pacer(ifi, time.perf_counter, time.sleep, not self.check.vsync)
         pacer.start(time.perf_counter())
@@ -393,6 +395,7 @@ class _Session:
         clock.restart(1)
         end = None if duration_s is None else round(duration_s / ifi)
         frames, missed, flips = 0, 0, []
+        ahead = ScenesAhead()
         while True:
             self.closed()
             refresh = pacer.next_refresh()
@@ -401,7 +404,8 @@ class _Session:
             started = time.perf_counter()
             fit_to_window(self.window, self.ctx, self.renderer)
             stimulus_time = clock.time_at(refresh)
-            self.renderer.render(scenes_at(stimulus_time))
+            self.renderer.render([ahead.scene(view, clock, refresh, place)
+                                  for place, view in enumerate(views)])
             if draw_gui:
                 done = self.ui.frame(draw_gui)
             else:
@@ -478,7 +482,7 @@ class _Session:
         while True:  # a real participant ends it with Finish; a simulated one, when done
             duration = 1.0 / self.options.speed if self.participant else None
             more_frames, more_missed, more_flips = self._animate(
-                lambda t: [v.at([t])[0] for v in views], duration, draw_gui=draw)
+                views, duration, draw_gui=draw)
             frames, missed, flips = frames + more_frames, missed + more_missed, flips + more_flips
             if not self.participant or not todo:
                 break

@@ -103,6 +103,32 @@ class Presentation:
         return f"{self.shown()} {self.magnitude}"
 
 
+class ScenesAhead:
+    """Each view's Scenes for the refreshes ahead, computed in blocks: the model evaluates
+    a block of times in one batched call for about twice the cost of one (0.38 against
+    0.17 ms), and a 2x2 frame would otherwise spend ~0.7 ms of its refresh on four.
+
+    A block holds the Scenes of the clock's times for the next refreshes as the clock
+    stands; a refresh whose time is not in it (the clock restarted, paused, or running on
+    past the block) computes a new one. Views in different places of the frame get blocks
+    of different lengths, so that the four of a 2x2 rarely refill on the same frame."""
+
+    BLOCK = 75  # refreshes: one second at 75 Hz
+    STAGGER = 8  # refreshes more per place in the frame
+
+    def __init__(self):
+        self._blocks = {}  # view -> {stimulus time: Scene}
+
+    def scene(self, view, clock, refresh, place=0):
+        time_s = clock.time_at(refresh)
+        block = self._blocks.get(view)
+        if block is None or time_s not in block:
+            times = [clock.time_at(r)
+                     for r in range(refresh, refresh + self.BLOCK + self.STAGGER * place)]
+            block = self._blocks[view] = dict(zip(times, view.at(times)))
+        return block[time_s]
+
+
 class FrameLog:
     """The per-frame CSV (SPEC section 11) and, beside it, the key events on the same clock.
 
@@ -260,6 +286,7 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
     pacing_name = "vsync" if check.vsync else "self"
     end_refresh = None if options.duration_s is None else round(options.duration_s / check.ifi_s)
     flips, missed_total, frame, hud_text = [], 0, 0, None
+    ahead = ScenesAhead()
     first_stimulus = None
     while not window.should_close:
         refresh = pacer.next_refresh()
@@ -267,7 +294,8 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
             break
         started = time.perf_counter()
         stimulus_time = clock.time_at(refresh)
-        scenes = [view.at([stimulus_time])[0] for view in state.views()]
+        scenes = [ahead.scene(view, clock, refresh, place)
+                  for place, view in enumerate(state.views())]
         fit_to_window(window, ctx, renderer)
         renderer.render(scenes)
         if state.hud and not state.blind:
