@@ -11,7 +11,6 @@ into the frame by a shader) and FXAA remain as choices; on llvmpipe they cost tw
 times as much (BENCHMARKS.md).
 """
 
-import ctypes
 import os
 from importlib import resources
 from typing import NamedTuple
@@ -132,20 +131,6 @@ def create_context(window=False):
         "no OpenGL 3.3 context could be created (" + "; ".join(problems) + "); install "
         "Mesa's EGL and drivers (Debian: libegl1 libgl1-mesa-dri) or run under a display"
     )
-
-
-def _gl_flush():
-    """glFlush, which moderngl does not wrap, through GL's vendor-neutral library (it
-    reaches whichever context is current, EGL's or GLX's); where there is none, nothing.
-
-    llvmpipe rasterizes a frame only once it is flushed, on threads of its own; flushed
-    view by view, one view is rasterized while Python prepares the next."""
-    for name in ("libOpenGL.so.0", "libGL.so.1"):
-        try:
-            return ctypes.CDLL(name).glFlush
-        except (OSError, AttributeError):
-            continue
-    return lambda: None
 
 
 def parse_size(text):
@@ -318,7 +303,6 @@ class GLRenderer:
             antialias, self.samples = ("fxaa" if samples else "none"), 0
         self.antialias = antialias
         self.renderer_name = ctx.info["GL_RENDERER"]
-        self._flush = _gl_flush()
         # one program per pass: the opaque pass (every mode), the analytic mode's edges
         analytic = antialias == "analytic"
         self._passes_settings = PASSES["analytic" if analytic else "other"]
@@ -531,9 +515,10 @@ class GLRenderer:
         self.frame.clear(*scenes[0].background, 1.0, depth=1.0)  # one full clear: fast path
         in_place = self.antialias in IN_PLACE_MODES
         views = []
-        # each view drawn (in place) as soon as it is prepared, and flushed: llvmpipe
-        # rasterizes it while Python prepares the next (the clear is not flushed on its
-        # own: at the start of a flush llvmpipe clears each tile as it draws it)
+        # One flush for the frame: llvmpipe then clears each tile as it draws it. (Flushing
+        # view by view let it rasterize one view while Python prepared the next; since
+        # Python's share fell below a millisecond, the tiles each extra flush stores and
+        # loads again cost more than that bought: BENCHMARKS.md.)
         for scene, (x, y, w, h) in zip(scenes, rects):
             if scene.background != scenes[0].background:
                 self.frame.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
@@ -542,7 +527,6 @@ class GLRenderer:
                              scene.camera.view_projection(w / h), None, None)
                 self.frame.viewport = view.rect
                 self._draw_figure(view, view.origin)
-                self._flush()
                 continue
             pieces = piece_boxes(scene, w, h)
             box = enclosing_box(pieces, w, h)
