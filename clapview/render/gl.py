@@ -1,8 +1,9 @@
 """The GL renderer: draws Scenes with moderngl (OpenGL 3.3 core), nothing else.
 
-Live, exported and test frames all run this code: a Scene is drawn only over the figure's
-box on screen (SPEC section 12: on a software rasterizer the cost is per pixel). The window
-only presents the frame.
+Live, exported and test frames all run this code. On a software rasterizer the cost is per
+pixel and per triangle (SPEC section 12), so only the figure's own pixels are drawn, each
+primitive with as few triangles as its size on screen allows. The window only presents the
+frame.
 
 Anti-aliasing, by default, is analytic: every fragment knows how much of its pixel its
 primitive's silhouette covers (shaders/coverage.glsl), and the edges are blended in a second
@@ -243,7 +244,7 @@ class _View(NamedTuple):
     rect: tuple  # the view in the frame: x, y, w, h (GL's lower-left origin)
     box_origin: tuple  # the drawn box's lower-left pixel in the view
     box_size: tuple
-    view_projection: np.ndarray  # cropped to the box
+    view_projection: np.ndarray  # cropped to the box (where the box is the view: not)
     pieces: np.ndarray  # MSAA, FXAA: the Scene's pieces' pixel boxes (scene.piece_boxes)
     box: tuple  # MSAA, FXAA: the figure box in the view: x0, top, x1, bottom (top-left origin)
 
