@@ -8,6 +8,7 @@ import sys
 import numpy as np
 
 from clapview.errors import ClapviewError
+from clapview.render import antialiasing
 
 DEFAULT_FPS = 75.0
 
@@ -40,15 +41,17 @@ def _add_stimulus_options(parser, condition_required=False):
                         help="a custom exponent instead of the condition's (not for x)")
 
 
-ANTIALIAS_CHOICES = ("analytic", "msaa", "fxaa", "none")  # clapview.render.gl's modes
+ANTIALIAS_CHOICES = antialiasing.MODES
 
 
 def _add_antialias_options(parser):
-    parser.add_argument("--antialias", choices=ANTIALIAS_CHOICES, default="analytic",
+    parser.add_argument("--antialias", choices=ANTIALIAS_CHOICES,
+                        default=antialiasing.DEFAULT,
                         help="edge anti-aliasing: analytic (exact coverage, default), msaa, "
                              "fxaa or none")
-    parser.add_argument("--samples", type=int, default=4,
-                        help="MSAA samples with --antialias msaa (default 4)")
+    parser.add_argument("--samples", type=int, default=antialiasing.DEFAULT_SAMPLES,
+                        help=f"MSAA samples with --antialias msaa (default "
+                             f"{antialiasing.DEFAULT_SAMPLES})")
 
 
 def _schedule(args):

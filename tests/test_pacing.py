@@ -200,9 +200,11 @@ class CountingView:
     def __init__(self, condition="ii"):
         self.view = StimulusScenes(stimuli.schedule_for(condition, "medium"))
         self.calls = 0
+        self.last_times = None
 
     def at(self, times):
         self.calls += 1
+        self.last_times = list(times)
         return self.view.at(times)
 
 
@@ -231,6 +233,7 @@ def test_scenes_ahead_follow_a_pause_and_a_restart():
     assert same_scene(paused, view.view.at([39 / 75])[0])
     clock.restart(600)  # clap 0 again, still paused: time 0
     assert same_scene(ahead.scene(view, clock, 601), view.view.at([0.0])[0])
+    assert view.last_times == [0.0]  # a paused clock's block is its one time
     clock.toggle_pause(601)
     assert same_scene(ahead.scene(view, clock, 610), view.view.at([(610 - 601) / 75])[0])
 

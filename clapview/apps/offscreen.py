@@ -18,12 +18,13 @@ from clapview import stimuli
 from clapview.errors import ClapviewError
 from clapview.files import write_atomic
 from clapview.model import schedule
+from clapview.render import antialiasing
 from clapview.scene import StimulusScenes
 
 DEFAULT_FPS = 75.0
 DEFAULT_SIZE = (1280, 1024)
-DEFAULT_SAMPLES = 4  # MSAA's; the renderer lowers it to what the driver offers
-DEFAULT_ANTIALIAS = "analytic"  # clapview.render.gl.DEFAULT_ANTIALIAS, without importing GL
+DEFAULT_SAMPLES = antialiasing.DEFAULT_SAMPLES
+DEFAULT_ANTIALIAS = antialiasing.DEFAULT
 # x264's fastest preset: at CRF 18 the quality is the same and the file about four times
 # larger than "veryfast", but on two cores encoding then leaves room to draw in real time
 ENCODER_PRESET = "ultrafast"

@@ -15,6 +15,7 @@ from clapview import stimuli
 from clapview.apps import pacing
 from clapview.errors import ClapviewError
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
+from clapview.render import antialiasing
 from clapview.scene import StimulusScenes
 
 DIGIT_CONDITIONS = {str((i + 1) % 10): cid for i, cid in enumerate(CONDITION_IDS)}  # 0 -> x
@@ -36,8 +37,8 @@ class PlayOptions:
     blind: bool = False
     force: bool = False
     size: tuple = (1280, 1024)
-    samples: int = 4  # with antialias "msaa"
-    antialias: str = "analytic"
+    samples: int = antialiasing.DEFAULT_SAMPLES  # with antialias "msaa"
+    antialias: str = antialiasing.DEFAULT
 
 
 @dataclass
@@ -123,8 +124,8 @@ class ScenesAhead:
         time_s = clock.time_at(refresh)
         block = self._blocks.get(view)
         if block is None or time_s not in block:
-            times = [clock.time_at(r)
-                     for r in range(refresh, refresh + self.BLOCK + self.STAGGER * place)]
+            ahead = range(refresh, refresh + self.BLOCK + self.STAGGER * place)
+            times = list(dict.fromkeys(clock.time_at(r) for r in ahead))  # paused: one
             block = self._blocks[view] = dict(zip(times, view.at(times)))
         return block[time_s]
 

@@ -20,6 +20,7 @@ import moderngl
 import numpy as np
 
 from clapview.errors import ClapviewError
+from clapview.render import antialiasing
 from clapview.scene import (
     crop_matrix,
     enclosing_box,
@@ -30,10 +31,12 @@ from clapview.scene import (
     view_layout,
 )
 
-DEFAULT_SAMPLES = 4  # for MSAA
-DEFAULT_ANTIALIAS = "analytic"
-ANTIALIAS_MODES = ("analytic", "msaa", "fxaa", "none")
-IN_PLACE_MODES = ("analytic", "none")  # single-sample, drawn where the view lies
+DEFAULT_SAMPLES = antialiasing.DEFAULT_SAMPLES
+DEFAULT_ANTIALIAS = antialiasing.DEFAULT
+ANTIALIAS_MODES = antialiasing.MODES
+# MSAA and FXAA draw each figure box into a target of its own, resolved into the frame by
+# these shaders; the other (single-sample) modes draw straight into the frame
+RESOLVE_SHADERS = {"msaa": "resolve.frag", "fxaa": "fxaa.frag"}
 BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
 RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
 # Tessellation follows each primitive's size on screen: on llvmpipe a triangle costs more
@@ -303,6 +306,7 @@ class GLRenderer:
             # asked for no samples, or the driver has none: the cheap post-pass instead
             antialias, self.samples = ("fxaa" if samples else "none"), 0
         self.antialias = antialias
+        self.in_place = antialias not in RESOLVE_SHADERS
         self.renderer_name = ctx.info["GL_RENDERER"]
         # one program per pass: the opaque pass (every mode), the analytic mode's edges
         analytic = antialias == "analytic"
@@ -313,11 +317,9 @@ class GLRenderer:
              for settings in self._passes_settings]
             for vertex, fragments in (("capsule.vert", "capsule_fragment"),
                                       ("slab.vert", "slab_fragment")))
-        # MSAA and FXAA draw each figure box into a target of its own, resolved into the
-        # frame; the single-sample modes draw straight into the frame
-        resolve = {"msaa": "resolve.frag", "fxaa": "fxaa.frag"}.get(antialias)
-        self.resolve_program = resolve and ctx.program(
-            vertex_shader=load_shader("resolve.vert"), fragment_shader=load_shader(resolve))
+        self.resolve_program = None if self.in_place else ctx.program(
+            vertex_shader=load_shader("resolve.vert"),
+            fragment_shader=load_shader(RESOLVE_SHADERS[antialias]))
         self.capsule_meshes = {
             n: _InstancedMesh(ctx, self.capsule_programs, capsule_template(n), "2f 1f",
                               ("template_uv", "template_cap"), "4f 4f 3f/i",
@@ -358,9 +360,9 @@ class GLRenderer:
         self.frame = frame if frame is not None else self.ctx.framebuffer(
             color_attachments=[self.ctx.renderbuffer(self.size, 4)],
             depth_attachment=(self.ctx.depth_renderbuffer(self.size)
-                              if self.antialias in IN_PLACE_MODES else None),
+                              if self.in_place else None),
         )
-        if self.resolve_program:
+        if not self.in_place:
             most_tiles = ((self.size[0] // RESOLVE_TILE + 2) * (self.size[1] // RESOLVE_TILE + 2)
                           * 4)
             self.resolve_vertices = self.ctx.buffer(reserve=most_tiles * 6 * 2 * 4, dynamic=True)
@@ -514,7 +516,6 @@ class GLRenderer:
         self.frame.scissor = None
         self.frame.viewport = (0, 0, *self.size)
         self.frame.clear(*scenes[0].background, 1.0, depth=1.0)  # one full clear: fast path
-        in_place = self.antialias in IN_PLACE_MODES
         views = []
         # One flush for the frame: llvmpipe then clears each tile as it draws it. (Flushing
         # view by view let it rasterize one view while Python prepared the next; since
@@ -523,7 +524,7 @@ class GLRenderer:
         for scene, (x, y, w, h) in zip(scenes, rects):
             if scene.background != scenes[0].background:
                 self.frame.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
-            if in_place:  # drawn over the whole view: only the figure's pixels cost anything
+            if self.in_place:  # drawn over the whole view: only the figure's pixels cost anything
                 view = _View(scene, (x, y, w, h), (0, 0), (w, h),
                              scene.camera.view_projection(w / h), None, None)
                 self.frame.viewport = view.rect
@@ -537,7 +538,7 @@ class GLRenderer:
                                    (x1 - x0, bottom - top),
                                    scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
                                    pieces, box))
-        if not in_place:
+        if not self.in_place:
             colours = []
             for index, view in enumerate(views):
                 target, colour = self._box_target(index, view.box_size)
@@ -586,7 +587,7 @@ class GLRenderer:
         time. Leaves the frame holding `scene`."""
         self.render([scene] * 4)
         capsules, slabs = self._instance_rows(scene)
-        target = self._box_target(0, (64, 64))[0] if self.resolve_program else self.frame
+        target = self.frame if self.in_place else self._box_target(0, (64, 64))[0]
         target.use()
         target.viewport = (0, 0, 64, 64)
         self._set_uniforms(scene, scene.camera.view_projection(1.0), (64, 64), (64, 64), (0, 0))
