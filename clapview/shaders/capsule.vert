@@ -8,12 +8,7 @@
 // negative; never past the axis), keeping the exact hull's depth, and the two ends are
 // handed on projected to pixels (x, y, radius) for the coverage shader.
 
-uniform mat4 view_projection;
-uniform vec2 viewport_size;    // the viewport's size in pixels
-uniform float focal_px;     // pixels spanned by one unit at unit depth
-uniform vec3 eye;           // the camera's position
-uniform float depth_push_px;  // depth taken this many pixels' worth farther from the eye
-uniform float dilation_px;  // 0 draws the exact hull; < 0 shrinks it
+#include "grown_surface.glsl"
 
 in vec2 template_uv;      // x: fraction around the axis, y: fraction of the cap's latitudes
 in float template_cap;    // 0: the start sphere, 1: the end sphere
@@ -30,27 +25,10 @@ flat out vec3 v_end_px;
 
 const float PI = 3.14159265358979;
 
-// The normal the exact surface has at the pixel where a vertex pushed `offset` along its
-// normal n lands: for a sphere or cylinder of radius r seen from afar, the part of the
-// normal across the view scales by (r + offset) / r.
-vec3 normal_at_pixel(vec3 n, vec3 exact, float radius, float offset) {
-    if (offset == 0.0 || radius <= 0.0) {
-        return n;
-    }
-    vec3 toward_eye = normalize(eye - exact);
-    float facing = dot(n, toward_eye);
-    vec3 across = (n - toward_eye * facing) * ((radius + offset) / radius);
-    float across2 = dot(across, across);
-    if (across2 > 1.0) {
-        across /= sqrt(across2);
-        across2 = 1.0;
-    }
-    return across + toward_eye * (sign(facing) * sqrt(1.0 - across2));
-}
 
 vec3 to_pixels(vec3 centre, float radius) {
     vec4 clip = view_projection * vec4(centre, 1.0);
-    return vec3((clip.xy / clip.w * 0.5 + 0.5) * viewport_size, radius * focal_px / clip.w);
+    return vec3(clip_to_pixels(clip), radius * focal_px / clip.w);
 }
 
 void main() {
@@ -69,22 +47,12 @@ void main() {
     vec3 n = cos(latitude) * (cos(around) * t1 + sin(around) * t2) + sin(latitude) * w;
     vec3 position = template_cap < 0.5 ? a + start_radius.w * n : b + end_radius.w * n;
     vec4 clip = view_projection * vec4(position, 1.0);
-    vec3 exact = position;
     float radius = template_cap < 0.5 ? start_radius.w : end_radius.w;
-    float offset = max(dilation_px * clip.w / focal_px, -radius);
-    if (dilation_px != 0.0) {
-        position += n * offset;
-        vec4 dilated = view_projection * vec4(position, 1.0);
-        // keep the exact surface's depth (pushed back where asked), so that occlusion (a
-        // joint, a piece through another) is decided where the exact surfaces decide it
-        vec3 away = normalize(exact - eye) * (depth_push_px * clip.w / focal_px);
-        vec4 pushed = view_projection * vec4(exact + away, 1.0);
-        clip = vec4(dilated.xy, pushed.z / pushed.w * dilated.w, dilated.w);
-    }
-    v_normal = normal_at_pixel(n, exact, radius, offset);
+    float offset = dilation_offset(clip, radius);
+    v_normal = normal_at_pixel(n, position, radius, offset);
     v_colour = colour;
-    v_position = position;
+    v_position = position + n * offset;
     v_start_px = to_pixels(a, start_radius.w);
     v_end_px = to_pixels(b, end_radius.w);
-    gl_Position = clip;
+    gl_Position = grown_clip(position, clip, n, offset);
 }

@@ -7,12 +7,7 @@
 // core box (the box the corner radius is swept around) is handed on: its eight corners
 // projected to pixels (x, y, corner radius), and its frame for the view ray's own test.
 
-uniform mat4 view_projection;
-uniform vec2 viewport_size;    // the viewport's size in pixels
-uniform float focal_px;     // pixels spanned by one unit at unit depth
-uniform vec3 eye;           // the camera's position
-uniform float depth_push_px;  // depth taken this many pixels' worth farther from the eye
-uniform float dilation_px;  // 0 draws the exact surface; < 0 shrinks it
+#include "grown_surface.glsl"
 
 in vec3 template_normal;
 in vec3 template_sign;
@@ -34,24 +29,6 @@ flat out vec3 v_core;        // the core box's half extents
 flat out vec3 v_corners_px[8];  // corner i has the sign of bit k of i along axis k
 flat out int v_outline_edges;   // bit 3i + k: the edge from corner i along axis k outlines it
 
-// The normal the exact surface has at the pixel where a vertex pushed `offset` along its
-// normal n lands: for a sphere or cylinder of radius r seen from afar, the part of the
-// normal across the view scales by (r + offset) / r.
-vec3 normal_at_pixel(vec3 n, vec3 exact, float radius, float offset) {
-    if (offset == 0.0 || radius <= 0.0) {
-        return n;
-    }
-    vec3 toward_eye = normalize(eye - exact);
-    float facing = dot(n, toward_eye);
-    vec3 across = (n - toward_eye * facing) * ((radius + offset) / radius);
-    float across2 = dot(across, across);
-    if (across2 > 1.0) {
-        across /= sqrt(across2);
-        across2 = 1.0;
-    }
-    return across + toward_eye * (sign(facing) * sqrt(1.0 - across2));
-}
-
 void main() {
     vec3 core = half_extent - corner_radius;
     vec3 local = template_sign * core + corner_radius * template_normal;
@@ -59,17 +36,7 @@ void main() {
     vec3 normal = axes * template_normal;
     vec3 position = centre + axes * local;
     vec4 clip = view_projection * vec4(position, 1.0);
-    vec3 exact = position;
-    float offset = max(dilation_px * clip.w / focal_px, -corner_radius);
-    if (dilation_px != 0.0) {
-        position += normal * offset;
-        vec4 dilated = view_projection * vec4(position, 1.0);
-        // keep the exact surface's depth (pushed back where asked), so that occlusion (a
-        // joint, a piece through another) is decided where the exact surfaces decide it
-        vec3 away = normalize(exact - eye) * (depth_push_px * clip.w / focal_px);
-        vec4 pushed = view_projection * vec4(exact + away, 1.0);
-        clip = vec4(dilated.xy, pushed.z / pushed.w * dilated.w, dilated.w);
-    }
+    float offset = dilation_offset(clip, corner_radius);
     // the projection is linear before the divide: a corner's clip position is the
     // centre's plus or minus each half axis's
     vec4 centre_clip = view_projection * vec4(centre, 1.0);
@@ -79,13 +46,12 @@ void main() {
     for (int i = 0; i < 8; ++i) {
         vec3 sign = vec3(float(i & 1), float((i >> 1) & 1), float((i >> 2) & 1)) * 2.0 - 1.0;
         vec4 corner = centre_clip + half_axes_clip * vec4(sign, 0.0);
-        v_corners_px[i] = vec3((corner.xy / corner.w * 0.5 + 0.5) * viewport_size,
-                               corner_radius * focal_px / corner.w);
+        v_corners_px[i] = vec3(clip_to_pixels(corner), corner_radius * focal_px / corner.w);
     }
     // flat faces keep their normal; the rounded edges and corners (a normal off every
     // axis) turn like a cylinder or sphere of the corner radius
     bool rounded = dot(step(1e-4, abs(template_normal)), vec3(1.0)) >= 2.0;
-    v_normal = rounded ? normal_at_pixel(normal, exact, corner_radius, offset) : normal;
+    v_normal = rounded ? normal_at_pixel(normal, position, corner_radius, offset) : normal;
     // An edge of the core box outlines it on screen where one of its two faces turns to
     // the eye and the other away: those edges (four or six) bound its projection, a
     // convex polygon, and only they need testing. (A face turns to the eye where the eye
@@ -111,9 +77,9 @@ void main() {
     }
     v_outline_edges = edges;
     v_colour = colour;
-    v_position = position;
+    v_position = position + normal * offset;
     v_centre = centre;
     v_axes = axes;
     v_core = core;
-    gl_Position = clip;
+    gl_Position = grown_clip(position, clip, normal, offset);
 }

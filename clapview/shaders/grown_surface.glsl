@@ -1,0 +1,51 @@
+// What capsule.vert and slab.vert share for analytic coverage: a surface point pushed out
+// (or in) along its normal by `dilation_px` pixels, keeping the exact surface's depth, the
+// normal the exact surface has where it lands, and projection to pixels.
+
+uniform mat4 view_projection;
+uniform vec2 viewport_size;    // the viewport's size in pixels
+uniform float focal_px;     // pixels spanned by one unit at unit depth
+uniform vec3 eye;           // the camera's position
+uniform float depth_push_px;  // depth taken this many pixels' worth farther from the eye
+uniform float dilation_px;  // 0 draws the exact surface; < 0 shrinks it
+
+// A clip position in pixels from the viewport's corner.
+vec2 clip_to_pixels(vec4 clip) {
+    return (clip.xy / clip.w * 0.5 + 0.5) * viewport_size;
+}
+
+// How far (world units) a point at `clip` moves for `dilation_px`: never in past `radius`.
+float dilation_offset(vec4 clip, float radius) {
+    return max(dilation_px * clip.w / focal_px, -radius);
+}
+
+// The clip position of the exact surface point `exact` (at `clip`) pushed `offset` along
+// its normal n, at the exact surface's depth (pushed back where asked), so that occlusion
+// (a joint, a piece through another) is decided where the exact surfaces decide it.
+vec4 grown_clip(vec3 exact, vec4 clip, vec3 n, float offset) {
+    if (dilation_px == 0.0) {
+        return clip;
+    }
+    vec4 dilated = view_projection * vec4(exact + n * offset, 1.0);
+    vec3 away = normalize(exact - eye) * (depth_push_px * clip.w / focal_px);
+    vec4 pushed = view_projection * vec4(exact + away, 1.0);
+    return vec4(dilated.xy, pushed.z / pushed.w * dilated.w, dilated.w);
+}
+
+// The normal the exact surface has at the pixel where a vertex pushed `offset` along its
+// normal n lands: for a sphere or cylinder of radius r seen from afar, the part of the
+// normal across the view scales by (r + offset) / r.
+vec3 normal_at_pixel(vec3 n, vec3 exact, float radius, float offset) {
+    if (offset == 0.0 || radius <= 0.0) {
+        return n;
+    }
+    vec3 toward_eye = normalize(eye - exact);
+    float facing = dot(n, toward_eye);
+    vec3 across = (n - toward_eye * facing) * ((radius + offset) / radius);
+    float across2 = dot(across, across);
+    if (across2 > 1.0) {
+        across /= sqrt(across2);
+        across2 = 1.0;
+    }
+    return across + toward_eye * (sign(facing) * sqrt(1.0 - across2));
+}
