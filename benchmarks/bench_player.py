@@ -41,10 +41,9 @@ def host_floor(seconds, hz=75.0):
         flip = time.perf_counter()
         missed += pacer.record_flip(flip)[1]
         flips.append(flip)
-    intervals = [(b - a) * 1000 for a, b in zip(flips, flips[1:])]
+    _, sd, longest = pacing.interval_summary(flips)
     return {"mode": "host floor: pacing alone", "seconds": seconds, "frames": len(flips),
-            "missed_refreshes": missed, "interval_ms_sd": statistics.pstdev(intervals),
-            "interval_ms_max": max(intervals)}
+            "missed_refreshes": missed, "interval_ms_sd": sd, "interval_ms_max": longest}
 
 
 def present(display, seconds, quad, antialias, folder):
@@ -68,7 +67,8 @@ def present(display, seconds, quad, antialias, folder):
     with open(log, newline="") as stream:
         rows = list(csv.DictReader(stream))
     flips = [float(r["flip_time"]) for r in rows]
-    intervals = [(b - a) * 1000 for a, b in zip(flips, flips[1:])]
+    mean, sd, longest = pacing.interval_summary(flips)
+    intervals = [(b - a) * 1000 for a, b in zip(flips, flips[1:])]  # for the on-time SD
     missed = [int(r["missed"]) for r in rows]
     draw_ms = [float(r["draw_ms"]) for r in rows]
     refresh_ms = 1000 / 75
@@ -83,11 +83,11 @@ def present(display, seconds, quad, antialias, folder):
                                          if m and d < refresh_ms),
         "draw_ms_median": statistics.median(draw_ms),
         "frames_drawn_over_a_refresh": sum(1 for d in draw_ms if d >= refresh_ms),
-        "interval_ms_mean": statistics.fmean(intervals),
-        "interval_ms_sd": statistics.pstdev(intervals),
+        "interval_ms_mean": mean,
+        "interval_ms_sd": sd,
         "interval_ms_sd_on_time_frames": statistics.pstdev(
             [i for i, m in zip(intervals, missed[1:]) if m == 0] or [0.0]),
-        "interval_ms_max": max(intervals),
+        "interval_ms_max": longest,
         "rss_mb_start": settled[0] if settled else None,
         "rss_mb_end": settled[-1] if settled else None,
         "rss_growth_mb": (settled[-1] - settled[0]) if settled else None,

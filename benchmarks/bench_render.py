@@ -8,7 +8,6 @@ Run: python benchmarks/bench_render.py [--frames N] [--export-seconds S]
 
 import argparse
 import json
-import math
 import os
 import statistics
 import tempfile
@@ -26,8 +25,7 @@ def null_frames(frames, length_ms):
         while time.perf_counter() - start < length_ms / 1000:
             pass
         times.append((time.perf_counter() - start) * 1000)
-    times.sort()
-    return times[min(len(times) - 1, math.ceil(0.99 * len(times)) - 1)]  # as bench's p99
+    return offscreen.p99(times)
 
 
 def sleep_jitter(frames):
@@ -39,7 +37,7 @@ def sleep_jitter(frames):
         late.append((time.perf_counter() - start) * 1000 - 5)
     late.sort()
     return {"sleep_late_ms_median": statistics.median(late),
-            "sleep_late_ms_p99": late[int(0.99 * len(late)) - 1]}
+            "sleep_late_ms_p99": offscreen.p99(late)}
 
 
 MODES = ("analytic", "msaa", "none")  # the default, 4x MSAA, and no anti-aliasing

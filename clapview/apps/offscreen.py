@@ -263,6 +263,13 @@ class _Feeder:
         self.writer.close()
 
 
+def p99(values):
+    """The 99th percentile as `bench` reports it: the smallest value at or above 99% of
+    them (no interpolation)."""
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(np.ceil(0.99 * len(ordered))) - 1)]
+
+
 def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_SAMPLES,
           condition_ids=None, antialias=DEFAULT_ANTIALIAS):
     """Frame times of the GL renderer, from the start of drawing to the finished image,
@@ -282,7 +289,6 @@ def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_
         if k >= warmup:
             timings.append((time.perf_counter() - start) * 1000)
             cpu.append((time.process_time() - start_cpu) * 1000)
-    ordered = sorted(timings)
     return {
         "renderer": renderer.renderer_name,
         "size": f"{size[0]}x{size[1]}",
@@ -292,8 +298,8 @@ def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_
         "antialias_label": renderer.antialias_label(),
         "frames": frames,
         "frame_ms_median": statistics.median(timings),
-        "frame_ms_p99": ordered[min(len(ordered) - 1, int(np.ceil(0.99 * len(ordered))) - 1)],
+        "frame_ms_p99": p99(timings),
         "frame_ms_mean": statistics.fmean(timings),
-        "frame_ms_max": ordered[-1],
+        "frame_ms_max": max(timings),
         "cpu_ms_median": statistics.median(cpu),
     }
