@@ -12,6 +12,7 @@ into the frame by a shader) and FXAA remain as choices; on llvmpipe they cost tw
 times as much (BENCHMARKS.md).
 """
 
+import ctypes
 import os
 from importlib import resources
 from typing import NamedTuple
@@ -111,6 +112,22 @@ def slab_steps(corner_radius_px, tolerance_px=SILHOUETTE_TOLERANCE_PX):
     return choices[np.minimum(np.searchsorted(choices, need), len(choices) - 1)]
 
 
+# glibc hands the top of its heap back to the kernel once that much of it is free (128 KiB
+# at first, raised as it goes); llvmpipe frees and allocates a few MB there every frame,
+# which then had to be faulted in afresh: some 480 pages a 2x2 frame, 2 ms of 10.7
+# (BENCHMARKS.md). Keeping this much costs nothing until a frame needs it.
+HEAP_KEPT_BYTES = 32 << 20
+M_TRIM_THRESHOLD = -1  # glibc's mallopt parameter number
+
+
+def keep_freed_heap():
+    """Have the C library keep up to HEAP_KEPT_BYTES of freed heap for the next frame
+    instead of returning it to the kernel (glibc's mallopt; nothing where there is none)."""
+    mallopt = getattr(ctypes.CDLL(None), "mallopt", None)
+    if mallopt is not None:
+        mallopt(M_TRIM_THRESHOLD, HEAP_KEPT_BYTES)
+
+
 def create_context(window=False):
     """The one place a GL context is made: the current window's, or a headless one.
 
@@ -130,6 +147,7 @@ def create_context(window=False):
         except Exception as error:  # glcontext raises bare Exceptions with the driver's text
             problems.append(f"{options.get('backend', 'x11')}: {str(error).splitlines()[0]}")
             continue
+        keep_freed_heap()
         return ctx
     raise ClapviewError(
         "no OpenGL 3.3 context could be created (" + "; ".join(problems) + "); install "
