@@ -176,16 +176,24 @@ def load_shader(name):
 
 def capsule_template(segments):
     """(uv, cap) per vertex and triangle indices of a capsule template grid with
-    `segments` around the axis and segments/4 latitude bands per cap."""
+    `segments` around the axis and segments/4 latitude bands per cap.
+
+    The first and last rows lie on the poles, all their vertices at one point: the band
+    next to each pole is a fan, one triangle a segment (the grid's other triangle there
+    has no area, yet would cost llvmpipe its setup)."""
     bands = -(-segments // 4)
     rows = [(row / bands, cap) for cap in (0.0, 1.0) for row in range(bands + 1)]
     vertices = [(column / segments, u, cap) for u, cap in rows for column in range(segments)]
+    last = len(rows) - 2
     indices = []
     for r in range(len(rows) - 1):
         for c in range(segments):
             a = r * segments + c
             b = r * segments + (c + 1) % segments
-            indices += [a, b, b + segments, a, b + segments, a + segments]
+            if r != 0:  # (a, b) are one point on the first row
+                indices += [a, b, b + segments]
+            if r != last:  # (a, b) + segments are one point on the last row
+                indices += [a, b + segments, a + segments]
     return np.array(vertices, dtype="f4"), np.array(indices, dtype="i4")
 
 

@@ -18,7 +18,7 @@ in vec4 end_radius;
 in vec3 colour;
 
 out vec3 v_normal;
-out vec3 v_colour;
+flat out vec3 v_colour;  // one colour a primitive: not interpolated
 out vec3 v_position;       // the vertex's point, right-handed frame
 flat out vec3 v_start_px;  // x, y, radius, in pixels from the viewport's corner
 flat out vec3 v_end_px;

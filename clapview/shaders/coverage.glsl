@@ -17,7 +17,7 @@ uniform vec3 camera_up;
 uniform vec2 viewport_origin;  // the viewport's lower-left pixel in the target
 
 in vec3 v_normal;
-in vec3 v_colour;
+flat in vec3 v_colour;
 in vec3 v_position;            // the fragment's point on the (grown) surface
 
 out vec4 f_colour;
@@ -88,8 +88,9 @@ vec3 outline_normal(Outline outline, float inside_px) {
     return across * lateral + sqrt(1.0 - across * across) * toward_eye;
 }
 
+// `normal`: unit length (outline_normal's is by construction)
 void shade(float inside_px, vec3 normal) {
     float coverage = clamp(inside_px + 0.5, 0.0, 1.0);
-    float lambert = max(dot(normalize(normal), -light_direction), 0.0);
+    float lambert = max(dot(normal, -light_direction), 0.0);
     f_colour = vec4(v_colour * (ambient + diffuse * lambert), coverage);
 }

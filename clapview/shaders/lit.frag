@@ -6,7 +6,7 @@ uniform float diffuse;
 uniform float ambient;
 
 in vec3 v_normal;
-in vec3 v_colour;
+flat in vec3 v_colour;
 
 out vec4 f_colour;
 

@@ -21,7 +21,7 @@ in float corner_radius;
 in vec3 colour;
 
 out vec3 v_normal;
-out vec3 v_colour;
+flat out vec3 v_colour;  // one colour a primitive: not interpolated
 out vec3 v_position;         // the fragment's point, right-handed frame
 flat out vec3 v_centre;
 flat out mat3 v_axes;

@@ -30,7 +30,7 @@ bool ray_meets_core() {
 
 void main() {
     if (ray_meets_core()) {
-        shade(DEEP_INSIDE_PX, v_normal);
+        shade(DEEP_INSIDE_PX, normalize(v_normal));
         return;
     }
     vec2 pixel = pixel_in_viewport();
