@@ -264,6 +264,7 @@ def crop_matrix(box, width, height):
     return matrix
 
 
+@functools.lru_cache(maxsize=64)  # asked per view of every frame, of a few cameras and sizes
 def focal_pixels(camera, width, height):
     """Pixels spanned by one shoulder width at unit depth in a width x height view."""
     return height / (2 * np.tan(np.radians(camera.fov_y_for(width / height)) / 2))

@@ -337,6 +337,10 @@ class GLRenderer:
         # one program per pass: the opaque pass (every mode), the analytic mode's edges
         analytic = antialias == "analytic"
         self._passes_settings = PASSES["analytic" if analytic else "other"]
+        # (passes, 1): each pass's tessellation tolerance, against primitives' sizes
+        self._capsule_tolerances, self._slab_tolerances = (
+            np.array([[getattr(settings, name)] for settings in self._passes_settings])
+            for name in ("capsule_tolerance_px", "slab_tolerance_px"))
         self.capsule_programs, self.slab_programs = (
             [ctx.program(vertex_shader=load_shader(vertex),
                          fragment_shader=load_shader(getattr(settings, fragments)))
@@ -359,6 +363,7 @@ class GLRenderer:
             for n in SLAB_STEPS}
         self._box_targets = []  # per view: (framebuffer, colour texture, depth)
         self._uniforms_held = {}  # per program: the uniform values last written
+        self._uniform_key = None  # what the programs' shared uniforms were last set from
         self._uniform_names = {}  # per program: its uniforms' names
         self.frame = self.resolve_vertices = self.resolve_vao = None
         self.resize(size, frame)
@@ -446,29 +451,44 @@ class GLRenderer:
         return capsules, slabs
 
     def _set_uniforms(self, scene, view_projection, viewport_size, view_size, viewport_origin):
-        light = to_right_handed(scene.light.unit_direction()).astype("f4")
+        """Each program's uniforms for a view. All but the viewport's origin follow from
+        the camera, the light, the sizes and the projection, which a 2x2's four views and
+        every frame after the first share: while they stay the same, only the origin is
+        written; otherwise each program gets what changed since its last draw."""
         matrix = view_projection.astype("f4").tobytes()
-        eye = to_right_handed(np.array(scene.camera.position, dtype=np.float64))
-        camera_view = scene.camera.view()  # its columns: the camera's right, up and back
-        values = {
-            "light_direction": tuple(light), "diffuse": scene.light.diffuse,
-            "ambient": scene.light.ambient, "viewport_size": tuple(viewport_size),
-            "viewport_origin": tuple(viewport_origin),
-            "focal_px": focal_pixels(scene.camera, *view_size), "eye": tuple(eye),
-            "camera_right": tuple(camera_view[0:3, 0]), "camera_up": tuple(camera_view[0:3, 1]),
-        }
+        key = (scene.camera, scene.light, tuple(viewport_size), tuple(view_size), matrix)
+        if key != self._uniform_key:
+            light = to_right_handed(scene.light.unit_direction()).astype("f4")
+            eye = to_right_handed(np.array(scene.camera.position, dtype=np.float64))
+            camera_view = scene.camera.view()  # its columns: the camera's right, up and back
+            values = {
+                "light_direction": tuple(light), "diffuse": scene.light.diffuse,
+                "ambient": scene.light.ambient, "viewport_size": tuple(viewport_size),
+                "focal_px": focal_pixels(scene.camera, *view_size), "eye": tuple(eye),
+                "camera_right": tuple(camera_view[0:3, 0]),
+                "camera_up": tuple(camera_view[0:3, 1]),
+            }
+            for programs in (self.capsule_programs, self.slab_programs):
+                for program, settings in zip(programs, self._passes_settings):
+                    program["view_projection"].write(matrix)
+                    values["dilation_px"] = settings.dilation_px
+                    values["depth_push_px"] = settings.depth_push_px
+                    self._write_changed(program, values)
+            self._uniform_key = key
+        origin = {"viewport_origin": tuple(viewport_origin)}
         for programs in (self.capsule_programs, self.slab_programs):
-            for program, settings in zip(programs, self._passes_settings):
-                program["view_projection"].write(matrix)
-                values["dilation_px"] = settings.dilation_px
-                values["depth_push_px"] = settings.depth_push_px
-                held = self._uniforms_held.setdefault(program.glo, {})
-                names = self._uniform_names.get(program.glo)
-                if names is None:
-                    names = self._uniform_names[program.glo] = set(program)
-                for name, value in values.items():
-                    if held.get(name) != value and name in names:
-                        program[name].value = held[name] = value
+            for program in programs:
+                self._write_changed(program, origin)
+
+    def _write_changed(self, program, values):
+        """Write those of `values` that the program has and holds another value for."""
+        held = self._uniforms_held.setdefault(program.glo, {})
+        names = self._uniform_names.get(program.glo)
+        if names is None:
+            names = self._uniform_names[program.glo] = set(program)
+        for name, value in values.items():
+            if held.get(name) != value and name in names:
+                program[name].value = held[name] = value
 
     def _passes(self):
         """Set up each pass of a figure's draw in turn and yield the program it draws
@@ -507,20 +527,21 @@ class GLRenderer:
         view_size = view.view_size
         self._set_uniforms(scene, view.view_projection, view.box_size, view_size,
                            box_in_target)
-        ends = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7]])
-        scale = pixels_per_unit(scene.camera, ends, *view_size).reshape(2, -1).max(axis=0)
-        radius = np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
-        slab_scale = pixels_per_unit(scene.camera, scene.slab_centres, *view_size)
+        count = len(scene.capsules)
+        points = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7],
+                                 scene.slab_centres])
+        scale = pixels_per_unit(scene.camera, points, *view_size)
+        capsule_px = (np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
+                      * np.maximum(scale[:count], scale[count:2 * count]))
+        slab_px = scene.slab_corner_radii * scale[2 * count:]
+        # each pass's template per primitive (a row a pass), in drawing order
+        capsule_lods = capsule_segments(capsule_px, self._capsule_tolerances)[:, capsule_order]
+        slab_lods = slab_steps(slab_px, self._slab_tolerances)[:, slab_order]
         for program in self._passes():
-            settings = self._passes_settings[program]
-            capsule_lod = capsule_segments(radius * scale,
-                                           settings.capsule_tolerance_px)[capsule_order]
-            slab_lod = slab_steps(scene.slab_corner_radii * slab_scale,
-                                  settings.slab_tolerance_px)[slab_order]
-            for meshes, lods, rows in ((self.capsule_meshes, capsule_lod, capsules),
-                                       (self.slab_meshes, slab_lod, slabs)):
-                for lod in np.unique(lods):
-                    meshes[int(lod)].draw(rows[lods == lod], program)
+            for meshes, lods, rows in ((self.capsule_meshes, capsule_lods[program], capsules),
+                                       (self.slab_meshes, slab_lods[program], slabs)):
+                for lod in sorted(set(lods.tolist())):
+                    meshes[lod].draw(rows[lods == lod], program)
 
     def render(self, scenes):
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
