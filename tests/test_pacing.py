@@ -90,6 +90,21 @@ def test_self_pacing_sleeps_then_spins_to_the_refresh():
     assert pacer.record_flip(clock.now) == (1, 0)
 
 
+def test_self_pacing_begins_the_swap_its_own_duration_early_so_the_flip_lands_on_the_grid():
+    swap_s = 0.0015
+    clock = FakeClock(tick=1e-5)
+    pacer = pacing.Pacer(IFI, clock, clock.sleep, self_paced=True, lead_s=swap_s)
+    pacer.start(clock.now)
+    for expected in (1, 2, 3):
+        refresh = pacer.next_refresh()
+        pacer.wait_for(refresh)
+        due = pacer.origin + refresh * IFI
+        assert due - swap_s <= clock.now < due - swap_s + 2e-5
+        clock.now += swap_s  # the swap itself
+        assert pacer.record_flip(clock.now) == (expected, 0)
+        assert abs(clock.now - due) < 3e-5  # shown at its refresh, not a swap after it
+
+
 def test_self_pacing_never_sleeps_past_the_refresh_it_waits_for():
     clock = FakeClock(tick=1e-5)
     pacer = pacing.Pacer(IFI, clock, clock.sleep, self_paced=True)
@@ -128,9 +143,10 @@ def test_refresh_check_finds_vsync_and_its_rate():
 
 def test_refresh_check_without_vsync_paces_at_the_request():
     flips = [i * 0.001 for i in range(60)]  # swaps that do not wait
-    check = pacing.check_refresh(flips, 75)
+    check = pacing.check_refresh(flips, 75, swap_durations=[0.0012, 0.0009, 0.004])
     assert not check.vsync and check.ifi_s == pytest.approx(1 / 75)
-    assert "self-pacing" in check.describe()
+    assert check.swap_s == pytest.approx(0.0012)  # the median: one slow swap does not count
+    assert "self-pacing" in check.describe() and "1.20 ms before its refresh" in check.describe()
 
 
 def test_refresh_far_from_the_request_is_refused_unless_forced():

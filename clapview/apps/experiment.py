@@ -389,7 +389,8 @@ class _Session:
         until draw_gui returns True); (frames, missed, flips). Each frame goes to `log` (a
         FrameLog), if given."""
         ifi = self.check.ifi_s
-        pacer = pacing.Pacer(ifi, time.perf_counter, time.sleep, not self.check.vsync)
+        pacer = pacing.Pacer(ifi, time.perf_counter, time.sleep, not self.check.vsync,
+                             self.check.swap_s)
         pacer.start(time.perf_counter())
         clock = pacing.StimulusClock(ifi)
         clock.restart(1)

@@ -27,6 +27,7 @@ class RefreshCheck:
     measured_ifi_s: float
     measured_sd_s: float
     vsync: bool
+    swap_s: float = 0.0  # median time from a swap's start to its flip stamp (after finish)
 
     @property
     def ifi_s(self):
@@ -37,13 +38,16 @@ class RefreshCheck:
     def describe(self):
         if not self.vsync:
             return (f"no vsync (swaps took {self.measured_ifi_s * 1000:.2f} ms): "
-                    f"self-pacing at {self.requested_hz:g} Hz")
+                    f"self-pacing at {self.requested_hz:g} Hz, each swap begun "
+                    f"{self.swap_s * 1000:.2f} ms before its refresh")
         return (f"vsync at {1 / self.measured_ifi_s:.3f} Hz "
                 f"(interval SD {self.measured_sd_s * 1000:.3f} ms)")
 
 
-def check_refresh(flip_times, requested_hz, force=False):
+def check_refresh(flip_times, requested_hz, force=False, swap_durations=()):
     """Judge the start-up flips (timestamps after swap + finish) against the request.
+    `swap_durations`: how long each of those swaps took up to its stamp; their median is
+    how early a self-paced swap begins, so that its flip lands on the refresh.
 
     Raises ClapviewError, unless `force`, where vsync exists but the rate is more than 1%
     off the request or unstable.
@@ -54,7 +58,8 @@ def check_refresh(flip_times, requested_hz, force=False):
     mean = statistics.fmean(intervals)
     sd = statistics.pstdev(intervals)
     requested_ifi = 1.0 / requested_hz
-    check = RefreshCheck(requested_hz, mean, sd, vsync=mean >= NO_VSYNC_FRACTION * requested_ifi)
+    check = RefreshCheck(requested_hz, mean, sd, vsync=mean >= NO_VSYNC_FRACTION * requested_ifi,
+                         swap_s=statistics.median(swap_durations) if swap_durations else 0.0)
     if check.vsync and not force:
         if abs(mean - requested_ifi) > RATE_TOLERANCE * requested_ifi:
             raise ClapviewError(
@@ -71,14 +76,17 @@ class Pacer:
     """Places frames on the refresh grid that starts at the first flip.
 
     `clock` returns seconds (monotonic); `sleep` sleeps seconds. With vsync the swap waits
-    for the refresh; without, `wait_for` holds each swap until its refresh is due.
+    for the refresh; without, `wait_for` holds each swap until `lead_s` (the swap's own
+    duration) before its refresh is due, so that the frame is shown at the refresh, not
+    that much after it (which also left the next frame that much less time to be drawn).
     """
 
-    def __init__(self, ifi_s, clock, sleep, self_paced):
+    def __init__(self, ifi_s, clock, sleep, self_paced, lead_s=0.0):
         self.ifi_s = ifi_s
         self.clock = clock
         self.sleep = sleep
         self.self_paced = self_paced
+        self.lead_s = lead_s
         self.origin = None
         self.last_refresh = None
         self.last_flip = None
@@ -96,8 +104,9 @@ class Pacer:
         return max(self.last_refresh + 1, math.floor(elapsed / self.ifi_s) + 1)
 
     def wait_for(self, refresh):
-        """Self-pacing: return when refresh's time on the grid has come (sleep, then spin)."""
-        due = self.origin + refresh * self.ifi_s
+        """Self-pacing: return when it is time to swap for this refresh: `lead_s` before
+        its time on the grid (sleep, then spin)."""
+        due = self.origin + refresh * self.ifi_s - self.lead_s
         remaining = due - self.clock() - SPIN_MARGIN_S
         if remaining > 0:
             self.sleep(remaining)

@@ -237,16 +237,19 @@ def play(options, out=sys.stdout, err=sys.stderr):
 def measure_refresh(window, renderer, background, refresh_hz, force):
     """Time MEASURE_FLIPS swaps of the background: the refresh, and whether vsync exists.
     Returns the RefreshCheck and the last flip's time."""
-    flips = []
+    flips, swaps = [], []
     for _ in range(pacing.MEASURE_FLIPS):
         renderer.frame.use()
         renderer.frame.viewport = (0, 0, *renderer.size)
         renderer.frame.clear(*background, 1.0)
+        renderer.ctx.finish()
+        swap_start = time.perf_counter()
         window.swap()
         renderer.ctx.finish()
         flips.append(time.perf_counter())
+        swaps.append(flips[-1] - swap_start)
         window.poll()
-    return pacing.check_refresh(flips, refresh_hz, force), flips[-1]
+    return pacing.check_refresh(flips, refresh_hz, force, swaps), flips[-1]
 
 
 def fit_to_window(window, ctx, renderer):
@@ -280,7 +283,8 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
                                        options.refresh_hz, options.force)
     first_flip = last_flip
     print(f"clapview: {check.describe()}", file=err)
-    pacer = pacing.Pacer(check.ifi_s, time.perf_counter, time.sleep, not check.vsync)
+    pacer = pacing.Pacer(check.ifi_s, time.perf_counter, time.sleep, not check.vsync,
+                         check.swap_s)
     pacer.start(last_flip)
     clock = pacing.StimulusClock(check.ifi_s)
     clock.restart(1)
