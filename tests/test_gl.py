@@ -422,3 +422,35 @@ def test_the_command_line_offers_the_renderers_anti_aliasing_modes():
     assert cli.ANTIALIAS_CHOICES == gl.ANTIALIAS_MODES
     assert offscreen.DEFAULT_ANTIALIAS == gl.DEFAULT_ANTIALIAS
     assert cli.build_parser().parse_args(["bench"]).antialias == gl.DEFAULT_ANTIALIAS
+
+
+LLVMPIPE_THREADS = """
+import os, sys
+from pathlib import Path
+from clapview.render import gl
+ctx = gl.create_context()
+if "llvmpipe" not in ctx.info["GL_RENDERER"]:
+    print("not llvmpipe"); sys.exit(0)
+names = [(task / "comm").read_text().strip() for task in Path("/proc/self/task").iterdir()]
+print(sum(name.startswith("llvmpipe-") for name in names))
+"""
+
+
+@pytest.mark.parametrize("preset", [None, "3"])
+def test_llvmpipe_gets_its_rasterizer_threads_before_the_context_is_made(gl_context, preset):
+    import subprocess
+    import sys
+
+    from clapview.render import llvmpipe
+
+    if "llvmpipe" not in gl_context.info["GL_RENDERER"]:
+        pytest.skip(f"the renderer is {gl_context.info['GL_RENDERER']}, not llvmpipe")
+    env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+    if preset:
+        env["LP_NUM_THREADS"] = preset  # a user's own setting is kept
+    result = subprocess.run([sys.executable, "-c", LLVMPIPE_THREADS], env=env,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    expected = int(preset) if preset else min(llvmpipe.THREADS_PER_CPU * os.cpu_count(),
+                                              32)  # Mesa 22.3 caps its threads at 32
+    assert int(result.stdout) == expected

@@ -5,6 +5,7 @@ import os
 import time
 
 from clapview.errors import ClapviewError
+from clapview.render import llvmpipe
 
 KEY_NAMES = {}  # glfw key code -> name, filled on first use (glfw imports lazily)
 NO_DISPLAY = ("clapview play needs a display, and none was found: use `clapview export` "
@@ -60,6 +61,7 @@ class Window:
                  force=False):
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise ClapviewError(NO_DISPLAY)
+        llvmpipe.prepare()  # before glfw makes the GL context
         glfw = self.glfw = _glfw()
         if not glfw.init():
             raise ClapviewError(NO_DISPLAY)

@@ -12,7 +12,6 @@ into the frame by a shader) and FXAA remain as choices; on llvmpipe they cost tw
 times as much (BENCHMARKS.md).
 """
 
-import ctypes
 import os
 from importlib import resources
 from typing import NamedTuple
@@ -21,7 +20,7 @@ import moderngl
 import numpy as np
 
 from clapview.errors import ClapviewError
-from clapview.render import antialiasing
+from clapview.render import antialiasing, llvmpipe
 from clapview.scene import (
     crop_matrix,
     enclosing_box,
@@ -112,28 +111,13 @@ def slab_steps(corner_radius_px, tolerance_px=SILHOUETTE_TOLERANCE_PX):
     return choices[np.minimum(np.searchsorted(choices, need), len(choices) - 1)]
 
 
-# glibc hands the top of its heap back to the kernel once that much of it is free (128 KiB
-# at first, raised as it goes); llvmpipe frees and allocates a few MB there every frame,
-# which then had to be faulted in afresh: some 480 pages a 2x2 frame, 2 ms of 10.7
-# (BENCHMARKS.md). Keeping this much costs nothing until a frame needs it.
-HEAP_KEPT_BYTES = 32 << 20
-M_TRIM_THRESHOLD = -1  # glibc's mallopt parameter number
-
-
-def keep_freed_heap():
-    """Have the C library keep up to HEAP_KEPT_BYTES of freed heap for the next frame
-    instead of returning it to the kernel (glibc's mallopt; nothing where there is none)."""
-    mallopt = getattr(ctypes.CDLL(None), "mallopt", None)
-    if mallopt is not None:
-        mallopt(M_TRIM_THRESHOLD, HEAP_KEPT_BYTES)
-
-
 def create_context(window=False):
     """The one place a GL context is made: the current window's, or a headless one.
 
     Headless tries EGL (Mesa's llvmpipe where there is no GPU), then GLX on $DISPLAY.
     glcontext, moderngl's loader, has no OSMesa backend on Linux, so it is not tried.
     """
+    llvmpipe.prepare()  # a window's context: Window did so before making it
     if window:
         attempts = [dict()]
     else:
@@ -147,7 +131,6 @@ def create_context(window=False):
         except Exception as error:  # glcontext raises bare Exceptions with the driver's text
             problems.append(f"{options.get('backend', 'x11')}: {str(error).splitlines()[0]}")
             continue
-        keep_freed_heap()
         return ctx
     raise ClapviewError(
         "no OpenGL 3.3 context could be created (" + "; ".join(problems) + "); install "
