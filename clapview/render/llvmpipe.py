@@ -1,7 +1,8 @@
-"""Process settings for Mesa's llvmpipe, the CPU rasterizer most of clapview's users draw
-with (BENCHMARKS.md has what each bought on the 2-core test machine). Harmless elsewhere:
-other drivers read neither. `prepare()` must run before the first GL context (a window's or
-a headless one) is made, since llvmpipe reads its environment then.
+"""Process settings for frames drawn by Mesa's llvmpipe, the CPU rasterizer most of
+clapview's users draw with (BENCHMARKS.md has what each bought on the 2-core test
+machine). Harmless elsewhere: other drivers read neither. `prepare()` must run before the
+first GL context (a window's or a headless one) is made, since llvmpipe reads its
+environment then.
 """
 
 import ctypes
@@ -12,18 +13,23 @@ import os
 # frame: 2x2 at 1920x1080 p99 13.0-14.1 -> 10.7-11.0 ms with 8 threads on 2 CPUs (llvmpipe
 # caps the count itself). An LP_NUM_THREADS already set is kept.
 THREADS_PER_CPU = 4
-# glibc hands the top of its heap back to the kernel once that much of it is free (128 KiB
-# at first, raised as it goes); llvmpipe frees and allocates a few MB there every frame,
-# which then had to be faulted in afresh: some 480 pages a 2x2 frame, 2 ms of 10.5. Keeping
-# this much costs nothing until a frame needs it.
-HEAP_KEPT_BYTES = 32 << 20
-M_TRIM_THRESHOLD = -1  # glibc's mallopt parameter number
+# glibc maps allocations over 128 KiB afresh each time (the limit then rises as they are
+# freed) and hands the top of its heap back to the kernel once 128 KiB of it is free: the
+# few MB llvmpipe allocates and frees every frame, and each frame read back for export
+# (5 MB at 1280x1024), were faulted in page by page every frame: some 480 pages a 2x2
+# frame (2 ms of 10.5), 1400 an exported one. They are now taken from the heap and
+# left there for the next frame, which costs nothing until a frame needs it.
+MMAP_THRESHOLD_BYTES = 32 << 20  # glibc's largest
+HEAP_KEPT_BYTES = 64 << 20
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameter numbers
 
 
 def prepare():
-    """Set the rasterizer's thread count (unless set) and keep freed heap for the next
-    frame (glibc's mallopt; nothing where the C library has none)."""
+    """Set the rasterizer's thread count (unless set), and have frames' memory come from
+    the heap and stay there for the next frame (glibc's mallopt; nothing where the C
+    library has none)."""
     os.environ.setdefault("LP_NUM_THREADS", str(THREADS_PER_CPU * (os.cpu_count() or 1)))
     mallopt = getattr(ctypes.CDLL(None), "mallopt", None)
     if mallopt is not None:
+        mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)
         mallopt(M_TRIM_THRESHOLD, HEAP_KEPT_BYTES)
