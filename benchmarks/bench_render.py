@@ -4,6 +4,8 @@ Targets on the 2-core llvmpipe machine, anti-aliasing on: p99 <= 13.3 ms (one 75
 refresh) for one 1280x1024 view and for 2x2 at 1920x1080; export of the stimulus at
 1280x1024 faster than real time (> 75 frames/s).
 Run: python benchmarks/bench_render.py [--frames N] [--export-seconds S]
+Its first lines are the host's own noise: how late a 5 ms sleep wakes, and how long the same
+8 ms of work (calibrated on one CPU just before) takes on every CPU at once.
 """
 
 import argparse
@@ -26,6 +28,36 @@ def null_frames(frames, length_ms):
             pass
         times.append((time.perf_counter() - start) * 1000)
     return offscreen.p99(times)
+
+
+def _timed_work(args):
+    """Durations (ms) of `chunks` runs of the same pure-Python work, `size` steps each."""
+    size, chunks = args
+    times = []
+    for _ in range(chunks):
+        start = time.perf_counter()
+        total = 0
+        for i in range(size):
+            total += i * i
+        times.append((time.perf_counter() - start) * 1000)
+    return times
+
+
+def host_work_spread(frames, length_ms=8.0, cpus=None):
+    """The same fixed work timed on every CPU at once: its median and p99 show how far
+    this host's own speed moves under a full load, for work that takes `length_ms` (one
+    process a CPU, as a frame keeps every CPU busy). A p99 well over the median here puts
+    the renderer's p99 on the host, not on the frame."""
+    import concurrent.futures
+
+    probe = 200_000
+    steps = int(probe * length_ms / min(_timed_work((probe, 5))))
+    cpus = cpus or os.cpu_count() or 1
+    with concurrent.futures.ProcessPoolExecutor(cpus) as pool:
+        times = sorted(t for part in pool.map(_timed_work, [(steps, frames)] * cpus)
+                       for t in part)
+    return {"host_work_ms_median": statistics.median(times),
+            "host_work_ms_p99": offscreen.p99(times)}
 
 
 def sleep_jitter(frames):
@@ -59,7 +91,7 @@ def main():
     parser.add_argument("--frames", type=int, default=600)
     parser.add_argument("--export-seconds", type=float, default=10.0)
     args = parser.parse_args()
-    results = [sleep_jitter(args.frames)]
+    results = [sleep_jitter(args.frames), host_work_spread(args.frames)]
     for size, quad in (((1280, 1024), False), ((1920, 1080), True)):
         for antialias in MODES:
             result = offscreen.bench(size, quad, args.frames, antialias=antialias)
