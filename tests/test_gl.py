@@ -454,3 +454,19 @@ def test_llvmpipe_gets_its_rasterizer_threads_before_the_context_is_made(gl_cont
     expected = int(preset) if preset else min(llvmpipe.THREADS_PER_CPU * os.cpu_count(),
                                               32)  # Mesa 22.3 caps its threads at 32
     assert int(result.stdout) == expected
+
+
+def test_the_heap_settings_pass_to_the_processes_started_after_them(monkeypatch):
+    import subprocess
+    import sys
+
+    from clapview.render import llvmpipe
+
+    for name in llvmpipe.HEAP_ENVIRONMENT:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "12345")  # a user's own setting is kept
+    llvmpipe.prepare()
+    child = subprocess.run([sys.executable, "-c", "import os; print(os.environ["
+                            "'MALLOC_MMAP_THRESHOLD_'], os.environ['MALLOC_TRIM_THRESHOLD_'])"],
+                           capture_output=True, text=True, timeout=60)
+    assert child.stdout.split() == [str(llvmpipe.MMAP_THRESHOLD_BYTES), "12345"]

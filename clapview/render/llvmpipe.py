@@ -19,16 +19,22 @@ THREADS_PER_CPU = 4
 # (5 MB at 1280x1024), were faulted in page by page every frame: some 480 pages a 2x2
 # frame (2 ms of 10.5), 1400 an exported one. They are now taken from the heap and
 # left there for the next frame, which costs nothing until a frame needs it.
+# The same through glibc's environment for the processes this one starts: the encoder
+# (ffmpeg) then faults 66K pages in a 10 s export instead of 144-289K (77 -> 82-86 frames/s).
 MMAP_THRESHOLD_BYTES = 32 << 20  # glibc's largest
 HEAP_KEPT_BYTES = 64 << 20
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameter numbers
+HEAP_ENVIRONMENT = {"MALLOC_MMAP_THRESHOLD_": str(MMAP_THRESHOLD_BYTES),
+                    "MALLOC_TRIM_THRESHOLD_": str(HEAP_KEPT_BYTES)}
 
 
 def prepare():
     """Set the rasterizer's thread count (unless set), and have frames' memory come from
-    the heap and stay there for the next frame (glibc's mallopt; nothing where the C
-    library has none)."""
+    the heap and stay there for the next frame, in this process (glibc's mallopt; nothing
+    where the C library has none) and in those it starts (unless set)."""
     os.environ.setdefault("LP_NUM_THREADS", str(THREADS_PER_CPU * (os.cpu_count() or 1)))
+    for name, value in HEAP_ENVIRONMENT.items():
+        os.environ.setdefault(name, value)
     mallopt = getattr(ctypes.CDLL(None), "mallopt", None)
     if mallopt is not None:
         mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)
