@@ -67,7 +67,6 @@ def sleep_jitter(frames):
         start = time.perf_counter()
         time.sleep(0.005)
         late.append((time.perf_counter() - start) * 1000 - 5)
-    late.sort()
     return {"sleep_late_ms_median": statistics.median(late),
             "sleep_late_ms_p99": offscreen.p99(late)}
 

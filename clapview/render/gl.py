@@ -117,10 +117,10 @@ def create_context(window=False):
     Headless tries EGL (Mesa's llvmpipe where there is no GPU), then GLX on $DISPLAY.
     glcontext, moderngl's loader, has no OSMesa backend on Linux, so it is not tried.
     """
-    llvmpipe.prepare()  # a window's context: Window did so before making it
-    if window:
+    if window:  # Window ran llvmpipe.prepare() before glfw made this context
         attempts = [dict()]
     else:
+        llvmpipe.prepare()
         attempts = [dict(standalone=True, backend="egl")]
         if os.environ.get("DISPLAY"):
             attempts.append(dict(standalone=True))
@@ -548,9 +548,9 @@ class GLRenderer:
         self.frame.clear(*scenes[0].background, 1.0, depth=1.0)  # one full clear: fast path
         views = []
         # One flush for the frame: llvmpipe then clears each tile as it draws it. (Flushing
-        # view by view let it rasterize one view while Python prepared the next; since
-        # Python's share fell below a millisecond, the tiles each extra flush stores and
-        # loads again cost more than that bought: BENCHMARKS.md.)
+        # view by view, or after one or two views, let it rasterize while Python prepared
+        # the rest; measured, each extra flush cost more than that overlap bought:
+        # BENCHMARKS.md.)
         for scene, (x, y, w, h) in zip(scenes, rects):
             if scene.background != scenes[0].background:
                 self.frame.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
