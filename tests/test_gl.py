@@ -470,3 +470,34 @@ def test_the_heap_settings_pass_to_the_processes_started_after_them(monkeypatch)
                             "'MALLOC_MMAP_THRESHOLD_'], os.environ['MALLOC_TRIM_THRESHOLD_'])"],
                            capture_output=True, text=True, timeout=60)
     assert child.stdout.split() == [str(llvmpipe.MMAP_THRESHOLD_BYTES), "12345"]
+
+
+CAPSULE_CASES = {  # start xyz, radius, end xyz, radius; the camera looks down -x from x = 5
+    "slanted and receding": [-0.6, -0.5, -0.6, 0.12, 0.8, 0.4, 0.5, 0.06],
+    "end-on (one disc holds the other)": [0.0, 0.1, 0.1, 0.15, 0.6, 0.1, 0.1, 0.08],
+    "two to three pixels wide": [0.0, -0.2, -0.7, 0.02, 0.0, 0.3, 0.7, 0.014],
+    "strongly tapered": [0.0, -0.4, 0.0, 0.3, 0.0, 0.3, 0.0, 0.03],
+}
+
+
+@pytest.mark.parametrize("case", sorted(CAPSULE_CASES))
+def test_a_capsules_edge_band_gives_every_edge_pixel_its_share(gl_context, case):
+    """The edge pass draws a band around a capsule's outline on screen instead of its grown
+    surface: every pixel the capsule covers in part or whole must still get its share.
+    Against the mesh without anti-aliasing at 4x the size (its outline within 1/8 of a
+    pixel), each pixel's share averaged from its 16 subpixels."""
+    lone = replace(lone_primitive_scene([CAPSULE_CASES[case]]), light=FLAT)
+    size, factor = (160, 128), 4
+    image = render(gl_context, [lone], size, "analytic").astype(float)
+    coverage = coverage_of(image, lone.capsule_colours[0], lone.background)
+    fine = render(gl_context, [lone], (size[0] * factor, size[1] * factor), "none")
+    inside = coverage_of(fine.astype(float), lone.capsule_colours[0], lone.background) > 0.5
+    reference = inside.reshape(size[1], factor, size[0], factor).mean(axis=(1, 3))
+    # The shader takes the outline as straight across a pixel and each end sphere's outline
+    # for a disc (r f / w), the reference counts 16 subpixels of a mesh up to 1/8 pixel
+    # inside: up to 0.15 apart where a thin tip or an end seen head-on curves. A pixel the
+    # band missed would be its whole share off (the surface pass's edges missed one of
+    # 0.875 in the strongly tapered case).
+    assert np.abs(coverage - reference).max() <= 0.3
+    assert abs(coverage.sum() - reference.sum()) <= 0.02 * reference.sum()
+    assert coverage[reference == 1].min() >= 0.98  # no pixel of the inside left out

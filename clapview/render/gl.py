@@ -44,9 +44,10 @@ RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the
 # within this distance of the true curve (MSAA, FXAA, none; analytic coverage below).
 SILHOUETTE_TOLERANCE_PX = 0.5
 # Analytic coverage: the opaque pass draws each surface pulled in by half a pixel (only
-# pixels it covers fully); the edge pass draws it pushed out so that every pixel its
-# outline partly covers (up to half a pixel outside it) gets a fragment although the
-# tessellated surface may lie the edge pass's tolerance inside the true one. The outline on
+# pixels it covers fully); the edge pass gives every pixel its outline partly covers (up to
+# half a pixel outside it) a fragment. For a rounded box it draws the surface pushed out,
+# although the tessellated surface may lie the edge pass's tolerance inside the true one;
+# for a capsule, only a band around its outline on screen (BAND_* below). The outline on
 # screen is computed, not the mesh's, and capsules are shaded from it in both passes (a
 # sphere or cylinder of the outline's radius), so their meshes may be coarse; rounded boxes
 # keep their mesh's normals inside, so their opaque pass keeps a finer mesh. The edge pass
@@ -57,11 +58,21 @@ EDGE_TOLERANCE_PX = 2.0
 DILATION_PX = 0.5 + EDGE_TOLERANCE_PX + 0.5
 EDGE_DEPTH_PUSH_PX = 2.0
 EDGE_SLOPE_OFFSET = DILATION_PX + EROSION_PX + 1.0  # glPolygonOffset's factor
+# A capsule's edge pass draws only a band around its outline on screen
+# (shaders/capsule_band.vert): from inside, where the opaque pass's coarse mesh may fall
+# short of the eroded outline by its tolerance (plus a pixel's margin), to outside, past
+# the last pixel centre its outline covers a part of (plus a margin). Its arcs take
+# templates for this tolerance: an arc's chords then stay that close to the band's sides.
+OPAQUE_CAPSULE_TOLERANCE_PX = 2.0
+BAND_INNER_PX = EROSION_PX + OPAQUE_CAPSULE_TOLERANCE_PX + 1.0
+BAND_OUTER_PX = 0.5 + 0.5
+BAND_TOLERANCE_PX = 1.0
 
 
 class _Pass(NamedTuple):
     """How one pass of a figure's draw draws capsules and slabs."""
 
+    capsule_vertex: str  # "capsule.vert" (the surface) or "capsule_band.vert" (its edge band)
     capsule_fragment: str
     slab_fragment: str
     capsule_tolerance_px: float  # tessellation
@@ -73,10 +84,11 @@ class _Pass(NamedTuple):
 # per mode: its passes, opaque first
 PASSES = {
     "analytic": (
-        _Pass("capsule_opaque.frag", "lit.frag", 2.0, 1.0, -EROSION_PX, 0.0),
-        _Pass("capsule_coverage.frag", "slab_coverage.frag", EDGE_TOLERANCE_PX,
-              EDGE_TOLERANCE_PX, DILATION_PX, EDGE_DEPTH_PUSH_PX)),
-    "other": (_Pass("lit.frag", "lit.frag", SILHOUETTE_TOLERANCE_PX,
+        _Pass("capsule.vert", "capsule_opaque.frag", "lit.frag", OPAQUE_CAPSULE_TOLERANCE_PX,
+              1.0, -EROSION_PX, 0.0),
+        _Pass("capsule_band.vert", "capsule_coverage.frag", "slab_coverage.frag",
+              BAND_TOLERANCE_PX, EDGE_TOLERANCE_PX, DILATION_PX, EDGE_DEPTH_PUSH_PX)),
+    "other": (_Pass("capsule.vert", "lit.frag", "lit.frag", SILHOUETTE_TOLERANCE_PX,
                     SILHOUETTE_TOLERANCE_PX, 0.0, 0.0),),
 }
 CAPSULE_SEGMENTS = (6, 8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
@@ -177,6 +189,23 @@ def capsule_template(segments):
                 indices += [a, b, b + segments]
             if r != last:  # (a, b) + segments are one point on the last row
                 indices += [a, b + segments, a + segments]
+    return np.array(vertices, dtype="f4"), np.array(indices, dtype="i4")
+
+
+def capsule_band_template(segments):
+    """(arc, fraction, side, steps) per vertex and triangle indices of a capsule's edge
+    band (shaders/capsule_band.vert), `segments` / 2 steps on each end disc's arc.
+
+    The ring runs counter-clockwise on screen: the end disc's arc, a tangent, the start
+    disc's arc, the other tangent back; each place has an inner and an outer vertex."""
+    steps = max(segments // 2, 3)
+    ring = [(arc, step / steps) for arc in (1.0, 0.0) for step in range(steps + 1)]
+    vertices = [(arc, fraction, side, steps) for arc, fraction in ring for side in (0.0, 1.0)]
+    indices = []
+    for k in range(len(ring)):
+        inner, outer = 2 * k, 2 * k + 1
+        next_inner, next_outer = 2 * ((k + 1) % len(ring)), 2 * ((k + 1) % len(ring)) + 1
+        indices += [inner, outer, next_outer, inner, next_outer, next_inner]
     return np.array(vertices, dtype="f4"), np.array(indices, dtype="i4")
 
 
@@ -324,26 +353,36 @@ class GLRenderer:
         self._capsule_tolerances, self._slab_tolerances = (
             np.array([[getattr(settings, name)] for settings in self._passes_settings])
             for name in ("capsule_tolerance_px", "slab_tolerance_px"))
-        self.capsule_programs, self.slab_programs = (
-            [ctx.program(vertex_shader=load_shader(vertex),
-                         fragment_shader=load_shader(getattr(settings, fragments)))
-             for settings in self._passes_settings]
-            for vertex, fragments in (("capsule.vert", "capsule_fragment"),
-                                      ("slab.vert", "slab_fragment")))
+        self.capsule_programs = [
+            ctx.program(vertex_shader=load_shader(settings.capsule_vertex),
+                        fragment_shader=load_shader(settings.capsule_fragment))
+            for settings in self._passes_settings]
+        self.slab_programs = [
+            ctx.program(vertex_shader=load_shader("slab.vert"),
+                        fragment_shader=load_shader(settings.slab_fragment))
+            for settings in self._passes_settings]
         self.resolve_program = None if self.in_place else ctx.program(
             vertex_shader=load_shader("resolve.vert"),
             fragment_shader=load_shader(RESOLVE_SHADERS[antialias]))
-        self.capsule_meshes = {
-            n: _InstancedMesh(ctx, self.capsule_programs, capsule_template(n), "2f 1f",
-                              ("template_uv", "template_cap"), "4f 4f 3f/i",
-                              ("start_radius", "end_radius", "colour"), 11, self.MAX_CAPSULES)
-            for n in CAPSULE_SEGMENTS}
-        self.slab_meshes = {
-            n: _InstancedMesh(ctx, self.slab_programs, slab_template(n), "3f 3f",
+        # per pass, per template: a capsule's surface, or its edge band
+        capsule_templates = {"capsule.vert": (capsule_template, "2f 1f",
+                                              ("template_uv", "template_cap")),
+                             "capsule_band.vert": (capsule_band_template, "4f",
+                                                   ("template_band",))}
+        self.capsule_meshes = []
+        for settings, program in zip(self._passes_settings, self.capsule_programs):
+            template, template_format, names = capsule_templates[settings.capsule_vertex]
+            self.capsule_meshes.append({
+                n: _InstancedMesh(ctx, [program], template(n), template_format, names,
+                                  "4f 4f 3f/i", ("start_radius", "end_radius", "colour"),
+                                  11, self.MAX_CAPSULES)
+                for n in CAPSULE_SEGMENTS})
+        self.slab_meshes = [{
+            n: _InstancedMesh(ctx, [program], slab_template(n), "3f 3f",
                               ("template_normal", "template_sign"), "3f 3f 3f 3f 3f 1f 3f/i",
                               ("centre", "axis0", "axis1", "axis2", "half_extent",
                                "corner_radius", "colour"), 19, self.MAX_SLABS)
-            for n in SLAB_STEPS}
+            for n in SLAB_STEPS} for program in self.slab_programs]
         self._box_targets = []  # per view: (framebuffer, colour texture, depth)
         self._uniforms_held = {}  # per program: the uniform values last written
         self._uniform_key = None  # what the programs' shared uniforms were last set from
@@ -450,6 +489,7 @@ class GLRenderer:
                 "focal_px": focal_pixels(scene.camera, *view_size), "eye": tuple(eye),
                 "camera_right": tuple(camera_view[0:3, 0]),
                 "camera_up": tuple(camera_view[0:3, 1]),
+                "band_inner_px": BAND_INNER_PX, "band_outer_px": BAND_OUTER_PX,
             }
             for programs in (self.capsule_programs, self.slab_programs):
                 for program, settings in zip(programs, self._passes_settings):
@@ -524,7 +564,7 @@ class GLRenderer:
             for meshes, lods, rows in ((self.capsule_meshes, capsule_lods[program], capsules),
                                        (self.slab_meshes, slab_lods[program], slabs)):
                 for lod in sorted(set(lods.tolist())):
-                    meshes[lod].draw(rows[lods == lod], program)
+                    meshes[program][lod].draw(rows[lods == lod])
 
     def render(self, scenes):
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
@@ -622,10 +662,10 @@ class GLRenderer:
         target.viewport = (0, 0, 64, 64)
         self._set_uniforms(scene, scene.camera.view_projection(1.0), (64, 64), (64, 64), (0, 0))
         for program in self._passes():
-            for mesh in self.capsule_meshes.values():
-                mesh.draw(capsules[:1], program)
-            for mesh in self.slab_meshes.values():
-                mesh.draw(slabs[:1], program)
+            for mesh in self.capsule_meshes[program].values():
+                mesh.draw(capsules[:1])
+            for mesh in self.slab_meshes[program].values():
+                mesh.draw(slabs[:1])
         self.render([scene])
         self.ctx.finish()
 
