@@ -44,29 +44,28 @@ RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the
 # within this distance of the true curve (MSAA, FXAA, none; analytic coverage below).
 SILHOUETTE_TOLERANCE_PX = 0.5
 # Analytic coverage: the opaque pass draws each surface pulled in by half a pixel (only
-# pixels it covers fully); the edge pass gives every pixel its outline partly covers (up to
-# half a pixel outside it) a fragment. For a rounded box it draws the surface pushed out,
-# although the tessellated surface may lie the edge pass's tolerance inside the true one;
-# for a capsule, only a band around its outline on screen (BAND_* below). The outline on
-# screen is computed, not the mesh's, and capsules are shaded from it in both passes (a
-# sphere or cylinder of the outline's radius), so their meshes may be coarse; rounded boxes
-# keep their mesh's normals inside, so their opaque pass keeps a finer mesh. The edge pass
-# takes its depth this many pixels' worth behind the surface, so that a surface's own
-# inside, drawn by the opaque pass, is rejected before the edge shader runs.
+# pixels it covers fully); the edge pass draws only a band around each primitive's outline
+# on screen (shaders/capsule_band.vert, slab_band.vert), from inside, where the opaque
+# pass's tessellated surface may fall short of the pulled-in outline by its tolerance (plus
+# a pixel's margin), to outside, past the last pixel centre the outline covers a part of
+# (plus half a pixel). The outline on screen is computed, not the mesh's, and capsules are
+# shaded from it in both passes (a sphere or cylinder of the outline's radius), so their
+# meshes may be coarse; rounded boxes keep their mesh's normals inside, so their opaque pass
+# keeps a finer mesh. A band's arcs take templates for BAND_TOLERANCE_PX: its chords then
+# stay that close to its sides. The edge pass takes its depth this many pixels' worth
+# behind the surface, so that a surface's own inside, drawn by the opaque pass, is rejected
+# before the edge shader runs.
 EROSION_PX = 0.5
-EDGE_TOLERANCE_PX = 2.0
-DILATION_PX = 0.5 + EDGE_TOLERANCE_PX + 0.5
-EDGE_DEPTH_PUSH_PX = 2.0
-EDGE_SLOPE_OFFSET = DILATION_PX + EROSION_PX + 1.0  # glPolygonOffset's factor
-# A capsule's edge pass draws only a band around its outline on screen
-# (shaders/capsule_band.vert): from inside, where the opaque pass's coarse mesh may fall
-# short of the eroded outline by its tolerance (plus a pixel's margin), to outside, past
-# the last pixel centre its outline covers a part of (plus a margin). Its arcs take
-# templates for this tolerance: an arc's chords then stay that close to the band's sides.
 OPAQUE_CAPSULE_TOLERANCE_PX = 2.0
-BAND_INNER_PX = EROSION_PX + OPAQUE_CAPSULE_TOLERANCE_PX + 1.0
+OPAQUE_SLAB_TOLERANCE_PX = 1.0
+BAND_INNER_PX = EROSION_PX + max(OPAQUE_CAPSULE_TOLERANCE_PX, OPAQUE_SLAB_TOLERANCE_PX) + 1.0
 BAND_OUTER_PX = 0.5 + 0.5
 BAND_TOLERANCE_PX = 1.0
+EDGE_DEPTH_PUSH_PX = 2.0
+# glPolygonOffset's factor: a band's triangles span BAND_INNER_PX + BAND_OUTER_PX across
+# the outline, where the surface turns away fastest: its depth moves by that many pixels'
+# worth of slope (and half a pixel more)
+EDGE_SLOPE_OFFSET = BAND_INNER_PX + BAND_OUTER_PX + 0.5
 
 
 class _Pass(NamedTuple):
@@ -74,22 +73,24 @@ class _Pass(NamedTuple):
 
     capsule_vertex: str  # "capsule.vert" (the surface) or "capsule_band.vert" (its edge band)
     capsule_fragment: str
+    slab_vertex: str  # "slab.vert" or "slab_band.vert"
     slab_fragment: str
     capsule_tolerance_px: float  # tessellation
     slab_tolerance_px: float
-    dilation_px: float  # the surface pushed out (in, where negative) along its normal
+    dilation_px: float  # the surface pulled in (where negative) along its normal
     depth_push_px: float
 
 
 # per mode: its passes, opaque first
 PASSES = {
     "analytic": (
-        _Pass("capsule.vert", "capsule_opaque.frag", "lit.frag", OPAQUE_CAPSULE_TOLERANCE_PX,
-              1.0, -EROSION_PX, 0.0),
-        _Pass("capsule_band.vert", "capsule_coverage.frag", "slab_coverage.frag",
-              BAND_TOLERANCE_PX, EDGE_TOLERANCE_PX, DILATION_PX, EDGE_DEPTH_PUSH_PX)),
-    "other": (_Pass("capsule.vert", "lit.frag", "lit.frag", SILHOUETTE_TOLERANCE_PX,
-                    SILHOUETTE_TOLERANCE_PX, 0.0, 0.0),),
+        _Pass("capsule.vert", "capsule_opaque.frag", "slab.vert", "lit.frag",
+              OPAQUE_CAPSULE_TOLERANCE_PX, OPAQUE_SLAB_TOLERANCE_PX, -EROSION_PX, 0.0),
+        _Pass("capsule_band.vert", "capsule_coverage.frag", "slab_band.vert",
+              "slab_coverage.frag", BAND_TOLERANCE_PX, BAND_TOLERANCE_PX, 0.0,
+              EDGE_DEPTH_PUSH_PX)),
+    "other": (_Pass("capsule.vert", "lit.frag", "slab.vert", "lit.frag",
+                    SILHOUETTE_TOLERANCE_PX, SILHOUETTE_TOLERANCE_PX, 0.0, 0.0),),
 }
 CAPSULE_SEGMENTS = (6, 8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
                                                 # (rounded up: never coarser along than around)
@@ -192,14 +193,12 @@ def capsule_template(segments):
     return np.array(vertices, dtype="f4"), np.array(indices, dtype="i4")
 
 
-def capsule_band_template(segments):
-    """(arc, fraction, side, steps) per vertex and triangle indices of a capsule's edge
-    band (shaders/capsule_band.vert), `segments` / 2 steps on each end disc's arc.
-
-    The ring runs counter-clockwise on screen: the end disc's arc, a tangent, the start
-    disc's arc, the other tangent back; each place has an inner and an outer vertex."""
-    steps = max(segments // 2, 3)
-    ring = [(arc, step / steps) for arc in (1.0, 0.0) for step in range(steps + 1)]
+def band_template(arcs, steps):
+    """(arc, fraction, side, steps) per vertex and triangle indices of an edge band
+    (shaders/capsule_band.vert, slab_band.vert) with `steps` segments on each of the
+    outline's arcs, taken in the order given (counter-clockwise on screen), each joined
+    to the next by a straight piece; each place has an inner and an outer vertex."""
+    ring = [(arc, step / steps) for arc in arcs for step in range(steps + 1)]
     vertices = [(arc, fraction, side, steps) for arc, fraction in ring for side in (0.0, 1.0)]
     indices = []
     for k in range(len(ring)):
@@ -207,6 +206,19 @@ def capsule_band_template(segments):
         next_inner, next_outer = 2 * ((k + 1) % len(ring)), 2 * ((k + 1) % len(ring)) + 1
         indices += [inner, outer, next_outer, inner, next_outer, next_inner]
     return np.array(vertices, dtype="f4"), np.array(indices, dtype="i4")
+
+
+def capsule_band_template(segments):
+    """A capsule's edge band: the end disc's arc, then the start disc's, `segments` / 2
+    steps each (the two arcs turn a full circle between them)."""
+    return band_template((1.0, 0.0), max(segments // 2, 3))
+
+
+def slab_band_template(steps):
+    """A rounded box's edge band: the six corners of its silhouette loop, 2 x `steps`
+    steps each (a corner turns up to half a circle; a rounded edge of the box's template,
+    a quarter in `steps`)."""
+    return band_template(tuple(float(corner) for corner in range(6)), 2 * steps)
 
 
 def slab_template(steps):
@@ -358,7 +370,7 @@ class GLRenderer:
                         fragment_shader=load_shader(settings.capsule_fragment))
             for settings in self._passes_settings]
         self.slab_programs = [
-            ctx.program(vertex_shader=load_shader("slab.vert"),
+            ctx.program(vertex_shader=load_shader(settings.slab_vertex),
                         fragment_shader=load_shader(settings.slab_fragment))
             for settings in self._passes_settings]
         self.resolve_program = None if self.in_place else ctx.program(
@@ -377,12 +389,18 @@ class GLRenderer:
                                   "4f 4f 3f/i", ("start_radius", "end_radius", "colour"),
                                   11, self.MAX_CAPSULES)
                 for n in CAPSULE_SEGMENTS})
-        self.slab_meshes = [{
-            n: _InstancedMesh(ctx, [program], slab_template(n), "3f 3f",
-                              ("template_normal", "template_sign"), "3f 3f 3f 3f 3f 1f 3f/i",
-                              ("centre", "axis0", "axis1", "axis2", "half_extent",
-                               "corner_radius", "colour"), 19, self.MAX_SLABS)
-            for n in SLAB_STEPS} for program in self.slab_programs]
+        slab_templates = {"slab.vert": (slab_template, "3f 3f",
+                                        ("template_normal", "template_sign")),
+                          "slab_band.vert": (slab_band_template, "4f", ("template_band",))}
+        self.slab_meshes = []
+        for settings, program in zip(self._passes_settings, self.slab_programs):
+            template, template_format, names = slab_templates[settings.slab_vertex]
+            self.slab_meshes.append({
+                n: _InstancedMesh(ctx, [program], template(n), template_format, names,
+                                  "3f 3f 3f 3f 3f 1f 3f/i",
+                                  ("centre", "axis0", "axis1", "axis2", "half_extent",
+                                   "corner_radius", "colour"), 19, self.MAX_SLABS)
+                for n in SLAB_STEPS})
         self._box_targets = []  # per view: (framebuffer, colour texture, depth)
         self._uniforms_held = {}  # per program: the uniform values last written
         self._uniform_key = None  # what the programs' shared uniforms were last set from
@@ -491,9 +509,12 @@ class GLRenderer:
                 "camera_up": tuple(camera_view[0:3, 1]),
                 "band_inner_px": BAND_INNER_PX, "band_outer_px": BAND_OUTER_PX,
             }
+            inverse = np.linalg.inv(view_projection).astype("f4").tobytes()
             for programs in (self.capsule_programs, self.slab_programs):
                 for program, settings in zip(programs, self._passes_settings):
                     program["view_projection"].write(matrix)
+                    if "inverse_view_projection" in self._uniform_names_of(program):
+                        program["inverse_view_projection"].write(inverse)
                     values["dilation_px"] = settings.dilation_px
                     values["depth_push_px"] = settings.depth_push_px
                     self._write_changed(program, values)
@@ -503,12 +524,16 @@ class GLRenderer:
             for program in programs:
                 self._write_changed(program, origin)
 
-    def _write_changed(self, program, values):
-        """Write those of `values` that the program has and holds another value for."""
-        held = self._uniforms_held.setdefault(program.glo, {})
+    def _uniform_names_of(self, program):
         names = self._uniform_names.get(program.glo)
         if names is None:
             names = self._uniform_names[program.glo] = set(program)
+        return names
+
+    def _write_changed(self, program, values):
+        """Write those of `values` that the program has and holds another value for."""
+        held = self._uniforms_held.setdefault(program.glo, {})
+        names = self._uniform_names_of(program)
         for name, value in values.items():
             if held.get(name) != value and name in names:
                 program[name].value = held[name] = value
@@ -527,8 +552,6 @@ class GLRenderer:
         self.ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
                                moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
         self.ctx.fbo.depth_mask = False
-        # its triangles lie up to DILATION_PX beside the opaque pass's: where a surface is
-        # seen at a slant its depth there moves by that many pixels' worth of slope
         self.ctx.polygon_offset = (EDGE_SLOPE_OFFSET, 0.0)
         yield 1
         self.ctx.polygon_offset = (0.0, 0.0)

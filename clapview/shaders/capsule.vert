@@ -4,9 +4,9 @@
 // spread up to the seam where the hull leaves one sphere for the other, so the surface is
 // exact: no stretched hemispheres, and the tangent cone between them comes out on its own.
 //
-// For analytic edge coverage the hull is pushed out by `dilation_px` pixels (in, where
-// negative; never past the axis), keeping the exact hull's depth, and the two ends are
-// handed on projected to pixels (x, y, radius) for the coverage shader.
+// For analytic coverage's opaque pass the hull is pulled in by `-dilation_px` pixels (never
+// past the axis), keeping the exact hull's depth, and the two ends are handed on projected
+// to pixels (x, y, radius) for its shader; its edges are drawn by capsule_band.vert.
 
 #include "grown_surface.glsl"
 

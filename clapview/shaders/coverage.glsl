@@ -2,10 +2,10 @@
 //
 // A primitive is drawn in two passes. The first draws its surface shrunk by half a pixel,
 // opaque and depth-tested, so it writes only pixels the primitive covers fully. The second
-// draws it grown (gl.py's DILATION_PX), or for a capsule only a band around its outline
-// on screen (capsule_band.vert), through this code: each fragment knows how far its
-// pixel's centre lies inside the primitive's outline on screen, in pixels (negative
-// outside), so what share of the pixel the primitive covers, and blends that share over
+// draws a band around its outline on screen (capsule_band.vert, slab_band.vert) through
+// this code: each fragment knows how far its pixel's centre lies inside the primitive's
+// outline on screen, in pixels (negative outside), so what share of the pixel the
+// primitive covers, and blends that share over
 // whatever the first pass left behind it. Four MSAA samples give five levels of coverage;
 // this gives the exact share.
 

@@ -1,6 +1,7 @@
-// What capsule.vert and slab.vert share for analytic coverage: a surface point pushed out
-// (or in) along its normal by `dilation_px` pixels, keeping the exact surface's depth, the
-// normal the exact surface has where it lands, and projection to pixels.
+// What the vertex shaders share: projection to pixels, and for analytic coverage's opaque
+// pass (capsule.vert, slab.vert) a surface point pulled in along its normal by
+// `-dilation_px` pixels, keeping the exact surface's depth, and the normal the exact surface
+// has where it lands.
 
 uniform mat4 view_projection;
 uniform vec2 viewport_size;    // the viewport's size in pixels
