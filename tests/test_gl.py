@@ -531,3 +531,28 @@ def test_a_rounded_boxs_edge_band_gives_every_edge_pixel_its_share(gl_context, c
     square on; closed at its middle where the box is thin)."""
     lone = replace(lone_primitive_scene(slabs=[SLAB_CASES[case]]), light=FLAT)
     assert_every_edge_pixel_gets_its_share(gl_context, lone, lone.slab_colours[0])
+
+
+def test_a_prepared_frame_draws_what_render_would_and_only_for_its_own_scenes(gl_context):
+    """The player prepares the next frame's draw (GLRenderer.prepare) while the frame
+    before it waits for its refresh; render() takes the plan only for the very Scenes
+    it was made for, at the frame size it was made at."""
+    size = (320, 256)
+    first, later = figure_scenes(times=(0.1, 0.6))
+    renderer = gl.GLRenderer(gl_context, size)
+    plain = renderer.render([first]) and renderer.read_rgb().copy()
+    plan = renderer.prepare([first])
+    assert plan.holds([first], size) and not plan.holds([later], size)
+    assert not plan.holds([first], (640, 512)) and not plan.holds([first] * 4, size)
+    renderer.render([first], plan)
+    assert np.array_equal(renderer.read_rgb(), plain)
+    renderer.render([later])
+    expected_later = renderer.read_rgb().copy()
+    assert not np.array_equal(expected_later, plain)
+    renderer.render([later], plan)  # a plan for other Scenes is not drawn
+    assert np.array_equal(renderer.read_rgb(), expected_later)
+    quad = gl.GLRenderer(gl_context, (480, 270), antialias="msaa")  # its figure boxes too
+    quad.render([first, later, first, later])
+    expected_quad = quad.read_rgb().copy()
+    quad.render([first, later, first, later], quad.prepare([first, later, first, later]))
+    assert np.array_equal(quad.read_rgb(), expected_quad)

@@ -182,11 +182,9 @@ def test_interval_summary():
     assert (mean, sd, largest) == pytest.approx((15.0, 5.0, 20.0))
 
 
-def test_a_self_paced_frame_is_drawn_before_the_wait_not_inside_the_swap():
-    """llvmpipe rasterizes when flushed: the frame must be finished before waiting for its
-    refresh, so that only the presentation is left for the swap."""
-    from clapview.apps.player import flip_on_grid
-
+def recording_self_paced_flips():
+    """(calls, clock, Recorder, pacer): a self-paced Pacer on a fake clock, and a window
+    and context (Recorder) whose finishes, waits and swaps are listed in `calls`."""
     calls = []
     clock = FakeClock(tick=1e-4)  # the spin after the sleep reads the clock forward
 
@@ -200,6 +198,15 @@ def test_a_self_paced_frame_is_drawn_before_the_wait_not_inside_the_swap():
     pacer = pacing.Pacer(IFI, clock, lambda s: (calls.append("wait"), clock.sleep(s)),
                          self_paced=True)
     pacer.start(clock.now)
+    return calls, clock, Recorder, pacer
+
+
+def test_a_self_paced_frame_is_drawn_before_the_wait_not_inside_the_swap():
+    """llvmpipe rasterizes when flushed: the frame must be finished before waiting for its
+    refresh, so that only the presentation is left for the swap."""
+    from clapview.apps.player import flip_on_grid
+
+    calls, clock, Recorder, pacer = recording_self_paced_flips()
     flip_on_grid(Recorder(), Recorder(), pacer, pacer.next_refresh())  # stamps real time
     assert calls == ["finish", "wait", "swap", "finish"]
     calls.clear()
@@ -266,3 +273,46 @@ def test_scenes_ahead_stagger_the_views_of_a_frame():
         refills.append(sum(v.calls for v in views) - before)
     assert refills[0] == 4  # the first frame computes every view's block
     assert max(refills[1:]) <= 2  # after it, never all four on one frame
+
+
+def test_the_next_frame_is_prepared_only_while_there_is_time_before_the_swap():
+    from clapview.apps.player import flip_on_grid
+
+    calls, clock, Recorder, pacer = recording_self_paced_flips()
+    flip_on_grid(Recorder(), Recorder(), pacer, pacer.next_refresh(),
+                 meanwhile=lambda: calls.append("prepare"))
+    assert calls == ["finish", "prepare", "wait", "swap", "finish"]
+    calls.clear()
+    refresh = pacer.next_refresh()
+    clock.now = pacer.origin + refresh * IFI - pacing.PREPARE_AHEAD_S / 2  # drawn late
+    flip_on_grid(Recorder(), Recorder(), pacer, refresh,
+                 meanwhile=lambda: calls.append("prepare"))
+    assert "prepare" not in calls
+
+
+def test_a_prepared_frame_is_drawn_only_if_the_next_frame_is_the_same():
+    from clapview.apps.player import FramesAhead
+
+    class Renderer:
+        def __init__(self):
+            self.drawn = []
+
+        def prepare(self, scenes):
+            return ("plan", tuple(map(id, scenes)))
+
+        def render(self, scenes, plan=None):
+            holds = plan is not None and plan[1] == tuple(map(id, scenes))
+            self.drawn.append(("prepared" if holds else "afresh", plan is not None))
+
+    renderer, clock = Renderer(), pacing.StimulusClock(IFI)
+    frames, ii, iv = FramesAhead(renderer), CountingView("ii"), CountingView("iv")
+    frames.render([ii], clock, 1)
+    frames.prepare([ii], clock, 2)
+    frames.render([ii], clock, 2)  # the frame prepared
+    frames.prepare([ii], clock, 3)
+    frames.render([iv], clock, 3)  # a key switched the condition meanwhile
+    frames.prepare([ii], clock, 4)
+    frames.render([ii], clock, 5)  # the frame of refresh 4 was late: 5 is drawn
+    frames.render([ii], clock, 6)  # nothing prepared
+    assert renderer.drawn == [("afresh", False), ("prepared", True), ("afresh", True),
+                              ("afresh", True), ("afresh", False)]

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from clapview import stimuli
 from clapview.apps import pacing
-from clapview.apps.player import (FrameLog, ScenesAhead, fit_to_window, flip_on_grid,
+from clapview.apps.player import (FrameLog, FramesAhead, fit_to_window, flip_on_grid,
                                   measure_refresh)
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
@@ -396,7 +396,7 @@ class _Session:
         clock.restart(1)
         end = None if duration_s is None else round(duration_s / ifi)
         frames, missed, flips = 0, 0, []
-        ahead = ScenesAhead()
+        frames_ahead = FramesAhead(self.renderer)
         while True:
             self.closed()
             refresh = pacer.next_refresh()
@@ -405,14 +405,15 @@ class _Session:
             started = time.perf_counter()
             fit_to_window(self.window, self.ctx, self.renderer)
             stimulus_time = clock.time_at(refresh)
-            self.renderer.render([ahead.scene(view, clock, refresh, place)
-                                  for place, view in enumerate(views)])
+            frames_ahead.render(views, clock, refresh)
             if draw_gui:
                 done = self.ui.frame(draw_gui)
             else:
                 self.window.glfw.poll_events()
                 done = False
-            flip, shown, lost, drawn = flip_on_grid(self.window, self.ctx, pacer, refresh)
+            flip, shown, lost, drawn = flip_on_grid(
+                self.window, self.ctx, pacer, refresh,
+                meanwhile=lambda: frames_ahead.prepare(views, clock, refresh + 1))
             if log:
                 log.frame(frames, shown, f"{flip - pacer.origin:.6f}", *label, lost,
                           f"{stimulus_time:.6f}", 0, "vsync" if self.check.vsync else "self",

@@ -17,6 +17,9 @@ NO_VSYNC_FRACTION = 0.5  # swaps returning this much faster than a refresh: no v
 RATE_TOLERANCE = 0.01  # the measured refresh must be within 1% of the requested one
 UNSTABLE_SD_FRACTION = 0.05  # an interval SD above 5% of the IFI is an unstable refresh
 SPIN_MARGIN_S = 0.002  # self-pacing sleeps until this close to the flip, then spins
+# a frame drawn this long or more before its swap is due prepares the next one meanwhile
+# (a 2x2 frame's preparation takes 1-1.5 ms on the 2-core machine)
+PREPARE_AHEAD_S = 0.004
 
 
 @dataclass(frozen=True)
@@ -103,13 +106,18 @@ class Pacer:
         elapsed = self.clock() - self.origin
         return max(self.last_refresh + 1, math.floor(elapsed / self.ifi_s) + 1)
 
+    def time_left(self, refresh):
+        """Seconds from now until the swap for this refresh is due (`lead_s` before its
+        time on the grid; with vsync the grid's estimate of its vertical blank)."""
+        return self.origin + refresh * self.ifi_s - self.lead_s - self.clock()
+
     def wait_for(self, refresh):
         """Self-pacing: return when it is time to swap for this refresh: `lead_s` before
         its time on the grid (sleep, then spin)."""
-        due = self.origin + refresh * self.ifi_s - self.lead_s
-        remaining = due - self.clock() - SPIN_MARGIN_S
+        remaining = self.time_left(refresh) - SPIN_MARGIN_S
         if remaining > 0:
             self.sleep(remaining)
+        due = self.origin + refresh * self.ifi_s - self.lead_s
         while self.clock() < due:
             pass
 

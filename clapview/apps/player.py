@@ -130,6 +130,31 @@ class ScenesAhead:
         return block[time_s]
 
 
+class FramesAhead:
+    """The Scenes of the views ahead (ScenesAhead), and the next frame's draw prepared
+    while the frame before it waits for its refresh (GLRenderer.prepare): its numpy work,
+    about 1.4 ms of a 2x2 frame here, then no longer delays the frame. A prepared frame
+    is drawn only if the next frame turns out the same (same Scenes, same frame size):
+    a key, a late frame or a resize in between make it compute afresh."""
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+        self.ahead = ScenesAhead()
+        self.plan = None
+
+    def scenes(self, views, clock, refresh):
+        return [self.ahead.scene(view, clock, refresh, place)
+                for place, view in enumerate(views)]
+
+    def render(self, views, clock, refresh):
+        """Draw the frame of `refresh` (with the plan prepared for it, if it holds)."""
+        self.renderer.render(self.scenes(views, clock, refresh), self.plan)
+        self.plan = None
+
+    def prepare(self, views, clock, refresh):
+        self.plan = self.renderer.prepare(self.scenes(views, clock, refresh))
+
+
 class FrameLog:
     """The per-frame CSV (SPEC section 11) and, beside it, the key events on the same clock.
 
@@ -258,15 +283,18 @@ def fit_to_window(window, ctx, renderer):
         renderer.resize(window.framebuffer_size, ctx.screen)
 
 
-def flip_on_grid(window, ctx, pacer, refresh):
+def flip_on_grid(window, ctx, pacer, refresh, meanwhile=None):
     """Show the frame just drawn at `refresh`: finish drawing it (the moment is returned),
-    wait for its refresh when self-paced, swap, finish, then stamp the flip on the
-    monotonic clock. Returns (flip time, refresh, missed, time the drawing was done).
+    run `meanwhile` if the swap is at least PREPARE_AHEAD_S away (the next frame's
+    preparation), wait for its refresh when self-paced, swap, finish, then stamp the flip
+    on the monotonic clock. Returns (flip time, refresh, missed, time the drawing was done).
 
     llvmpipe rasterizes only when flushed: without the first finish the whole frame would
     be drawn inside the swap, after the wait, and every flip would be late by that long."""
     ctx.finish()
     drawn = time.perf_counter()
+    if meanwhile is not None and pacer.time_left(refresh) >= pacing.PREPARE_AHEAD_S:
+        meanwhile()
     if pacer.self_paced:
         pacer.wait_for(refresh)
     window.swap()
@@ -291,7 +319,7 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
     pacing_name = "vsync" if check.vsync else "self"
     end_refresh = None if options.duration_s is None else round(options.duration_s / check.ifi_s)
     flips, missed_total, frame, hud_text = [], 0, 0, None
-    ahead = ScenesAhead()
+    frames = FramesAhead(renderer)
     first_stimulus = None
     while not window.should_close:
         refresh = pacer.next_refresh()
@@ -299,17 +327,17 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
             break
         started = time.perf_counter()
         stimulus_time = clock.time_at(refresh)
-        scenes = [ahead.scene(view, clock, refresh, place)
-                  for place, view in enumerate(state.views())]
         fit_to_window(window, ctx, renderer)
-        renderer.render(scenes)
+        frames.render(state.views(), clock, refresh)
         if state.hud and not state.blind:
             text = _hud_lines(state, stimulus_time, missed_total, pacing_name)
             if text != hud_text:
                 overlay.set_image(hud_image(text))
                 hud_text = text
             overlay.draw(renderer.frame, renderer.size, 12, 12)
-        flip, refresh, missed, drawn = flip_on_grid(window, ctx, pacer, refresh)
+        flip, refresh, missed, drawn = flip_on_grid(
+            window, ctx, pacer, refresh,
+            meanwhile=lambda: frames.prepare(state.views(), clock, refresh + 1))
         first_stimulus = first_stimulus or flip
         flips.append(flip)
         missed_total += missed

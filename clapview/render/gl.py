@@ -268,8 +268,12 @@ class _InstancedMesh:
                      for program in programs]
 
     def draw(self, rows, program=0):
-        self.instances.write(np.ascontiguousarray(rows, dtype="f4").tobytes())
-        self.vaos[program].render(moderngl.TRIANGLES, instances=len(rows))
+        self.draw_data(np.ascontiguousarray(rows, dtype="f4").tobytes(), len(rows), program)
+
+    def draw_data(self, data, count, program=0):
+        """Draw `count` instances whose rows are `data` (float32 bytes)."""
+        self.instances.write(data)
+        self.vaos[program].render(moderngl.TRIANGLES, instances=count)
 
 
 def _view_depths(scene):
@@ -330,6 +334,21 @@ def covered_tiles(pieces, view_rect, box):
     right = np.minimum(left + RESOLVE_TILE, x1)
     lower = np.minimum(upper + RESOLVE_TILE, bottom)
     return np.stack([x + left, y + h - lower, x + right, y + h - upper], axis=1)
+
+
+class FramePlan(NamedTuple):
+    """What GLRenderer.render() draws for some Scenes at a frame size, computed without
+    GL by GLRenderer.prepare(): each view's place and its draws."""
+
+    size: tuple
+    scenes: tuple
+    rects: tuple  # each Scene's view in the frame (GL's lower-left origin)
+    views: tuple  # (_View, its draws per pass) for each view with something to draw
+
+    def holds(self, scenes, size):
+        """Whether this plan was made for these very Scenes at this frame size."""
+        return (self.size == tuple(size) and len(self.scenes) == len(scenes)
+                and all(mine is theirs for mine, theirs in zip(self.scenes, scenes)))
 
 
 class GLRenderer:
@@ -557,10 +576,9 @@ class GLRenderer:
         self.ctx.polygon_offset = (0.0, 0.0)
         self.ctx.fbo.depth_mask = True
 
-    def _draw_figure(self, view, box_in_target):
-        """Draw a view's primitives into the current target's viewport, each with the
-        template its size on screen needs. `box_in_target`: the box's lower-left pixel
-        in the target.
+    def _figure_draws(self, view):
+        """A view's draws, per pass: (mesh, instance rows as float32 bytes, count), each
+        primitive with the template its size on screen needs. No GL: FramePlan.
 
         Primitives go farthest first (within each template's draw): where two outlines
         cross, the nearer edge blends over the farther one's, as it lies."""
@@ -570,27 +588,59 @@ class GLRenderer:
         slab_order = order[order >= len(scene.capsules)] - len(scene.capsules)
         capsules, slabs = self._instance_rows(scene)
         capsules, slabs = capsules[capsule_order], slabs[slab_order]
-        view_size = view.view_size
-        self._set_uniforms(scene, view.view_projection, view.box_size, view_size,
-                           box_in_target)
         count = len(scene.capsules)
         points = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7],
                                  scene.slab_centres])
-        scale = pixels_per_unit(scene.camera, points, *view_size)
+        scale = pixels_per_unit(scene.camera, points, *view.view_size)
         capsule_px = (np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
                       * np.maximum(scale[:count], scale[count:2 * count]))
         slab_px = scene.slab_corner_radii * scale[2 * count:]
         # each pass's template per primitive (a row a pass), in drawing order
         capsule_lods = capsule_segments(capsule_px, self._capsule_tolerances)[:, capsule_order]
         slab_lods = slab_steps(slab_px, self._slab_tolerances)[:, slab_order]
-        for program in self._passes():
+        draws = []
+        for program in range(len(self._passes_settings)):
+            draws.append([])
             for meshes, lods, rows in ((self.capsule_meshes, capsule_lods[program], capsules),
                                        (self.slab_meshes, slab_lods[program], slabs)):
                 for lod in sorted(set(lods.tolist())):
-                    meshes[program][lod].draw(rows[lods == lod])
+                    chosen = rows[lods == lod]
+                    draws[-1].append((meshes[program][lod], chosen.tobytes(), len(chosen)))
+        return draws
 
-    def render(self, scenes):
+    def _draw_figure(self, view, box_in_target, draws):
+        """Draw a view's primitives (its `draws`) into the current target's viewport.
+        `box_in_target`: the box's lower-left pixel in the target."""
+        self._set_uniforms(view.scene, view.view_projection, view.box_size, view.view_size,
+                           box_in_target)
+        for program in self._passes():
+            for mesh, data, count in draws[program]:
+                mesh.draw_data(data, count)
+
+    def prepare(self, scenes):
+        """All render() computes for these Scenes before it draws (no GL), as a FramePlan:
+        the player prepares the next frame while it waits for the refresh."""
+        rects = self.view_rects(len(scenes))
+        views = []
+        for scene, (x, y, w, h) in zip(scenes, rects):
+            if self.in_place:  # drawn over the whole view: only the figure's pixels cost anything
+                view = _View(scene, (x, y, w, h), (0, 0), (w, h),
+                             scene.camera.view_projection(w / h), None, None)
+            else:
+                pieces = piece_boxes(scene, w, h)
+                box = enclosing_box(pieces, w, h)
+                if box is None:
+                    continue
+                x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
+                view = _View(scene, (x, y, w, h), (x0, h - bottom), (x1 - x0, bottom - top),
+                             scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
+                             pieces, box)
+            views.append((view, self._figure_draws(view)))
+        return FramePlan(self.size, tuple(scenes), tuple(rects), tuple(views))
+
+    def render(self, scenes, plan=None):
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
+        `plan`: what prepare() made of these same Scenes at this size, if at hand.
 
         The single-sample modes draw each view straight into the frame (only the figure's
         own pixels cost anything there). Coverage is computed from the pixel's place in
@@ -603,46 +653,36 @@ class GLRenderer:
         to the box (pixels keep their place on the view's grid), resolved into the frame
         by a shader; FXAA likewise into a single-sample one.
         """
-        rects = self.view_rects(len(scenes))
+        if plan is None or not plan.holds(scenes, self.size):
+            plan = self.prepare(scenes)
         self.ctx.enable_only(moderngl.NOTHING)
         self.frame.use()
         self.frame.scissor = None
         self.frame.viewport = (0, 0, *self.size)
         self.frame.clear(*scenes[0].background, 1.0, depth=1.0)  # one full clear: fast path
-        views = []
         # One flush for the frame: llvmpipe then clears each tile as it draws it. (Flushing
         # view by view, or after one or two views, let it rasterize while Python prepared
         # the rest; measured, each extra flush cost more than that overlap bought:
         # BENCHMARKS.md.)
-        for scene, (x, y, w, h) in zip(scenes, rects):
+        for scene, rect in zip(scenes, plan.rects):
             if scene.background != scenes[0].background:
-                self.frame.clear(*scene.background, 1.0, depth=1.0, viewport=(x, y, w, h))
-            if self.in_place:  # drawn over the whole view: only the figure's pixels cost anything
-                view = _View(scene, (x, y, w, h), (0, 0), (w, h),
-                             scene.camera.view_projection(w / h), None, None)
+                self.frame.clear(*scene.background, 1.0, depth=1.0, viewport=rect)
+        if self.in_place:
+            for view, draws in plan.views:
                 self.frame.viewport = view.rect
-                self._draw_figure(view, view.origin)
-                continue
-            pieces = piece_boxes(scene, w, h)
-            box = enclosing_box(pieces, w, h)
-            if box is not None:
-                x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
-                views.append(_View(scene, (x, y, w, h), (x0, h - bottom),
-                                   (x1 - x0, bottom - top),
-                                   scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
-                                   pieces, box))
-        if not self.in_place:
+                self._draw_figure(view, view.origin, draws)
+        else:
             colours = []
-            for index, view in enumerate(views):
+            for index, (view, draws) in enumerate(plan.views):
                 target, colour = self._box_target(index, view.box_size)
                 target.use()
                 target.scissor = None
                 target.clear(*view.scene.background, 1.0, depth=1.0)  # whole target: fast path
                 target.viewport = (0, 0, *view.box_size)
-                self._draw_figure(view, (0, 0))
+                self._draw_figure(view, (0, 0), draws)
                 colours.append(colour)
-            if views:
-                self._resolve(views, colours)
+            if plan.views:
+                self._resolve([view for view, _ in plan.views], colours)
         self.frame.viewport = (0, 0, *self.size)
         return self.frame
 
