@@ -9,6 +9,7 @@
 // to pixels (x, y, radius) for its shader; its edges are drawn by capsule_band.vert.
 
 #include "grown_surface.glsl"
+#include "capsule_taper.glsl"
 
 in vec2 template_uv;      // x: fraction around the axis, y: fraction of the cap's latitudes
 in float template_cap;    // 0: the start sphere, 1: the end sphere
@@ -22,6 +23,8 @@ flat out vec3 v_colour;  // one colour a primitive: not interpolated
 out vec3 v_position;       // the vertex's point, right-handed frame
 flat out vec3 v_start_px;  // x, y, radius, in pixels from the viewport's corner
 flat out vec3 v_end_px;
+flat out vec4 v_taper;    // capsule_taper of the two
+flat out float v_reach;
 
 const float PI = 3.14159265358979;
 
@@ -54,5 +57,6 @@ void main() {
     v_position = position + n * offset;
     v_start_px = to_pixels(a, start_radius.w);
     v_end_px = to_pixels(b, end_radius.w);
+    capsule_taper(v_start_px, v_end_px, v_taper, v_reach);
     gl_Position = grown_clip(position, clip, n, offset);
 }

@@ -11,6 +11,7 @@
 // `depth_push_px` pixels' worth farther from the eye, as the surface pass's edges did.
 
 #include "grown_surface.glsl"
+#include "capsule_taper.glsl"
 
 in vec4 template_band;  // x: 0 the start disc's arc, 1 the end disc's; y: the fraction along
                         // it; z: 0 the inner side, 1 the outer; w: the arc's steps
@@ -27,6 +28,8 @@ flat out vec3 v_colour;
 out vec3 v_position;       // the capsule's surface point here, right-handed frame
 flat out vec3 v_start_px;  // x, y, radius, in pixels from the viewport's corner
 flat out vec3 v_end_px;
+flat out vec4 v_taper;    // capsule_taper of the two
+flat out float v_reach;
 
 const float PI = 3.14159265358979;
 
@@ -70,6 +73,7 @@ void main() {
     v_position = surface;
     v_start_px = a;
     v_end_px = b;
+    capsule_taper(a, b, v_taper, v_reach);
     gl_Position = vec4((pixel / viewport_size * 2.0 - 1.0) * clip.w,
                        pushed.z / pushed.w * clip.w, clip.w);
 }

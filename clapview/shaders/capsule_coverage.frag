@@ -6,8 +6,10 @@
 
 flat in vec3 v_start_px;
 flat in vec3 v_end_px;
+flat in vec4 v_taper;
+flat in float v_reach;
 
 void main() {
-    Outline outline = capsule_outline(pixel_in_viewport(), v_start_px, v_end_px);
+    Outline outline = tapered_outline(pixel_in_viewport(), v_start_px, v_end_px, v_taper, v_reach);
     shade(-outline.distance, outline_normal(outline, -outline.distance));
 }

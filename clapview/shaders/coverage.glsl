@@ -17,11 +17,12 @@ uniform vec3 camera_right;     // the directions of the screen's x and y there
 uniform vec3 camera_up;
 uniform vec2 viewport_origin;  // the viewport's lower-left pixel in the target
 
-in vec3 v_normal;
 flat in vec3 v_colour;
-in vec3 v_position;            // the fragment's point on the (grown) surface
+in vec3 v_position;            // the fragment's point: on the surface, or on its view ray
 
 out vec4 f_colour;
+
+#include "capsule_taper.glsl"
 
 const float DEEP_INSIDE_PX = 1e4;  // coverage 1
 
@@ -43,39 +44,40 @@ struct Outline {
 };
 
 // The outline of a tapered capsule: two discs, each (x, y, radius), and the band between
-// their outer tangents.
-Outline capsule_outline(vec2 p, vec3 a, vec3 b) {
-    vec2 axis = b.xy - a.xy;
-    float h = length(axis);
-    float dr = a.z - b.z;
-    if (h <= abs(dr)) {  // one disc holds the other
-        vec3 big = dr >= 0.0 ? a : b;
+// their outer tangents, with what depends on the discs alone (capsule_taper) computed
+// once.
+Outline tapered_outline(vec2 p, vec3 a, vec3 b, vec4 frame, float reach) {
+    if (reach < 0.0) {  // one disc holds the other
+        vec3 big = a.z >= b.z ? a : b;
         vec2 from_centre = p - big.xy;
         float r = length(from_centre);
         return Outline(r - big.z, r > 0.0 ? from_centre / r : vec2(1.0, 0.0), big.z);
     }
-    vec2 u = axis / h;
+    vec2 u = frame.xy;
     vec2 side = vec2(-u.y, u.x);
     vec2 rel = p - a.xy;
     float across = dot(rel, side);
     vec2 q = vec2(dot(rel, u), abs(across));  // along, across the axis
-    // The tangent touches disc a at a.z * n and disc b at (h, 0) + b.z * n, with
-    // n = (sin, cos) of the taper angle; beyond either touching point a disc is nearest.
-    float sin_t = dr / h;
-    float cos_t = sqrt(1.0 - sin_t * sin_t);
-    float along = q.x * cos_t - q.y * sin_t;
+    // beyond either touching point of the tangent a disc is nearest
+    float along = q.x * frame.w - q.y * frame.z;
     if (along < 0.0) {
         float r = length(rel);
         return Outline(r - a.z, r > 0.0 ? rel / r : -u, a.z);
     }
-    if (along > h * cos_t) {
+    if (along > reach) {
         vec2 from_b = p - b.xy;
         float r = length(from_b);
         return Outline(r - b.z, r > 0.0 ? from_b / r : u, b.z);
     }
-    vec2 outward = sin_t * u + cos_t * (across < 0.0 ? -side : side);
-    return Outline(q.x * sin_t + q.y * cos_t - a.z, outward,
-                   mix(a.z, b.z, along / (h * cos_t)));
+    vec2 outward = frame.z * u + frame.w * (across < 0.0 ? -side : side);
+    return Outline(q.x * frame.z + q.y * frame.w - a.z, outward, mix(a.z, b.z, along / reach));
+}
+
+Outline capsule_outline(vec2 p, vec3 a, vec3 b) {
+    vec4 frame;
+    float reach;
+    capsule_taper(a, b, frame, reach);
+    return tapered_outline(p, a, b, frame, reach);
 }
 
 // The normal at a pixel this near an outline, taking the surface there for the sphere or
