@@ -4,7 +4,9 @@ Targets: 0 missed refreshes, flip-interval SD under 0.5 ms, resident memory flat
 under 5 MB), and under 1.5 s from the command to the first presented frame.
 Run: python benchmarks/bench_player.py [--seconds 90] [--antialias analytic,none]
 (starts its own Xvfb). First it paces 90 s of frames with nothing drawn: what the host
-alone makes a process miss, the floor under every figure after it.
+alone makes a process miss, the floor under every figure after it. Its first and last
+lines time the same 8 ms of work on every CPU at once (bench_render.host_work_spread):
+how fast the host ran around the presentations, which an idle floor does not show.
 """
 
 import argparse
@@ -17,6 +19,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from bench_render import host_work_spread  # beside this script
 
 from clapview.apps import pacing
 
@@ -110,10 +114,11 @@ def main():
     time.sleep(1.0)
     try:
         with tempfile.TemporaryDirectory() as folder:
-            runs = [lambda: host_floor(args.seconds)] + [
+            runs = [lambda: host_work_spread(300), lambda: host_floor(args.seconds)] + [
                 lambda quad=quad, antialias=antialias: present(
                     f":{number}", args.seconds, quad, antialias, folder)
-                for antialias in args.antialias.split(",") for quad in (False, True)]
+                for antialias in args.antialias.split(",") for quad in (False, True)] + [
+                lambda: host_work_spread(300)]
             for run in runs:
                 print(json.dumps({k: round(v, 3) if isinstance(v, float) else v
                                   for k, v in run().items()}), flush=True)

@@ -413,15 +413,24 @@ def test_an_analytic_edge_over_another_primitive_mixes_only_their_colours(gl_con
         assert against_background.sum() > 40
 
 
-def test_the_command_line_offers_the_renderers_anti_aliasing_modes():
-    """cli and offscreen name the modes without importing GL (start-up time); they must
-    stay the renderer's."""
-    from clapview import cli
-    from clapview.apps import offscreen
+def test_the_command_line_names_the_anti_aliasing_modes_without_importing_gl():
+    """cli and offscreen take the modes from clapview.render.antialiasing, so that the
+    command line starts (and `--help` answers) without loading moderngl and the driver;
+    the renderer takes them from there too."""
+    import subprocess
+    import sys
 
-    assert cli.ANTIALIAS_CHOICES == gl.ANTIALIAS_MODES
-    assert offscreen.DEFAULT_ANTIALIAS == gl.DEFAULT_ANTIALIAS
-    assert cli.build_parser().parse_args(["bench"]).antialias == gl.DEFAULT_ANTIALIAS
+    from clapview import cli
+
+    loaded = subprocess.run(
+        [sys.executable, "-c", "import sys, clapview.cli, clapview.apps.offscreen; "
+         "print(sorted(m for m in ('moderngl', 'clapview.render.gl') if m in sys.modules))"],
+        capture_output=True, text=True, check=True).stdout.strip()
+    assert loaded == "[]"
+    parser = cli.build_parser()
+    assert parser.parse_args(["bench"]).antialias == gl.DEFAULT_ANTIALIAS
+    assert sorted(parser.parse_args(["bench", "--antialias", mode]).antialias
+                  for mode in gl.ANTIALIAS_MODES) == sorted(gl.ANTIALIAS_MODES)
 
 
 LLVMPIPE_THREADS = """
