@@ -253,27 +253,24 @@ def slab_template(steps):
 
 
 class _InstancedMesh:
-    """One template mesh with its own per-instance buffer: a draw of N instances, by any
-    of the programs it was built for (they share the vertex shader's inputs)."""
+    """One template mesh drawn by one program, with its own per-instance buffer."""
 
-    def __init__(self, ctx, programs, template, template_format, template_names,
+    def __init__(self, ctx, program, template, template_format, template_names,
                  instance_format, instance_names, instance_floats, max_instances):
         vertices, indices = template
         self.instances = ctx.buffer(reserve=max_instances * instance_floats * 4, dynamic=True)
-        vertex_buffer, index_buffer = ctx.buffer(vertices), ctx.buffer(indices)
-        self.vaos = [ctx.vertex_array(program,
-                                      [(vertex_buffer, template_format, *template_names),
-                                       (self.instances, instance_format, *instance_names)],
-                                      index_buffer=index_buffer)
-                     for program in programs]
+        self.vao = ctx.vertex_array(program,
+                                    [(ctx.buffer(vertices), template_format, *template_names),
+                                     (self.instances, instance_format, *instance_names)],
+                                    index_buffer=ctx.buffer(indices))
 
-    def draw(self, rows, program=0):
-        self.draw_data(np.ascontiguousarray(rows, dtype="f4").tobytes(), len(rows), program)
+    def draw(self, rows):
+        self.draw_data(np.ascontiguousarray(rows, dtype="f4").tobytes(), len(rows))
 
-    def draw_data(self, data, count, program=0):
+    def draw_data(self, data, count):
         """Draw `count` instances whose rows are `data` (float32 bytes)."""
         self.instances.write(data)
-        self.vaos[program].render(moderngl.TRIANGLES, instances=count)
+        self.vao.render(moderngl.TRIANGLES, instances=count)
 
 
 def _view_depths(scene):
@@ -395,31 +392,30 @@ class GLRenderer:
         self.resolve_program = None if self.in_place else ctx.program(
             vertex_shader=load_shader("resolve.vert"),
             fragment_shader=load_shader(RESOLVE_SHADERS[antialias]))
-        # per pass, per template: a capsule's surface, or its edge band
-        capsule_templates = {"capsule.vert": (capsule_template, "2f 1f",
-                                              ("template_uv", "template_cap")),
-                             "capsule_band.vert": (capsule_band_template, "4f",
-                                                   ("template_band",))}
-        self.capsule_meshes = []
-        for settings, program in zip(self._passes_settings, self.capsule_programs):
-            template, template_format, names = capsule_templates[settings.capsule_vertex]
-            self.capsule_meshes.append({
-                n: _InstancedMesh(ctx, [program], template(n), template_format, names,
-                                  "4f 4f 3f/i", ("start_radius", "end_radius", "colour"),
-                                  11, self.MAX_CAPSULES)
-                for n in CAPSULE_SEGMENTS})
-        slab_templates = {"slab.vert": (slab_template, "3f 3f",
-                                        ("template_normal", "template_sign")),
-                          "slab_band.vert": (slab_band_template, "4f", ("template_band",))}
-        self.slab_meshes = []
-        for settings, program in zip(self._passes_settings, self.slab_programs):
-            template, template_format, names = slab_templates[settings.slab_vertex]
-            self.slab_meshes.append({
-                n: _InstancedMesh(ctx, [program], template(n), template_format, names,
-                                  "3f 3f 3f 3f 3f 1f 3f/i",
-                                  ("centre", "axis0", "axis1", "axis2", "half_extent",
-                                   "corner_radius", "colour"), 19, self.MAX_SLABS)
-                for n in SLAB_STEPS})
+        # per pass, a mesh per template size: a capsule's surface or its edge band, a
+        # rounded box's surface or its band
+        templates = {"capsule.vert": (capsule_template, "2f 1f", ("template_uv", "template_cap")),
+                     "capsule_band.vert": (capsule_band_template, "4f", ("template_band",)),
+                     "slab.vert": (slab_template, "3f 3f", ("template_normal", "template_sign")),
+                     "slab_band.vert": (slab_band_template, "4f", ("template_band",))}
+
+        def meshes(programs, vertex_shaders, sizes, instance_format, instance_names, floats,
+                   most):
+            return [{n: _InstancedMesh(ctx, program, templates[shader][0](n),
+                                       *templates[shader][1:], instance_format,
+                                       instance_names, floats, most)
+                     for n in sizes}
+                    for program, shader in zip(programs, vertex_shaders)]
+
+        self.capsule_meshes = meshes(
+            self.capsule_programs, [s.capsule_vertex for s in self._passes_settings],
+            CAPSULE_SEGMENTS, "4f 4f 3f/i", ("start_radius", "end_radius", "colour"), 11,
+            self.MAX_CAPSULES)
+        self.slab_meshes = meshes(
+            self.slab_programs, [s.slab_vertex for s in self._passes_settings], SLAB_STEPS,
+            "3f 3f 3f 3f 3f 1f 3f/i",
+            ("centre", "axis0", "axis1", "axis2", "half_extent", "corner_radius", "colour"), 19,
+            self.MAX_SLABS)
         self._box_targets = []  # per view: (framebuffer, colour texture, depth)
         self._uniforms_held = {}  # per program: the uniform values last written
         self._uniform_key = None  # what the programs' shared uniforms were last set from
