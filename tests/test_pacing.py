@@ -288,6 +288,13 @@ def test_the_next_frame_is_prepared_only_while_there_is_time_before_the_swap():
     flip_on_grid(Recorder(), Recorder(), pacer, refresh,
                  meanwhile=lambda: calls.append("prepare"))
     assert "prepare" not in calls
+    # with vsync a swap lasts until the vertical blank: its duration is no lead
+    vsync = pacing.Pacer(IFI, clock, clock.sleep, self_paced=False, lead_s=0.9 * IFI)
+    vsync.start(clock.now)
+    calls.clear()
+    flip_on_grid(Recorder(), Recorder(), vsync, vsync.next_refresh(),
+                 meanwhile=lambda: calls.append("prepare"))
+    assert calls == ["finish", "prepare", "swap", "finish"]
 
 
 def test_a_prepared_frame_is_drawn_only_if_the_next_frame_is_the_same():

@@ -107,9 +107,11 @@ class Pacer:
         return max(self.last_refresh + 1, math.floor(elapsed / self.ifi_s) + 1)
 
     def time_left(self, refresh):
-        """Seconds from now until the swap for this refresh is due (`lead_s` before its
-        time on the grid; with vsync the grid's estimate of its vertical blank)."""
-        return self.origin + refresh * self.ifi_s - self.lead_s - self.clock()
+        """Seconds from now until the swap for this refresh is due: self-paced, `lead_s`
+        before its time on the grid; with vsync, its time on the grid (flips land there:
+        the swap waits for the vertical blank, so its own duration tells nothing)."""
+        lead = self.lead_s if self.self_paced else 0.0
+        return self.origin + refresh * self.ifi_s - lead - self.clock()
 
     def wait_for(self, refresh):
         """Self-pacing: return when it is time to swap for this refresh: `lead_s` before
