@@ -37,8 +37,6 @@ flat out mat3 v_axes;
 flat out vec3 v_core;         // the core box's half extents
 flat out vec3 v_loop_px[6];   // the silhouette loop counter-clockwise: x, y, corner radius
 
-const float PI = 3.14159265358979;
-
 // The silhouette loop's corners as signs along the box's axes, from where the eye lies
 // against the core box's face planes (+1 or -1 beyond a face, 0 between the two).
 vec3 loop_corner(int slot, vec3 towards) {
@@ -52,9 +50,9 @@ vec3 loop_corner(int slot, vec3 towards) {
         flip = ivec3(f & 1, (f >> 1) & 1, (f >> 2) & 1);
     } else {
         // one axis (turned == 2) or two (turned < 2) have the eye between their faces;
-        // `a` is a turned face's axis, k the next axis round, then the third
+        // `a` is the axis of a face turned to the eye
         int a = towards.x != 0.0 ? 0 : (towards.y != 0.0 ? 1 : 2);
-        if (turned == 2) {  // two faces turned: the six corners of the two
+        if (turned == 2) {  // two faces turned, along a and b (k between): their six corners
             int k = towards.x == 0.0 ? 0 : (towards.y == 0.0 ? 1 : 2);
             int b = 3 - a - k;
             const int use_b[6] = int[6](0, 1, 1, 0, 0, 0);
