@@ -66,8 +66,6 @@ void main() {
     float across = clamp(reach / max(disc.z, 1e-3), 0.0, 1.0);
     vec3 surface = centre + radius * (across * lateral + sqrt(1.0 - across * across) * toward_eye);
     vec4 clip = view_projection * vec4(surface, 1.0);
-    vec3 away = normalize(surface - eye) * (depth_push_px * clip.w / focal_px);
-    vec4 pushed = view_projection * vec4(surface + away, 1.0);
 
     v_colour = colour;
     v_position = surface;
@@ -75,5 +73,5 @@ void main() {
     v_end_px = b;
     capsule_taper(a, b, v_taper, v_reach);
     gl_Position = vec4((pixel / viewport_size * 2.0 - 1.0) * clip.w,
-                       pushed.z / pushed.w * clip.w, clip.w);
+                       pushed_depth(surface, clip) * clip.w, clip.w);
 }

@@ -1,7 +1,7 @@
-// What the vertex shaders share: projection to pixels, and for analytic coverage's opaque
-// pass (capsule.vert, slab.vert) a surface point pulled in along its normal by
-// `-dilation_px` pixels, keeping the exact surface's depth, and the normal the exact surface
-// has where it lands.
+// What the vertex shaders share: projection to pixels; for analytic coverage's opaque pass
+// (capsule.vert, slab.vert) a surface point pulled in along its normal by `-dilation_px`
+// pixels, keeping the exact surface's depth, and the normal the exact surface has where it
+// lands; for its edge bands, depth pushed back.
 
 uniform mat4 view_projection;
 uniform vec2 viewport_size;    // the viewport's size in pixels
@@ -20,17 +20,24 @@ float dilation_offset(vec4 clip, float radius) {
     return max(dilation_px * clip.w / focal_px, -radius);
 }
 
-// The clip position of the exact surface point `exact` (at `clip`) pushed `offset` along
-// its normal n, at the exact surface's depth (pushed back where asked), so that occlusion
-// (a joint, a piece through another) is decided where the exact surfaces decide it.
+// The clip position of the exact surface point `exact` (at `clip`) moved `offset` along
+// its normal n, at the exact surface's depth, so that occlusion (a joint, a piece through
+// another) is decided where the exact surfaces decide it.
 vec4 grown_clip(vec3 exact, vec4 clip, vec3 n, float offset) {
     if (dilation_px == 0.0) {
         return clip;
     }
     vec4 dilated = view_projection * vec4(exact + n * offset, 1.0);
-    vec3 away = normalize(exact - eye) * (depth_push_px * clip.w / focal_px);
-    vec4 pushed = view_projection * vec4(exact + away, 1.0);
-    return vec4(dilated.xy, pushed.z / pushed.w * dilated.w, dilated.w);
+    return vec4(dilated.xy, clip.z / clip.w * dilated.w, dilated.w);
+}
+
+// The depth (NDC z) of `point` (at `clip`) taken `depth_push_px` pixels' worth farther
+// from the eye: the edge bands' (capsule_band.vert, slab_band.vert), so that a surface's
+// own inside, drawn by the opaque pass, rejects its band there.
+float pushed_depth(vec3 point, vec4 clip) {
+    vec3 away = normalize(point - eye) * (depth_push_px * clip.w / focal_px);
+    vec4 pushed = view_projection * vec4(point + away, 1.0);
+    return pushed.z / pushed.w;
 }
 
 // The normal the exact surface has at the pixel where a vertex pushed `offset` along its

@@ -147,8 +147,6 @@ void main() {
         ? corners[slot] + corner_radius * (across * lateral + sqrt(1.0 - across * across) * toward_eye)
         : centre;
     vec4 clip = view_projection * vec4(surface, 1.0);
-    vec3 away = normalize(surface - eye) * (depth_push_px * clip.w / focal_px);
-    vec4 pushed = view_projection * vec4(surface + away, 1.0);
     vec2 ndc = pixel / viewport_size * 2.0 - 1.0;
     vec4 on_ray = inverse_view_projection * vec4(ndc * clip.w, clip.z, clip.w);
 
@@ -158,5 +156,5 @@ void main() {
     v_axes = axes;
     v_core = core;
     v_loop_px = loop_px;
-    gl_Position = vec4(ndc * clip.w, pushed.z / pushed.w * clip.w, clip.w);
+    gl_Position = vec4(ndc * clip.w, pushed_depth(surface, clip) * clip.w, clip.w);
 }
