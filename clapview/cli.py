@@ -41,11 +41,8 @@ def _add_stimulus_options(parser, condition_required=False):
                         help="a custom exponent instead of the condition's (not for x)")
 
 
-ANTIALIAS_CHOICES = antialiasing.MODES
-
-
 def _add_antialias_options(parser):
-    parser.add_argument("--antialias", choices=ANTIALIAS_CHOICES,
+    parser.add_argument("--antialias", choices=antialiasing.MODES,
                         default=antialiasing.DEFAULT,
                         help="edge anti-aliasing: analytic (exact coverage, default), msaa, "
                              "fxaa or none")

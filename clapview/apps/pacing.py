@@ -106,20 +106,23 @@ class Pacer:
         elapsed = self.clock() - self.origin
         return max(self.last_refresh + 1, math.floor(elapsed / self.ifi_s) + 1)
 
-    def time_left(self, refresh):
-        """Seconds from now until the swap for this refresh is due: self-paced, `lead_s`
-        before its time on the grid; with vsync, its time on the grid (flips land there:
-        the swap waits for the vertical blank, so its own duration tells nothing)."""
+    def swap_due(self, refresh):
+        """When the swap for this refresh is due: self-paced, `lead_s` before its time on
+        the grid; with vsync, its time on the grid (flips land there: the swap waits for
+        the vertical blank, so its own duration tells nothing)."""
         lead = self.lead_s if self.self_paced else 0.0
-        return self.origin + refresh * self.ifi_s - lead - self.clock()
+        return self.origin + refresh * self.ifi_s - lead
+
+    def time_left(self, refresh):
+        """Seconds from now until the swap for this refresh is due."""
+        return self.swap_due(refresh) - self.clock()
 
     def wait_for(self, refresh):
-        """Self-pacing: return when it is time to swap for this refresh: `lead_s` before
-        its time on the grid (sleep, then spin)."""
-        remaining = self.time_left(refresh) - SPIN_MARGIN_S
+        """Self-pacing: return when the swap for this refresh is due (sleep, then spin)."""
+        due = self.swap_due(refresh)
+        remaining = due - self.clock() - SPIN_MARGIN_S
         if remaining > 0:
             self.sleep(remaining)
-        due = self.origin + refresh * self.ifi_s - self.lead_s
         while self.clock() < due:
             pass
 

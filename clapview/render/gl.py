@@ -78,19 +78,17 @@ class _Pass(NamedTuple):
     capsule_tolerance_px: float  # tessellation
     slab_tolerance_px: float
     dilation_px: float  # the surface pulled in (where negative) along its normal
-    depth_push_px: float
 
 
 # per mode: its passes, opaque first
 PASSES = {
     "analytic": (
         _Pass("capsule.vert", "capsule_opaque.frag", "slab.vert", "lit.frag",
-              OPAQUE_CAPSULE_TOLERANCE_PX, OPAQUE_SLAB_TOLERANCE_PX, -EROSION_PX, 0.0),
+              OPAQUE_CAPSULE_TOLERANCE_PX, OPAQUE_SLAB_TOLERANCE_PX, -EROSION_PX),
         _Pass("capsule_band.vert", "capsule_coverage.frag", "slab_band.vert",
-              "slab_coverage.frag", BAND_TOLERANCE_PX, BAND_TOLERANCE_PX, 0.0,
-              EDGE_DEPTH_PUSH_PX)),
+              "slab_coverage.frag", BAND_TOLERANCE_PX, BAND_TOLERANCE_PX, 0.0)),
     "other": (_Pass("capsule.vert", "lit.frag", "slab.vert", "lit.frag",
-                    SILHOUETTE_TOLERANCE_PX, SILHOUETTE_TOLERANCE_PX, 0.0, 0.0),),
+                    SILHOUETTE_TOLERANCE_PX, SILHOUETTE_TOLERANCE_PX, 0.0),),
 }
 CAPSULE_SEGMENTS = (6, 8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
                                                 # (rounded up: never coarser along than around)
@@ -523,15 +521,12 @@ class GLRenderer:
                 "camera_right": tuple(camera_view[0:3, 0]),
                 "camera_up": tuple(camera_view[0:3, 1]),
                 "band_inner_px": BAND_INNER_PX, "band_outer_px": BAND_OUTER_PX,
+                "depth_push_px": EDGE_DEPTH_PUSH_PX, "view_projection": matrix,
+                "inverse_view_projection": np.linalg.inv(view_projection).astype("f4").tobytes(),
             }
-            inverse = np.linalg.inv(view_projection).astype("f4").tobytes()
             for programs in (self.capsule_programs, self.slab_programs):
                 for program, settings in zip(programs, self._passes_settings):
-                    program["view_projection"].write(matrix)
-                    if "inverse_view_projection" in self._uniform_names_of(program):
-                        program["inverse_view_projection"].write(inverse)
                     values["dilation_px"] = settings.dilation_px
-                    values["depth_push_px"] = settings.depth_push_px
                     self._write_changed(program, values)
             self._uniform_key = key
         origin = {"viewport_origin": tuple(viewport_origin)}
@@ -539,19 +534,20 @@ class GLRenderer:
             for program in programs:
                 self._write_changed(program, origin)
 
-    def _uniform_names_of(self, program):
+    def _write_changed(self, program, values):
+        """Write those of `values` that the program has and holds another value for (a
+        matrix as its float32 bytes)."""
+        held = self._uniforms_held.setdefault(program.glo, {})
         names = self._uniform_names.get(program.glo)
         if names is None:
             names = self._uniform_names[program.glo] = set(program)
-        return names
-
-    def _write_changed(self, program, values):
-        """Write those of `values` that the program has and holds another value for."""
-        held = self._uniforms_held.setdefault(program.glo, {})
-        names = self._uniform_names_of(program)
         for name, value in values.items():
             if held.get(name) != value and name in names:
-                program[name].value = held[name] = value
+                if isinstance(value, bytes):
+                    program[name].write(value)
+                else:
+                    program[name].value = value
+                held[name] = value
 
     def _passes(self):
         """Set up each pass of a figure's draw in turn and yield the program it draws

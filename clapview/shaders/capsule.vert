@@ -28,12 +28,6 @@ flat out float v_reach;
 
 const float PI = 3.14159265358979;
 
-
-vec3 to_pixels(vec3 centre, float radius) {
-    vec4 clip = view_projection * vec4(centre, 1.0);
-    return vec3(clip_to_pixels(clip), radius * focal_px / clip.w);
-}
-
 void main() {
     vec3 a = start_radius.xyz;
     vec3 b = end_radius.xyz;
@@ -55,8 +49,8 @@ void main() {
     v_normal = normal_at_pixel(n, position, radius, offset);
     v_colour = colour;
     v_position = position + n * offset;
-    v_start_px = to_pixels(a, start_radius.w);
-    v_end_px = to_pixels(b, end_radius.w);
+    v_start_px = disc_pixels(a, start_radius.w);
+    v_end_px = disc_pixels(b, end_radius.w);
     capsule_taper(v_start_px, v_end_px, v_taper, v_reach);
     gl_Position = grown_clip(position, clip, n, offset);
 }

@@ -12,6 +12,7 @@
 
 #include "grown_surface.glsl"
 #include "capsule_taper.glsl"
+#include "turned_normal.glsl"
 
 in vec4 template_band;  // x: 0 the start disc's arc, 1 the end disc's; y: the fraction along
                         // it; z: 0 the inner side, 1 the outer; w: the arc's steps
@@ -19,8 +20,6 @@ in vec4 start_radius;   // per instance, right-handed frame: xyz, radius
 in vec4 end_radius;
 in vec3 colour;
 
-uniform vec3 camera_right;  // the screen's x and y directions in the right-handed frame
-uniform vec3 camera_up;
 uniform float band_inner_px;
 uniform float band_outer_px;
 
@@ -34,17 +33,14 @@ flat out float v_reach;
 const float PI = 3.14159265358979;
 
 void main() {
-    vec4 start_clip = view_projection * vec4(start_radius.xyz, 1.0);
-    vec4 end_clip = view_projection * vec4(end_radius.xyz, 1.0);
-    vec3 a = vec3(clip_to_pixels(start_clip), start_radius.w * focal_px / start_clip.w);
-    vec3 b = vec3(clip_to_pixels(end_clip), end_radius.w * focal_px / end_clip.w);
-    vec2 axis = b.xy - a.xy;
-    float h = length(axis);
-    vec2 u = h > 1e-6 ? axis / h : vec2(1.0, 0.0);
+    vec3 a = disc_pixels(start_radius.xyz, start_radius.w);
+    vec3 b = disc_pixels(end_radius.xyz, end_radius.w);
+    capsule_taper(a, b, v_taper, v_reach);
+    vec2 u = v_taper.xy;
     vec2 side = vec2(-u.y, u.x);
     // the outline's normal at angle t from u belongs to the end disc where cos t > sin of
     // the taper: |t| < its acos (no arc at all where one disc holds the other)
-    float sin_taper = h > 1e-6 ? clamp((a.z - b.z) / h, -1.0, 1.0) : sign(a.z - b.z);
+    float sin_taper = v_reach < 0.0 ? sign(a.z - b.z) : v_taper.z;
     float end_half = acos(sin_taper);
     bool on_end = template_band.x > 0.5;
     float span = on_end ? 2.0 * end_half : 2.0 * (PI - end_half);
@@ -60,18 +56,14 @@ void main() {
     // the sphere's point under the vertex (on the outline and outside it: the silhouette)
     vec3 centre = on_end ? end_radius.xyz : start_radius.xyz;
     float radius = on_end ? end_radius.w : start_radius.w;
-    vec3 toward_eye = normalize(eye - centre);
-    vec3 lateral = normal_px.x * camera_right + normal_px.y * camera_up;
-    lateral = normalize(lateral - toward_eye * dot(lateral, toward_eye));
     float across = clamp(reach / max(disc.z, 1e-3), 0.0, 1.0);
-    vec3 surface = centre + radius * (across * lateral + sqrt(1.0 - across * across) * toward_eye);
+    vec3 surface = centre + radius * turned_normal(normal_px, normalize(eye - centre), across);
     vec4 clip = view_projection * vec4(surface, 1.0);
 
     v_colour = colour;
     v_position = surface;
     v_start_px = a;
     v_end_px = b;
-    capsule_taper(a, b, v_taper, v_reach);
     gl_Position = vec4((pixel / viewport_size * 2.0 - 1.0) * clip.w,
                        pushed_depth(surface, clip) * clip.w, clip.w);
 }

@@ -13,8 +13,6 @@ uniform vec3 light_direction;  // where the light travels, unit length
 uniform float diffuse;
 uniform float ambient;
 uniform vec3 eye;              // the camera's position, right-handed frame
-uniform vec3 camera_right;     // the directions of the screen's x and y there
-uniform vec3 camera_up;
 uniform vec2 viewport_origin;  // the viewport's lower-left pixel in the target
 
 flat in vec3 v_colour;
@@ -23,6 +21,7 @@ in vec3 v_position;            // the fragment's point: on the surface, or on it
 out vec4 f_colour;
 
 #include "capsule_taper.glsl"
+#include "turned_normal.glsl"
 
 const float DEEP_INSIDE_PX = 1e4;  // coverage 1
 
@@ -85,10 +84,7 @@ Outline capsule_outline(vec2 p, vec3 a, vec3 b) {
 // interpolated over a tessellated (and grown) surface, whose facets turn fastest there.
 vec3 outline_normal(Outline outline, float inside_px) {
     float across = clamp(1.0 - inside_px / max(outline.radius, 1e-3), 0.0, 1.0);
-    vec3 toward_eye = normalize(eye - v_position);
-    vec3 lateral = outline.outward.x * camera_right + outline.outward.y * camera_up;
-    lateral = normalize(lateral - toward_eye * dot(lateral, toward_eye));
-    return across * lateral + sqrt(1.0 - across * across) * toward_eye;
+    return turned_normal(outline.outward, normalize(eye - v_position), across);
 }
 
 // `normal`: unit length (outline_normal's is by construction)

@@ -15,6 +15,12 @@ vec2 clip_to_pixels(vec4 clip) {
     return (clip.xy / clip.w * 0.5 + 0.5) * viewport_size;
 }
 
+// A sphere's disc on screen: its centre's pixel (x, y) and its radius in pixels there.
+vec3 disc_pixels(vec3 centre, float radius) {
+    vec4 clip = view_projection * vec4(centre, 1.0);
+    return vec3(clip_to_pixels(clip), radius * focal_px / clip.w);
+}
+
 // How far (world units) a point at `clip` moves for `dilation_px`: never in past `radius`.
 float dilation_offset(vec4 clip, float radius) {
     return max(dilation_px * clip.w / focal_px, -radius);

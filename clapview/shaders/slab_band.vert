@@ -13,6 +13,7 @@
 // rounded surface at its corner, pushed `depth_push_px` pixels' worth farther from the eye.
 
 #include "grown_surface.glsl"
+#include "turned_normal.glsl"
 
 in vec4 template_band;  // x: the loop's corner (0-5), y: the fraction along its arc,
                         // z: 0 the inner side, 1 the outer; w: the arc's steps
@@ -25,8 +26,6 @@ in float corner_radius;
 in vec3 colour;
 
 uniform mat4 inverse_view_projection;
-uniform vec3 camera_right;  // the screen's x and y directions in the right-handed frame
-uniform vec3 camera_up;
 uniform float band_inner_px;
 uniform float band_outer_px;
 
@@ -89,8 +88,7 @@ void main() {
     float area = 0.0;
     for (int i = 0; i < 6; ++i) {
         corners[i] = centre + axes * (loop_corner(i, towards) * core);
-        vec4 clip = view_projection * vec4(corners[i], 1.0);
-        loop_px[i] = vec3(clip_to_pixels(clip), corner_radius * focal_px / clip.w);
+        loop_px[i] = disc_pixels(corners[i], corner_radius);
     }
     for (int i = 0; i < 6; ++i) {
         vec2 p = loop_px[i].xy;
@@ -139,12 +137,10 @@ void main() {
 
     // the rounded surface's point at this corner under the vertex: its sphere's (the
     // silhouette's, on and outside the outline); the loop's middle: the box's centre
-    vec3 toward_eye = normalize(eye - corners[slot]);
-    vec3 lateral = normal_px.x * camera_right + normal_px.y * camera_up;
-    lateral = normalize(lateral - toward_eye * dot(lateral, toward_eye));
     float across = clamp(reach / max(here.z, 1e-3), 0.0, 1.0);
     vec3 surface = outer || ring
-        ? corners[slot] + corner_radius * (across * lateral + sqrt(1.0 - across * across) * toward_eye)
+        ? corners[slot] + corner_radius * turned_normal(normal_px,
+                                                        normalize(eye - corners[slot]), across)
         : centre;
     vec4 clip = view_projection * vec4(surface, 1.0);
     vec2 ndc = pixel / viewport_size * 2.0 - 1.0;
