@@ -3,32 +3,34 @@
 import argparse
 import io
 import json
+import signal
 import sys
 
 import numpy as np
 
+from clapview import arguments as types
 from clapview.errors import ClapviewError
+from clapview.files import check_input_file, check_input_folder, check_output_file, \
+    check_output_folder
 from clapview.render import antialiasing
 
 DEFAULT_FPS = 75.0
+RATE = types.positive(types.MAX_RATE_HZ, " Hz")
+SECONDS = types.positive(types.MAX_SECONDS, " s")
+SEED = types.whole(0, types.MAX_SEED)
+
+
+class UsageError(ClapviewError):
+    """A mistake argparse found: the line names the command and points to its --help."""
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse that reports a usage mistake as one line on stderr, exit 2."""
 
     def error(self, message):
-        raise ClapviewError(f"{self.prog}: {message} (see --help)")
-
-
-def _frame_range(text):
-    try:
-        first, _, last = text.partition(":")
-        first, last = int(first or 0), int(last) if last else None
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--frames wants A:B (whole numbers), got {text!r}")
-    if first < 0 or (last is not None and last <= first):
-        raise argparse.ArgumentTypeError(f"--frames wants 0 <= A < B, got {text!r}")
-    return first, last
+        command = self.prog.removeprefix("clapview").strip()
+        where = f"{command}: " if command else ""
+        raise UsageError(f"{where}{message} (see {self.prog} --help)")
 
 
 def _add_stimulus_options(parser, condition_required=False):
@@ -36,8 +38,9 @@ def _add_stimulus_options(parser, condition_required=False):
                         help="table-1 condition, i ... x (default ii)")
     parser.add_argument("--magnitude", default="medium",
                         help="small, medium or large (c_f = 7.5, 10.6, 15; default medium)")
-    parser.add_argument("--cf", type=float, help="a custom c_f instead of the magnitude")
-    parser.add_argument("--beta", type=float,
+    parser.add_argument("--cf", type=types.non_negative(1000.0),
+                        help="a custom c_f instead of the magnitude")
+    parser.add_argument("--beta", type=types.finite,
                         help="a custom exponent instead of the condition's (not for x)")
 
 
@@ -46,15 +49,31 @@ def _add_antialias_options(parser):
                         default=antialiasing.DEFAULT,
                         help="edge anti-aliasing: analytic (exact coverage, default), msaa, "
                              "fxaa or none")
-    parser.add_argument("--samples", type=int, default=antialiasing.DEFAULT_SAMPLES,
-                        help=f"MSAA samples with --antialias msaa (default "
-                             f"{antialiasing.DEFAULT_SAMPLES})")
+    parser.add_argument("--samples", type=types.samples,
+                        help=f"MSAA samples with --antialias msaa: 2, 4, 8 ... up to what the "
+                             f"driver offers (default {antialiasing.DEFAULT_SAMPLES})")
+
+
+def _samples(args):
+    """--samples, which only MSAA uses: refused with another mode rather than ignored."""
+    if args.samples is None:
+        return antialiasing.DEFAULT_SAMPLES
+    if args.antialias != "msaa":
+        raise ClapviewError(f"--samples applies to --antialias msaa only, not to "
+                            f"--antialias {args.antialias}")
+    return args.samples
 
 
 def _schedule(args):
     from clapview import stimuli
 
     return stimuli.schedule_for(args.condition, args.magnitude, args.cf, args.beta)
+
+
+def _check_out(path, inputs=()):
+    """--out checked before any work ("-" or none: standard output)."""
+    if path not in (None, "-"):
+        check_output_file(path, "--out", inputs)
 
 
 def _write_output(path, data):
@@ -86,10 +105,15 @@ def cmd_conditions(args):
 def cmd_trajectory(args):
     from clapview.model import motion, schedule
 
+    _check_out(args.out)
     clap_schedule = _schedule(args)
     total = schedule.frame_count(clap_schedule.duration_s, args.fps)
     first, last = args.frames if args.frames else (0, None)
-    frames = np.arange(first, total if last is None else last)
+    last = total if last is None else last
+    if last - first > types.MAX_TRAJECTORY_FRAMES or last <= first:
+        raise ClapviewError(f"--frames {first}:{last} holds no frame or is over the limit of "
+                            f"{types.MAX_TRAJECTORY_FRAMES} frames a trajectory")
+    frames = np.arange(first, last)
     table = motion.trajectory_table(
         frames, motion.motion_at(clap_schedule, motion.frame_times(frames, args.fps))
     )
@@ -111,6 +135,7 @@ def cmd_trajectory(args):
 def cmd_stimuli_generate(args):
     from clapview import stimuli
 
+    check_output_folder(args.dir, "--dir")
     for path in stimuli.generate(args.dir, force=args.force):
         print(path)
 
@@ -118,6 +143,8 @@ def cmd_stimuli_generate(args):
 def cmd_stimuli_check(args):
     from clapview import stimuli
 
+    if args.dir is not None:
+        check_input_folder(args.dir, "stimulus folder (--dir)")
     results = stimuli.check(args.dir)
     if args.json:
         print(json.dumps(results, indent=2))
@@ -135,6 +162,7 @@ def cmd_stimuli_check(args):
 def cmd_plot(args):
     from clapview import plots
 
+    _check_out(args.out)
     _write_output(args.out, plots.plot(args.kind))
 
 
@@ -145,21 +173,21 @@ def _views(args):
     return offscreen.stimulus_views(ids, args.magnitude, args.cf, args.beta)
 
 
-def _size(text):
-    from clapview.render.gl import parse_size
-
-    return parse_size(text)
-
-
 def cmd_snapshot(args):
     from clapview.apps import offscreen
 
     if not args.quad and not args.condition:
         raise ClapviewError("snapshot needs --condition ID (or --quad ID,ID,ID,ID)")
+    check_output_file(args.out)
+    samples = _samples(args)
+    if args.backend == "povray" and (args.antialias != antialiasing.DEFAULT
+                                     or args.samples is not None):
+        raise ClapviewError("--antialias and --samples are the GL renderer's: POV-Ray "
+                            "traces with its own anti-aliasing")
     views = _views(args)
     time_s = offscreen.frame_time(args.frame, args.time, args.fps)
-    offscreen.snapshot(views, time_s, _size(args.size), args.out, args.backend,
-                       samples=args.samples, antialias=args.antialias)
+    offscreen.snapshot(views, time_s, args.size, args.out, args.backend,
+                       samples=samples, antialias=args.antialias)
 
 
 def cmd_export(args):
@@ -167,9 +195,13 @@ def cmd_export(args):
 
     if not args.quad and not args.condition:
         raise ClapviewError("export needs --condition ID (or --quad ID,ID,ID,ID)")
-    frames = offscreen.export(_views(args), args.out, _size(args.size), args.duration,
+    check_output_file(args.out)
+    if args.png_dir is not None:
+        check_output_folder(args.png_dir, "--png-dir")
+    samples = _samples(args)
+    frames = offscreen.export(_views(args), args.out, args.size, args.duration,
                               args.fps, args.png_dir, progress=not args.quiet,
-                              samples=args.samples, antialias=args.antialias)
+                              samples=samples, antialias=args.antialias)
     print(f"{args.out}: {frames} frames at {args.fps:g} fps")
 
 
@@ -177,13 +209,14 @@ def cmd_reference(args):
     from clapview.apps import offscreen
     from clapview.model import schedule
 
-    if args.jobs is not None and args.jobs < 1:
-        raise ClapviewError(f"--jobs must be at least 1, got {args.jobs}")
+    check_output_folder(args.out)
     views = _views(args)
     total = schedule.frame_count(views[0].duration_s, args.fps)
     first, last = args.frames
     frames = range(first, total if last is None else last)
-    rendered, skipped = offscreen.reference(views, frames, args.out, _size(args.size),
+    if not frames:
+        raise ClapviewError(f"--frames {first}: holds no frame (the stimulus has {total})")
+    rendered, skipped = offscreen.reference(views, frames, args.out, args.size,
                                             args.fps, args.jobs, progress=not args.quiet)
     print(f"{args.out}: {rendered} frames traced, {skipped} already there")
 
@@ -191,8 +224,8 @@ def cmd_reference(args):
 def cmd_bench(args):
     from clapview.apps import offscreen
 
-    result = offscreen.bench(_size(args.size), args.quad, args.frames,
-                             samples=args.samples, antialias=args.antialias)
+    result = offscreen.bench(args.size, args.quad, args.frames,
+                             samples=_samples(args), antialias=args.antialias)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -211,52 +244,51 @@ def cmd_play(args):
         quad=tuple(offscreen.parse_quad(args.quad)) if args.quad else player.DEFAULT_QUAD,
         start_in_quad=bool(args.quad), fullscreen=args.fullscreen, monitor=args.monitor,
         refresh_hz=args.refresh, duration_s=args.duration, frame_log=args.frame_log,
-        blind=args.blind, force=args.force, size=_size(args.size), samples=args.samples,
+        blind=args.blind, force=args.force, size=args.size, samples=_samples(args),
         antialias=args.antialias)
-    if options.refresh_hz <= 0:
-        raise ClapviewError(f"--refresh must be positive, got {args.refresh:g}")
+    if args.frame_log is not None:
+        check_output_file(args.frame_log, "--frame-log")
     player.play(options)
 
 
 def cmd_experiment_run(args):
     from clapview.apps import experiment
 
+    if args.simulate is None and args.speed is not None:
+        raise ClapviewError("--speed shortens the presentations of a simulated participant "
+                            "only: give --simulate SEED, or leave --speed out")
     options = experiment.SessionOptions(
         protocol=args.protocol, participant=args.participant, database=args.data,
-        simulate=args.simulate, speed=args.speed, lang=args.lang,
-        force_new_session=args.force_new_session, seed=args.seed, size=_size(args.size),
-        fullscreen=args.fullscreen, monitor=args.monitor, refresh_hz=args.refresh,
-        force=args.force)
-    if not args.participant.strip():
-        raise ClapviewError("--participant must not be empty")
+        simulate=args.simulate, speed=1.0 if args.speed is None else args.speed,
+        lang=args.lang, force_new_session=args.force_new_session, seed=args.seed,
+        size=args.size, fullscreen=args.fullscreen, monitor=args.monitor,
+        refresh_hz=args.refresh, force=args.force)
     answers = experiment.run(options)
     print(f"{args.participant}: session complete, {answers} answers in {args.data}")
 
 
 def cmd_experiment_export(args):
     import csv
-    from pathlib import Path
 
-    from clapview.experiment.storage import Database
+    from clapview.experiment.storage import ReadOnlyDatabase, database_files
 
-    if not Path(args.db).exists():
-        raise ClapviewError(f"no database at {args.db}")
-    db = Database(args.db)
+    check_input_file(args.db, "database")
+    _check_out(args.out, inputs=database_files(args.db))
+    db = ReadOnlyDatabase(args.db)
     try:
         rows = db.tidy_rows(args.include_simulated)
         left_out = 0 if args.include_simulated else db.simulated_sessions()
     finally:
         db.close()
-    if left_out:
-        print(f"clapview: {left_out} simulated session(s) left out (--include-simulated)",
-              file=sys.stderr)
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(["participant", "experiment", "magnitude", "condition", "phase", "item",
                      "score"])
     writer.writerows(rows)
     _write_output(args.out, buffer.getvalue().encode())
-    print(f"{args.out}: {len(rows)} rows", file=sys.stderr)
+    note = f"; {left_out} simulated session(s) left out (--include-simulated)" if left_out \
+        else ""
+    print(f"clapview: {args.out}: {len(rows)} rows{note}", file=sys.stderr)
 
 
 def cmd_analyze(args):
@@ -286,8 +318,8 @@ def build_parser():
 
     p = commands.add_parser("trajectory", help="per-frame kinematics as CSV or JSON")
     _add_stimulus_options(p)
-    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
-    p.add_argument("--frames", type=_frame_range,
+    p.add_argument("--fps", type=RATE, default=DEFAULT_FPS, help="frame rate (default 75)")
+    p.add_argument("--frames", type=types.frame_range,
                    help="A:B, frames A to B-1 (default: the whole stimulus)")
     p.add_argument("--format", choices=("csv", "json"), default="csv")
     p.add_argument("--out", help="write to this file instead of stdout")
@@ -310,14 +342,16 @@ def build_parser():
     p.add_argument("--magnitude", default="medium", help="small, medium or large (default medium)")
     p.add_argument("--quad", help="start in 2x2 with these four: ID,ID,ID,ID (Q toggles)")
     p.add_argument("--fullscreen", action="store_true", help="fullscreen on --monitor")
-    p.add_argument("--monitor", type=int, default=0, help="monitor index (default 0)")
-    p.add_argument("--refresh", type=float, default=75.0, help="refresh rate, Hz (default 75)")
-    p.add_argument("--duration", type=float, help="stop after this many seconds")
+    p.add_argument("--monitor", type=types.whole(0, types.MAX_MONITOR), default=0,
+                   help="monitor index (default 0)")
+    p.add_argument("--refresh", type=RATE, default=75.0, help="refresh rate, Hz (default 75)")
+    p.add_argument("--duration", type=SECONDS, help="stop after this many seconds")
     p.add_argument("--frame-log", help="frame log CSV (default clapview-frames-<time>.csv)")
     p.add_argument("--blind", action="store_true", help="no labels, no HUD (participants)")
     p.add_argument("--force", action="store_true",
                    help="present even where the refresh is off or unstable")
-    p.add_argument("--size", default="1280x1024", help="window size WIDTHxHEIGHT")
+    p.add_argument("--size", type=types.size, default=(1280, 1024),
+                   help="window size WIDTHxHEIGHT")
     _add_antialias_options(p)
     p.set_defaults(run=cmd_play)
 
@@ -325,10 +359,13 @@ def build_parser():
     _add_stimulus_options(p)
     p.set_defaults(condition=None)
     when = p.add_mutually_exclusive_group(required=True)
-    when.add_argument("--frame", type=int, help="frame K, at t = K / fps")
-    when.add_argument("--time", type=float, help="time in seconds")
-    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
-    p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT (default 1280x1024)")
+    when.add_argument("--frame", type=types.whole(0, int(types.MAX_SECONDS * types.MAX_RATE_HZ)),
+                      help="frame K, at t = K / fps")
+    when.add_argument("--time", type=types.non_negative(types.MAX_SECONDS, " s"),
+                      help="time in seconds")
+    p.add_argument("--fps", type=RATE, default=DEFAULT_FPS, help="frame rate (default 75)")
+    p.add_argument("--size", type=types.size, default=(1280, 1024),
+                   help="WIDTHxHEIGHT (default 1280x1024)")
     p.add_argument("--backend", choices=("gl", "povray"), default="gl",
                    help="gl (default) or povray (the ray-traced reference)")
     p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
@@ -340,10 +377,11 @@ def build_parser():
     _add_stimulus_options(p)
     p.set_defaults(condition=None)
     p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
-    p.add_argument("--duration", type=float,
+    p.add_argument("--duration", type=SECONDS,
                    help="seconds (default: the whole stimulus, 149.8 s)")
-    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
-    p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT, even (default 1280x1024)")
+    p.add_argument("--fps", type=RATE, default=DEFAULT_FPS, help="frame rate (default 75)")
+    p.add_argument("--size", type=types.size, default=(1280, 1024),
+                   help="WIDTHxHEIGHT, even (default 1280x1024)")
     p.add_argument("--png-dir", help="also write every frame as a PNG into this folder")
     _add_antialias_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -353,18 +391,23 @@ def build_parser():
     p = commands.add_parser("reference", help="POV-Ray reference frames, in parallel")
     _add_stimulus_options(p)
     p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
-    p.add_argument("--frames", type=_frame_range, required=True, help="A:B, frames A to B-1")
-    p.add_argument("--fps", type=float, default=DEFAULT_FPS, help="frame rate (default 75)")
-    p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT (default 1280x1024)")
-    p.add_argument("--jobs", type=int, help="parallel povray processes (default: all cores)")
+    p.add_argument("--frames", type=types.frame_range, required=True,
+                   help="A:B, frames A to B-1")
+    p.add_argument("--fps", type=RATE, default=DEFAULT_FPS, help="frame rate (default 75)")
+    p.add_argument("--size", type=types.size, default=(1280, 1024),
+                   help="WIDTHxHEIGHT (default 1280x1024)")
+    p.add_argument("--jobs", type=types.whole(1, types.MAX_JOBS),
+                   help="parallel povray processes (default: all cores)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="folder for frame_NNNNNN.png")
     p.set_defaults(run=cmd_reference)
 
     p = commands.add_parser("bench", help="renderer frame-time benchmark")
-    p.add_argument("--size", default="1280x1024", help="WIDTHxHEIGHT (default 1280x1024)")
+    p.add_argument("--size", type=types.size, default=(1280, 1024),
+                   help="WIDTHxHEIGHT (default 1280x1024)")
     p.add_argument("--quad", action="store_true", help="the 2x2 mode (i, ii, iii, x)")
-    p.add_argument("--frames", type=int, default=600, help="frames timed (default 600)")
+    p.add_argument("--frames", type=types.whole(1, types.MAX_BENCH_FRAMES), default=600,
+                   help="frames timed (default 600)")
     _add_antialias_options(p)
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(run=cmd_bench)
@@ -373,20 +416,23 @@ def build_parser():
     actions = experiment.add_subparsers(dest="action", required=True, parser_class=_Parser)
     p = actions.add_parser("run", help="run or resume one participant's session")
     p.add_argument("protocol", help="exp1, exp2, or a protocol TOML file")
-    p.add_argument("--participant", required=True, help="participant id")
+    p.add_argument("--participant", required=True, type=types.participant,
+                   help="participant id")
     p.add_argument("--data", required=True, help="the SQLite database (made if missing)")
-    p.add_argument("--simulate", type=int, metavar="SEED",
+    p.add_argument("--simulate", type=SEED, metavar="SEED",
                    help="a simulated participant answers from this seed (marked simulated)")
-    p.add_argument("--speed", type=float, default=1.0,
-                   help="presentations shortened this many times (with --simulate)")
-    p.add_argument("--lang", default="ja", help="sheet labels: ja (as in the paper) or en")
-    p.add_argument("--seed", type=int, help="order seed (default: drawn and recorded)")
+    p.add_argument("--speed", type=types.positive(types.MAX_SPEED),
+                   help="presentations shortened this many times (only with --simulate)")
+    p.add_argument("--lang", choices=("ja", "en"), default="ja",
+                   help="sheet labels: ja (as in the paper) or en")
+    p.add_argument("--seed", type=SEED, help="order seed (default: drawn and recorded)")
     p.add_argument("--force-new-session", action="store_true",
                    help="a new session for a participant who already finished")
-    p.add_argument("--size", default="1280x1024", help="window size WIDTHxHEIGHT")
+    p.add_argument("--size", type=types.size, default=(1280, 1024),
+                   help="window size WIDTHxHEIGHT")
     p.add_argument("--fullscreen", action="store_true")
-    p.add_argument("--monitor", type=int, default=0)
-    p.add_argument("--refresh", type=float, default=75.0)
+    p.add_argument("--monitor", type=types.whole(0, types.MAX_MONITOR), default=0)
+    p.add_argument("--refresh", type=RATE, default=75.0)
     p.add_argument("--force", action="store_true", help="present even where the refresh is off")
     p.set_defaults(run=cmd_experiment_run)
     p = actions.add_parser("export", help="the tidy ratings table as CSV")
@@ -399,10 +445,11 @@ def build_parser():
     p = commands.add_parser("analyze", help="the paper's analysis of collected ratings")
     p.add_argument("inputs", nargs="+", help="clapview databases and/or tidy CSV files")
     p.add_argument("--out", required=True, help="report folder")
-    p.add_argument("--factors", type=int, help="number of factors (default: eigenvalues >= 1)")
+    p.add_argument("--factors", type=types.whole(1, 19),
+                   help="number of factors (default: eigenvalues >= 1)")
     p.add_argument("--method", choices=("wsd", "hsd"), default="wsd",
                    help="Tukey's WSD (default, as the paper) or HSD")
-    p.add_argument("--alpha", type=float, default=0.01, help="level (default 0.01)")
+    p.add_argument("--alpha", type=types.fraction, default=0.01, help="level (default 0.01)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.add_argument("--include-simulated", action="store_true",
                    help="count simulated participants' sessions in databases")
@@ -415,21 +462,44 @@ def build_parser():
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP: unwinds like Ctrl-C, so every clean-up that SIGINT gets (the
+    temporary files, the encoder, a presentation marked interrupted) runs for them too."""
+
+    def __init__(self, signum):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _terminate(signum, frame):
+    raise Terminated(signum)
+
+
+def error_line(error):
+    """The one line a user mistake prints: clapview's prefix, no line breaks inside."""
+    message = " ".join(str(error).split())
+    if isinstance(error, UsageError):
+        return f"clapview: error: {message}"
+    return f"clapview: error: {message.removeprefix('clapview: error: ')}"
+
+
 def main(argv=None):
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, _terminate)
     try:
         args = build_parser().parse_args(argv)
         args.run(args)
     except ClapviewError as error:
-        message = str(error)
-        print(message if message.startswith("clapview") else f"clapview: error: {message}",
-              file=sys.stderr)
+        print(error_line(error), file=sys.stderr)
         return 2
     except BrokenPipeError:  # e.g. `clapview trajectory | head`
         sys.stderr.close()
         return 0
-    except KeyboardInterrupt:
-        print("clapview: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as interrupt:
+        signum = getattr(interrupt, "signum", signal.SIGINT)
+        print(f"clapview: interrupted ({signal.Signals(signum).name}); nothing half-written "
+              "was left", file=sys.stderr)
+        return 128 + signum
     return 0
 
 

@@ -1,25 +1,189 @@
-"""Writing files so that a failure never leaves a damaged or half-written one."""
+"""Files and folders: the one place that decides where output may go and how it is written.
+
+The rules (SPEC section 10, README "Data safety"):
+- every output path is checked before any work starts: not empty, not a folder where a
+  file is meant (or a file where a folder is), its folder exists (parents are never made)
+  and can be written, and it is none of the command's inputs, however spelled;
+- a file is written whole beside its destination and renamed into place, so a failure or
+  an interrupt never leaves a damaged or half-written one under the final name;
+- what is made honours the umask (0644 files and 0755 folders under umask 022); a file
+  replaced keeps the mode it had.
+"""
 
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
 from clapview.errors import ClapviewError
 
 
-def write_atomic(path, data):
-    """Write bytes to path through a synced temporary file in the same folder, then rename."""
+def umask():
+    """The process's umask, read without changing it where Linux's /proc tells it."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def new_mode(folder=False):
+    """The mode open(2) or mkdir(2) would give a new file or folder under the umask."""
+    return (0o777 if folder else 0o666) & ~umask()
+
+
+def _is_input(path, inputs):
+    """The input that `path` names (the same file however spelled), or None."""
+    for given in inputs:
+        try:
+            if os.path.samefile(path, given):
+                return given
+        except OSError:
+            continue
+    return None
+
+
+def check_output_file(path, option="--out", inputs=()):
+    """Refuse, before any work, an output file that cannot be written or would replace
+    an input; "-" (standard output) is the caller's to allow."""
+    if not str(path).strip():
+        raise ClapviewError(f"{option} is empty: name a file")
+    target = Path(path)
+    if target.is_dir():
+        raise ClapviewError(f"{option} {path} is a folder: name a file (e.g. {target / 'out'})")
+    if target.exists() and not target.is_file():
+        raise ClapviewError(f"{option} {path} is not a regular file; it is never replaced")
+    _check_parent(target, option)
+    source = _is_input(target, inputs)
+    if source is not None:
+        raise ClapviewError(f"{option} {path} is the input {source}: an output never "
+                            "replaces an input")
+    return target
+
+
+def check_output_folder(path, option="--out", inputs=()):
+    """Refuse, before any work, an output folder that cannot be made or written; one that
+    exists is written into (files are named by the command), one that does not is made
+    later by make_folder, inside a folder that exists."""
+    if not str(path).strip():
+        raise ClapviewError(f"{option} is empty: name a folder")
+    folder = Path(path)
+    if folder.exists():
+        if not folder.is_dir():
+            raise ClapviewError(f"{option} {path} exists and is not a folder")
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise ClapviewError(f"{option} {path}: cannot write into this folder")
+        source = _is_input(folder, inputs)
+        if source is not None:
+            raise ClapviewError(f"{option} {path} is the input {source}")
+    else:
+        _check_parent(folder, option)
+    return folder
+
+
+def _check_parent(target, option):
+    parent = target.parent
+    if not parent.is_dir():
+        raise ClapviewError(f"{option} {target}: cannot write there, the folder {parent} "
+                            "does not exist (clapview never makes parent folders)")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ClapviewError(f"{option} {target}: cannot write into the folder {parent}")
+
+
+def check_input_file(path, what="input"):
+    """An existing, readable regular file, or one line saying what it is instead."""
+    source = Path(path)
+    if not str(path).strip():
+        raise ClapviewError(f"the {what} is empty: name a file")
+    if not source.exists():
+        raise ClapviewError(f"no such {what}: {path}")
+    if source.is_dir():
+        raise ClapviewError(f"the {what} {path} is a folder, not a file")
+    if not source.is_file():
+        raise ClapviewError(f"the {what} {path} is not a regular file")
+    if not os.access(source, os.R_OK):
+        raise ClapviewError(f"cannot read the {what} {path}: permission denied")
+    return source
+
+
+def check_input_folder(path, what="folder"):
+    folder = Path(path)
+    if not str(path).strip():
+        raise ClapviewError(f"the {what} is empty: name a folder")
+    if not folder.exists():
+        raise ClapviewError(f"no such {what}: {path}")
+    if not folder.is_dir():
+        raise ClapviewError(f"the {what} {path} is not a folder")
+    return folder
+
+
+def make_folder(path):
+    """Make a folder (not its parents) if it is missing; True if it was made here."""
+    folder = Path(path)
+    try:
+        folder.mkdir()
+        return True
+    except FileExistsError:
+        if not folder.is_dir():
+            raise ClapviewError(f"{folder} exists and is not a folder") from None
+        return False
+    except OSError as error:
+        raise ClapviewError(f"cannot create the folder {folder}: {error.strerror}") from None
+
+
+def _mode_for(path):
+    """A replaced file keeps its mode; a new one gets the umask's."""
+    try:
+        return Path(path).stat().st_mode & 0o7777
+    except OSError:
+        return new_mode()
+
+
+def temporary_beside(path, suffix=""):
+    """An empty hidden file in the destination's folder, with the mode the destination
+    will have; the caller renames it into place (os.replace) or removes it."""
     path = Path(path)
     try:
-        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+        handle, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
+                                        suffix=suffix)
     except OSError as error:
         raise ClapviewError(f"cannot write {path}: {error.strerror}") from None
     try:
-        with os.fdopen(handle, "wb") as stream:
+        os.fchmod(handle, _mode_for(path))
+    finally:
+        os.close(handle)
+    return Path(name)
+
+
+def write_atomic(path, data):
+    """Write bytes to path through a synced temporary file in the same folder, then rename."""
+    path = Path(path)
+    temporary = temporary_beside(path)
+    try:
+        with open(temporary, "wb") as stream:
             stream.write(data)
             stream.flush()
             os.fsync(stream.fileno())
         os.replace(temporary, path)
     except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+        temporary.unlink(missing_ok=True)
         raise
+
+
+def staging_folder(destination):
+    """An empty hidden folder beside `destination` for assembling it whole."""
+    destination = Path(destination)
+    try:
+        folder = Path(tempfile.mkdtemp(prefix=f".{destination.name}.", dir=destination.parent))
+    except OSError as error:
+        raise ClapviewError(f"cannot write {destination}: {error.strerror}") from None
+    os.chmod(folder, new_mode(folder=True))
+    return folder
+
+
+def remove_folder(folder):
+    shutil.rmtree(folder, ignore_errors=True)

@@ -60,7 +60,7 @@ def test_plots_write_pngs(tmp_path):
     (["trajectory", "--beta", "-1"], "beta"),
     (["trajectory", "--cf", "900"], "non-positive"),
     (["trajectory", "--frames", "9:3"], "--frames"),
-    (["trajectory", "--fps", "0"], "frame rate"),
+    (["trajectory", "--fps", "0"], "--fps"),
     (["trajectory", "--out", "/nonexistent/dir/t.csv"], "cannot write"),
     (["plot", "waveform", "--out", "/nonexistent/dir/w.png"], "cannot write"),
     (["plot", "cats", "--out", "x.png"], "invalid choice"),

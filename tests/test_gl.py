@@ -325,6 +325,31 @@ def test_the_hud_overlay_draws_text_over_the_frame(gl_context):
     assert gl_context.error == "GL_NO_ERROR"
 
 
+def test_the_hud_is_drawn_the_right_way_up(gl_context):
+    """The HUD's first text line is at the top of its box on screen, and the box on
+    screen is the image itself, row for row (it was drawn upside down for five sessions)."""
+    from clapview.apps.player import hud_image
+    from clapview.render.overlay import Overlay
+
+    renderer = gl.GLRenderer(gl_context, (480, 256))
+    renderer.frame.use()
+    renderer.frame.clear(0.0, 0.0, 0.0, 1.0)
+    text = hud_image(["WWWWWWWWWWWWWWWWWWWW", "i"])  # a long first line, a short second
+    overlay = Overlay(gl_context)
+    overlay.set_image(text)
+    overlay.draw(renderer.frame, renderer.size, 12, 12)
+    shown = renderer.read_rgb()  # top row first
+    height, width = text.shape[:2]
+    box = shown[12:12 + height, 12:12 + width].astype(int)
+    glyphs = box.min(axis=2) > 128  # white text over the translucent black box
+    upper, lower = glyphs[:height // 2].sum(), glyphs[height // 2:].sum()
+    assert upper > 5 * lower > 0, (upper, lower)  # the long line is on top
+    # blended over black: the image's colour times its alpha, row for row
+    expected = text[..., :3].astype(int) * text[..., 3:].astype(int) // 255
+    assert np.abs(box - expected).max() <= 2
+    assert gl_context.error == "GL_NO_ERROR"
+
+
 def test_fxaa_is_the_fallback_and_touches_only_edges(gl_context):
     scenes = figure_scenes()
     renderer = gl.GLRenderer(gl_context, (320, 256), antialias="fxaa")

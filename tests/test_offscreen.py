@@ -90,7 +90,7 @@ def test_bench_json_has_the_contract_fields():
     (["export", "--condition", "ii", "--duration", "-2"], "--duration"),
     (["bench", "--frames", "0"], "--frames"),
     (["bench", "--antialias", "ssaa"], "invalid choice"),
-    (["bench", "--antialias", "msaa", "--samples", "-1"], "MSAA samples"),
+    (["bench", "--antialias", "msaa", "--samples", "-1"], "--samples"),
     (["snapshot", "--condition", "ii", "--frame", "1", "--antialias", "4x"], "--antialias"),
 ])
 def test_bad_input_is_one_line_exit_2(tmp_path, args, words):

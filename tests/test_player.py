@@ -192,13 +192,13 @@ def test_bad_input_is_one_line_and_nothing_is_presented(virtual_display, tmp_pat
                       env=dict(os.environ, DISPLAY=virtual_display))
     assert result.returncode == 2 and words in result.stderr, result.stderr
     assert result.stderr.count("\n") == 1
-    assert not log.exists() or len(frames_of(log)) == 0
+    assert not log.exists() and not log.with_name("f.events.csv").exists()  # no file at all
 
 
 def test_an_unwritable_or_existing_frame_log_is_refused(virtual_display, tmp_path):
     env = dict(os.environ, DISPLAY=virtual_display)
     result = clapview("play", "--frame-log", "/nonexistent/dir/f.csv", env=env)
-    assert result.returncode == 2 and "cannot write the frame log" in result.stderr
+    assert result.returncode == 2 and "cannot write there" in result.stderr
     existing = tmp_path / "old.csv"
     existing.write_text("yesterday's log\n")
     result = clapview("play", "--frame-log", str(existing), env=env)

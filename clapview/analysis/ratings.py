@@ -3,12 +3,13 @@
 import csv
 from collections import defaultdict
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, SCORES
+from clapview.experiment.storage import SQLITE_MAGIC
+from clapview.files import check_input_file
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 
 COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item", "score")
@@ -56,9 +57,9 @@ def _read_csv(path):
 
 
 def _read_database(path, include_simulated):
-    from clapview.experiment.storage import Database
+    from clapview.experiment.storage import ReadOnlyDatabase
 
-    db = Database(path)
+    db = ReadOnlyDatabase(path)
     try:
         rows = db.tidy_rows(include_simulated)
     finally:
@@ -72,9 +73,9 @@ def read(paths, include_simulated=False):
     Simulated participants' sessions in databases count only with include_simulated."""
     rows = []
     for path in paths:
-        if not Path(path).exists():
-            raise ClapviewError(f"no such input: {path}")
-        is_sqlite = Path(path).read_bytes()[:16] == b"SQLite format 3\x00"
+        check_input_file(path)
+        with open(path, "rb") as stream:
+            is_sqlite = stream.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
         rows += _read_database(path, include_simulated) if is_sqlite else _read_csv(path)
     if not rows:
         raise ClapviewError("the inputs hold no ratings (simulated sessions count only with "

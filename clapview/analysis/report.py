@@ -5,10 +5,7 @@ import base64
 import csv
 import html
 import io
-import shutil
 import sys
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
@@ -16,6 +13,8 @@ from clapview.analysis import ratings
 from clapview.analysis.statistics import factor_analysis, tukey_comparisons
 from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, labels
+from clapview.files import check_output_file, check_output_folder, remove_folder, \
+    staging_folder
 from clapview.model.conditions import MAGNITUDES
 
 STRONG_LOADING = 0.8  # marked in the loadings tables, as the paper's tables 2 and 5
@@ -198,16 +197,12 @@ def _strong(values):
     return [f"**{v:.3f}**" if abs(v) >= STRONG_LOADING else f"{v:.3f}" for v in values]
 
 
-def write_report(results, out_dir):
+def write_report(results, out_dir, inputs=()):
     """Write every table, figure, report.md and report.html into out_dir, all or nothing:
-    the report is assembled in a temporary folder and moved into place at the end."""
-    out_dir = Path(out_dir)
-    parent = out_dir.parent if str(out_dir.parent) else Path(".")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=parent))
-    except OSError as error:
-        raise ClapviewError(f"cannot write the report into {out_dir}: {error.strerror}") from None
+    the report is assembled in a temporary folder and moved into place at the end. No
+    file of the report replaces one of `inputs`."""
+    out_dir = check_output_folder(out_dir, "--out", inputs)
+    staging = staging_folder(out_dir)
     try:
         markdown = ["# clapview analysis report", ""]
         body = ["<h1>clapview analysis report</h1>"]
@@ -254,15 +249,16 @@ def write_report(results, out_dir):
                 + "</body></html>\n")
         (staging / "report.html").write_text(page, encoding="utf-8")
         if out_dir.exists():
-            if not out_dir.is_dir():
-                raise ClapviewError(f"{out_dir} exists and is not a folder")
+            targets = [out_dir / path.name for path in staging.iterdir()]
+            for target in targets:  # all checked before the first is replaced
+                check_output_file(target, "--out", inputs)
             for path in staging.iterdir():
                 path.replace(out_dir / path.name)
             staging.rmdir()
         else:
             staging.rename(out_dir)
     except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
+        remove_folder(staging)
         raise
 
 
@@ -270,6 +266,7 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_si
     """Read, analyse and report; returns SPEC section 11's list of objects."""
     if not 0 < alpha < 1:
         raise ClapviewError(f"--alpha must lie between 0 and 1, got {alpha}")
+    check_output_folder(out_dir, "--out", paths)
 
     def warn(message):
         print(f"clapview: warning: {message}", file=sys.stderr)
@@ -277,5 +274,5 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_si
     experiments = ratings.read(paths, include_simulated)
     results = [analyse_experiment(sheets, n_factors, method, alpha, warn)
                for sheets in experiments.values()]
-    write_report(results, out_dir)
+    write_report(results, out_dir, paths)
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]

@@ -20,6 +20,7 @@ from clapview.apps.player import (FrameLog, FramesAhead, fit_to_window, flip_on_
                                   measure_refresh)
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
+from clapview.files import make_folder
 from clapview.experiment import sheet
 from clapview.experiment.storage import REVISION_TRIAL, Database
 from clapview.scene import StimulusScenes
@@ -258,39 +259,62 @@ def open_session(db, proto, options):
 
 def run(options):
     """Run (or resume) one session; returns the number of answers stored in it."""
-    from clapview.apps.window import Window
+    from clapview.apps.window import Window, require_display
     from clapview.render import gl
 
     if options.speed <= 0:
         raise ClapviewError(f"--speed must be positive, got {options.speed:g}")
+    if options.speed != 1.0 and options.simulate is None:
+        raise ClapviewError("--speed is for simulated participants only (--simulate SEED)")
     if options.lang not in sheet.TEXT:
         raise ClapviewError(f"--lang is ja or en, not {options.lang!r}")
     proto = protocols.load(options.protocol)
+    if Path(options.protocol).exists() and Path(options.database).exists() and \
+            os.path.samefile(options.protocol, options.database):
+        raise ClapviewError(f"--data {options.database} is the protocol file: the ratings "
+                            "need a database of their own")
     if options.lang == "ja":
         japanese_font()  # a missing font is refused before anything opens
+    require_display("experiment run")  # before the database is made
     db = Database(options.database)
     try:
         session_id = open_session(db, proto, options)
+        run_id = db.start_run(session_id, run_record(options, proto))
         info = db.session(session_id)
         views = {(t.magnitude, t.condition): StimulusScenes(stimuli.schedule_for(t.condition,
                                                                                t.magnitude))
                  for t in info["plan"].trials}
         title = "clapview" if proto.blind else f"clapview - {proto.name} {options.participant}"
         with Window(title, options.size, options.fullscreen, options.monitor,
-                    options.refresh_hz, options.force) as window:
+                    options.refresh_hz, options.force, command="experiment run") as window:
             ctx = gl.create_context(window=True)
             renderer = gl.GLRenderer(ctx, window.framebuffer_size, frame=ctx.screen)
             ui = SheetUI(window, options.lang)
             try:
                 session = _Session(db, session_id, info, proto, options, window, ctx,
                                    renderer, ui, views)
-                session.run()
+                session.run(run_id)
             finally:
                 ui.close()
+        db.end_run(run_id)
         return db.connection.execute("SELECT COUNT(*) FROM answers WHERE session_id = ?",
                                      (session_id,)).fetchone()[0]
     finally:
         db.close()
+
+
+def run_record(options, proto):
+    """Every option that shaped what a run showed, for the runs table."""
+    from clapview import __version__
+    from clapview.render import antialiasing
+
+    return {"clapview": __version__, "protocol": proto.name,
+            "presentation_s": proto.presentation_s / options.speed,
+            "simulate": options.simulate, "speed": options.speed, "lang": options.lang,
+            "seed_given": options.seed, "force_new_session": options.force_new_session,
+            "size": list(options.size), "fullscreen": options.fullscreen,
+            "monitor": options.monitor, "refresh_hz": options.refresh_hz,
+            "force": options.force, "antialias": antialiasing.DEFAULT}
 
 
 class _Session:
@@ -324,11 +348,15 @@ class _Session:
         self.window.swap()
         return result
 
-    def run(self):
+    def run(self, run_id):
         plan = self.info["plan"]
         self.renderer.warm_up(next(iter(self.views.values())).at([0.0])[0])
         self.check, _ = measure_refresh(self.window, self.renderer, self.background,
                                         self.options.refresh_hz, self.options.force)
+        self.db.add_to_run(run_id, framebuffer_size=list(self.window.framebuffer_size),
+                           renderer=self.renderer.renderer_name,
+                           pacing=self.check.describe(), vsync=self.check.vsync,
+                           ifi_ms=self.check.ifi_s * 1000)
         fresh = not any(self.db.presented(self.id, t.index) for t in plan.trials)
         if fresh:
             self.instructions()
@@ -376,11 +404,7 @@ class _Session:
         <database>-frames/session<S>-trial<T>-presentation<P>.csv."""
         folder = Path(self.options.database)
         folder = folder.with_name(folder.stem + "-frames")
-        try:
-            folder.mkdir(exist_ok=True)
-        except OSError as error:
-            raise ClapviewError(f"cannot create the frame-log folder {folder}: "
-                                f"{error.strerror}") from None
+        make_folder(folder)
         return FrameLog(folder / f"session{self.id}-trial{trial}-presentation{presentation}.csv",
                         events=False)
 

@@ -7,7 +7,6 @@ import os
 import queue
 import statistics
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -16,7 +15,7 @@ import numpy as np
 
 from clapview import stimuli
 from clapview.errors import ClapviewError
-from clapview.files import write_atomic
+from clapview.files import make_folder, remove_folder, temporary_beside, write_atomic
 from clapview.model import schedule
 from clapview.render import antialiasing
 from clapview.scene import StimulusScenes
@@ -56,17 +55,6 @@ def open_renderer(size, samples=DEFAULT_SAMPLES, antialias=DEFAULT_ANTIALIAS):
     from clapview.render import gl
 
     return gl.GLRenderer(gl.create_context(), size, samples, antialias=antialias)
-
-
-def _temporary_beside(path, suffix):
-    path = Path(path)
-    try:
-        handle, name = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.",
-                                        suffix=suffix)
-    except OSError as error:
-        raise ClapviewError(f"cannot write {path}: {error.strerror}") from None
-    os.close(handle)
-    return Path(name)
 
 
 def png_bytes(rgb):
@@ -134,10 +122,7 @@ def reference(views, frames, out_dir, size=DEFAULT_SIZE, fps=DEFAULT_FPS, jobs=N
 
     povray.povray_executable()  # a missing povray is refused before anything starts
     out_dir = Path(out_dir)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise ClapviewError(f"cannot create {out_dir}: {error.strerror}") from None
+    made = make_folder(out_dir)
     if not os.access(out_dir, os.W_OK):
         raise ClapviewError(f"cannot write into {out_dir}")
     todo = [k for k in frames if not (out_dir / f"frame_{k:06d}.png").exists()]
@@ -150,12 +135,16 @@ def reference(views, frames, out_dir, size=DEFAULT_SIZE, fps=DEFAULT_FPS, jobs=N
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = [pool.submit(render, k) for k in todo]
         try:
-            for future in tqdm(as_completed(futures), total=len(futures), unit="frame",
-                               disable=not progress, file=sys.stderr, desc=out_dir.name):
-                future.result()
+            with tqdm(total=len(futures), unit="frame", disable=not progress,
+                      file=sys.stderr, desc=out_dir.name) as bar:
+                for future in as_completed(futures):
+                    future.result()
+                    bar.update()
         except BaseException:
             for future in futures:
                 future.cancel()
+            if made and not any(out_dir.iterdir()):
+                out_dir.rmdir()  # a folder made for frames of which none was finished
             raise
     return len(todo), len(frames) - len(todo)
 
@@ -177,39 +166,39 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
         raise ClapviewError(f"--duration must be positive seconds, got {duration_s}")
     duration_s = views[0].duration_s if duration_s is None else duration_s
     frames = schedule.frame_count(duration_s, fps)
-    if png_dir is not None:
-        png_dir = Path(png_dir)
-        try:
-            png_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as error:
-            raise ClapviewError(f"cannot create {png_dir}: {error.strerror}") from None
     from clapview.render import gl
 
     renderer = open_renderer(size, samples, antialias)
-    temporary = _temporary_beside(out, ".mp4")
+    made_png_dir = png_dir is not None and make_folder(png_dir)
+    temporary = temporary_beside(out, ".mp4")
     writer = imageio_ffmpeg.write_frames(
         str(temporary), size, fps=fps, codec="libx264", quality=None, macro_block_size=1,
         pix_fmt_in="rgba", ffmpeg_log_level="error",
         output_params=["-vf", "vflip", "-preset", ENCODER_PRESET, "-crf", "18"],
     )
-    feeder = _Feeder(writer)
     try:
-        bar = tqdm(total=frames, unit="frame", desc=Path(out).name, disable=not progress,
-                   file=sys.stderr)
-        for k in range(frames):
-            renderer.render(scenes_at(views, k / fps))
-            bottom_up = renderer.read_bottom_up(components=4)
-            feeder.put(bottom_up)  # ffmpeg's vflip turns it the right way up, copying nothing
-            if png_dir is not None:
-                rgb = np.ascontiguousarray(gl.top_row_first(bottom_up, size))
-                write_atomic(png_dir / f"frame_{k:06d}.png", png_bytes(rgb))
-            bar.update()
-        feeder.finish()
-        bar.close()
+        feeder = _Feeder(writer)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    try:
+        with tqdm(total=frames, unit="frame", desc=Path(out).name, disable=not progress,
+                  file=sys.stderr) as bar:
+            for k in range(frames):
+                renderer.render(scenes_at(views, k / fps))
+                bottom_up = renderer.read_bottom_up(components=4)
+                feeder.put(bottom_up)  # ffmpeg's vflip turns it the right way up, copying nothing
+                if png_dir is not None:
+                    rgb = np.ascontiguousarray(gl.top_row_first(bottom_up, size))
+                    write_atomic(Path(png_dir) / f"frame_{k:06d}.png", png_bytes(rgb))
+                bar.update()
+            feeder.finish()
         os.replace(temporary, out)
     except BaseException:
         feeder.abandon()
         temporary.unlink(missing_ok=True)
+        if made_png_dir:
+            remove_folder(png_dir)  # made by this export: nothing in it outlives a failure
         raise
     return frames
 

@@ -168,24 +168,34 @@ class FrameLog:
                      "stimulus_time", "paused", "pacing", "draw_ms"]
     EVENT_COLUMNS = ["time", "key", "action", "effective_frame"]
 
-    def __init__(self, path, events=True):
-        """`events`: also keep the key-event log beside it (the player's keys)."""
-        self.path = Path(path)
-        self.events_path = self.path.with_name(self.path.stem + ".events.csv")
+    def __init__(self, path=None, events=True):
+        """`path`: None for a new name of its own in the current folder
+        (clapview-frames-<date>-<time>.csv, numbered on where one is taken). `events`: also
+        keep the key-event log beside it (the player's keys)."""
         self._files = []
-        try:
-            self._frames = self._open(self.path, self.FRAME_COLUMNS)
-            if events:
-                self._events = self._open(self.events_path, self.EVENT_COLUMNS)
-        except BaseException:
-            self.close()
-            raise
+        self.rows = 0
+        for attempt in range(1, 1000) if path is None else (0,):
+            self.path = Path(path) if path is not None else Path(default_log_path(attempt))
+            self.events_path = self.path.with_name(self.path.stem + ".events.csv")
+            try:
+                self._frames = self._open(self.path, self.FRAME_COLUMNS)
+                if events:
+                    self._events = self._open(self.events_path, self.EVENT_COLUMNS)
+                break
+            except FileExistsError as error:
+                self.discard()
+                if path is not None:
+                    raise ClapviewError(f"{error.filename} exists; a frame log is never "
+                                        "overwritten") from None
+            except BaseException:
+                self.discard()
+                raise
 
     def _open(self, path, columns):
         try:
             stream = open(path, "x", newline="")
         except FileExistsError:
-            raise ClapviewError(f"{path} exists; a frame log is never overwritten") from None
+            raise
         except OSError as error:
             raise ClapviewError(f"cannot write the frame log {path}: {error.strerror}") from None
         self._files.append(stream)
@@ -198,6 +208,7 @@ class FrameLog:
         stream, writer = self._frames
         writer.writerow(row)
         stream.flush()
+        self.rows += 1
 
     def event(self, *row):
         stream, writer = self._events
@@ -209,9 +220,17 @@ class FrameLog:
             stream.close()
         self._files = []
 
+    def discard(self):
+        """Close and remove the files this log made (a presentation that never began)."""
+        made = [Path(stream.name) for stream in self._files]
+        self.close()
+        for path in made:
+            path.unlink(missing_ok=True)
 
-def default_log_path():
-    return f"clapview-frames-{datetime.now():%Y%m%d-%H%M%S}.csv"
+
+def default_log_path(attempt=1):
+    number = f"-{attempt}" if attempt > 1 else ""
+    return f"clapview-frames-{datetime.now():%Y%m%d-%H%M%S}{number}.csv"
 
 
 def hud_image(lines, font_px=18):
@@ -231,7 +250,7 @@ def hud_image(lines, font_px=18):
 
 def play(options, out=sys.stdout, err=sys.stderr):
     """Present until Esc, the window closing, or `duration_s`; returns the summary."""
-    from clapview.apps.window import Window
+    from clapview.apps.window import Window, require_display
     from clapview.render import gl
     from clapview.render.overlay import Overlay
 
@@ -243,7 +262,10 @@ def play(options, out=sys.stdout, err=sys.stderr):
     state.prepare()  # refuse bad conditions and magnitudes before anything opens
     if options.duration_s is not None and options.duration_s <= 0:
         raise ClapviewError(f"--duration must be positive seconds, got {options.duration_s}")
-    log = FrameLog(options.frame_log or default_log_path())
+    if options.frame_log is not None and Path(options.frame_log).exists():
+        raise ClapviewError(f"{options.frame_log} exists; a frame log is never overwritten")
+    require_display("play")
+    log = FrameLog(options.frame_log)
     title = "clapview" if options.blind else f"clapview - {state.label()}"
     try:
         with Window(title, options.size, options.fullscreen, options.monitor,
@@ -253,8 +275,13 @@ def play(options, out=sys.stdout, err=sys.stderr):
                                      frame=ctx.screen, antialias=options.antialias)
             summary = _present(window, ctx, renderer, Overlay(ctx), state, log, options,
                                launched, err)
-    finally:
-        log.close()
+    except BaseException:
+        if log.rows:
+            log.close()  # what was shown stays logged
+        else:
+            log.discard()  # a presentation that never began leaves no file
+        raise
+    log.close()
     print(summary_text(summary, log.path), file=out)
     return summary
 

@@ -8,15 +8,29 @@ from clapview.errors import ClapviewError
 from clapview.render import llvmpipe
 
 KEY_NAMES = {}  # glfw key code -> name, filled on first use (glfw imports lazily)
-NO_DISPLAY = ("clapview play needs a display, and none was found: use `clapview export` "
-              "for a video, or run under a virtual display with `xvfb-run clapview play`")
 
 
-def _glfw():
+def no_display(command="play"):
+    """What to say where `clapview COMMAND` finds no display."""
+    other = ("use `clapview export` for a video, or run under a virtual display with "
+             "`xvfb-run clapview play`" if command == "play" else
+             f"run it at the lab's screen, or under a virtual display with "
+             f"`xvfb-run clapview {command}`")
+    return f"clapview {command} needs a display, and none was found: {other}"
+
+
+def require_display(command="play"):
+    """Refuse, before anything is made, where there is no display to open a window on."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ClapviewError(no_display(command))
+
+
+def _glfw(command):
     try:
         import glfw
     except ImportError as error:  # the shared library itself is missing
-        raise ClapviewError(f"glfw is not usable here ({error}); {NO_DISPLAY}") from None
+        raise ClapviewError(f"glfw is not usable here ({error}); "
+                            f"{no_display(command)}") from None
     if not KEY_NAMES:
         for digit in range(10):
             KEY_NAMES[getattr(glfw, f"KEY_{digit}")] = str(digit)
@@ -58,13 +72,12 @@ class Window:
     """
 
     def __init__(self, title, size, fullscreen=False, monitor_index=0, refresh_hz=75.0,
-                 force=False):
-        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise ClapviewError(NO_DISPLAY)
+                 force=False, command="play"):
+        require_display(command)
         llvmpipe.prepare()  # before glfw makes the GL context
-        glfw = self.glfw = _glfw()
+        glfw = self.glfw = _glfw(command)
         if not glfw.init():
-            raise ClapviewError(NO_DISPLAY)
+            raise ClapviewError(no_display(command))
         try:
             self._open(title, size, fullscreen, monitor_index, refresh_hz, force)
         except BaseException:

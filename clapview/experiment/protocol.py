@@ -80,8 +80,8 @@ def parse(text, origin="protocol"):
             raise ClapviewError(f"{origin}: the field {key!r} is missing")
         if not isinstance(data[key], kind) or isinstance(data[key], bool) != (kind is bool):
             fail(key, f"{key} has the wrong type ({type(data[key]).__name__})")
-    if data["presentation_s"] <= 0:
-        fail("presentation_s", "presentation_s must be positive seconds")
+    if not 0 < data["presentation_s"] <= 3600:  # nan and inf fail this too
+        fail("presentation_s", "presentation_s must be a number of seconds > 0 and <= 3600")
     if data["order"] not in ("random", "paper"):
         fail("order", f"order is \"random\" or \"paper\", not {data['order']!r}")
     for magnitude in data["magnitudes"]:

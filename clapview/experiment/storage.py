@@ -1,12 +1,17 @@
 """Ratings storage: SQLite in WAL mode with full synchronous commits (SPEC section 9).
 
 Every answer is a row committed the moment it is given; nothing is ever updated in place
-but a presentation's end and a session's finish, so the answer history is the data.
-Several processes may write one database at once (each in its own short transaction).
+but a presentation's end, a run's end and a session's finish, so the answer history is the
+data. Several processes may write one database at once (each in its own short transaction).
+Reading (export, analysis) opens the file read-only and never needs write access.
 """
 
 import json
+import os
+import shutil
+import socket
 import sqlite3
+import tempfile
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -16,7 +21,8 @@ from clapview.experiment import sheet
 from clapview.experiment.protocol import Plan
 
 APPLICATION_ID = 0x436C6170  # "Clap"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+SQLITE_MAGIC = b"SQLite format 3\x00"
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
     id INTEGER PRIMARY KEY,
@@ -57,6 +63,18 @@ CREATE TABLE IF NOT EXISTS sheets (
     completed_at TEXT NOT NULL,
     PRIMARY KEY (session_id, trial, phase)
 );
+""" + """
+-- schema 2: each time a session is run or resumed, every option that shaped what was
+-- shown (speed, window, refresh, language, ...), and where it ran
+CREATE TABLE IF NOT EXISTS runs (
+    id INTEGER PRIMARY KEY,
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    started_at TEXT NOT NULL,
+    ended_at TEXT,
+    options TEXT NOT NULL,
+    host TEXT NOT NULL,
+    pid INTEGER NOT NULL
+);
 """
 REVISION_TRIAL = -1
 
@@ -65,14 +83,183 @@ def now():
     return datetime.now(timezone.utc).isoformat(timespec="microseconds")
 
 
-class Database:
-    """A clapview ratings database; created when the file does not exist yet."""
+def database_files(path):
+    """The database and the files SQLite keeps beside it: what no output may replace."""
+    path = Path(path)
+    return [path, path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")]
+
+
+def _check_header(path):
+    """Refuse, without opening it, a file that is not an SQLite database (a 0-byte file
+    included: SQLite would take it for a new database and write one into it)."""
+    try:
+        with open(path, "rb") as stream:
+            header = stream.read(len(SQLITE_MAGIC))
+    except OSError as error:
+        raise ClapviewError(f"cannot read {path}: {error.strerror}") from None
+    if header != SQLITE_MAGIC:
+        what = "an empty file" if not header else "not an SQLite file"
+        raise ClapviewError(f"{path} is not a clapview database ({what}); nothing was changed")
+
+
+class _Reader:
+    """The queries of a ratings database, on a connection made by a subclass."""
+
+    connection = None
+
+    def _check_application(self, path):
+        application = self.connection.execute("PRAGMA application_id").fetchone()[0]
+        version = self.connection.execute("PRAGMA user_version").fetchone()[0]
+        if application != APPLICATION_ID:
+            raise ClapviewError(f"{path} is not a clapview database (another application's "
+                                "SQLite file); nothing was changed")
+        if version > SCHEMA_VERSION:
+            raise ClapviewError(f"{path} was made by a newer clapview (schema {version}; "
+                                f"this one knows {SCHEMA_VERSION}): update clapview")
+        return version
+
+    def sessions_of(self, participant, protocol_name):
+        return self.connection.execute(
+            "SELECT id, finished_at FROM sessions WHERE participant = ? AND protocol = ? "
+            "ORDER BY id", (participant, protocol_name)).fetchall()
+
+    def session(self, session_id):
+        row = self.connection.execute(
+            "SELECT participant, protocol, experiment, seed, plan, simulated, finished_at "
+            "FROM sessions WHERE id = ?", (session_id,)).fetchone()
+        participant, protocol, experiment, seed, plan, simulated, finished = row
+        return {"participant": participant, "protocol": protocol, "experiment": experiment,
+                "seed": seed, "plan": Plan.from_json(json.loads(plan)),
+                "simulated": bool(simulated), "finished": finished is not None}
+
+    def presented(self, session_id, trial):
+        return self.connection.execute(
+            "SELECT 1 FROM presentations WHERE session_id = ? AND trial = ? AND finished_at "
+            "IS NOT NULL", (session_id, trial)).fetchone() is not None
+
+    def answers(self, session_id, trial, phase):
+        """The latest answer per item: {item: score}."""
+        rows = self.connection.execute(
+            "SELECT item, score FROM answers WHERE session_id = ? AND trial = ? AND phase = ? "
+            "ORDER BY id", (session_id, trial, phase)).fetchall()
+        return dict(rows)
+
+    def sheet_completed(self, session_id, trial, phase):
+        return self.connection.execute(
+            "SELECT 1 FROM sheets WHERE session_id = ? AND trial = ? AND phase = ?",
+            (session_id, trial, phase)).fetchone() is not None
+
+    def simulated_sessions(self):
+        return self.connection.execute(
+            "SELECT COUNT(*) FROM sessions WHERE simulated = 1").fetchone()[0]
+
+    def tidy_rows(self, include_simulated=False):
+        """SPEC section 11's tidy table: the final single sheets, and for experiment 2 the
+        revised ones (an item not revised keeps its first answer). Simulated participants'
+        sessions are left out unless asked for: demos never mix with real data."""
+        rows = []
+        sessions = self.connection.execute(
+            "SELECT id, participant, experiment, plan FROM sessions WHERE simulated = 0 OR ? "
+            "ORDER BY id", (int(include_simulated),)).fetchall()
+        for session_id, participant, experiment, plan_text in sessions:
+            plan = Plan.from_json(json.loads(plan_text))
+            for trial in plan.trials:
+                if not self.sheet_completed(session_id, trial.index, "single"):
+                    continue
+                first = self.answers(session_id, trial.index, "single")
+                rows += [(participant, experiment, trial.magnitude, trial.condition, "single",
+                          item, first[item]) for item in sheet.ITEM_NUMBERS]
+                if plan.quad and self.sheet_completed(session_id, REVISION_TRIAL, "revised"):
+                    revised = self.answers(session_id, trial.index, "revised")
+                    rows += [(participant, experiment, trial.magnitude, trial.condition,
+                              "revised", item, revised.get(item, first[item]))
+                             for item in sheet.ITEM_NUMBERS]
+        return rows
+
+    def close(self):
+        self.connection.close()
+        self._cleanup()
+
+    def _cleanup(self):
+        pass
+
+
+class ReadOnlyDatabase(_Reader):
+    """A ratings database opened for reading only: the file, its folder and its WAL are
+    never written, so an archived study (a read-only file, `chattr +i`, a read-only
+    mount) reads as well as a live one.
+
+    SQLite's `mode=ro` first; where even the `-shm` beside it cannot be made, the file is
+    read as immutable, or, if a `-wal` of committed answers lies beside it (a session
+    killed before SQLite folded them in), from a private copy of both."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self._copy = None
+        _check_header(self.path)
+        try:
+            self.connection = self._open("mode=ro")
+        except sqlite3.OperationalError:
+            wal = database_files(self.path)[1]
+            if wal.exists() and wal.stat().st_size > 0:
+                self.connection = self._open_copy(wal)
+            else:
+                try:
+                    self.connection = self._open("immutable=1")
+                except sqlite3.DatabaseError as error:
+                    raise ClapviewError(f"cannot read the database {path}: {error}") from None
+        except sqlite3.DatabaseError as error:
+            raise ClapviewError(f"{path} is not a clapview database ({error})") from None
+        try:
+            self._check_application(path)
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self, flags, path=None):
+        uri = f"{Path(os.path.abspath(path or self.path)).as_uri()}?{flags}"
+        connection = sqlite3.connect(uri, uri=True, timeout=30, isolation_level=None)
+        try:
+            connection.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()
+        except BaseException:
+            connection.close()
+            raise
+        return connection
+
+    def _open_copy(self, wal):
+        self._copy = Path(tempfile.mkdtemp(prefix="clapview-read-"))
+        try:
+            shutil.copyfile(self.path, self._copy / "ratings.db")
+            shutil.copyfile(wal, self._copy / "ratings.db-wal")
+            return self._open("mode=ro", self._copy / "ratings.db")
+        except (OSError, sqlite3.DatabaseError) as error:
+            self._cleanup()
+            raise ClapviewError(f"cannot read the database {self.path}: {error}") from None
+
+    def _cleanup(self):
+        if self._copy is not None:
+            shutil.rmtree(self._copy, ignore_errors=True)
+            self._copy = None
+
+
+class Database(_Reader):
+    """A clapview ratings database opened for a session: made when the file does not
+    exist yet, brought to the current schema when it is older."""
 
     def __init__(self, path):
         self.path = Path(path)
         exists = self.path.exists()
         if exists and not self.path.is_file():
             raise ClapviewError(f"{path} is not a file")
+        folder = self.path.parent
+        if not folder.is_dir():
+            raise ClapviewError(f"cannot make the database {path}: the folder {folder} does "
+                                "not exist")
+        if not os.access(folder, os.W_OK | os.X_OK):
+            raise ClapviewError(f"cannot write the database {path}: its folder {folder} "
+                                "cannot be written (SQLite keeps its journal there)")
+        if exists and self.path.stat().st_size:
+            _check_header(self.path)
         try:
             self.connection = sqlite3.connect(self.path, timeout=30, isolation_level=None)
             self.connection.execute("PRAGMA busy_timeout = 30000")
@@ -97,9 +284,16 @@ class Database:
                     + f"PRAGMA application_id = {APPLICATION_ID};"
                     + f"PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
             else:
+                try:
+                    version = self._check_application(path)
+                except BaseException:
+                    self.connection.close()
+                    raise
                 with self.transaction():  # a read-only file or folder fails here, early
-                    self.connection.execute("CREATE TEMP TABLE IF NOT EXISTS probe (x)")
                     self.connection.execute("UPDATE sessions SET id = id WHERE 0")
+                    if version < SCHEMA_VERSION:  # schema 1 gains the runs table
+                        self.connection.executescript(SCHEMA)
+                        self.connection.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         except sqlite3.OperationalError as error:
             self.connection.close()
             raise ClapviewError(f"cannot write the database {path}: {error}") from None
@@ -145,15 +339,7 @@ class Database:
         """BEGIN IMMEDIATE ... COMMIT: durable on return (WAL, synchronous = FULL)."""
         return self._Transaction(self.connection)
 
-    def close(self):
-        self.connection.close()
-
     # sessions
-    def sessions_of(self, participant, protocol_name):
-        return self.connection.execute(
-            "SELECT id, finished_at FROM sessions WHERE participant = ? AND protocol = ? "
-            "ORDER BY id", (participant, protocol_name)).fetchall()
-
     def new_session(self, participant, protocol, seed, plan, simulated):
         with self.transaction() as db:
             cursor = db.execute(
@@ -163,18 +349,29 @@ class Database:
                  json.dumps(plan.to_json()), int(simulated), now()))
             return cursor.lastrowid
 
-    def session(self, session_id):
-        row = self.connection.execute(
-            "SELECT participant, protocol, experiment, seed, plan, simulated, finished_at "
-            "FROM sessions WHERE id = ?", (session_id,)).fetchone()
-        participant, protocol, experiment, seed, plan, simulated, finished = row
-        return {"participant": participant, "protocol": protocol, "experiment": experiment,
-                "seed": seed, "plan": Plan.from_json(json.loads(plan)),
-                "simulated": bool(simulated), "finished": finished is not None}
-
     def finish_session(self, session_id):
         with self.transaction() as db:
             db.execute("UPDATE sessions SET finished_at = ? WHERE id = ?", (now(), session_id))
+
+    # runs: each start or resume of a session, with what shaped it
+    def start_run(self, session_id, options):
+        with self.transaction() as db:
+            return db.execute(
+                "INSERT INTO runs (session_id, started_at, options, host, pid) VALUES "
+                "(?, ?, ?, ?, ?)", (session_id, now(), json.dumps(options, sort_keys=True),
+                                    socket.gethostname(), os.getpid())).lastrowid
+
+    def add_to_run(self, run_id, **more):
+        """Facts learnt once the window is open (its size, the measured refresh)."""
+        with self.transaction() as db:
+            options = json.loads(db.execute("SELECT options FROM runs WHERE id = ?",
+                                            (run_id,)).fetchone()[0])
+            db.execute("UPDATE runs SET options = ? WHERE id = ?",
+                       (json.dumps({**options, **more}, sort_keys=True), run_id))
+
+    def end_run(self, run_id):
+        with self.transaction() as db:
+            db.execute("UPDATE runs SET ended_at = ? WHERE id = ?", (now(), run_id))
 
     # presentations
     def start_presentation(self, session_id, trial):
@@ -192,11 +389,6 @@ class Database:
                        "missed_refreshes = ?, interval_sd_ms = ? WHERE id = ?",
                        (now(), frames, missed, interval_sd_ms, presentation_id))
 
-    def presented(self, session_id, trial):
-        return self.connection.execute(
-            "SELECT 1 FROM presentations WHERE session_id = ? AND trial = ? AND finished_at "
-            "IS NOT NULL", (session_id, trial)).fetchone() is not None
-
     # answers and sheets
     def answer(self, session_id, trial, phase, item, score):
         """One answer, durable when this returns."""
@@ -206,46 +398,7 @@ class Database:
             db.execute("INSERT INTO answers (session_id, trial, phase, item, score, answered_at)"
                        " VALUES (?, ?, ?, ?, ?, ?)", (session_id, trial, phase, item, score, now()))
 
-    def answers(self, session_id, trial, phase):
-        """The latest answer per item: {item: score}."""
-        rows = self.connection.execute(
-            "SELECT item, score FROM answers WHERE session_id = ? AND trial = ? AND phase = ? "
-            "ORDER BY id", (session_id, trial, phase)).fetchall()
-        return dict(rows)
-
     def complete_sheet(self, session_id, trial, phase):
         with self.transaction() as db:
             db.execute("INSERT OR IGNORE INTO sheets VALUES (?, ?, ?, ?)",
                        (session_id, trial, phase, now()))
-
-    def sheet_completed(self, session_id, trial, phase):
-        return self.connection.execute(
-            "SELECT 1 FROM sheets WHERE session_id = ? AND trial = ? AND phase = ?",
-            (session_id, trial, phase)).fetchone() is not None
-
-    def simulated_sessions(self):
-        return self.connection.execute(
-            "SELECT COUNT(*) FROM sessions WHERE simulated = 1").fetchone()[0]
-
-    def tidy_rows(self, include_simulated=False):
-        """SPEC section 11's tidy table: the final single sheets, and for experiment 2 the
-        revised ones (an item not revised keeps its first answer). Simulated participants'
-        sessions are left out unless asked for: demos never mix with real data."""
-        rows = []
-        sessions = self.connection.execute(
-            "SELECT id, participant, experiment, plan FROM sessions WHERE simulated = 0 OR ? "
-            "ORDER BY id", (int(include_simulated),)).fetchall()
-        for session_id, participant, experiment, plan_text in sessions:
-            plan = Plan.from_json(json.loads(plan_text))
-            for trial in plan.trials:
-                if not self.sheet_completed(session_id, trial.index, "single"):
-                    continue
-                first = self.answers(session_id, trial.index, "single")
-                rows += [(participant, experiment, trial.magnitude, trial.condition, "single",
-                          item, first[item]) for item in sheet.ITEM_NUMBERS]
-                if plan.quad and self.sheet_completed(session_id, REVISION_TRIAL, "revised"):
-                    revised = self.answers(session_id, trial.index, "revised")
-                    rows += [(participant, experiment, trial.magnitude, trial.condition,
-                              "revised", item, revised.get(item, first[item]))
-                             for item in sheet.ITEM_NUMBERS]
-        return rows

@@ -149,17 +149,6 @@ def create_context(window=False):
     )
 
 
-def parse_size(text):
-    """'1280x1024' -> (1280, 1024)."""
-    try:
-        width, height = (int(part) for part in text.lower().split("x"))
-    except ValueError:
-        raise ClapviewError(f"a size is WIDTHxHEIGHT in pixels, e.g. 1280x1024, got {text!r}")
-    if width <= 0 or height <= 0:
-        raise ClapviewError(f"a size must be positive, got {text!r}")
-    return width, height
-
-
 def load_shader(name):
     """A shader's source from the package's shaders/ folder, each `#include "file"` line
     replaced by that file's text (GLSL has no includes of its own)."""
@@ -365,6 +354,11 @@ class GLRenderer:
                                 f"not {antialias!r}")
         if samples < 0:
             raise ClapviewError(f"MSAA samples must be 0 (off) or more, got {samples}")
+        if antialias == "msaa" and ctx.max_samples >= 2 and (
+                samples > ctx.max_samples or samples & (samples - 1)):
+            offered = ", ".join(str(2 ** k) for k in range(1, ctx.max_samples.bit_length()))
+            raise ClapviewError(f"{samples} MSAA samples are not offered by this driver "
+                                f"({ctx.info['GL_RENDERER']}: {offered})")
         self.samples = min(samples, ctx.max_samples) if antialias == "msaa" else 0
         if antialias == "msaa" and self.samples < 2:
             # asked for no samples, or the driver has none: the cheap post-pass instead

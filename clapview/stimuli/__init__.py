@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from clapview.errors import ClapviewError
-from clapview.files import write_atomic
+from clapview.files import check_output_file, make_folder, write_atomic
 from clapview.model import conditions, motion, noise
 
 BASE_SEED = 20090  # recorded base seed; each series takes the first passing seed from here
@@ -91,18 +91,17 @@ def generate(directory, base_seed=BASE_SEED, force=False):
     overwritten by surprise.
     """
     directory = Path(directory)
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise ClapviewError(f"cannot create {directory}: {error.strerror}") from None
     files = generated_files(base_seed)
     if not force:
         for name, data in files.items():
             target = directory / name
-            if target.exists() and target.read_bytes() != data:
+            if target.exists() and (not target.is_file() or target.read_bytes() != data):
                 raise ClapviewError(
                     f"{target} exists with other contents; use --force to replace it"
                 )
+    for name in files if directory.is_dir() else ():
+        check_output_file(directory / name, "--dir")  # a folder in the way, say
+    make_folder(directory)
     for name, data in files.items():
         write_atomic(directory / name, data)
     return [directory / name for name in files]
@@ -113,8 +112,10 @@ def read_manifest(directory):
     try:
         manifest = json.loads(path.read_text())
         entries = {float(entry["beta"]): entry for entry in manifest["series"]}
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):
         raise ClapviewError(f"no stimulus manifest at {path}") from None
+    except (OSError, UnicodeDecodeError) as error:
+        raise ClapviewError(f"cannot read {path}: {error}") from None
     except (ValueError, KeyError, TypeError) as error:
         raise ClapviewError(f"{path} is not a clapview stimulus manifest ({error})") from None
     return manifest, entries

@@ -1,0 +1,137 @@
+"""The command line's value types: every number checked finite and in range, every size
+and frame range within a stated limit, once, before any work (SPEC section 10).
+
+Each is an argparse `type`; argparse names the option in its message
+("argument --fps: ...")."""
+
+import argparse
+import math
+
+# A frame or window side: 8K, within every driver's limit here (llvmpipe: 16384), and a
+# POV-Ray frame of it is 200 MB, not the 30 GB a mistyped 99999x99999 would ask for
+MAX_SIDE = 8192
+MAX_RATE_HZ = 1000.0  # frame and refresh rates
+MAX_SECONDS = 86400.0  # a duration or a stimulus time: a day
+MAX_TRAJECTORY_FRAMES = 1_000_000  # rows of one trajectory or reference batch
+MAX_SPEED = 100_000.0
+MAX_SEED = 2**63 - 1  # SQLite's largest INTEGER
+MAX_BENCH_FRAMES = 100_000
+MAX_JOBS = 256
+MAX_MONITOR = 63
+
+
+def _number(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"wants a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"wants a finite number, got {text!r}")
+    return value
+
+
+def positive(maximum, unit=""):
+    """A finite number > 0 and <= maximum."""
+
+    def parse(text):
+        value = _number(text)
+        if not 0 < value <= maximum:
+            raise argparse.ArgumentTypeError(
+                f"wants a number > 0 and <= {maximum:g}{unit}, got {text!r}")
+        return value
+
+    parse.__name__ = "positive number"
+    return parse
+
+
+def non_negative(maximum, unit=""):
+    """A finite number >= 0 and <= maximum."""
+
+    def parse(text):
+        value = _number(text)
+        if not 0 <= value <= maximum:
+            raise argparse.ArgumentTypeError(
+                f"wants a number >= 0 and <= {maximum:g}{unit}, got {text!r}")
+        return value
+
+    parse.__name__ = "non-negative number"
+    return parse
+
+
+def finite(text):
+    return _number(text)
+
+
+def fraction(text):
+    """A number strictly between 0 and 1 (a significance level)."""
+    value = _number(text)
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"wants a number between 0 and 1, got {text!r}")
+    return value
+
+
+def whole(minimum, maximum):
+    """A whole number in [minimum, maximum]."""
+
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"wants a whole number, got {text!r}") from None
+        if not minimum <= value <= maximum:
+            raise argparse.ArgumentTypeError(
+                f"wants a whole number from {minimum} to {maximum}, got {text!r}")
+        return value
+
+    parse.__name__ = "whole number"
+    return parse
+
+
+def samples(text):
+    """MSAA samples: a power of two from 2 (the renderer checks the driver's maximum)."""
+    value = whole(2, 64)(text)
+    if value & (value - 1):
+        raise argparse.ArgumentTypeError(f"wants 2, 4, 8, 16, 32 or 64 samples, got {text!r}")
+    return value
+
+
+def size(text):
+    """'1280x1024' -> (1280, 1024), each side 1 to MAX_SIDE pixels."""
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"a size is WIDTHxHEIGHT in pixels, e.g. 1280x1024, got {text!r}") from None
+    if width <= 0 or height <= 0:
+        raise argparse.ArgumentTypeError(f"a size must be positive, got {text!r}")
+    if max(width, height) > MAX_SIDE:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is over the limit of {MAX_SIDE} pixels a side")
+    return width, height
+
+
+def frame_range(text):
+    """'A:B' -> (A, B): frames A to B-1, at most MAX_TRAJECTORY_FRAMES of them; B may be
+    left out (to the stimulus's end)."""
+    try:
+        first, _, last = text.partition(":")
+        first, last = int(first or 0), int(last) if last else None
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"wants A:B (whole numbers), got {text!r}") from None
+    if first < 0 or (last is not None and last <= first):
+        raise argparse.ArgumentTypeError(f"wants 0 <= A < B, got {text!r}")
+    if (last if last is not None else first) - first > MAX_TRAJECTORY_FRAMES or \
+            first > MAX_SECONDS * MAX_RATE_HZ:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is over the limit of {MAX_TRAJECTORY_FRAMES} frames a range")
+    return first, last
+
+
+def participant(text):
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must not be empty")
+    if len(text) > 200 or any(ord(c) < 32 for c in text):
+        raise argparse.ArgumentTypeError(
+            "wants a printable id of at most 200 characters (no control characters)")
+    return text
