@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from clapview.apps.experiment import SimulatedParticipant
@@ -201,20 +202,25 @@ def test_two_sessions_write_one_database_at_once(env, tmp_path, spawn):
     assert analysed.returncode == 2 and "--include-simulated" in analysed.stderr
 
 
-def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path, spawn):
+QUICK_PROTOCOL = ('name = "quick"\nexperiment = 1\npresentation_s = 0.5\nblind = true\n'
+                  'order = "paper"\nmagnitudes = ["medium"]\nconditions = ["ii"]\n'
+                  'revision = false\n')
+
+
+def a_person_at_the_sheet(env, tmp_path, spawn, size, lang="ja"):
+    """A real (not simulated) participant's session of one animation, brought to its sheet
+    by real key events: (process, xdotool, window id, places on the sheet)."""
     import shutil
 
     if not shutil.which("xdotool"):
         pytest.skip("xdotool is not installed (Debian: apt-get install xdotool)")
     quick = tmp_path / "quick.toml"
-    quick.write_text('name = "quick"\nexperiment = 1\npresentation_s = 0.5\nblind = true\n'
-                     'order = "paper"\nmagnitudes = ["medium"]\nconditions = ["ii"]\n'
-                     'revision = false\n')
+    quick.write_text(QUICK_PROTOCOL)
     db, layout = tmp_path / "q.db", tmp_path / "layout.json"
-    process = spawn(command("run", str(quick), "--participant", "human",
-                                       "--data", str(db), "--size", "1000x800"),
-                               env=dict(env, CLAPVIEW_LAYOUT_FILE=str(layout)),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = spawn(command("run", str(quick), "--participant", "human", "--lang", lang,
+                            "--data", str(db), "--size", size),
+                    env=dict(env, CLAPVIEW_LAYOUT_FILE=str(layout)),
+                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
     def xdotool(*args):
         subprocess.run(["xdotool", *args], env=env, check=True)
@@ -231,14 +237,54 @@ def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path, spawn):
                 pass
             time.sleep(0.05)
 
+    wait_for_layout("button")  # the instruction screen is up
+    window = subprocess.run(["xdotool", "search", "--pid", str(process.pid), "--name",
+                             "^clapview"], env=env, capture_output=True,
+                            text=True).stdout.split()[0]
+    xdotool("windowfocus", "--sync", window)
+    xdotool("key", "Return")  # instructions -> presentation -> sheet
+    return process, xdotool, window, wait_for_layout("1:-1")
+
+
+def cpu_seconds(pid):
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+
+
+@pytest.mark.parametrize("size, lang", [("640x480", "en"), ("800x600", "ja")])
+def test_the_whole_sheet_fits_a_small_window_and_waits_idle(env, tmp_path, spawn, size, lang):
+    """Row 19 and Next lie inside the window, on the pixels of the window itself; a sheet
+    nobody touches waits for events instead of drawing as fast as it can (it burnt 1.5
+    cores under Xvfb)."""
+    from helpers import screenshot
+
+    width, height = map(int, size.split("x"))
+    process, _, _, _ = a_person_at_the_sheet(env, tmp_path, spawn, size, lang)
+    time.sleep(1.5)  # the text size settles within a few frames
+    start, cpu = time.monotonic(), cpu_seconds(process.pid)
+    time.sleep(3)
+    share = (cpu_seconds(process.pid) - cpu) / (time.monotonic() - start)
+    places = json.loads((tmp_path / "layout.json").read_text())
+    screen = screenshot(env["DISPLAY"]).astype(int)
+    process.kill()
+    assert share < 0.35, f"an idle sheet used {share:.0%} of a core"
+    for name in ("19:-2", "19:2", "next"):
+        x, y = places[name]
+        assert 0 < x < width and 0 < y < height - 4, (name, places[name])
+    # the window's own pixels there (the window is placed at the screen's origin):
+    # Next is a blue button over the grey sheet, and row 19's points are drawn
+    x, y = map(int, places["next"])
+    red, green, blue = screen[y, x]
+    assert blue > red + 20, screen[y, x]
+    point_x, point_y = map(int, places["19:2"])
+    assert np.abs(screen[point_y, point_x] - screen[y, point_x]).sum() > 30  # not bare sheet
+
+
+def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path, spawn):
+    process, xdotool, window, places = a_person_at_the_sheet(env, tmp_path, spawn,
+                                                             "1000x800")
+    db = tmp_path / "q.db"
     try:
-        wait_for_layout("button")  # the instruction screen is up
-        window = subprocess.run(["xdotool", "search", "--pid", str(process.pid), "--name",
-                                 "^clapview"], env=env, capture_output=True,
-                                text=True).stdout.split()[0]
-        xdotool("windowfocus", "--sync", window)
-        xdotool("key", "Return")  # instructions -> presentation -> sheet
-        places = wait_for_layout("1:-1")
         # row 1 by mouse: click the -1 point; rows 2-19 by keyboard: Down, then a digit
         x, y = places["1:-1"]
         xdotool("mousemove", "--window", window, str(int(x)), str(int(y)))

@@ -1,5 +1,8 @@
 """The player's timing rules with a fake clock: skip poses, never slow the motion."""
 
+import math
+import statistics
+
 import numpy as np
 import pytest
 
@@ -147,6 +150,50 @@ def test_refresh_check_without_vsync_paces_at_the_request():
     assert not check.vsync and check.ifi_s == pytest.approx(1 / 75)
     assert check.swap_s == pytest.approx(0.0012)  # the median: one slow swap does not count
     assert "self-pacing" in check.describe() and "1.20 ms before its refresh" in check.describe()
+
+
+def probe_run(vsync, swap_s, requested_hz=75, display_hz=75.0, jitter_s=0.0, seed=0):
+    """Start-up flips as measure_refresh takes them, every other swap begun late by the
+    probe's delay: with vsync the swap absorbs the delay and flips stay on the display's
+    grid; without, each swap takes its own time (with jitter) after the delay."""
+    import random
+
+    rng = random.Random(seed)
+    delay = pacing.PROBE_DELAY_FRACTION / requested_hz
+    flips, swaps, delays, t = [], [], [], 0.0
+    for k in range(pacing.MEASURE_FLIPS):
+        delays.append(delay if k % 2 else 0.0)
+        start = t + 0.001 + delays[-1]  # the clear, then the probe's delay
+        if vsync:
+            flip = (math.floor(start * display_hz) + 1) / display_hz
+        else:
+            flip = start + swap_s + rng.uniform(0, jitter_s)
+        swaps.append(flip - start)
+        flips.append(flip)
+        t = flip
+    return flips, swaps, delays
+
+
+def test_the_probe_finds_vsync_where_swaps_wait_for_the_display():
+    flips, swaps, delays = probe_run(vsync=True, swap_s=None, display_hz=75.2)
+    check = pacing.check_refresh(flips, 75, swap_durations=swaps, delays=delays)
+    assert check.vsync and 1 / check.ifi_s == pytest.approx(75.2, rel=1e-6)
+    flips, swaps, delays = probe_run(vsync=True, swap_s=None, display_hz=60)
+    with pytest.raises(ClapviewError, match="60.00 Hz"):
+        pacing.check_refresh(flips, 75, swap_durations=swaps, delays=delays)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_slow_swaps_of_a_loaded_machine_are_not_taken_for_a_display(seed):
+    """The flake of issue 14: on a loaded CI machine Xvfb's swaps took ~11 ms, the flips
+    looked like a 90.66 Hz display and the session was refused. Swaps that do not wait
+    are found by the probe however long they take."""
+    flips, swaps, delays = probe_run(vsync=False, swap_s=0.0098, jitter_s=0.006, seed=seed)
+    # the old rule (flips over half a refresh apart: vsync) is fooled
+    assert statistics.fmean(b - a for a, b in zip(flips, flips[1:])) > \
+        pacing.NO_VSYNC_FRACTION / 75
+    check = pacing.check_refresh(flips, 75, swap_durations=swaps, delays=delays)
+    assert not check.vsync and check.ifi_s == pytest.approx(1 / 75)
 
 
 def test_refresh_far_from_the_request_is_refused_unless_forced():

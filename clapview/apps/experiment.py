@@ -114,11 +114,11 @@ class SheetUI:
         # tick whichever point had focus
         io.config_flags &= ~imgui.ConfigFlags_.nav_enable_keyboard.value
         font_file = japanese_font() if lang == "ja" else None
-        if font_file:
-            self.font = io.fonts.add_font_from_file_ttf(font_file, 24.0)
-        else:
-            self.font = None
-        imgui.get_style().font_scale_main = 1.0 if font_file else 1.6
+        # ImGui's own font (13 px) drawn larger for English; the Japanese one at 24 px
+        self.font = io.fonts.add_font_from_file_ttf(font_file, 24.0) if font_file else None
+        self.largest_px = 24.0 if font_file else 20.0
+        self.font_px = self.largest_px
+        self.eager_frames = 0
         self.renderer = GlfwRenderer(window.handle)
         self.window = window
         self.row = 0
@@ -137,18 +137,29 @@ class SheetUI:
             Path(self.layout_file).write_text(json.dumps(self._layout))
             self._written_layout = dict(self._layout)
 
-    def frame(self, draw):
-        """One GUI frame over what the GL renderer drew; returns what `draw` returns."""
+    # an idle screen waits for events this long at most (the goodbye screen's clock, a
+    # window closed, still get looked at), and draws a few frames after each event: ImGui
+    # spreads a press and its release over two frames
+    IDLE_WAIT_S = 0.5
+    FRAMES_AFTER_EVENT = 4
+
+    def frame(self, draw, wait=False):
+        """One GUI frame over what the GL renderer drew; returns what `draw` returns.
+        `wait`: a screen that changes only with input (a sheet, a message) waits for an
+        event first instead of being drawn as fast as the machine allows."""
         imgui = self.imgui
         self._layout = {}
-        self.window.glfw.poll_events()
+        if wait and self.eager_frames == 0:
+            if self.window.wait(self.IDLE_WAIT_S):
+                self.eager_frames = self.FRAMES_AFTER_EVENT
+        else:
+            self.window.glfw.poll_events()
+            self.eager_frames = max(self.eager_frames - 1, 0)
         self.renderer.process_inputs()
         imgui.new_frame()
-        if self.font:
-            imgui.push_font(self.font, 24.0)
+        imgui.push_font(self.font, self.font_px)
         result = draw()
-        if self.font:
-            imgui.pop_font()
+        imgui.pop_font()
         imgui.render()
         self.renderer.render(imgui.get_draw_data())
         return result
@@ -214,6 +225,7 @@ class SheetUI:
                     imgui.table_set_bg_color(imgui.TableBgTarget_.row_bg1,
                                              imgui.get_color_u32(imgui.Col_.header_hovered))
                 imgui.table_next_column()
+                imgui.align_text_to_frame_padding()  # on the points' line, not above it
                 imgui.text(left)
                 for score in sheet.SCORES:
                     imgui.table_next_column()
@@ -222,6 +234,7 @@ class SheetUI:
                         self.row = item - 1
                     self._place(f"{item}:{score}")
                 imgui.table_next_column()
+                imgui.align_text_to_frame_padding()
                 imgui.text(right)
             imgui.end_table()
         complete = all(item in answers for item in sheet.ITEM_NUMBERS)
@@ -234,9 +247,28 @@ class SheetUI:
                 given = "next"
             self._place("next")
             imgui.end_disabled()
+        self._fit(imgui.get_cursor_pos_y() + imgui.get_style().window_padding.y,
+                  imgui.get_window_height())
         imgui.end()
         self._write_layout()
         return given
+
+    SMALLEST_PX = 11.0  # below this the sheet would be hard to read: it scrolls instead
+
+    def _fit(self, used, available):
+        """Text size for the next frame: the largest (up to largest_px) at which the whole
+        sheet, row 19 and Next included, fits the window's height. The rows' height grows
+        with the text and a padding that does not, so it takes a few frames to settle."""
+        if used > available:
+            wanted = self.font_px * available / used
+        elif used < 0.92 * available and self.font_px < self.largest_px:
+            wanted = self.font_px * min(available / used, 1.1)
+        else:
+            return
+        fitted = float(max(self.SMALLEST_PX, min(self.largest_px, int(wanted))))
+        if fitted != self.font_px:
+            self.font_px = fitted
+            self.eager_frames = self.FRAMES_AFTER_EVENT  # settle before waiting again
 
     def close(self):
         self.renderer.shutdown()
@@ -344,7 +376,8 @@ class _Session:
             self.renderer.render(scenes)
         else:
             self.blank()
-        result = self.ui.frame(draw)
+        # a person's screen waits for their input; a simulated one answers every few frames
+        result = self.ui.frame(draw, wait=self.participant is None)
         self.window.swap()
         return result
 
@@ -390,6 +423,7 @@ class _Session:
         view = self.views[(trial.magnitude, trial.condition)]
         presentation = self.db.start_presentation(self.id, trial.index)
         log = self.frame_log(presentation, trial.index)
+        self.db.name_frame_log(presentation, log.path)
         try:
             frames, missed, flips = self._animate(
                 [view], self.proto.presentation_s / self.options.speed,
@@ -401,12 +435,14 @@ class _Session:
 
     def frame_log(self, presentation, trial):
         """The presentation's frame log (as `play` writes), in a folder beside the database:
-        <database>-frames/session<S>-trial<T>-presentation<P>.csv."""
+        <database>-frames/session<S>-trial<T>-presentation<P>.csv, numbered on (-2, -3)
+        where an older database's log has that name; its name is stored with the
+        presentation."""
         folder = Path(self.options.database)
         folder = folder.with_name(folder.stem + "-frames")
         make_folder(folder)
         return FrameLog(folder / f"session{self.id}-trial{trial}-presentation{presentation}.csv",
-                        events=False)
+                        events=False, numbered=True)
 
     def _animate(self, views, duration_s, draw_gui=None, log=None, label=("", "")):
         """Frames of `views` (StimulusScenes: one, or four in 2x2) until duration_s (or

@@ -17,6 +17,11 @@ NO_VSYNC_FRACTION = 0.5  # swaps returning this much faster than a refresh: no v
 RATE_TOLERANCE = 0.01  # the measured refresh must be within 1% of the requested one
 UNSTABLE_SD_FRACTION = 0.05  # an interval SD above 5% of the IFI is an unstable refresh
 SPIN_MARGIN_S = 0.002  # self-pacing sleeps until this close to the flip, then spins
+# every other start-up swap is begun this share of a refresh late: a swap that waits for
+# the vertical blank then returns that much sooner and its flip stays on the grid, where a
+# swap that does not wait shows the delay in full (the test holds on a loaded machine,
+# where the swaps' own durations had passed for a display's refresh)
+PROBE_DELAY_FRACTION = 0.25
 # a frame drawn this long or more before its swap is due prepares the next one meanwhile
 # (a 2x2 frame's preparation takes 1-1.5 ms on the 2-core machine)
 PREPARE_AHEAD_S = 0.004
@@ -47,13 +52,30 @@ class RefreshCheck:
                 f"(interval SD {self.measured_sd_s * 1000:.3f} ms)")
 
 
-def check_refresh(flip_times, requested_hz, force=False, swap_durations=()):
+def _waits_for_the_display(flip_times, swap_durations, delays):
+    """The probe: do swaps begun late (delays[i] > 0 before flip i) return that much sooner
+    (they waited for the vertical blank) with their flips still on the grid?"""
+    late = [i for i, d in enumerate(delays) if d > 0]
+    plain = [i for i, d in enumerate(delays) if d == 0]
+    delay = statistics.median(delays[i] for i in late)
+    shortened = (statistics.median(swap_durations[i] for i in plain)
+                 - statistics.median(swap_durations[i] for i in late))
+    lengthened = (statistics.median(flip_times[i] - flip_times[i - 1] for i in late if i)
+                  - statistics.median(flip_times[i] - flip_times[i - 1] for i in plain if i))
+    return shortened >= delay / 2 and lengthened < delay / 2
+
+
+def check_refresh(flip_times, requested_hz, force=False, swap_durations=(), delays=()):
     """Judge the start-up flips (timestamps after swap + finish) against the request.
     `swap_durations`: how long each of those swaps took up to its stamp; their median is
     how early a self-paced swap begins, so that its flip lands on the refresh.
+    `delays`: the time each swap was begun late (PROBE_DELAY_FRACTION of a refresh on
+    every other one): where given, vsync is judged by whether the swaps absorb it;
+    otherwise by the flips being at least half a requested refresh apart.
 
     Raises ClapviewError, unless `force`, where vsync exists but the rate is more than 1%
-    off the request or unstable.
+    off the request or unstable. Without vsync nothing is refused: the flips then time
+    the machine, not a display.
     """
     if len(flip_times) < 2:
         raise ClapviewError("at least two flips are needed to measure the refresh")
@@ -61,8 +83,13 @@ def check_refresh(flip_times, requested_hz, force=False, swap_durations=()):
     mean = statistics.fmean(intervals)
     sd = statistics.pstdev(intervals)
     requested_ifi = 1.0 / requested_hz
-    check = RefreshCheck(requested_hz, mean, sd, vsync=mean >= NO_VSYNC_FRACTION * requested_ifi,
-                         swap_s=statistics.median(swap_durations) if swap_durations else 0.0)
+    vsync = mean >= NO_VSYNC_FRACTION * requested_ifi
+    if vsync and any(delays):
+        vsync = _waits_for_the_display(flip_times, swap_durations, delays)
+    plain_swaps = [s for s, d in zip(swap_durations, delays or [0] * len(swap_durations))
+                   if d == 0]
+    check = RefreshCheck(requested_hz, mean, sd, vsync=vsync,
+                         swap_s=statistics.median(plain_swaps) if plain_swaps else 0.0)
     if check.vsync and not force:
         if abs(mean - requested_ifi) > RATE_TOLERANCE * requested_ifi:
             raise ClapviewError(

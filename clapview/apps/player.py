@@ -168,28 +168,29 @@ class FrameLog:
                      "stimulus_time", "paused", "pacing", "draw_ms"]
     EVENT_COLUMNS = ["time", "key", "action", "effective_frame"]
 
-    def __init__(self, path=None, events=True):
+    def __init__(self, path=None, events=True, numbered=False):
         """`path`: None for a new name of its own in the current folder
-        (clapview-frames-<date>-<time>.csv, numbered on where one is taken). `events`: also
+        (clapview-frames-<date>-<time>.csv). `numbered`: where the name is taken, the
+        next free one of NAME-2.csv, NAME-3.csv, ... instead of a refusal. `events`: also
         keep the key-event log beside it (the player's keys)."""
         self._files = []
         self.rows = 0
-        for attempt in range(1, 1000) if path is None else (0,):
-            self.path = Path(path) if path is not None else Path(default_log_path(attempt))
+        base = Path(path) if path is not None else Path(default_log_path())
+        for attempt in range(1, 1000) if (numbered or path is None) else (1,):
+            self.path = base if attempt == 1 else base.with_stem(f"{base.stem}-{attempt}")
             self.events_path = self.path.with_name(self.path.stem + ".events.csv")
             try:
                 self._frames = self._open(self.path, self.FRAME_COLUMNS)
                 if events:
                     self._events = self._open(self.events_path, self.EVENT_COLUMNS)
-                break
+                return
             except FileExistsError as error:
                 self.discard()
-                if path is not None:
-                    raise ClapviewError(f"{error.filename} exists; a frame log is never "
-                                        "overwritten") from None
+                taken = error.filename
             except BaseException:
                 self.discard()
                 raise
+        raise ClapviewError(f"{taken} exists; a frame log is never overwritten")
 
     def _open(self, path, columns):
         try:
@@ -228,9 +229,8 @@ class FrameLog:
             path.unlink(missing_ok=True)
 
 
-def default_log_path(attempt=1):
-    number = f"-{attempt}" if attempt > 1 else ""
-    return f"clapview-frames-{datetime.now():%Y%m%d-%H%M%S}{number}.csv"
+def default_log_path():
+    return f"clapview-frames-{datetime.now():%Y%m%d-%H%M%S}.csv"
 
 
 def hud_image(lines, font_px=18):
@@ -287,21 +287,33 @@ def play(options, out=sys.stdout, err=sys.stderr):
 
 
 def measure_refresh(window, renderer, background, refresh_hz, force):
-    """Time MEASURE_FLIPS swaps of the background: the refresh, and whether vsync exists.
+    """Time MEASURE_FLIPS swaps of the background: the refresh, and whether vsync exists
+    (every other swap begun late, pacing.PROBE_DELAY_FRACTION of a refresh).
     Returns the RefreshCheck and the last flip's time."""
-    flips, swaps = [], []
-    for _ in range(pacing.MEASURE_FLIPS):
+    flips, swaps, delays = [], [], []
+    probe_s = pacing.PROBE_DELAY_FRACTION / refresh_hz
+    for k in range(pacing.MEASURE_FLIPS):
         renderer.frame.use()
         renderer.frame.viewport = (0, 0, *renderer.size)
         renderer.frame.clear(*background, 1.0)
         renderer.ctx.finish()
+        delays.append(probe_s if k % 2 else 0.0)
+        if delays[-1]:
+            _busy_wait(delays[-1])
         swap_start = time.perf_counter()
         window.swap()
         renderer.ctx.finish()
         flips.append(time.perf_counter())
         swaps.append(flips[-1] - swap_start)
         window.poll()
-    return pacing.check_refresh(flips, refresh_hz, force, swaps), flips[-1]
+    return pacing.check_refresh(flips, refresh_hz, force, swaps, delays), flips[-1]
+
+
+def _busy_wait(seconds):
+    """Exactly this long (a sleep may overshoot by more than the probe's delay)."""
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        pass
 
 
 def fit_to_window(window, ctx, renderer):

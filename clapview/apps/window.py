@@ -156,6 +156,13 @@ class Window:
         events, self._events = self._events, []
         return events
 
+    def wait(self, timeout_s):
+        """Sleep until an event arrives or timeout_s passes (an idle screen draws nothing
+        meanwhile); True if it returned early, for an event."""
+        start = time.perf_counter()
+        self.glfw.wait_events_timeout(timeout_s)
+        return time.perf_counter() - start < 0.9 * timeout_s
+
     def set_title(self, title):
         self.glfw.set_window_title(self.handle, title)
 

@@ -63,10 +63,13 @@ CREATE TABLE IF NOT EXISTS sheets (
     completed_at TEXT NOT NULL,
     PRIMARY KEY (session_id, trial, phase)
 );
-""" + """
--- schema 2: each time a session is run or resumed, every option that shaped what was
--- shown (speed, window, refresh, language, ...), and where it ran
-CREATE TABLE IF NOT EXISTS runs (
+"""
+# each step from schema N-1 to N, run in the transaction that opens an older database
+# (a new one is made as schema 1, then brought up the same way)
+MIGRATIONS = {2: """
+-- each time a session is run or resumed: every option that shaped what was shown (speed,
+-- window, refresh, language, ...), and where it ran; and each presentation's frame log
+CREATE TABLE runs (
     id INTEGER PRIMARY KEY,
     session_id INTEGER NOT NULL REFERENCES sessions(id),
     started_at TEXT NOT NULL,
@@ -75,12 +78,18 @@ CREATE TABLE IF NOT EXISTS runs (
     host TEXT NOT NULL,
     pid INTEGER NOT NULL
 );
-"""
+ALTER TABLE presentations ADD COLUMN frame_log TEXT;
+"""}
 REVISION_TRIAL = -1
 
 
 def now():
     return datetime.now(timezone.utc).isoformat(timespec="microseconds")
+
+
+def _migrations(version):
+    """The SQL that brings a database of schema `version` to SCHEMA_VERSION."""
+    return "".join(MIGRATIONS[v] for v in range(version + 1, SCHEMA_VERSION + 1))
 
 
 def database_files(path):
@@ -280,7 +289,7 @@ class Database(_Reader):
             if application != APPLICATION_ID:  # new: made in one transaction (and another
                 # process making it at the same moment waits, then finds it made)
                 self.connection.executescript(
-                    "BEGIN IMMEDIATE;" + SCHEMA
+                    "BEGIN IMMEDIATE;" + SCHEMA + _migrations(1)
                     + f"PRAGMA application_id = {APPLICATION_ID};"
                     + f"PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
             else:
@@ -291,8 +300,11 @@ class Database(_Reader):
                     raise
                 with self.transaction():  # a read-only file or folder fails here, early
                     self.connection.execute("UPDATE sessions SET id = id WHERE 0")
-                    if version < SCHEMA_VERSION:  # schema 1 gains the runs table
-                        self.connection.executescript(SCHEMA)
+                    version = self.connection.execute("PRAGMA user_version").fetchone()[0]
+                    if version < SCHEMA_VERSION:  # another process may have just done it
+                        for statement in _migrations(version).split(";"):
+                            if statement.strip():
+                                self.connection.execute(statement)
                         self.connection.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         except sqlite3.OperationalError as error:
             self.connection.close()
@@ -382,6 +394,11 @@ class Database(_Reader):
                        "trial = ? AND finished_at IS NULL", (session_id, trial))
             return db.execute("INSERT INTO presentations (session_id, trial, started_at) "
                               "VALUES (?, ?, ?)", (session_id, trial, now())).lastrowid
+
+    def name_frame_log(self, presentation_id, path):
+        with self.transaction() as db:
+            db.execute("UPDATE presentations SET frame_log = ? WHERE id = ?",
+                       (str(path), presentation_id))
 
     def finish_presentation(self, presentation_id, frames, missed, interval_sd_ms):
         with self.transaction() as db:
