@@ -109,9 +109,12 @@ def cmd_trajectory(args):
     clap_schedule = _schedule(args)
     total = schedule.frame_count(clap_schedule.duration_s, args.fps)
     first, last = args.frames if args.frames else (0, None)
+    if last is None and first >= total:
+        raise ClapviewError(f"--frames {first}: starts past the stimulus's last frame "
+                            f"({total} frames at {args.fps:g} fps)")
     last = total if last is None else last
-    if last - first > types.MAX_TRAJECTORY_FRAMES or last <= first:
-        raise ClapviewError(f"--frames {first}:{last} holds no frame or is over the limit of "
+    if last - first > types.MAX_TRAJECTORY_FRAMES:
+        raise ClapviewError(f"--frames {first}:{last} is over the limit of "
                             f"{types.MAX_TRAJECTORY_FRAMES} frames a trajectory")
     frames = np.arange(first, last)
     table = motion.trajectory_table(

@@ -222,6 +222,24 @@ def test_a_zero_variance_item_is_left_out_with_a_warning(tmp_path):
     assert 7 not in data["items_analysed"] and str(7) not in data["loadings"]
 
 
+def test_a_heywood_case_is_flagged_and_named(tmp_path):
+    """Six participants and five factors: an improper solution (a communality over 1).
+    clapview had reported such loadings without a word."""
+    out = tmp_path / "report"
+    data_file = write_csv(tmp_path / "h.csv", synthetic_rows(participants=6, seed=1))
+    result = clapview("analyze", str(data_file), "--out", str(out), "--factors", "5", "--json")
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)[0]
+    over = {item for item, h in data["communalities"].items() if h >= 1}
+    assert over and {str(h["item"]) for h in data["heywood"]} == over
+    assert all(h["communality"] >= 1 for h in data["heywood"])
+    assert "Heywood case" in result.stderr and "--factors" in result.stderr
+    assert "Heywood case" in (out / "report.md").read_text()
+    assert "Heywood case" in (out / "report.html").read_text()
+    proper = clapview("analyze", str(data_file), "--out", str(tmp_path / "r2"), "--json")
+    assert json.loads(proper.stdout)[0]["heywood"] == [] and "Heywood" not in proper.stderr
+
+
 def test_final_sheets_prefer_the_revised_one(tmp_path):
     rows = synthetic_rows(participants=4)
     revised = [r[:4] + ["revised", r[5], -r[6]] for r in rows if r[0] == "p0" and r[3] == "ii"]

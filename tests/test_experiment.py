@@ -115,6 +115,16 @@ def test_a_simulated_experiment_1_completes_fast(env, tmp_path):
     assert presentations[0] == 30 and presentations[1] == 0 and presentations[2] > 0
     logs = sorted((tmp_path / "e1-frames").glob("session1-trial*-presentation*.csv"))
     assert len(logs) == 30
+    with sqlite3.connect(db) as connection:  # every option that shaped what was shown
+        runs = connection.execute("SELECT options, pid, ended_at FROM runs").fetchall()
+        named = {Path(n) for (n,) in connection.execute("SELECT frame_log FROM presentations")}
+    assert named == set(logs)
+    assert len(runs) == 1 and runs[0][2] is not None  # the refused second run made none
+    options = json.loads(runs[0][0])
+    assert options["speed"] == 1000 and options["simulate"] == 5 and options["lang"] == "en"
+    assert options["presentation_s"] == pytest.approx(90 / 1000)
+    assert options["size"] == [1280, 1024] and options["framebuffer_size"] == [1280, 1024]
+    assert options["refresh_hz"] == 75 and options["vsync"] is False
     with sqlite3.connect(db) as connection:
         counted = dict(connection.execute("SELECT id, frames FROM presentations"))
     for log in logs:

@@ -18,6 +18,7 @@ from clapview.files import check_output_file, check_output_folder, remove_folder
 from clapview.model.conditions import MAGNITUDES
 
 STRONG_LOADING = 0.8  # marked in the loadings tables, as the paper's tables 2 and 5
+HEYWOOD_COMMUNALITY = 1.0  # at or above it a solution is improper (a Heywood case)
 
 
 def analyse_experiment(sheets, n_factors=None, method="wsd", alpha=0.01, warn=None):
@@ -29,6 +30,9 @@ def analyse_experiment(sheets, n_factors=None, method="wsd", alpha=0.01, warn=No
             warn(f"experiment {sheets.experiment}: item {item} has zero variance and is left "
                  "out of the factor analysis")
     solution = factor_analysis(sheets.scores[:, [i - 1 for i in kept]], kept, n_factors)
+    heywood = heywood_items(solution)
+    if heywood and warn:
+        warn(heywood_text(sheets.experiment, heywood))
     magnitudes = [m for m in MAGNITUDES if m in set(sheets.magnitudes)]
     means_by_magnitude, ranges, comparisons = {}, {}, []
     for magnitude in magnitudes:
@@ -56,6 +60,7 @@ def analyse_experiment(sheets, n_factors=None, method="wsd", alpha=0.01, warn=No
                      for item, row in zip(solution.items, solution.loadings)},
         "communalities": {item: float(v) for item, v in zip(solution.items,
                                                             solution.communalities)},
+        "heywood": heywood,
         "means": means,
         "means_by_magnitude": means_by_magnitude,
         "ranges": ranges if len(magnitudes) > 1 else {},
@@ -64,6 +69,25 @@ def analyse_experiment(sheets, n_factors=None, method="wsd", alpha=0.01, warn=No
         "alpha": alpha,
         "_sheets": sheets,
     }
+
+
+def heywood_items(solution):
+    """The items of an improper solution (a Heywood case): communality >= 1, so the
+    unique variance left to them is zero or negative, and a loading may pass +-1."""
+    return [{"item": item, "communality": float(h),
+             "largest_loading": float(row[np.argmax(np.abs(row))])}
+            for item, h, row in zip(solution.items, solution.communalities, solution.loadings)
+            if h >= HEYWOOD_COMMUNALITY]
+
+
+def heywood_text(experiment, heywood):
+    items = "; ".join(f"item {h['item']}: communality {h['communality']:.3f}, loading "
+                      f"{h['largest_loading']:.3f}" for h in heywood)
+    return (f"experiment {experiment}: a Heywood case ({items}): a communality of 1 or more "
+            "leaves the item a negative unique variance, so this factor solution is "
+            "improper, most often from too few sheets for the number of factors, or an item "
+            "that nearly repeats others; fit fewer factors (--factors) or rate with more "
+            "participants before reading its loadings")
 
 
 def sorted_loadings(result):
@@ -216,6 +240,10 @@ def write_report(results, out_dir, inputs=()):
                      f"{result['alpha']:.0%}, within-participant error; * significant.")
             markdown += [f"## Experiment {e}", "", intro, ""]
             body += [f"<h2>Experiment {e}</h2>", f"<p>{html.escape(intro)}</p>"]
+            if result["heywood"]:
+                caution = "Caution: " + heywood_text(e, result["heywood"]) + "."
+                markdown += [f"**{caution}**", ""]
+                body.append(f'<p class="caution"><b>{html.escape(caution)}</b></p>')
             for name, png in figures(result).items():
                 (staging / name).write_bytes(png)
                 markdown += [f"![{name}]({name})", ""]
@@ -245,7 +273,7 @@ def write_report(results, out_dir, inputs=()):
         page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>clapview analysis"
                 "</title><style>body{font-family:sans-serif;max-width:70em;margin:auto}"
                 "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px}"
-                "img{max-width:100%}</style></head><body>" + "\n".join(body)
+                "img{max-width:100%}.caution{color:#a00000}</style></head><body>" + "\n".join(body)
                 + "</body></html>\n")
         (staging / "report.html").write_text(page, encoding="utf-8")
         if out_dir.exists():

@@ -22,7 +22,7 @@ from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
 from clapview.files import make_folder
 from clapview.experiment import sheet
-from clapview.experiment.storage import REVISION_TRIAL, Database
+from clapview.experiment.storage import REVISION_TRIAL, Database, check_writable
 from clapview.scene import StimulusScenes
 
 JAPANESE_FONT_PACKAGE = "fonts-ipafont-gothic"
@@ -307,6 +307,7 @@ def run(options):
                             "need a database of their own")
     if options.lang == "ja":
         japanese_font()  # a missing font is refused before anything opens
+    check_writable(options.database)
     require_display("experiment run")  # before the database is made
     db = Database(options.database)
     try:

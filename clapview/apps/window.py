@@ -16,7 +16,7 @@ def no_display(command="play"):
              "`xvfb-run clapview play`" if command == "play" else
              f"run it at the lab's screen, or under a virtual display with "
              f"`xvfb-run clapview {command}`")
-    return f"clapview {command} needs a display, and none was found: {other}"
+    return f"no display was found, and `clapview {command}` needs one: {other}"
 
 
 def require_display(command="play"):

@@ -66,10 +66,10 @@ CREATE TABLE IF NOT EXISTS sheets (
 """
 # each step from schema N-1 to N, run in the transaction that opens an older database
 # (a new one is made as schema 1, then brought up the same way)
-MIGRATIONS = {2: """
--- each time a session is run or resumed: every option that shaped what was shown (speed,
--- window, refresh, language, ...), and where it ran; and each presentation's frame log
-CREATE TABLE runs (
+MIGRATIONS = {2: (
+    # each time a session is run or resumed: every option that shaped what was shown
+    # (speed, window, refresh, language, ...) and where it ran
+    """CREATE TABLE runs (
     id INTEGER PRIMARY KEY,
     session_id INTEGER NOT NULL REFERENCES sessions(id),
     started_at TEXT NOT NULL,
@@ -77,9 +77,10 @@ CREATE TABLE runs (
     options TEXT NOT NULL,
     host TEXT NOT NULL,
     pid INTEGER NOT NULL
-);
-ALTER TABLE presentations ADD COLUMN frame_log TEXT;
-"""}
+)""",
+    # each presentation's frame log
+    "ALTER TABLE presentations ADD COLUMN frame_log TEXT",
+)}
 REVISION_TRIAL = -1
 
 
@@ -88,8 +89,9 @@ def now():
 
 
 def _migrations(version):
-    """The SQL that brings a database of schema `version` to SCHEMA_VERSION."""
-    return "".join(MIGRATIONS[v] for v in range(version + 1, SCHEMA_VERSION + 1))
+    """The statements that bring a database of schema `version` to SCHEMA_VERSION."""
+    return [statement for v in range(version + 1, SCHEMA_VERSION + 1)
+            for statement in MIGRATIONS[v]]
 
 
 def database_files(path):
@@ -109,6 +111,29 @@ def _check_header(path):
     if header != SQLITE_MAGIC:
         what = "an empty file" if not header else "not an SQLite file"
         raise ClapviewError(f"{path} is not a clapview database ({what}); nothing was changed")
+
+
+def check_writable(path):
+    """Refuse, before anything is made, a database path a session cannot write: no name,
+    a folder, another kind of file, or a folder that is missing or cannot be written
+    (SQLite keeps its journal beside the file). An empty file is taken for a new database."""
+    if not str(path).strip():
+        raise ClapviewError("--data is empty: name the database file")
+    path = Path(path)
+    if path.is_dir():
+        raise ClapviewError(f"--data {path} is a folder: name the database file in it")
+    if path.exists() and not path.is_file():
+        raise ClapviewError(f"--data {path} is not a regular file")
+    folder = path.parent
+    if not folder.is_dir():
+        raise ClapviewError(f"cannot make the database {path}: the folder {folder} does "
+                            "not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ClapviewError(f"cannot write the database {path}: its folder {folder} "
+                            "cannot be written (SQLite keeps its journal there)")
+    if path.exists() and path.stat().st_size:
+        _check_header(path)
+    return path
 
 
 class _Reader:
@@ -198,25 +223,25 @@ class ReadOnlyDatabase(_Reader):
     never written, so an archived study (a read-only file, `chattr +i`, a read-only
     mount) reads as well as a live one.
 
-    SQLite's `mode=ro` first; where even the `-shm` beside it cannot be made, the file is
-    read as immutable, or, if a `-wal` of committed answers lies beside it (a session
-    killed before SQLite folded them in), from a private copy of both."""
+    With no `-wal` beside it no connection has the file open (SQLite removes the WAL when
+    the last one closes), so the file is whole and is read as immutable: nothing is made
+    beside it. With one (a session running, or killed before SQLite folded its WAL in),
+    SQLite's `mode=ro`, which reads the WAL too; where even that cannot open (the `-shm`
+    cannot be made: a read-only folder), a private copy of the file and its WAL."""
 
     def __init__(self, path):
         self.path = Path(path)
         self._copy = None
         _check_header(self.path)
+        wal = database_files(self.path)[1]
         try:
-            self.connection = self._open("mode=ro")
-        except sqlite3.OperationalError:
-            wal = database_files(self.path)[1]
-            if wal.exists() and wal.stat().st_size > 0:
-                self.connection = self._open_copy(wal)
+            if not wal.exists():
+                self.connection = self._open("immutable=1")
             else:
                 try:
-                    self.connection = self._open("immutable=1")
-                except sqlite3.DatabaseError as error:
-                    raise ClapviewError(f"cannot read the database {path}: {error}") from None
+                    self.connection = self._open("mode=ro")
+                except sqlite3.OperationalError:
+                    self.connection = self._open_copy(wal)
         except sqlite3.DatabaseError as error:
             raise ClapviewError(f"{path} is not a clapview database ({error})") from None
         try:
@@ -256,19 +281,7 @@ class Database(_Reader):
     exist yet, brought to the current schema when it is older."""
 
     def __init__(self, path):
-        self.path = Path(path)
-        exists = self.path.exists()
-        if exists and not self.path.is_file():
-            raise ClapviewError(f"{path} is not a file")
-        folder = self.path.parent
-        if not folder.is_dir():
-            raise ClapviewError(f"cannot make the database {path}: the folder {folder} does "
-                                "not exist")
-        if not os.access(folder, os.W_OK | os.X_OK):
-            raise ClapviewError(f"cannot write the database {path}: its folder {folder} "
-                                "cannot be written (SQLite keeps its journal there)")
-        if exists and self.path.stat().st_size:
-            _check_header(self.path)
+        self.path = check_writable(path)
         try:
             self.connection = sqlite3.connect(self.path, timeout=30, isolation_level=None)
             self.connection.execute("PRAGMA busy_timeout = 30000")
@@ -289,7 +302,7 @@ class Database(_Reader):
             if application != APPLICATION_ID:  # new: made in one transaction (and another
                 # process making it at the same moment waits, then finds it made)
                 self.connection.executescript(
-                    "BEGIN IMMEDIATE;" + SCHEMA + _migrations(1)
+                    "BEGIN IMMEDIATE;" + SCHEMA + "".join(f"{m};" for m in _migrations(1))
                     + f"PRAGMA application_id = {APPLICATION_ID};"
                     + f"PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
             else:
@@ -302,9 +315,8 @@ class Database(_Reader):
                     self.connection.execute("UPDATE sessions SET id = id WHERE 0")
                     version = self.connection.execute("PRAGMA user_version").fetchone()[0]
                     if version < SCHEMA_VERSION:  # another process may have just done it
-                        for statement in _migrations(version).split(";"):
-                            if statement.strip():
-                                self.connection.execute(statement)
+                        for statement in _migrations(version):
+                            self.connection.execute(statement)
                         self.connection.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
         except sqlite3.OperationalError as error:
             self.connection.close()

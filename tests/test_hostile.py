@@ -1,0 +1,266 @@
+"""Hostile input, as a table over every command (SPEC section 10, issue 14): each case exits
+2 with exactly one line on stderr, clapview's own, no traceback; every file that existed
+before is byte-identical afterwards and no file or folder is left behind."""
+
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from clapview.experiment import protocol, sheet
+from clapview.experiment.storage import Database
+
+
+def make_database(path, participants=1, simulated=False):
+    """A clapview database holding finished experiment-2 sessions, made through the
+    storage layer (no window): each participant's four sheets (seeded scores) and a
+    revision."""
+    import random
+
+    proto = protocol.load("exp2")
+    db = Database(path)
+    for number in range(1, participants + 1):
+        plan = protocol.plan(proto, number)
+        rng = random.Random(number)
+        session = db.new_session(f"P{number}", proto, number, plan, simulated)
+        for trial in plan.trials:
+            for item in sheet.ITEM_NUMBERS:
+                db.answer(session, trial.index, "single", item, rng.choice(sheet.SCORES))
+            db.complete_sheet(session, trial.index, "single")
+        db.answer(session, plan.trials[0].index, "revised", 3, 2)
+        db.complete_sheet(session, -1, "revised")
+        db.finish_session(session)
+    db.close()
+
+
+def clapview(*args, cwd, env=None):
+    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
+                          text=True, cwd=cwd, env=env, timeout=120)
+
+
+def without_display():
+    return {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+
+
+@pytest.fixture(scope="module")
+def sandbox(tmp_path_factory):
+    """A folder of a lab's files: a ratings database, its export, an empty file, a text
+    file, a folder, a link to the database, a protocol with a bad number, and a folder
+    that cannot be written (immutable: even root cannot write it)."""
+    folder = tmp_path_factory.mktemp("lab")
+    make_database(folder / "good.db")
+    assert clapview("experiment", "export", "good.db", "--out", "ratings.csv",
+                    cwd=folder).returncode == 0
+    (folder / "empty.csv").write_bytes(b"")
+    (folder / "notes.txt").write_text("a lab notebook\n")
+    (folder / "dir").mkdir()
+    (folder / "link.db").symlink_to(folder / "good.db")
+    (folder / "nan.toml").write_text(
+        'name = "nan"\nexperiment = 1\npresentation_s = nan\nblind = true\norder = "paper"\n'
+        'magnitudes = ["medium"]\nconditions = ["ii"]\nrevision = false\n')
+    (folder / "ro").mkdir()
+    (folder / "ro" / "old.md").write_text("an earlier report\n")
+    locked = subprocess.run(["chattr", "+i", str(folder / "ro")], capture_output=True)
+    yield folder, locked.returncode == 0
+    subprocess.run(["chattr", "-i", str(folder / "ro")], capture_output=True)
+
+
+def state(folder):
+    """Every file's hash and every folder below `folder`, hidden ones included."""
+    found = {}
+    for path in sorted(folder.rglob("*")):
+        relative = str(path.relative_to(folder))
+        if path.is_symlink():
+            found[relative] = "link:" + os.readlink(path)
+        elif path.is_dir():
+            found[relative] = "folder"
+        else:
+            found[relative] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return found
+
+
+EXPORT = ["export", "--condition", "ii", "--size", "64x48", "--quiet"]
+SNAPSHOT = ["snapshot", "--condition", "ii", "--size", "64x48"]
+REFERENCE = ["reference", "--condition", "ii", "--size", "64x48"]
+RUN = ["experiment", "run", "exp2", "--participant", "P2", "--lang", "en"]
+
+# (arguments, words the one line must hold)
+CASES = [
+    # trajectory: numbers, ranges, outputs
+    (["trajectory", "--fps", "nan"], "--fps"),
+    (["trajectory", "--fps", "inf"], "--fps"),
+    (["trajectory", "--fps", "0"], "--fps"),
+    (["trajectory", "--fps", "-75"], "--fps"),
+    (["trajectory", "--fps", "1e9"], "--fps"),
+    (["trajectory", "--frames", "0:99999999999"], "limit of 1000000"),
+    (["trajectory", "--frames", "9:3"], "--frames"),
+    (["trajectory", "--frames", "a:b"], "--frames"),
+    (["trajectory", "--frames", "11235:"], "past the stimulus"),
+    (["trajectory", "--out", ""], "--out is empty"),
+    (["trajectory", "--out", "dir"], "is a folder"),
+    (["trajectory", "--out", "/nonexistent/t.csv"], "does not exist"),
+    (["trajectory", "--out", "ro/t.csv"], "cannot write"),
+    (["trajectory", "--condition", "xi"], "unknown condition"),
+    (["trajectory", "--magnitude", "huge"], "unknown magnitude"),
+    (["trajectory", "--beta", "nan"], "--beta"),
+    (["trajectory", "--beta", "-1"], "beta"),
+    (["trajectory", "--cf", "inf"], "--cf"),
+    (["trajectory", "--cf", "900"], "non-positive"),
+    # snapshot
+    (SNAPSHOT + ["--fps", "nan", "--frame", "3", "--out", "s.png"], "--fps"),
+    (SNAPSHOT + ["--time", "inf", "--out", "s.png"], "--time"),
+    (SNAPSHOT + ["--time", "nan", "--out", "s.png"], "--time"),
+    (SNAPSHOT + ["--time", "-1", "--out", "s.png"], "--time"),
+    (SNAPSHOT + ["--frame", "-1", "--out", "s.png"], "--frame"),
+    (SNAPSHOT + ["--frame", "1", "--out", "dir"], "is a folder"),
+    (SNAPSHOT + ["--frame", "1", "--out", ""], "--out is empty"),
+    (SNAPSHOT + ["--frame", "1", "--out", "/nonexistent/s.png"], "does not exist"),
+    (SNAPSHOT + ["--frame", "1", "--out", "ro/s.png"], "cannot write"),
+    (SNAPSHOT + ["--frame", "1", "--antialias", "msaa", "--samples", "3", "--out", "s.png"],
+     "--samples"),
+    (SNAPSHOT + ["--frame", "1", "--antialias", "msaa", "--samples", "1000", "--out",
+                 "s.png"], "--samples"),
+    (SNAPSHOT + ["--frame", "1", "--antialias", "msaa", "--samples", "64", "--out",
+                 "s.png"], "not offered by this driver"),
+    (SNAPSHOT + ["--frame", "1", "--samples", "4", "--out", "s.png"], "msaa only"),
+    (SNAPSHOT + ["--frame", "1", "--quad", "i,ii,iii", "--out", "s.png"], "four"),
+    (["snapshot", "--condition", "ii", "--frame", "1", "--backend", "povray", "--size",
+      "99999x99999", "--out", "s.png"], "limit of 8192"),
+    (["snapshot", "--condition", "ii", "--frame", "1", "--size", "0x10", "--out", "s.png"],
+     "positive"),
+    (["snapshot", "--condition", "ii", "--frame", "1", "--size", "12x", "--out", "s.png"],
+     "WIDTHxHEIGHT"),
+    # export: everything refused before a frame is drawn
+    (EXPORT + ["--fps", "0", "--out", "e.mp4"], "--fps"),
+    (EXPORT + ["--duration", "nan", "--out", "e.mp4"], "--duration"),
+    (EXPORT + ["--duration", "0", "--out", "e.mp4"], "--duration"),
+    (EXPORT + ["--duration", "1e12", "--out", "e.mp4"], "--duration"),
+    (["export", "--condition", "ii", "--size", "161x128", "--out", "e.mp4"], "even"),
+    (EXPORT + ["--out", "dir"], "is a folder"),
+    (EXPORT + ["--out", ""], "--out is empty"),
+    (EXPORT + ["--out", "/nonexistent/e.mp4"], "does not exist"),
+    (EXPORT + ["--png-dir", "notes.txt", "--out", "e.mp4"], "not a folder"),
+    (EXPORT + ["--png-dir", "/nonexistent/a/b", "--out", "e.mp4"], "does not exist"),
+    # reference
+    (REFERENCE + ["--frames", "0:99999999999", "--out", "frames"], "limit of 1000000"),
+    (REFERENCE + ["--frames", "0:2", "--jobs", "0", "--out", "frames"], "--jobs"),
+    (REFERENCE + ["--frames", "0:2", "--out", "notes.txt"], "not a folder"),
+    (REFERENCE + ["--frames", "0:2", "--out", "/nonexistent/a/b"], "does not exist"),
+    (REFERENCE + ["--frames", "0:2", "--out", "ro"], "cannot write"),
+    (REFERENCE + ["--frames", "0:2", "--fps", "nan", "--out", "frames"], "--fps"),
+    (["reference", "--condition", "ii", "--frames", "0:2", "--size", "99999x99999",
+      "--out", "frames"], "limit of 8192"),
+    # bench
+    (["bench", "--frames", "0"], "--frames"),
+    (["bench", "--frames", "99999999"], "--frames"),
+    (["bench", "--size", "99999x100"], "limit of 8192"),
+    (["bench", "--antialias", "msaa", "--samples", "3"], "--samples"),
+    # play (the arguments are refused before a window is asked for)
+    (["play", "--refresh", "nan"], "--refresh"),
+    (["play", "--refresh", "0"], "--refresh"),
+    (["play", "--refresh", "-75"], "--refresh"),
+    (["play", "--duration", "nan"], "--duration"),
+    (["play", "--size", "99999x99999"], "limit of 8192"),
+    (["play", "--monitor", "-1"], "--monitor"),
+    (["play", "--frame-log", "notes.txt"], "never overwritten"),
+    (["play", "--frame-log", "dir"], "is a folder"),
+    (["play", "--frame-log", "/nonexistent/f.csv"], "does not exist"),
+    (["play"], "`clapview play` needs one"),  # and no frame log left in the working folder
+    # stimuli
+    (["stimuli", "check", "--dir", "notes.txt"], "not a folder"),
+    (["stimuli", "check", "--dir", "/nonexistent"], "no such"),
+    (["stimuli", "check", "--dir", "dir"], "no stimulus manifest"),
+    (["stimuli", "generate", "--dir", "notes.txt"], "not a folder"),
+    (["stimuli", "generate", "--dir", "/nonexistent/a/b"], "does not exist"),
+    (["stimuli", "generate", "--dir", ""], "empty"),
+    # plot
+    (["plot", "waveform", "--out", "dir"], "is a folder"),
+    (["plot", "waveform", "--out", ""], "--out is empty"),
+    (["plot", "cats", "--out", "p.png"], "invalid choice"),
+    # experiment export: reading never writes, no output on an input
+    (["experiment", "export", "good.db", "--out", "good.db"], "replaces an input"),
+    (["experiment", "export", "good.db", "--out", "link.db"], "replaces an input"),
+    (["experiment", "export", "link.db", "--out", "./good.db"], "replaces an input"),
+    (["experiment", "export", "empty.csv", "--out", "x.csv"], "an empty file"),
+    (["experiment", "export", "notes.txt", "--out", "x.csv"], "not a clapview database"),
+    (["experiment", "export", "ratings.csv", "--out", "x.csv"], "not a clapview database"),
+    (["experiment", "export", "dir", "--out", "x.csv"], "is a folder"),
+    (["experiment", "export", "missing.db", "--out", "x.csv"], "no such database"),
+    (["experiment", "export", "good.db", "--out", "dir"], "is a folder"),
+    (["experiment", "export", "good.db", "--out", ""], "--out is empty"),
+    # experiment run
+    (RUN + ["--data", "new.db", "--speed", "90"], "--simulate"),
+    (RUN + ["--data", "new.db", "--simulate", "1", "--speed", "nan"], "--speed"),
+    (RUN + ["--data", "new.db", "--simulate", "nan"], "--simulate"),
+    (RUN + ["--data", "new.db", "--seed", "-1"], "--seed"),
+    (RUN + ["--data", "new.db", "--seed", "99999999999999999999999"], "--seed"),
+    (RUN + ["--data", "new.db", "--refresh", "0"], "--refresh"),
+    (RUN + ["--data", "new.db", "--monitor", "-1"], "--monitor"),
+    (RUN + ["--data", "new.db", "--size", "99999x99999"], "limit of 8192"),
+    (RUN + ["--data", "new.db", "--lang", "fr"], "--lang"),
+    (RUN + ["--data", "/nonexistent/x.db"], "does not exist"),
+    (RUN + ["--data", "dir"], "is a folder"),
+    (RUN + ["--data", ""], "--data is empty"),
+    (RUN + ["--data", "notes.txt"], "not a clapview database"),
+    (RUN + ["--data", "ro/x.db"], "cannot write"),
+    (RUN + ["--data", "new.db"], "`clapview experiment run` needs one"),  # and no database made
+    (["experiment", "run", "exp2", "--participant", "", "--data", "new.db"], "empty"),
+    (["experiment", "run", "/nonexistent.toml", "--participant", "P", "--data", "new.db"],
+     "no protocol"),
+    (["experiment", "run", "dir", "--participant", "P", "--data", "new.db"],
+     "cannot read the protocol"),
+    (["experiment", "run", "nan.toml", "--participant", "P", "--data", "new.db"],
+     "presentation_s"),
+    # analyze
+    (["analyze", "dir", "--out", "rep"], "is a folder"),
+    (["analyze", "/nonexistent.csv", "--out", "rep"], "no such input"),
+    (["analyze", "empty.csv", "--out", "rep"], "missing columns"),
+    (["analyze", "ratings.csv", "--out", "/nonexistent/rep"], "does not exist"),
+    (["analyze", "ratings.csv", "--out", "notes.txt"], "not a folder"),
+    (["analyze", "ratings.csv", "--out", "ratings.csv"], "not a folder"),
+    (["analyze", "ratings.csv", "--out", ""], "--out is empty"),
+    (["analyze", "ratings.csv", "--out", "ro"], "cannot write"),
+    (["analyze", "ratings.csv", "--out", "rep", "--alpha", "nan"], "--alpha"),
+    (["analyze", "ratings.csv", "--out", "rep", "--alpha", "2"], "--alpha"),
+    (["analyze", "ratings.csv", "--out", "rep", "--factors", "0"], "--factors"),
+    # the rest
+    (["conditions", "--jsn"], "unrecognized arguments"),
+    (["nonsense"], "invalid choice"),
+    ([], "required"),
+]
+
+
+@pytest.mark.parametrize("args, words", CASES, ids=[" ".join(a) or "(none)" for a, _ in CASES])
+def test_hostile_input_is_one_line_exit_2_and_changes_nothing(sandbox, args, words):
+    folder, locked = sandbox
+    if "ro" in args or any(a.startswith("ro/") for a in args):
+        if not locked:
+            pytest.skip("chattr +i is not allowed here (needs root and a file system "
+                        "with attributes)")
+    before = state(folder)
+    result = clapview(*args, cwd=folder, env=without_display())
+    assert result.returncode == 2, (result.returncode, result.stderr)
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and result.stderr.endswith("\n"), result.stderr
+    assert lines[0].startswith("clapview: ") and "Traceback" not in result.stderr
+    assert words in lines[0], lines[0]
+    assert state(folder) == before  # every file byte-identical, nothing new, nothing gone
+    assert not Path("/nonexistent").exists()
+
+
+def test_the_table_covers_every_command():
+    from clapview.cli import build_parser
+
+    commands = {a[0] if a[0] not in ("stimuli", "experiment") else " ".join(a[:2])
+                for a, _ in CASES if a}
+    parser = build_parser()
+    subparsers = parser._subparsers._group_actions[0].choices
+    expected = set()
+    for name, sub in subparsers.items():
+        nested = sub._subparsers._group_actions[0].choices if sub._subparsers else None
+        expected |= {f"{name} {n}" for n in nested} if nested else {name}
+    assert expected <= commands, expected - commands
+    assert len(CASES) >= 60
