@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 from clapview import arguments as types
-from clapview.errors import ClapviewError
+from clapview.errors import ClapviewError, error_line
 from clapview.files import check_input_file, check_input_folder, check_output_file, \
     check_output_folder
 from clapview.render import antialiasing
@@ -265,7 +265,7 @@ def cmd_experiment_run(args):
         simulate=args.simulate, speed=1.0 if args.speed is None else args.speed,
         lang=args.lang, force_new_session=args.force_new_session, seed=args.seed,
         size=args.size, fullscreen=args.fullscreen, monitor=args.monitor,
-        refresh_hz=args.refresh, force=args.force)
+        refresh_hz=args.refresh, force=args.force, take_over=args.take_over)
     answers = experiment.run(options)
     print(f"{args.participant}: session complete, {answers} answers in {args.data}")
 
@@ -437,6 +437,8 @@ def build_parser():
     p.add_argument("--monitor", type=types.whole(0, types.MAX_MONITOR), default=0)
     p.add_argument("--refresh", type=RATE, default=75.0)
     p.add_argument("--force", action="store_true", help="present even where the refresh is off")
+    p.add_argument("--take-over", action="store_true",
+                   help="run a session another host holds (only where that machine is down)")
     p.set_defaults(run=cmd_experiment_run)
     p = actions.add_parser("export", help="the tidy ratings table as CSV")
     p.add_argument("db", help="a clapview database")
@@ -476,14 +478,6 @@ class Terminated(KeyboardInterrupt):
 
 def _terminate(signum, frame):
     raise Terminated(signum)
-
-
-def error_line(error):
-    """The one line a user mistake prints: clapview's prefix, no line breaks inside."""
-    message = " ".join(str(error).split())
-    if isinstance(error, UsageError):
-        return f"clapview: error: {message}"
-    return f"clapview: error: {message.removeprefix('clapview: error: ')}"
 
 
 def main(argv=None):

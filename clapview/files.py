@@ -10,12 +10,64 @@ The rules (SPEC section 10, README "Data safety"):
   replaced keeps the mode it had.
 """
 
+import errno
 import os
 import shutil
 import tempfile
 from pathlib import Path
 
-from clapview.errors import ClapviewError
+from clapview.errors import ClapviewError, FileSystemError
+
+# the file system's refusals, as a user is told them
+FILE_SYSTEM_ERRORS = {errno.ENOSPC: "is full", errno.EDQUOT: "is over its quota",
+                      errno.EROFS: "is read-only", errno.EIO: "reported an I/O error"}
+
+
+def mount_point(path):
+    """The mount point of the file system that holds `path` (or would hold it)."""
+    path = Path(os.path.abspath(path))
+    while not path.exists():
+        path = path.parent
+    while not os.path.ismount(path):
+        path = path.parent
+    return path
+
+
+def describe_file_system(path):
+    """'the file system at /mnt/data (tmpfs, 0 bytes free)'."""
+    mount = mount_point(path)
+    kind = ""
+    try:
+        for line in Path("/proc/self/mounts").read_text().splitlines():
+            fields = line.split()
+            if len(fields) > 2 and fields[1] == str(mount):
+                kind = fields[2]  # the last mount there is the one seen
+    except OSError:
+        pass
+    try:
+        free = f"{human_bytes(shutil.disk_usage(mount).free)} free"
+    except OSError:
+        free = ""
+    details = ", ".join(part for part in (kind, free) if part)
+    return f"the file system at {mount}" + (f" ({details})" if details else "")
+
+
+def human_bytes(count):
+    for unit in ("bytes", "KB", "MB", "GB"):
+        if count < 1000 or unit == "GB":
+            return f"{count:.0f} {unit}" if unit == "bytes" else f"{count:.1f} {unit}"
+        count /= 1000
+
+
+def write_failure(error, path, what="file"):
+    """The ClapviewError for an OSError met writing `path`: a FileSystemError naming the
+    file system where it is full, over quota, read-only or failing."""
+    code = getattr(error, "errno", None)
+    if code in FILE_SYSTEM_ERRORS:
+        return FileSystemError(f"cannot write the {what} {path}: "
+                               f"{describe_file_system(path)} {FILE_SYSTEM_ERRORS[code]}")
+    reason = getattr(error, "strerror", None) or str(error)
+    return ClapviewError(f"cannot write the {what} {path}: {reason}")
 
 
 def umask():
@@ -132,7 +184,7 @@ def make_folder(path):
             raise ClapviewError(f"{folder} exists and is not a folder") from None
         return False
     except OSError as error:
-        raise ClapviewError(f"cannot create the folder {folder}: {error.strerror}") from None
+        raise write_failure(error, folder, "folder") from None
 
 
 def _mode_for(path):
@@ -151,7 +203,7 @@ def temporary_beside(path, suffix=""):
         handle, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
                                         suffix=suffix)
     except OSError as error:
-        raise ClapviewError(f"cannot write {path}: {error.strerror}") from None
+        raise write_failure(error, path) from None
     try:
         os.fchmod(handle, _mode_for(path))
     finally:
@@ -159,8 +211,9 @@ def temporary_beside(path, suffix=""):
     return Path(name)
 
 
-def write_atomic(path, data):
-    """Write bytes to path through a synced temporary file in the same folder, then rename."""
+def write_atomic(path, data, what="file"):
+    """Write bytes to path through a synced temporary file in the same folder, then rename;
+    a full or failing file system leaves the old file (if any) as it was."""
     path = Path(path)
     temporary = temporary_beside(path)
     try:
@@ -169,6 +222,9 @@ def write_atomic(path, data):
             stream.flush()
             os.fsync(stream.fileno())
         os.replace(temporary, path)
+    except OSError as error:
+        temporary.unlink(missing_ok=True)
+        raise write_failure(error, path, what) from None
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
@@ -180,7 +236,7 @@ def staging_folder(destination):
     try:
         folder = Path(tempfile.mkdtemp(prefix=f".{destination.name}.", dir=destination.parent))
     except OSError as error:
-        raise ClapviewError(f"cannot write {destination}: {error.strerror}") from None
+        raise write_failure(error, destination, "folder") from None
     os.chmod(folder, new_mode(folder=True))
     return folder
 

@@ -18,8 +18,9 @@ from clapview import stimuli
 from clapview.apps import pacing
 from clapview.apps.player import (FrameLog, FramesAhead, fit_to_window, flip_on_grid,
                                   measure_refresh)
-from clapview.errors import ClapviewError
+from clapview.errors import ClapviewError, FileSystemError, error_line
 from clapview.experiment import protocol as protocols
+from clapview.experiment import runs
 from clapview.files import make_folder
 from clapview.experiment import sheet
 from clapview.experiment.storage import REVISION_TRIAL, Database, check_writable
@@ -65,6 +66,7 @@ class SessionOptions:
     monitor: int = 0
     refresh_hz: float = 75.0
     force: bool = False
+    take_over: bool = False  # a session held by a run on another host (that machine down)
 
 
 class SimulatedParticipant:
@@ -275,20 +277,6 @@ class SheetUI:
         self.imgui.destroy_context()
 
 
-def open_session(db, proto, options):
-    """The session to run: the participant's unfinished one, or a new one."""
-    existing = db.sessions_of(options.participant, proto.name)
-    unfinished = [sid for sid, finished in existing if finished is None]
-    if unfinished:
-        return unfinished[-1]
-    if existing and not options.force_new_session:
-        raise ClapviewError(f"participant {options.participant!r} already finished {proto.name} "
-                            "in this database; use --force-new-session for another session")
-    seed = options.seed if options.seed is not None else random.SystemRandom().randrange(2**31)
-    return db.new_session(options.participant, proto, seed, protocols.plan(proto, seed),
-                          options.simulate is not None)
-
-
 def run(options):
     """Run (or resume) one session; returns the number of answers stored in it."""
     from clapview.apps.window import Window, require_display
@@ -309,10 +297,15 @@ def run(options):
         japanese_font()  # a missing font is refused before anything opens
     check_writable(options.database)
     require_display("experiment run")  # before the database is made
+    if not Path(options.database).exists():  # a new one: room for the whole session first
+        runs.check_room(options.database, runs.bytes_needed(proto, 0, options.speed,
+                                                            options.refresh_hz))
     db = Database(options.database)
+    run_id, how = None, "stopped"
     try:
-        session_id = open_session(db, proto, options)
-        run_id = db.start_run(session_id, run_record(options, proto))
+        session_id, run_id = runs.open_run(db, proto, options, run_record(options, proto))
+        runs.check_room(options.database, runs.bytes_needed(
+            proto, runs.trials_done(db, session_id), options.speed, options.refresh_hz))
         info = db.session(session_id)
         views = {(t.magnitude, t.condition): StimulusScenes(stimuli.schedule_for(t.condition,
                                                                                t.magnitude))
@@ -320,6 +313,7 @@ def run(options):
         title = "clapview" if proto.blind else f"clapview - {proto.name} {options.participant}"
         with Window(title, options.size, options.fullscreen, options.monitor,
                     options.refresh_hz, options.force, command="experiment run") as window:
+            window.on_display_lost(lambda: _display_lost(db, session_id, run_id))
             ctx = gl.create_context(window=True)
             renderer = gl.GLRenderer(ctx, window.framebuffer_size, frame=ctx.screen)
             ui = SheetUI(window, options.lang)
@@ -329,11 +323,45 @@ def run(options):
                 session.run(run_id)
             finally:
                 ui.close()
-        db.end_run(run_id)
-        return db.connection.execute("SELECT COUNT(*) FROM answers WHERE session_id = ?",
-                                     (session_id,)).fetchone()[0]
+        how = "finished"
+        return _answers_in(db, session_id)
+    except FileSystemError as error:
+        how = "file system"
+        raise FileSystemError(f"{error}; {_saved(db, session_id)}, free space there, then "
+                              "rerun the same command to resume") from None
     finally:
+        if run_id is not None:
+            try:
+                db.end_run(run_id, how)
+            except ClapviewError:
+                pass  # a full disk: the next run finds this process gone and takes over
         db.close()
+
+
+def _answers_in(db, session_id):
+    return db.connection.execute("SELECT COUNT(*) FROM answers WHERE session_id = ?",
+                                 (session_id,)).fetchone()[0]
+
+
+def _saved(db, session_id):
+    return (f"every answer given before it is saved ({_answers_in(db, session_id)} in this "
+            f"session, in {db.path})")
+
+
+def _display_lost(db, session_id, run_id):
+    """The X server went away mid-session (the process ends after this): the cut
+    presentation marked interrupted, the run ended, one line of clapview's own."""
+    import sys
+
+    try:
+        db.interrupt_presentations(session_id)
+        db.end_run(run_id, "display lost")
+        saved = _saved(db, session_id)
+    except ClapviewError as error:
+        saved = f"the database could not be updated ({error})"
+    print(error_line(f"the display went away: {saved}, and a presentation cut short is "
+                     "shown again; rerun the same command on a display to resume"),
+          file=sys.stderr, flush=True)
 
 
 def run_record(options, proto):

@@ -3,8 +3,10 @@
 The only module here with a clock; rendering is the GL renderer's, geometry the Scene's.
 """
 
+import errno
 import os
 import queue
+import shutil
 import statistics
 import sys
 import threading
@@ -15,7 +17,8 @@ import numpy as np
 
 from clapview import stimuli
 from clapview.errors import ClapviewError
-from clapview.files import make_folder, remove_folder, temporary_beside, write_atomic
+from clapview.files import make_folder, remove_folder, temporary_beside, write_atomic, \
+    write_failure
 from clapview.model import schedule
 from clapview.render import antialiasing
 from clapview.scene import StimulusScenes
@@ -194,13 +197,26 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
                 bar.update()
             feeder.finish()
         os.replace(temporary, out)
-    except BaseException:
+    except BaseException as error:
         feeder.abandon()
+        # ffmpeg tells a full disk only as a broken pipe: ask the file system, before the
+        # partial video is removed and its space given back
+        full = isinstance(error, EncoderStopped) and \
+            shutil.disk_usage(temporary.parent).free < FULL_BELOW_BYTES
         temporary.unlink(missing_ok=True)
         if made_png_dir:
             remove_folder(png_dir)  # made by this export: nothing in it outlives a failure
+        if full:
+            raise write_failure(OSError(errno.ENOSPC, "full"), out, "video") from None
         raise
     return frames
+
+
+class EncoderStopped(ClapviewError):
+    """ffmpeg ended before the video was complete."""
+
+
+FULL_BELOW_BYTES = 1_000_000  # an encoder that stops with less room than this ran out of it
 
 
 class _Feeder:
@@ -224,7 +240,7 @@ class _Feeder:
         except Exception as error:  # reported to the drawing thread at its next put
             text = str(error).strip()
             reason = text.splitlines()[0] if text else repr(error)
-            self.error = ClapviewError(f"the encoder (ffmpeg) stopped: {reason}")
+            self.error = EncoderStopped(f"the encoder (ffmpeg) stopped: {reason}")
             while self.frames.get() is not None:  # let the drawing thread go on to fail
                 pass
 

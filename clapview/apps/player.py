@@ -13,7 +13,8 @@ from pathlib import Path
 
 from clapview import stimuli
 from clapview.apps import pacing
-from clapview.errors import ClapviewError
+from clapview.errors import ClapviewError, error_line
+from clapview.files import write_failure
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 from clapview.render import antialiasing
 from clapview.scene import StimulusScenes
@@ -198,27 +199,33 @@ class FrameLog:
         except FileExistsError:
             raise
         except OSError as error:
-            raise ClapviewError(f"cannot write the frame log {path}: {error.strerror}") from None
+            raise write_failure(error, path, "frame log") from None
         self._files.append(stream)
-        writer = csv.writer(stream)
-        writer.writerow(columns)
-        stream.flush()
-        return stream, writer
+        log = stream, csv.writer(stream)
+        self._write(log, columns)
+        return log
 
     def frame(self, *row):
-        stream, writer = self._frames
-        writer.writerow(row)
-        stream.flush()
+        self._write(self._frames, row)
         self.rows += 1
 
     def event(self, *row):
-        stream, writer = self._events
-        writer.writerow(row)
-        stream.flush()
+        self._write(self._events, row)
+
+    def _write(self, log, row):
+        stream, writer = log
+        try:
+            writer.writerow(row)
+            stream.flush()
+        except OSError as error:  # a full disk: every row before this one is in the file
+            raise write_failure(error, stream.name, "frame log") from None
 
     def close(self):
         for stream in self._files:
-            stream.close()
+            try:
+                stream.close()
+            except OSError:
+                pass  # a row the file system refused: already reported by _write
         self._files = []
 
     def discard(self):
@@ -270,6 +277,9 @@ def play(options, out=sys.stdout, err=sys.stderr):
     try:
         with Window(title, options.size, options.fullscreen, options.monitor,
                     options.refresh_hz, options.force) as window:
+            window.on_display_lost(lambda: print(error_line(
+                f"the display went away: the frame log {log.path} holds every frame "
+                "shown"), file=err, flush=True))
             ctx = gl.create_context(window=True)
             renderer = gl.GLRenderer(ctx, window.framebuffer_size, options.samples,
                                      frame=ctx.screen, antialias=options.antialias)

@@ -156,6 +156,34 @@ class Window:
         events, self._events = self._events, []
         return events
 
+    def on_display_lost(self, callback):
+        """Where the X server goes away (killed, a cable, a crashed session), Xlib calls
+        its I/O error handler and then ends the process with its own "XIO: fatal IO error"
+        and exit 1. Here `callback` runs first (it may write to the database and print
+        clapview's line), then the process ends with exit 2. Handler and process end are
+        Xlib's rule: its handler must not return into it."""
+        import ctypes
+        import ctypes.util
+
+        if not os.environ.get("DISPLAY"):
+            return
+        try:
+            xlib = ctypes.CDLL(ctypes.util.find_library("X11") or "libX11.so.6")
+        except OSError:
+            return  # no Xlib here: glfw runs on something else (Wayland)
+        handler_type = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p)
+
+        def handler(display):
+            try:
+                callback()
+            finally:
+                os._exit(2)
+
+        self._display_lost = handler_type(handler)  # kept alive as long as the window
+        xlib.XSetIOErrorHandler.argtypes = [handler_type]
+        xlib.XSetIOErrorHandler.restype = ctypes.c_void_p
+        xlib.XSetIOErrorHandler(self._display_lost)
+
     def wait(self, timeout_s):
         """Sleep until an event arrives or timeout_s passes (an idle screen draws nothing
         meanwhile); True if it returned early, for an event."""

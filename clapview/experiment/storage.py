@@ -6,6 +6,7 @@ data. Several processes may write one database at once (each in its own short tr
 Reading (export, analysis) opens the file read-only and never needs write access.
 """
 
+import errno
 import json
 import os
 import shutil
@@ -16,6 +17,7 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from clapview import files
 from clapview.errors import ClapviewError
 from clapview.experiment import sheet
 from clapview.experiment.protocol import Plan
@@ -75,8 +77,10 @@ MIGRATIONS = {2: (
     started_at TEXT NOT NULL,
     ended_at TEXT,
     options TEXT NOT NULL,
+    ended_how TEXT,                  -- finished, stopped, taken over, display lost, ...
     host TEXT NOT NULL,
-    pid INTEGER NOT NULL
+    pid INTEGER NOT NULL,
+    process_started TEXT             -- the process's start (a pid used again is not it)
 )""",
     # each presentation's frame log
     "ALTER TABLE presentations ADD COLUMN frame_log TEXT",
@@ -340,12 +344,16 @@ class Database(_Reader):
                 time.sleep(0.02)
 
     class _Transaction:
-        def __init__(self, connection):
-            self.connection = connection
+        def __init__(self, database):
+            self.database = database
+            self.connection = database.connection
 
         def __enter__(self):
             if not self.connection.in_transaction:
-                self.connection.execute("BEGIN IMMEDIATE")
+                try:
+                    self.connection.execute("BEGIN IMMEDIATE")
+                except sqlite3.Error as error:
+                    raise self.database.write_failure(error) from None
                 self.owner = True
             else:
                 self.owner = False
@@ -354,14 +362,31 @@ class Database(_Reader):
         def __exit__(self, kind, value, traceback):
             if not self.owner:
                 return
-            if kind is None:
-                self.connection.execute("COMMIT")
-            elif self.connection.in_transaction:
-                self.connection.execute("ROLLBACK")
+            try:
+                if kind is None:
+                    self.connection.execute("COMMIT")
+            except sqlite3.Error as error:
+                value = error
+            if self.connection.in_transaction:
+                self.connection.execute("ROLLBACK")  # what failed is undone, no more
+            if isinstance(value, sqlite3.Error):
+                raise self.database.write_failure(value) from None
 
     def transaction(self):
-        """BEGIN IMMEDIATE ... COMMIT: durable on return (WAL, synchronous = FULL)."""
-        return self._Transaction(self.connection)
+        """BEGIN IMMEDIATE ... COMMIT: durable on return (WAL, synchronous = FULL). A
+        commit the file system refuses (full, read-only, failing) is rolled back and
+        raised as a FileSystemError: what was committed before it stands."""
+        return self._Transaction(self)
+
+    # SQLite's primary result codes for a file system that refuses a write
+    SQLITE_FILE_SYSTEM = {13: errno.ENOSPC, 10: errno.EIO, 8: errno.EROFS}
+
+    def write_failure(self, error):
+        code = getattr(error, "sqlite_errorcode", 0) & 0xFF
+        if code in self.SQLITE_FILE_SYSTEM:
+            failure = OSError(self.SQLITE_FILE_SYSTEM[code], str(error))
+            return files.write_failure(failure, self.path, "database")
+        return ClapviewError(f"cannot write the database {self.path}: {error}")
 
     # sessions
     def new_session(self, participant, protocol, seed, plan, simulated):
@@ -378,12 +403,14 @@ class Database(_Reader):
             db.execute("UPDATE sessions SET finished_at = ? WHERE id = ?", (now(), session_id))
 
     # runs: each start or resume of a session, with what shaped it
-    def start_run(self, session_id, options):
+    def start_run(self, session_id, options, process_started=None):
+        """This process's run of a session (clapview.experiment.runs holds the rules)."""
         with self.transaction() as db:
             return db.execute(
-                "INSERT INTO runs (session_id, started_at, options, host, pid) VALUES "
-                "(?, ?, ?, ?, ?)", (session_id, now(), json.dumps(options, sort_keys=True),
-                                    socket.gethostname(), os.getpid())).lastrowid
+                "INSERT INTO runs (session_id, started_at, options, host, pid, "
+                "process_started) VALUES (?, ?, ?, ?, ?, ?)",
+                (session_id, now(), json.dumps(options, sort_keys=True), socket.gethostname(),
+                 os.getpid(), process_started)).lastrowid
 
     def add_to_run(self, run_id, **more):
         """Facts learnt once the window is open (its size, the measured refresh)."""
@@ -393,9 +420,16 @@ class Database(_Reader):
             db.execute("UPDATE runs SET options = ? WHERE id = ?",
                        (json.dumps({**options, **more}, sort_keys=True), run_id))
 
-    def end_run(self, run_id):
+    def end_run(self, run_id, how="finished"):
         with self.transaction() as db:
-            db.execute("UPDATE runs SET ended_at = ? WHERE id = ?", (now(), run_id))
+            db.execute("UPDATE runs SET ended_at = ?, ended_how = ? WHERE id = ?",
+                       (now(), how, run_id))
+
+    def interrupt_presentations(self, session_id):
+        """Mark the session's presentations cut short (no end recorded) as interrupted."""
+        with self.transaction() as db:
+            db.execute("UPDATE presentations SET interrupted = 1 WHERE session_id = ? AND "
+                       "finished_at IS NULL", (session_id,))
 
     # presentations
     def start_presentation(self, session_id, trial):

@@ -1,0 +1,108 @@
+"""Who runs a session: one process at a time, and enough room on disk before it starts.
+
+A run is a row of the `runs` table: taken in the same transaction that opens or resumes
+the session, held until the process ends it, and naming its process (host, pid and the
+process's start time, so that a pid used again by another program is not mistaken for
+it). A second runner for the same session refuses while the holder lives; a holder whose
+process is gone (same host, no such process) is taken over, so a SIGKILL never leaves a
+participant locked out. Sessions of different participants run side by side.
+"""
+
+import os
+import random
+import shutil
+import socket
+from pathlib import Path
+
+from clapview.errors import ClapviewError
+from clapview.experiment import protocol as protocols
+from clapview.experiment.storage import now
+from clapview.files import describe_file_system, human_bytes
+
+# What a session writes, for the estimate made before it starts: the WAL grows to about
+# 1000 pages of 4 KiB before SQLite folds it in (its autocheckpoint), an answer's row and
+# index entry take well under 200 bytes, a frame-log row about 60 (a margin on both)
+WAL_BYTES = 4_300_000
+ANSWER_BYTES = 200
+FRAME_ROW_BYTES = 90
+REVISION_SECONDS = 600  # room for the 2x2 revision phase of experiment 2: ten minutes
+
+
+def process_started(pid):
+    """The process's start time in clock ticks after boot (/proc), or None."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+def holder_alive(host, pid, started):
+    """Whether the process that took a run may still be running it. One on another host
+    cannot be asked, so it counts as alive."""
+    if host != socket.gethostname():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass
+    return started is None or process_started(pid) == started
+
+
+def open_run(db, proto, options, record):
+    """In one transaction: the session to run (the participant's unfinished one, or a new
+    one) and this process's hold on it. Returns (session id, run id)."""
+    with db.transaction() as connection:
+        existing = db.sessions_of(options.participant, proto.name)
+        unfinished = [sid for sid, finished in existing if finished is None]
+        if unfinished:
+            session_id = unfinished[-1]
+        elif existing and not options.force_new_session:
+            raise ClapviewError(f"participant {options.participant!r} already finished "
+                                f"{proto.name} in this database; use --force-new-session for "
+                                "another session")
+        else:
+            seed = options.seed if options.seed is not None else \
+                random.SystemRandom().randrange(2**31)
+            session_id = db.new_session(options.participant, proto, seed,
+                                        protocols.plan(proto, seed), options.simulate is not None)
+        holders = connection.execute(
+            "SELECT id, host, pid, process_started, started_at FROM runs WHERE session_id = ? "
+            "AND ended_at IS NULL", (session_id,)).fetchall()
+        for run_id, host, pid, started, since in holders:
+            if holder_alive(host, pid, started) and not options.take_over:
+                raise ClapviewError(
+                    f"participant {options.participant!r}'s {proto.name} session is open in "
+                    f"another clapview (pid {pid} on {host}, since {since[:19]} UTC): finish or "
+                    "close that one first (if it is gone, its machine down, add --take-over)")
+            connection.execute("UPDATE runs SET ended_at = ?, ended_how = 'taken over' "
+                               "WHERE id = ?", (now(), run_id))
+        return session_id, db.start_run(session_id, record, process_started(os.getpid()))
+
+
+def trials_done(db, session_id):
+    plan = db.session(session_id)["plan"]
+    return sum(db.sheet_completed(session_id, t.index, "single") for t in plan.trials)
+
+
+def bytes_needed(proto, done, speed, refresh_hz):
+    """What the rest of a session of `proto` will write at most, `done` of its trials
+    rated: the answers, the WAL, and the frame logs of the presentations still to show."""
+    todo = len(proto.magnitudes) * len(proto.conditions) - done
+    seconds = todo * proto.presentation_s / speed
+    if proto.revision:
+        seconds += REVISION_SECONDS / speed
+    answers = todo * 19 * (2 if proto.revision else 1) * 3  # changes of mind included
+    return WAL_BYTES + answers * ANSWER_BYTES + int(seconds * refresh_hz) * FRAME_ROW_BYTES
+
+
+def check_room(path, needed):
+    """Refuse to start a session where the database's file system has less room."""
+    folder = Path(path).parent
+    free = shutil.disk_usage(folder).free
+    if free < needed:
+        raise ClapviewError(
+            f"{describe_file_system(folder)} has too little room for this session: it needs "
+            f"about {human_bytes(needed)} (database and frame logs); free space there or "
+            "name a --data elsewhere")

@@ -1,0 +1,216 @@
+"""Faults a lab meets (issue 22): a file system that fills mid-session, one participant
+opened twice, a runner killed while it holds the session, the display lost. Real
+processes, real windows on Xvfb, real (small) file systems: tmpfs mounted by the test."""
+
+import json
+import os
+import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from test_experiment import answers_of, check_session, command, integrity, state_of
+
+pytestmark = pytest.mark.usefixtures("virtual_display")
+
+
+@pytest.fixture
+def env(virtual_display):
+    return dict(os.environ, DISPLAY=virtual_display)
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """mount(size): a tmpfs of that size (bytes) under tmp_path; remount(size) grows it."""
+    mounted = []
+
+    def mount(size):
+        point = tmp_path / f"disk{len(mounted)}"
+        point.mkdir()
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs",
+                               str(point)], capture_output=True, text=True)
+        if done.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here (needs root): {done.stderr.strip()}")
+        mounted.append(point)
+        return point
+
+    yield mount
+    for point in mounted:
+        subprocess.run(["umount", "-l", str(point)], capture_output=True)
+
+
+def remount(point, size):
+    subprocess.run(["mount", "-o", f"remount,size={size}", str(point)], check=True)
+
+
+def fill(point):
+    """Write zeros into the file system until it refuses (ENOSPC)."""
+    with open(point / "filler", "wb", buffering=0) as stream:
+        chunk = bytes(64 * 1024)
+        try:
+            while True:
+                stream.write(chunk)
+        except OSError:
+            pass
+        small = bytes(512)
+        try:
+            while True:
+                stream.write(small)
+        except OSError:
+            pass
+
+
+def wait_for(predicate, process, timeout=120, step=0.005):
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert process.poll() is None, process.stderr.read()
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(step)
+
+
+def one_error_line(stderr):
+    lines = [line for line in stderr.splitlines() if line.startswith("clapview: error")]
+    assert len(lines) == 1 and "Traceback" not in stderr, stderr
+    return lines[0]
+
+
+def session_args(db, participant="f", seed=4, speed=30):
+    return command("run", "exp2", "--participant", participant, "--data", str(db),
+                   "--simulate", str(seed), "--speed", str(speed), "--lang", "en")
+
+
+@pytest.mark.parametrize("moment, speed, refused", [
+    ("presentation", 450, "database"),  # its 15 log rows fit a page: the end's commit fails
+    ("sheet", 30, "database"),  # an answer's commit
+    ("presentation", 4, "frame log"),  # a row of the frame log
+])
+def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, small_disk, spawn,
+                                                                 moment, speed, refused):
+    disk = small_disk(32_000_000)
+    db = disk / "d.db"
+    args = session_args(db, speed=speed)
+    runner = spawn(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: state_of(db) == moment, runner)
+    if moment == "sheet":
+        time.sleep(0.05)
+    before = answers_of(db)
+    fill(disk)
+    _, err = runner.communicate(timeout=120)
+    assert runner.returncode == 2, err
+    line = one_error_line(err)
+    assert f"cannot write the {refused}" in line and "is full" in line, line
+    assert str(disk) in line and "rerun the same command to resume" in line, line
+    assert integrity(db) == "ok"
+    after = answers_of(db)
+    assert after[:len(before)] == before  # nothing given before was lost or changed
+    remount(disk, 96_000_000)
+    again = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    check_session(db, 4)
+    with sqlite3.connect(db) as connection:
+        ended = [how for (how,) in connection.execute("SELECT ended_how FROM runs ORDER BY id")]
+    assert ended[-1] == "finished" and ended[0] in ("file system", "taken over")
+
+
+def test_a_session_too_large_for_the_disk_is_refused_before_it_starts(env, small_disk):
+    disk = small_disk(2_000_000)
+    db = disk / "d.db"
+    result = subprocess.run(session_args(db, speed=1), env=env, capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 2, result.stderr
+    line = one_error_line(result.stderr)
+    assert "too little room" in line and "needs about" in line and str(disk) in line
+    assert not db.exists()  # refused before anything was made
+
+
+def test_an_export_to_a_full_disk_leaves_no_partial_file(small_disk):
+    disk = small_disk(300_000)
+    out = disk / "clip.mp4"
+    result = subprocess.run([sys.executable, "-m", "clapview", "export", "--condition", "ii",
+                             "--duration", "6", "--size", "320x256", "--quiet", "--out",
+                             str(out)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2, result.stderr
+    line = one_error_line(result.stderr)
+    assert "is full" in line and str(disk) in line, line
+    assert list(disk.iterdir()) == []
+
+
+def test_the_same_participant_twice_the_second_refuses(env, tmp_path, spawn):
+    db = tmp_path / "twice.db"
+    first = spawn(session_args(db, "D1", 5), env=env, stdout=subprocess.PIPE,
+                  stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: state_of(db) == "presentation", first)
+    second = subprocess.run(session_args(db, "D1", 6), env=env, capture_output=True,
+                            text=True, timeout=120)
+    assert second.returncode == 2, second.stderr
+    line = one_error_line(second.stderr)
+    assert "open in another clapview" in line and f"pid {first.pid}" in line, line
+    _, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    check_session(db, 5)  # the first participant's answers only, nothing mixed
+    with sqlite3.connect(db) as connection:
+        assert connection.execute("SELECT COUNT(*) FROM sessions").fetchone()[0] == 1
+        finished = connection.execute(
+            "SELECT COUNT(*) FROM presentations WHERE finished_at IS NOT NULL").fetchone()[0]
+    assert finished == 5  # four animations and the revision, once each
+    other = subprocess.run(session_args(db, "D2", 7), env=env, capture_output=True,
+                           text=True, timeout=300)
+    assert other.returncode == 0, other.stderr  # another participant is not held up
+
+
+def test_a_killed_runners_hold_is_taken_over(env, tmp_path, spawn):
+    db = tmp_path / "killed.db"
+    runner = spawn(session_args(db, "K", 8), env=env, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: state_of(db) == "sheet", runner)
+    runner.send_signal(signal.SIGKILL)
+    runner.wait(timeout=30)
+    again = subprocess.run(session_args(db, "K", 8), env=env, capture_output=True, text=True,
+                           timeout=300)
+    assert again.returncode == 0, again.stderr
+    check_session(db, 8)
+    with sqlite3.connect(db) as connection:
+        ended = connection.execute("SELECT pid, ended_how FROM runs ORDER BY id").fetchall()
+    assert ended[0] == (runner.pid, "taken over") and ended[1][1] == "finished"
+
+
+def test_the_display_lost_mid_presentation_is_one_line_and_resumes(env, tmp_path, spawn):
+    if not shutil.which("Xvfb"):
+        pytest.skip("Xvfb is not installed")
+    for number in range(150, 200):
+        if not Path(f"/tmp/.X{number}-lock").exists():
+            break
+    server = spawn(["Xvfb", f":{number}", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    socket = Path(f"/tmp/.X11-unix/X{number}")
+    deadline = time.monotonic() + 10
+    while not socket.exists():
+        assert time.monotonic() < deadline, "Xvfb did not start"
+        time.sleep(0.05)
+    db = tmp_path / "lost.db"
+    args = session_args(db, "L", 9, speed=4)
+    runner = spawn(args, env=dict(env, DISPLAY=f":{number}"), stdout=subprocess.PIPE,
+                   stderr=subprocess.PIPE, text=True)
+    wait_for(lambda: state_of(db) == "presentation", runner)
+    time.sleep(0.5)
+    server.kill()
+    _, err = runner.communicate(timeout=60)
+    assert runner.returncode == 2, err
+    line = one_error_line(err)
+    assert "the display went away" in line and "rerun the same command" in line, line
+    assert "XIO" not in err
+    with sqlite3.connect(db) as connection:
+        cut = connection.execute("SELECT COUNT(*) FROM presentations WHERE interrupted = 1 "
+                                 "AND finished_at IS NULL").fetchone()[0]
+        how = connection.execute("SELECT ended_how FROM runs").fetchall()
+    assert cut == 1 and how == [("display lost",)]
+    again = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr  # on the other display
+    check_session(db, 9)
+    info = json.loads(sqlite3.connect(db).execute(
+        "SELECT options FROM runs ORDER BY id DESC").fetchone()[0])
+    assert info["speed"] == 4
