@@ -78,21 +78,35 @@ def one_error_line(stderr):
     return lines[0]
 
 
-def session_args(db, participant="f", seed=4, speed=30):
-    return command("run", "exp2", "--participant", participant, "--data", str(db),
+# experiment 2 with 8 s presentations: at --speed 2 a presentation lasts long enough to
+# be cut while it runs, and a whole session takes seconds, not minutes
+SHORT_EXP2 = ('name = "short2"\nexperiment = 2\npresentation_s = 8\nblind = true\n'
+              'order = "random"\nmagnitudes = ["medium"]\n'
+              'conditions = ["i", "ii", "iii", "x"]\nrevision = true\n')
+
+
+def session_args(db, participant="f", seed=4, speed=30, protocol="exp2"):
+    return command("run", protocol, "--participant", participant, "--data", str(db),
                    "--simulate", str(seed), "--speed", str(speed), "--lang", "en")
 
 
+def short_protocol(folder):
+    path = Path(folder) / "short2.toml"
+    path.write_text(SHORT_EXP2)
+    return str(path)
+
+
 @pytest.mark.parametrize("moment, speed, refused", [
-    ("presentation", 450, "database"),  # its 15 log rows fit a page: the end's commit fails
-    ("sheet", 30, "database"),  # an answer's commit
-    ("presentation", 4, "frame log"),  # a row of the frame log
+    ("presentation", 40, "database"),  # its 15 log rows fit a page: the end's commit fails
+    ("sheet", 4, "database"),  # an answer's commit
+    ("presentation", 2, "frame log"),  # a row of the frame log
 ])
-def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, small_disk, spawn,
-                                                                 moment, speed, refused):
+def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, tmp_path, small_disk,
+                                                                 spawn, moment, speed,
+                                                                 refused):
     disk = small_disk(32_000_000)
     db = disk / "d.db"
-    args = session_args(db, speed=speed)
+    args = session_args(db, speed=speed, protocol=short_protocol(tmp_path))
     runner = spawn(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for(lambda: state_of(db) == moment, runner)
     if moment == "sheet":
@@ -139,38 +153,70 @@ def test_an_export_to_a_full_disk_leaves_no_partial_file(small_disk):
     assert list(disk.iterdir()) == []
 
 
+def test_a_report_or_reference_batch_on_a_full_disk_is_one_line(small_disk, tmp_path):
+    from test_analysis import synthetic_rows, write_csv
+
+    data = write_csv(tmp_path / "r.csv", synthetic_rows())
+    disk = small_disk(120_000)
+    result = subprocess.run([sys.executable, "-m", "clapview", "analyze", str(data), "--out",
+                             str(disk / "report")], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 2, result.stderr
+    line = one_error_line(result.stderr)
+    assert "cannot write the report" in line and "is full" in line, line
+    assert list(disk.iterdir()) == []  # no partial report
+    if not shutil.which("povray"):
+        pytest.skip("povray is not on PATH (Debian: apt-get install povray)")
+    frames = small_disk(16_384) / "frames"  # four pages: four frames at the most
+    result = subprocess.run([sys.executable, "-m", "clapview", "reference", "--condition",
+                             "ii", "--frames", "0:12", "--size", "64x48", "--quiet", "--out",
+                             str(frames)], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2, result.stderr
+    line = one_error_line(result.stderr)
+    assert "is full" in line and str(frames.parent) in line, line
+    from PIL import Image
+
+    for frame in frames.iterdir():  # what was written is whole
+        assert frame.suffix == ".png" and not frame.name.startswith(".")
+        Image.open(frame).verify()
+
+
 def test_the_same_participant_twice_the_second_refuses(env, tmp_path, spawn):
-    db = tmp_path / "twice.db"
-    first = spawn(session_args(db, "D1", 5), env=env, stdout=subprocess.PIPE,
+    db, protocol = tmp_path / "twice.db", short_protocol(tmp_path)
+    first = spawn(session_args(db, "D1", 5, 4, protocol), env=env, stdout=subprocess.PIPE,
                   stderr=subprocess.PIPE, text=True)
     wait_for(lambda: state_of(db) == "presentation", first)
-    second = subprocess.run(session_args(db, "D1", 6), env=env, capture_output=True,
-                            text=True, timeout=120)
+    second = subprocess.run(session_args(db, "D1", 6, 4, protocol), env=env,
+                            capture_output=True, text=True, timeout=120)
     assert second.returncode == 2, second.stderr
     line = one_error_line(second.stderr)
     assert "open in another clapview" in line and f"pid {first.pid}" in line, line
-    _, err = first.communicate(timeout=300)
-    assert first.returncode == 0, err
-    check_session(db, 5)  # the first participant's answers only, nothing mixed
+    # another participant is not held up: side by side with the first
+    other = spawn(session_args(db, "D2", 7, 4, protocol), env=env, stdout=subprocess.PIPE,
+                  stderr=subprocess.PIPE, text=True)
+    for process in (first, other):
+        _, err = process.communicate(timeout=300)
+        assert process.returncode == 0, err
     with sqlite3.connect(db) as connection:
-        assert connection.execute("SELECT COUNT(*) FROM sessions").fetchone()[0] == 1
+        sessions = dict(connection.execute("SELECT participant, id FROM sessions"))
         finished = connection.execute(
-            "SELECT COUNT(*) FROM presentations WHERE finished_at IS NOT NULL").fetchone()[0]
-    assert finished == 5  # four animations and the revision, once each
-    other = subprocess.run(session_args(db, "D2", 7), env=env, capture_output=True,
-                           text=True, timeout=300)
-    assert other.returncode == 0, other.stderr  # another participant is not held up
+            "SELECT session_id, COUNT(*) FROM presentations WHERE finished_at IS NOT NULL "
+            "GROUP BY session_id").fetchall()
+    assert set(sessions) == {"D1", "D2"}
+    check_session(db, 5, sessions["D1"])  # the first participant's answers only
+    check_session(db, 7, sessions["D2"])
+    assert dict(finished)[sessions["D1"]] == 5  # four animations and the revision, once
 
 
 def test_a_killed_runners_hold_is_taken_over(env, tmp_path, spawn):
-    db = tmp_path / "killed.db"
-    runner = spawn(session_args(db, "K", 8), env=env, stdout=subprocess.DEVNULL,
-                   stderr=subprocess.PIPE, text=True)
+    db, protocol = tmp_path / "killed.db", short_protocol(tmp_path)
+    args = session_args(db, "K", 8, 4, protocol)
+    runner = spawn(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                   text=True)
     wait_for(lambda: state_of(db) == "sheet", runner)
     runner.send_signal(signal.SIGKILL)
     runner.wait(timeout=30)
-    again = subprocess.run(session_args(db, "K", 8), env=env, capture_output=True, text=True,
-                           timeout=300)
+    again = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     check_session(db, 8)
     with sqlite3.connect(db) as connection:
@@ -192,7 +238,7 @@ def test_the_display_lost_mid_presentation_is_one_line_and_resumes(env, tmp_path
         assert time.monotonic() < deadline, "Xvfb did not start"
         time.sleep(0.05)
     db = tmp_path / "lost.db"
-    args = session_args(db, "L", 9, speed=4)
+    args = session_args(db, "L", 9, 2, short_protocol(tmp_path))
     runner = spawn(args, env=dict(env, DISPLAY=f":{number}"), stdout=subprocess.PIPE,
                    stderr=subprocess.PIPE, text=True)
     wait_for(lambda: state_of(db) == "presentation", runner)
@@ -213,4 +259,4 @@ def test_the_display_lost_mid_presentation_is_one_line_and_resumes(env, tmp_path
     check_session(db, 9)
     info = json.loads(sqlite3.connect(db).execute(
         "SELECT options FROM runs ORDER BY id DESC").fetchone()[0])
-    assert info["speed"] == 4
+    assert info["speed"] == 2

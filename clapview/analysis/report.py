@@ -14,7 +14,7 @@ from clapview.analysis.statistics import factor_analysis, tukey_comparisons
 from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, labels
 from clapview.files import check_output_file, check_output_folder, remove_folder, \
-    staging_folder
+    staging_folder, write_failure
 from clapview.model.conditions import MAGNITUDES
 
 STRONG_LOADING = 0.8  # marked in the loadings tables, as the paper's tables 2 and 5
@@ -285,6 +285,9 @@ def write_report(results, out_dir, inputs=()):
             staging.rmdir()
         else:
             staging.rename(out_dir)
+    except OSError as error:  # a full disk, say: the partial report goes with its folder
+        remove_folder(staging)
+        raise write_failure(error, out_dir, "report") from None
     except BaseException:
         remove_folder(staging)
         raise
