@@ -10,8 +10,7 @@ import numpy as np
 
 from clapview import arguments as types
 from clapview.errors import ClapviewError, error_line
-from clapview.files import check_input_file, check_input_folder, check_output_file, \
-    check_output_folder
+from clapview.files import check_input, check_output_file, check_output_folder
 from clapview.render import antialiasing
 
 DEFAULT_FPS = 75.0
@@ -147,7 +146,7 @@ def cmd_stimuli_check(args):
     from clapview import stimuli
 
     if args.dir is not None:
-        check_input_folder(args.dir, "stimulus folder (--dir)")
+        check_input(args.dir, "stimulus folder (--dir)", folder=True)
     results = stimuli.check(args.dir)
     if args.json:
         print(json.dumps(results, indent=2))
@@ -275,7 +274,7 @@ def cmd_experiment_export(args):
 
     from clapview.experiment.storage import ReadOnlyDatabase, database_files
 
-    check_input_file(args.db, "database")
+    check_input(args.db, "database")
     _check_out(args.out, inputs=database_files(args.db))
     db = ReadOnlyDatabase(args.db)
     try:

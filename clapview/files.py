@@ -146,31 +146,22 @@ def _check_parent(target, option):
         raise ClapviewError(f"{option} {target}: cannot write into the folder {parent}")
 
 
-def check_input_file(path, what="input"):
-    """An existing, readable regular file, or one line saying what it is instead."""
-    source = Path(path)
+def check_input(path, what="input", folder=False):
+    """An existing, readable regular file (or folder), or one line saying what it is
+    instead."""
+    source, kind = Path(path), "folder" if folder else "file"
     if not str(path).strip():
-        raise ClapviewError(f"the {what} is empty: name a file")
+        raise ClapviewError(f"the {what} is empty: name a {kind}")
     if not source.exists():
         raise ClapviewError(f"no such {what}: {path}")
-    if source.is_dir():
-        raise ClapviewError(f"the {what} {path} is a folder, not a file")
-    if not source.is_file():
+    if folder != source.is_dir():
+        other = "is not a folder" if folder else "is a folder, not a file"
+        raise ClapviewError(f"the {what} {path} {other}")
+    if not folder and not source.is_file():
         raise ClapviewError(f"the {what} {path} is not a regular file")
     if not os.access(source, os.R_OK):
         raise ClapviewError(f"cannot read the {what} {path}: permission denied")
     return source
-
-
-def check_input_folder(path, what="folder"):
-    folder = Path(path)
-    if not str(path).strip():
-        raise ClapviewError(f"the {what} is empty: name a folder")
-    if not folder.exists():
-        raise ClapviewError(f"no such {what}: {path}")
-    if not folder.is_dir():
-        raise ClapviewError(f"the {what} {path} is not a folder")
-    return folder
 
 
 def make_folder(path):

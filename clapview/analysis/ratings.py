@@ -9,7 +9,7 @@ import numpy as np
 from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, SCORES
 from clapview.experiment.storage import SQLITE_MAGIC
-from clapview.files import check_input_file
+from clapview.files import check_input
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 
 COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item", "score")
@@ -73,7 +73,7 @@ def read(paths, include_simulated=False):
     Simulated participants' sessions in databases count only with include_simulated."""
     rows = []
     for path in paths:
-        check_input_file(path)
+        check_input(path)
         with open(path, "rb") as stream:
             is_sqlite = stream.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
         rows += _read_database(path, include_simulated) if is_sqlite else _read_csv(path)

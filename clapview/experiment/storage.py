@@ -303,28 +303,31 @@ class Database(_Reader):
             self._switch_to_wal()
             self.connection.execute("PRAGMA synchronous = FULL")
             self.connection.execute("PRAGMA foreign_keys = ON")
-            if application != APPLICATION_ID:  # new: made in one transaction (and another
-                # process making it at the same moment waits, then finds it made)
-                self.connection.executescript(
-                    "BEGIN IMMEDIATE;" + SCHEMA + "".join(f"{m};" for m in _migrations(1))
-                    + f"PRAGMA application_id = {APPLICATION_ID};"
-                    + f"PRAGMA user_version = {SCHEMA_VERSION}; COMMIT;")
-            else:
-                try:
-                    version = self._check_application(path)
-                except BaseException:
-                    self.connection.close()
-                    raise
-                with self.transaction():  # a read-only file or folder fails here, early
-                    self.connection.execute("UPDATE sessions SET id = id WHERE 0")
-                    version = self.connection.execute("PRAGMA user_version").fetchone()[0]
-                    if version < SCHEMA_VERSION:  # another process may have just done it
-                        for statement in _migrations(version):
-                            self.connection.execute(statement)
-                        self.connection.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+            with self.transaction():  # a read-only file or folder fails here, early
+                self._make_or_update(path)
+        except ClapviewError:
+            self.connection.close()
+            raise
         except sqlite3.OperationalError as error:
             self.connection.close()
             raise ClapviewError(f"cannot write the database {path}: {error}") from None
+
+    def _make_or_update(self, path):
+        """Inside the opening transaction: a new file gets the schema (another process
+        making it at the same moment waits for this one, then finds it made); an older
+        schema is brought up to date; a newer one is refused."""
+        db = self.connection
+        if db.execute("PRAGMA application_id").fetchone()[0] != APPLICATION_ID:
+            for statement in [s for s in SCHEMA.split(";") if s.strip()] + _migrations(1):
+                db.execute(statement)
+            db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+            db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+            return
+        version = self._check_application(path)
+        db.execute("UPDATE sessions SET id = id WHERE 0")  # a write, to fail early
+        for statement in _migrations(version):
+            db.execute(statement)
+        db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
     WAL_SWITCH_WAIT_S = 30.0
 
