@@ -45,7 +45,8 @@ class RefreshCheck:
 
     def describe(self):
         if not self.vsync:
-            return (f"no vsync (swaps took {self.measured_ifi_s * 1000:.2f} ms): "
+            return (f"no vsync (flips {self.measured_ifi_s * 1000:.2f} ms apart, the swaps not "
+                    "waiting for a display): "
                     f"self-pacing at {self.requested_hz:g} Hz, each swap begun "
                     f"{self.swap_s * 1000:.2f} ms before its refresh")
         return (f"vsync at {1 / self.measured_ifi_s:.3f} Hz "
