@@ -135,3 +135,88 @@ def participant(text):
         raise argparse.ArgumentTypeError(
             "wants a printable id of at most 200 characters (no control characters)")
     return text
+
+
+# Option builders: each option name has one meaning, declared once, on every command
+RATE = positive(MAX_RATE_HZ, " Hz")
+SECONDS = positive(MAX_SECONDS, " s")
+SEED = whole(0, MAX_SEED)
+
+
+def _size_text(size_):
+    return f"{size_[0]}x{size_[1]}"
+
+
+def add_size(parser, what="frame", note=""):
+    from clapview import defaults
+
+    parser.add_argument("--size", type=size, default=defaults.SIZE,
+                        help=f"{what} size WIDTHxHEIGHT{note} (default "
+                             f"{_size_text(defaults.SIZE)})")
+
+
+def add_fps(parser):
+    from clapview import defaults
+
+    parser.add_argument("--fps", type=RATE, default=defaults.REFRESH_HZ,
+                        help=f"frame rate, Hz (default {defaults.REFRESH_HZ:g})")
+
+
+def add_quad(parser, what="draw these four in 2x2, in reading order"):
+    """--quad [ID,ID,ID,ID]: the 2x2 of these four, or of the default four without ids."""
+    from clapview import defaults
+
+    four = ",".join(defaults.QUAD)
+    parser.add_argument("--quad", nargs="?", const=four, metavar="ID,ID,ID,ID",
+                        help=f"{what} (no ids: {four})")
+
+
+def add_out(parser, what, required=True):
+    parser.add_argument("--out", required=required, help=what)
+
+
+def add_stimulus(parser, condition=None):
+    """--condition, --magnitude, --cf, --beta; `condition`: the default, or None where
+    a command needs one (or --quad)."""
+    from clapview import defaults
+
+    parser.add_argument("--condition", default=condition,
+                        help="table-1 condition, i ... x" +
+                             (f" (default {condition})" if condition else ""))
+    parser.add_argument("--magnitude", default=defaults.MAGNITUDE,
+                        help=f"small, medium or large (c_f = 7.5, 10.6, 15; default "
+                             f"{defaults.MAGNITUDE})")
+    parser.add_argument("--cf", type=non_negative(1000.0),
+                        help="a custom c_f instead of the magnitude")
+    parser.add_argument("--beta", type=finite,
+                        help="a custom exponent instead of the condition's (not for x)")
+
+
+def add_window(parser):
+    """The presentation window's options, as `play` and `experiment run` share them."""
+    from clapview import defaults
+
+    add_size(parser, "window")
+    parser.add_argument("--fullscreen", action="store_true", help="fullscreen on --monitor")
+    parser.add_argument("--monitor", type=whole(0, MAX_MONITOR), default=0,
+                        help="monitor index (default 0)")
+    parser.add_argument("--refresh", type=RATE, default=defaults.REFRESH_HZ,
+                        help=f"refresh rate, Hz (default {defaults.REFRESH_HZ:g})")
+    parser.add_argument("--force", action="store_true",
+                        help="present even where the refresh is off or unstable")
+
+
+def add_antialias(parser):
+    from clapview import defaults
+    from clapview.render import antialiasing
+
+    parser.add_argument("--antialias", choices=antialiasing.MODES, default=defaults.ANTIALIAS,
+                        help="edge anti-aliasing: analytic (exact coverage, default), msaa, "
+                             "fxaa or none")
+    parser.add_argument("--samples", type=samples,
+                        help=f"MSAA samples with --antialias msaa: 2, 4, 8 ... up to what the "
+                             f"driver offers (default {defaults.SAMPLES})")
+
+
+def add_flag(parser, name, what):
+    parser.add_argument(name, action="store_true", help=what)

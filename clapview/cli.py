@@ -9,14 +9,10 @@ import sys
 import numpy as np
 
 from clapview import arguments as types
+from clapview import defaults
 from clapview.errors import ClapviewError, error_line
 from clapview.files import check_input, check_output_file, check_output_folder
-from clapview.render import antialiasing
 
-DEFAULT_FPS = 75.0
-RATE = types.positive(types.MAX_RATE_HZ, " Hz")
-SECONDS = types.positive(types.MAX_SECONDS, " s")
-SEED = types.whole(0, types.MAX_SEED)
 
 
 class UsageError(ClapviewError):
@@ -32,31 +28,10 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{where}{message} (see {self.prog} --help)")
 
 
-def _add_stimulus_options(parser, condition_required=False):
-    parser.add_argument("--condition", required=condition_required, default="ii",
-                        help="table-1 condition, i ... x (default ii)")
-    parser.add_argument("--magnitude", default="medium",
-                        help="small, medium or large (c_f = 7.5, 10.6, 15; default medium)")
-    parser.add_argument("--cf", type=types.non_negative(1000.0),
-                        help="a custom c_f instead of the magnitude")
-    parser.add_argument("--beta", type=types.finite,
-                        help="a custom exponent instead of the condition's (not for x)")
-
-
-def _add_antialias_options(parser):
-    parser.add_argument("--antialias", choices=antialiasing.MODES,
-                        default=antialiasing.DEFAULT,
-                        help="edge anti-aliasing: analytic (exact coverage, default), msaa, "
-                             "fxaa or none")
-    parser.add_argument("--samples", type=types.samples,
-                        help=f"MSAA samples with --antialias msaa: 2, 4, 8 ... up to what the "
-                             f"driver offers (default {antialiasing.DEFAULT_SAMPLES})")
-
-
 def _samples(args):
     """--samples, which only MSAA uses: refused with another mode rather than ignored."""
     if args.samples is None:
-        return antialiasing.DEFAULT_SAMPLES
+        return defaults.SAMPLES
     if args.antialias != "msaa":
         raise ClapviewError(f"--samples applies to --antialias msaa only, not to "
                             f"--antialias {args.antialias}")
@@ -182,7 +157,7 @@ def cmd_snapshot(args):
         raise ClapviewError("snapshot needs --condition ID (or --quad ID,ID,ID,ID)")
     check_output_file(args.out)
     samples = _samples(args)
-    if args.backend == "povray" and (args.antialias != antialiasing.DEFAULT
+    if args.backend == "povray" and (args.antialias != defaults.ANTIALIAS
                                      or args.samples is not None):
         raise ClapviewError("--antialias and --samples are the GL renderer's: POV-Ray "
                             "traces with its own anti-aliasing")
@@ -226,8 +201,9 @@ def cmd_reference(args):
 def cmd_bench(args):
     from clapview.apps import offscreen
 
-    result = offscreen.bench(args.size, args.quad, args.frames,
-                             samples=_samples(args), antialias=args.antialias)
+    four = offscreen.parse_quad(args.quad) if args.quad else None
+    result = offscreen.bench(args.size, bool(four), args.frames, samples=_samples(args),
+                             condition_ids=four, antialias=args.antialias)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -243,7 +219,7 @@ def cmd_play(args):
 
     options = player.PlayOptions(
         condition=args.condition, magnitude=args.magnitude,
-        quad=tuple(offscreen.parse_quad(args.quad)) if args.quad else player.DEFAULT_QUAD,
+        quad=tuple(offscreen.parse_quad(args.quad)) if args.quad else defaults.QUAD,
         start_in_quad=bool(args.quad), fullscreen=args.fullscreen, monitor=args.monitor,
         refresh_hz=args.refresh, duration_s=args.duration, frame_log=args.frame_log,
         blind=args.blind, force=args.force, size=args.size, samples=_samples(args),
@@ -313,18 +289,19 @@ def build_parser():
         "Hand-clapping animation with 1/f^beta fluctuation (Yamada, Sato, Asoh): "
         "model, stimuli, rendering and experiments."))
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    json_flag = "print JSON"
 
     p = commands.add_parser("conditions", help="table 1: the ten conditions and magnitudes")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    types.add_flag(p, "--json", json_flag)
     p.set_defaults(run=cmd_conditions)
 
     p = commands.add_parser("trajectory", help="per-frame kinematics as CSV or JSON")
-    _add_stimulus_options(p)
-    p.add_argument("--fps", type=RATE, default=DEFAULT_FPS, help="frame rate (default 75)")
+    types.add_stimulus(p, defaults.CONDITION)
+    types.add_fps(p)
     p.add_argument("--frames", type=types.frame_range,
                    help="A:B, frames A to B-1 (default: the whole stimulus)")
     p.add_argument("--format", choices=("csv", "json"), default="csv")
-    p.add_argument("--out", help="write to this file instead of stdout")
+    types.add_out(p, "write to this file instead of stdout", required=False)
     p.set_defaults(run=cmd_trajectory)
 
     stimuli_parser = commands.add_parser("stimuli", help="make or verify the noise series")
@@ -332,86 +309,75 @@ def build_parser():
                                                      parser_class=_Parser)
     p = stimuli_commands.add_parser("generate", help="write the three series and manifest")
     p.add_argument("--dir", default="stimuli", help="output folder (default ./stimuli)")
-    p.add_argument("--force", action="store_true", help="replace files that differ")
+    types.add_flag(p, "--force", "replace files that differ")
     p.set_defaults(run=cmd_stimuli_generate)
     p = stimuli_commands.add_parser("check", help="verify checksums, seeds and spectra")
     p.add_argument("--dir", help="folder to check (default: the shipped stimuli)")
-    p.add_argument("--json", action="store_true", help="print JSON")
+    types.add_flag(p, "--json", json_flag)
     p.set_defaults(run=cmd_stimuli_check)
 
     p = commands.add_parser("play", help="live presentation in a window at the refresh rate")
-    p.add_argument("--condition", default="ii", help="table-1 condition, i ... x (default ii)")
-    p.add_argument("--magnitude", default="medium", help="small, medium or large (default medium)")
-    p.add_argument("--quad", help="start in 2x2 with these four: ID,ID,ID,ID (Q toggles)")
-    p.add_argument("--fullscreen", action="store_true", help="fullscreen on --monitor")
-    p.add_argument("--monitor", type=types.whole(0, types.MAX_MONITOR), default=0,
-                   help="monitor index (default 0)")
-    p.add_argument("--refresh", type=RATE, default=75.0, help="refresh rate, Hz (default 75)")
-    p.add_argument("--duration", type=SECONDS, help="stop after this many seconds")
+    p.add_argument("--condition", default=defaults.CONDITION,
+                   help=f"table-1 condition, i ... x (default {defaults.CONDITION})")
+    p.add_argument("--magnitude", default=defaults.MAGNITUDE,
+                   help=f"small, medium or large (default {defaults.MAGNITUDE})")
+    types.add_quad(p, "start in 2x2 with these four (Q toggles)")
+    types.add_window(p)
+    p.add_argument("--duration", type=types.SECONDS, help="stop after this many seconds")
     p.add_argument("--frame-log", help="frame log CSV (default clapview-frames-<time>.csv)")
-    p.add_argument("--blind", action="store_true", help="no labels, no HUD (participants)")
-    p.add_argument("--force", action="store_true",
-                   help="present even where the refresh is off or unstable")
-    p.add_argument("--size", type=types.size, default=(1280, 1024),
-                   help="window size WIDTHxHEIGHT")
-    _add_antialias_options(p)
+    types.add_flag(p, "--blind", "no labels, no HUD (participants)")
+    types.add_antialias(p)
     p.set_defaults(run=cmd_play)
 
     p = commands.add_parser("snapshot", help="one frame as a PNG, headless")
-    _add_stimulus_options(p)
-    p.set_defaults(condition=None)
+    types.add_stimulus(p)
     when = p.add_mutually_exclusive_group(required=True)
     when.add_argument("--frame", type=types.whole(0, int(types.MAX_SECONDS * types.MAX_RATE_HZ)),
                       help="frame K, at t = K / fps")
     when.add_argument("--time", type=types.non_negative(types.MAX_SECONDS, " s"),
                       help="time in seconds")
-    p.add_argument("--fps", type=RATE, default=DEFAULT_FPS, help="frame rate (default 75)")
-    p.add_argument("--size", type=types.size, default=(1280, 1024),
-                   help="WIDTHxHEIGHT (default 1280x1024)")
+    types.add_fps(p)
+    types.add_size(p)
     p.add_argument("--backend", choices=("gl", "povray"), default="gl",
                    help="gl (default) or povray (the ray-traced reference)")
-    p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
-    _add_antialias_options(p)
-    p.add_argument("--out", required=True, help="PNG path")
+    types.add_quad(p)
+    types.add_antialias(p)
+    types.add_out(p, "PNG path")
     p.set_defaults(run=cmd_snapshot)
 
     p = commands.add_parser("export", help="an H.264 MP4 at the refresh rate, headless")
-    _add_stimulus_options(p)
-    p.set_defaults(condition=None)
-    p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
-    p.add_argument("--duration", type=SECONDS,
+    types.add_stimulus(p)
+    types.add_quad(p)
+    p.add_argument("--duration", type=types.SECONDS,
                    help="seconds (default: the whole stimulus, 149.8 s)")
-    p.add_argument("--fps", type=RATE, default=DEFAULT_FPS, help="frame rate (default 75)")
-    p.add_argument("--size", type=types.size, default=(1280, 1024),
-                   help="WIDTHxHEIGHT, even (default 1280x1024)")
+    types.add_fps(p)
+    types.add_size(p, note=", even")
     p.add_argument("--png-dir", help="also write every frame as a PNG into this folder")
-    _add_antialias_options(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--out", required=True, help="MP4 path")
+    types.add_antialias(p)
+    types.add_flag(p, "--quiet", "no progress bar")
+    types.add_out(p, "MP4 path")
     p.set_defaults(run=cmd_export)
 
     p = commands.add_parser("reference", help="POV-Ray reference frames, in parallel")
-    _add_stimulus_options(p)
-    p.add_argument("--quad", help="four conditions ID,ID,ID,ID in 2x2, reading order")
+    types.add_stimulus(p, defaults.CONDITION)
+    types.add_quad(p)
     p.add_argument("--frames", type=types.frame_range, required=True,
                    help="A:B, frames A to B-1")
-    p.add_argument("--fps", type=RATE, default=DEFAULT_FPS, help="frame rate (default 75)")
-    p.add_argument("--size", type=types.size, default=(1280, 1024),
-                   help="WIDTHxHEIGHT (default 1280x1024)")
+    types.add_fps(p)
+    types.add_size(p)
     p.add_argument("--jobs", type=types.whole(1, types.MAX_JOBS),
                    help="parallel povray processes (default: all cores)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--out", required=True, help="folder for frame_NNNNNN.png")
+    types.add_flag(p, "--quiet", "no progress bar")
+    types.add_out(p, "folder for frame_NNNNNN.png")
     p.set_defaults(run=cmd_reference)
 
     p = commands.add_parser("bench", help="renderer frame-time benchmark")
-    p.add_argument("--size", type=types.size, default=(1280, 1024),
-                   help="WIDTHxHEIGHT (default 1280x1024)")
-    p.add_argument("--quad", action="store_true", help="the 2x2 mode (i, ii, iii, x)")
+    types.add_size(p)
+    types.add_quad(p, "time the 2x2 of these four")
     p.add_argument("--frames", type=types.whole(1, types.MAX_BENCH_FRAMES), default=600,
                    help="frames timed (default 600)")
-    _add_antialias_options(p)
-    p.add_argument("--json", action="store_true", help="print JSON")
+    types.add_antialias(p)
+    types.add_flag(p, "--json", json_flag)
     p.set_defaults(run=cmd_bench)
 
     experiment = commands.add_parser("experiment", help="run the rating experiments")
@@ -421,47 +387,42 @@ def build_parser():
     p.add_argument("--participant", required=True, type=types.participant,
                    help="participant id")
     p.add_argument("--data", required=True, help="the SQLite database (made if missing)")
-    p.add_argument("--simulate", type=SEED, metavar="SEED",
+    p.add_argument("--simulate", type=types.SEED, metavar="SEED",
                    help="a simulated participant answers from this seed (marked simulated)")
     p.add_argument("--speed", type=types.positive(types.MAX_SPEED),
                    help="presentations shortened this many times (only with --simulate)")
     p.add_argument("--lang", choices=("ja", "en"), default="ja",
                    help="sheet labels: ja (as in the paper) or en")
-    p.add_argument("--seed", type=SEED, help="order seed (default: drawn and recorded)")
-    p.add_argument("--force-new-session", action="store_true",
-                   help="a new session for a participant who already finished")
-    p.add_argument("--size", type=types.size, default=(1280, 1024),
-                   help="window size WIDTHxHEIGHT")
-    p.add_argument("--fullscreen", action="store_true")
-    p.add_argument("--monitor", type=types.whole(0, types.MAX_MONITOR), default=0)
-    p.add_argument("--refresh", type=RATE, default=75.0)
-    p.add_argument("--force", action="store_true", help="present even where the refresh is off")
-    p.add_argument("--take-over", action="store_true",
-                   help="run a session another host holds (only where that machine is down)")
+    p.add_argument("--seed", type=types.SEED, help="order seed (default: drawn and recorded)")
+    types.add_flag(p, "--force-new-session",
+                   "a new session for a participant who already finished")
+    types.add_window(p)
+    types.add_flag(p, "--take-over",
+                   "run a session another host holds (only where that machine is down)")
     p.set_defaults(run=cmd_experiment_run)
     p = actions.add_parser("export", help="the tidy ratings table as CSV")
     p.add_argument("db", help="a clapview database")
-    p.add_argument("--out", required=True, help="CSV path")
-    p.add_argument("--include-simulated", action="store_true",
-                   help="also simulated participants' sessions (left out by default)")
+    types.add_out(p, "CSV path")
+    types.add_flag(p, "--include-simulated",
+                   "also simulated participants' sessions (left out by default)")
     p.set_defaults(run=cmd_experiment_export)
 
     p = commands.add_parser("analyze", help="the paper's analysis of collected ratings")
     p.add_argument("inputs", nargs="+", help="clapview databases and/or tidy CSV files")
-    p.add_argument("--out", required=True, help="report folder")
+    types.add_out(p, "report folder")
     p.add_argument("--factors", type=types.whole(1, 19),
                    help="number of factors (default: eigenvalues >= 1)")
     p.add_argument("--method", choices=("wsd", "hsd"), default="wsd",
                    help="Tukey's WSD (default, as the paper) or HSD")
     p.add_argument("--alpha", type=types.fraction, default=0.01, help="level (default 0.01)")
-    p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.add_argument("--include-simulated", action="store_true",
-                   help="count simulated participants' sessions in databases")
+    types.add_flag(p, "--json", "print the results as JSON")
+    types.add_flag(p, "--include-simulated",
+                   "count simulated participants' sessions in databases")
     p.set_defaults(run=cmd_analyze)
 
     p = commands.add_parser("plot", help="the paper's figures 3-5 as PNG")
     p.add_argument("kind", choices=("waveform", "series", "spectrum"))
-    p.add_argument("--out", required=True, help="PNG path")
+    types.add_out(p, "PNG path")
     p.set_defaults(run=cmd_plot)
     return parser
 

@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from clapview import stimuli
+from clapview import defaults, stimuli
 from clapview.apps import pacing
 from clapview.apps.player import (FrameLog, FramesAhead, fit_to_window, flip_on_grid,
                                   measure_refresh)
@@ -61,10 +61,10 @@ class SessionOptions:
     lang: str = "ja"
     force_new_session: bool = False
     seed: int | None = None
-    size: tuple = (1280, 1024)
+    size: tuple = defaults.SIZE
     fullscreen: bool = False
     monitor: int = 0
-    refresh_hz: float = 75.0
+    refresh_hz: float = defaults.REFRESH_HZ
     force: bool = False
     take_over: bool = False  # a session held by a run on another host (that machine down)
 

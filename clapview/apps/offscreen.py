@@ -15,18 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from clapview import stimuli
+from clapview import defaults, stimuli
 from clapview.errors import ClapviewError
 from clapview.files import make_folder, remove_folder, temporary_beside, write_atomic, \
     write_failure
 from clapview.model import schedule
-from clapview.render import antialiasing
 from clapview.scene import StimulusScenes
 
-DEFAULT_FPS = 75.0
-DEFAULT_SIZE = (1280, 1024)
-DEFAULT_SAMPLES = antialiasing.DEFAULT_SAMPLES
-DEFAULT_ANTIALIAS = antialiasing.DEFAULT
+DEFAULT_FPS = defaults.REFRESH_HZ
+DEFAULT_SIZE = defaults.SIZE
+DEFAULT_SAMPLES = defaults.SAMPLES
+DEFAULT_ANTIALIAS = defaults.ANTIALIAS
 # x264's fastest preset: at CRF 18 the quality is the same and the file about four times
 # larger than "veryfast", but on two cores encoding then leaves room to draw in real time
 ENCODER_PRESET = "ultrafast"

@@ -11,35 +11,33 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 
-from clapview import stimuli
+from clapview import defaults, stimuli
 from clapview.apps import pacing
 from clapview.errors import ClapviewError, error_line
 from clapview.files import write_failure
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
-from clapview.render import antialiasing
 from clapview.scene import StimulusScenes
 
 DIGIT_CONDITIONS = {str((i + 1) % 10): cid for i, cid in enumerate(CONDITION_IDS)}  # 0 -> x
 MAGNITUDE_NAMES = tuple(MAGNITUDES)
-DEFAULT_QUAD = ("i", "ii", "iii", "x")  # experiment 2's four
 
 
 @dataclass
 class PlayOptions:
-    condition: str = "ii"
-    magnitude: str = "medium"
-    quad: tuple = DEFAULT_QUAD
+    condition: str = defaults.CONDITION
+    magnitude: str = defaults.MAGNITUDE
+    quad: tuple = defaults.QUAD
     start_in_quad: bool = False
     fullscreen: bool = False
     monitor: int = 0
-    refresh_hz: float = 75.0
+    refresh_hz: float = defaults.REFRESH_HZ
     duration_s: float | None = None
     frame_log: str | None = None
     blind: bool = False
     force: bool = False
-    size: tuple = (1280, 1024)
-    samples: int = antialiasing.DEFAULT_SAMPLES  # with antialias "msaa"
-    antialias: str = antialiasing.DEFAULT
+    size: tuple = defaults.SIZE
+    samples: int = defaults.SAMPLES  # with antialias "msaa"
+    antialias: str = defaults.ANTIALIAS
 
 
 @dataclass

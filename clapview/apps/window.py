@@ -4,6 +4,7 @@ imports glfw."""
 import os
 import time
 
+from clapview import defaults
 from clapview.errors import ClapviewError
 from clapview.render import llvmpipe
 
@@ -71,7 +72,8 @@ class Window:
     times from time.perf_counter, the clock the flips are stamped with.
     """
 
-    def __init__(self, title, size, fullscreen=False, monitor_index=0, refresh_hz=75.0,
+    def __init__(self, title, size, fullscreen=False, monitor_index=0,
+                 refresh_hz=defaults.REFRESH_HZ,
                  force=False, command="play"):
         require_display(command)
         llvmpipe.prepare()  # before glfw makes the GL context

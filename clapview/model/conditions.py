@@ -5,7 +5,6 @@ from dataclasses import dataclass
 from clapview.errors import ClapviewError
 
 MAGNITUDES = {"small": 7.5, "medium": 10.6, "large": 15.0}  # c_f, paper table 1(b)
-DEFAULT_MAGNITUDE = "medium"
 TARGETS = {
     "A": "amplitude only",
     "B": "period only",

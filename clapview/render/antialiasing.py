@@ -1,6 +1,8 @@
 """The renderer's anti-aliasing modes and defaults, apart from the GL code: the command
 line and the apps name them without importing moderngl."""
 
+from clapview import defaults
+
 MODES = ("analytic", "msaa", "fxaa", "none")
-DEFAULT = "analytic"
-DEFAULT_SAMPLES = 4  # for MSAA; the renderer lowers it to what the driver offers
+DEFAULT = defaults.ANTIALIAS
+DEFAULT_SAMPLES = defaults.SAMPLES
