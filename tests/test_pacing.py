@@ -8,7 +8,7 @@ import pytest
 
 from clapview import stimuli
 from clapview.apps import pacing
-from clapview.apps.player import ScenesAhead
+from clapview.apps.presentation import ScenesAhead
 from clapview.errors import ClapviewError
 from clapview.scene import StimulusScenes
 
@@ -196,6 +196,17 @@ def test_slow_swaps_of_a_loaded_machine_are_not_taken_for_a_display(seed):
     assert not check.vsync and check.ifi_s == pytest.approx(1 / 75)
 
 
+def test_a_swap_slowed_at_start_up_never_leads_by_more_than_a_quarter_refresh():
+    """Start-up swaps slowed by a busy machine (8 ms each) would have had every later
+    frame begun 8 ms early: a fast swap then flips on the refresh before its own."""
+    flips, swaps, delays = probe_run(vsync=False, swap_s=0.008)
+    check = pacing.check_refresh(flips, 75, swap_durations=swaps, delays=delays)
+    assert not check.vsync and check.swap_s == pytest.approx(0.25 / 75)
+    flips, swaps, delays = probe_run(vsync=False, swap_s=0.0012)
+    assert pacing.check_refresh(flips, 75, swap_durations=swaps,
+                                delays=delays).swap_s == pytest.approx(0.0012)
+
+
 def test_refresh_far_from_the_request_is_refused_unless_forced():
     flips = [i / 60 for i in range(60)]
     with pytest.raises(ClapviewError, match="60.00 Hz"):
@@ -251,7 +262,7 @@ def recording_self_paced_flips():
 def test_a_self_paced_frame_is_drawn_before_the_wait_not_inside_the_swap():
     """llvmpipe rasterizes when flushed: the frame must be finished before waiting for its
     refresh, so that only the presentation is left for the swap."""
-    from clapview.apps.player import flip_on_grid
+    from clapview.apps.presentation import flip_on_grid
 
     calls, clock, Recorder, pacer = recording_self_paced_flips()
     flip_on_grid(Recorder(), Recorder(), pacer, pacer.next_refresh())  # stamps real time
@@ -323,7 +334,7 @@ def test_scenes_ahead_stagger_the_views_of_a_frame():
 
 
 def test_the_next_frame_is_prepared_only_while_there_is_time_before_the_swap():
-    from clapview.apps.player import flip_on_grid
+    from clapview.apps.presentation import flip_on_grid
 
     calls, clock, Recorder, pacer = recording_self_paced_flips()
     flip_on_grid(Recorder(), Recorder(), pacer, pacer.next_refresh(),
@@ -345,7 +356,7 @@ def test_the_next_frame_is_prepared_only_while_there_is_time_before_the_swap():
 
 
 def test_a_prepared_frame_is_drawn_only_if_the_next_frame_is_the_same():
-    from clapview.apps.player import FramesAhead
+    from clapview.apps.presentation import FramesAhead
 
     class Renderer:
         def __init__(self):

@@ -198,14 +198,14 @@ def test_bad_input_is_one_line_and_nothing_is_presented(virtual_display, tmp_pat
 def test_default_frame_log_names_never_collide(tmp_path, monkeypatch):
     """Two presentations started in the same second each get a log of their own (the
     second had been refused), and a log never opened by a frame leaves no file."""
-    from clapview.apps.player import FrameLog
+    from clapview.apps.presentation import FrameLog
 
     monkeypatch.chdir(tmp_path)
     first, second = FrameLog(), FrameLog()
     assert first.path != second.path and first.events_path != second.events_path
     assert {p.name for p in tmp_path.iterdir()} == {
         first.path.name, first.events_path.name, second.path.name, second.events_path.name}
-    first.frame(0, 1, "0.0", "ii", "medium", 0, "0.0", 0, "self", "1.0")
+    first.frame(0, 1, 0.0, "ii", "medium", 0, 0.0, False, "self", 1.0)
     first.close()
     second.discard()
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(

@@ -16,8 +16,7 @@ from pathlib import Path
 
 from clapview import defaults, stimuli
 from clapview.apps import pacing
-from clapview.apps.player import (FrameLog, FramesAhead, fit_to_window, flip_on_grid,
-                                  measure_refresh)
+from clapview.apps.presentation import FrameLog, FrameLoop, fit_to_window, measure_refresh
 from clapview.errors import ClapviewError, FileSystemError, error_line
 from clapview.experiment import protocol as protocols
 from clapview.experiment import runs
@@ -454,13 +453,12 @@ class _Session:
         log = self.frame_log(presentation, trial.index)
         self.db.name_frame_log(presentation, log.path)
         try:
-            frames, missed, flips = self._animate(
-                [view], self.proto.presentation_s / self.options.speed,
-                log=log, label=(trial.condition, trial.magnitude))
+            shown = self._animate([view], self.proto.presentation_s / self.options.speed,
+                                  log=log, label=(trial.condition, trial.magnitude))
         finally:
             log.close()
-        sd = pacing.interval_summary(flips)[1]
-        self.db.finish_presentation(presentation, frames, missed, sd)
+        sd = pacing.interval_summary(shown.flips)[1]
+        self.db.finish_presentation(presentation, shown.frame, shown.missed, sd)
 
     def frame_log(self, presentation, trial):
         """The presentation's frame log (as `play` writes), in a folder beside the database:
@@ -473,44 +471,21 @@ class _Session:
         return FrameLog(folder / f"session{self.id}-trial{trial}-presentation{presentation}.csv",
                         events=False, numbered=True)
 
-    def _animate(self, views, duration_s, draw_gui=None, log=None, label=("", "")):
-        """Frames of `views` (StimulusScenes: one, or four in 2x2) until duration_s (or
-        until draw_gui returns True); (frames, missed, flips). Each frame goes to `log` (a
-        FrameLog), if given."""
-        ifi = self.check.ifi_s
-        pacer = pacing.Pacer(ifi, time.perf_counter, time.sleep, not self.check.vsync,
-                             self.check.swap_s)
-        pacer.start(time.perf_counter())
-        clock = pacing.StimulusClock(ifi)
-        clock.restart(1)
-        end = None if duration_s is None else round(duration_s / ifi)
-        frames, missed, flips = 0, 0, []
-        frames_ahead = FramesAhead(self.renderer)
-        while True:
-            self.closed()
-            refresh = pacer.next_refresh()
-            if end is not None and refresh > end:
-                return frames, missed, flips
-            started = time.perf_counter()
-            fit_to_window(self.window, self.ctx, self.renderer)
-            stimulus_time = clock.time_at(refresh)
-            frames_ahead.render(views, clock, refresh)
-            if draw_gui:
-                done = self.ui.frame(draw_gui)
-            else:
-                self.window.glfw.poll_events()
-                done = False
-            flip, shown, lost, drawn = flip_on_grid(
-                self.window, self.ctx, pacer, refresh,
-                meanwhile=lambda: frames_ahead.prepare(views, clock, refresh + 1))
-            if log:
-                log.frame(frames, shown, f"{flip - pacer.origin:.6f}", *label, lost,
-                          f"{stimulus_time:.6f}", 0, "vsync" if self.check.vsync else "self",
-                          f"{(drawn - started) * 1000:.3f}")
-            frames, missed = frames + 1, missed + lost
-            flips.append(flip)
-            if done:
-                return frames, missed, flips
+    def _animate(self, views, duration_s, draw_gui=None, log=None, label=("", ""),
+                 loop=None):
+        """Frames of `views` (StimulusScenes: one, or four in 2x2) for duration_s (or
+        until draw_gui returns True), on `loop`'s grid (a new one by default); returns
+        the FrameLoop (its frame count, missed refreshes and flips). Each frame goes to
+        `log` (a FrameLog), if given."""
+        loop = loop or FrameLoop(self.window, self.ctx, self.renderer, self.check, log)
+        loop.run(lambda: views, duration_s, label=lambda: label,
+                 over=(lambda _: self.ui.frame(draw_gui)) if draw_gui else None,
+                 after=None if draw_gui else self._poll, stop=self.closed)
+        return loop
+
+    def _poll(self):
+        self.window.poll()  # the window's events (a close); a participant's keys wait
+        return False
 
     def rate(self, trial):
         answers = self.db.answers(self.id, trial.index, "single")
@@ -569,19 +544,17 @@ class _Session:
                 self._revise_answer(trial.index, revised, *given)
             return None
 
-        frames, missed, flips = 0, 0, []
+        loop = None  # one grid for the whole phase: the animations run on through it
         while True:  # a real participant ends it with Finish; a simulated one, when done
             duration = 1.0 / self.options.speed if self.participant else None
-            more_frames, more_missed, more_flips = self._animate(
-                views, duration, draw_gui=draw)
-            frames, missed, flips = frames + more_frames, missed + more_missed, flips + more_flips
+            loop = self._animate(views, duration, draw_gui=draw, loop=loop)
             if not self.participant or not todo:
                 break
             quadrant, item, score = todo.pop(0)
             state["open"] = quadrant
             self._revise_answer(quadrant_trials[quadrant].index, revised, item, score)
-        self.db.finish_presentation(presentation, frames, missed,
-                                    pacing.interval_summary(flips)[1])
+        self.db.finish_presentation(presentation, loop.frame, loop.missed,
+                                    pacing.interval_summary(loop.flips)[1])
         self.db.complete_sheet(self.id, REVISION_TRIAL, "revised")
 
     def _revise_answer(self, trial, revised, item, score):

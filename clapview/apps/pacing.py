@@ -22,6 +22,10 @@ SPIN_MARGIN_S = 0.002  # self-pacing sleeps until this close to the flip, then s
 # swap that does not wait shows the delay in full (the test holds on a loaded machine,
 # where the swaps' own durations had passed for a display's refresh)
 PROBE_DELAY_FRACTION = 0.25
+# a self-paced swap begins at most this share of a refresh early: start-up swaps slowed by
+# a busy machine had made later, fast swaps flip over half a refresh early, on the refresh
+# before their own (a frame logged as shown before its time)
+MAX_LEAD_FRACTION = 0.25
 # a frame drawn this long or more before its swap is due prepares the next one meanwhile
 # (a 2x2 frame's preparation takes 1-1.5 ms on the 2-core machine)
 PREPARE_AHEAD_S = 0.004
@@ -89,8 +93,9 @@ def check_refresh(flip_times, requested_hz, force=False, swap_durations=(), dela
         vsync = _waits_for_the_display(flip_times, swap_durations, delays)
     plain_swaps = [s for s, d in zip(swap_durations, delays or [0] * len(swap_durations))
                    if d == 0]
+    lead = statistics.median(plain_swaps) if plain_swaps else 0.0
     check = RefreshCheck(requested_hz, mean, sd, vsync=vsync,
-                         swap_s=statistics.median(plain_swaps) if plain_swaps else 0.0)
+                         swap_s=min(lead, MAX_LEAD_FRACTION * requested_ifi))
     if check.vsync and not force:
         if abs(mean - requested_ifi) > RATE_TOLERANCE * requested_ifi:
             raise ClapviewError(
