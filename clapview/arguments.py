@@ -218,5 +218,13 @@ def add_antialias(parser):
                              f"driver offers (default {defaults.SAMPLES})")
 
 
+def add_gl_backend(parser):
+    from clapview.render.context import BACKEND_VARIABLE, BACKENDS
+
+    parser.add_argument("--gl-backend", choices=BACKENDS,
+                        help=f"headless OpenGL through EGL or OSMesa (default: "
+                             f"${BACKEND_VARIABLE}, else auto: EGL, then OSMesa)")
+
+
 def add_flag(parser, name, what):
     parser.add_argument(name, action="store_true", help=what)

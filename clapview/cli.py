@@ -164,7 +164,7 @@ def cmd_snapshot(args):
     views = _views(args)
     time_s = offscreen.frame_time(args.frame, args.time, args.fps)
     offscreen.snapshot(views, time_s, args.size, args.out, args.backend,
-                       samples=samples, antialias=args.antialias)
+                       samples=samples, antialias=args.antialias, gl_backend=args.gl_backend)
 
 
 def cmd_export(args):
@@ -178,7 +178,8 @@ def cmd_export(args):
     samples = _samples(args)
     frames = offscreen.export(_views(args), args.out, args.size, args.duration,
                               args.fps, args.png_dir, progress=not args.quiet,
-                              samples=samples, antialias=args.antialias)
+                              samples=samples, antialias=args.antialias,
+                              gl_backend=args.gl_backend)
     print(f"{args.out}: {frames} frames at {args.fps:g} fps")
 
 
@@ -203,7 +204,8 @@ def cmd_bench(args):
 
     four = offscreen.parse_quad(args.quad) if args.quad else None
     result = offscreen.bench(args.size, bool(four), args.frames, samples=_samples(args),
-                             condition_ids=four, antialias=args.antialias)
+                             condition_ids=four, antialias=args.antialias,
+                             gl_backend=args.gl_backend)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -342,6 +344,7 @@ def build_parser():
                    help="gl (default) or povray (the ray-traced reference)")
     types.add_quad(p)
     types.add_antialias(p)
+    types.add_gl_backend(p)
     types.add_out(p, "PNG path")
     p.set_defaults(run=cmd_snapshot)
 
@@ -354,6 +357,7 @@ def build_parser():
     types.add_size(p, note=", even")
     p.add_argument("--png-dir", help="also write every frame as a PNG into this folder")
     types.add_antialias(p)
+    types.add_gl_backend(p)
     types.add_flag(p, "--quiet", "no progress bar")
     types.add_out(p, "MP4 path")
     p.set_defaults(run=cmd_export)
@@ -377,6 +381,7 @@ def build_parser():
     p.add_argument("--frames", type=types.whole(1, types.MAX_BENCH_FRAMES), default=600,
                    help="frames timed (default 600)")
     types.add_antialias(p)
+    types.add_gl_backend(p)
     types.add_flag(p, "--json", json_flag)
     p.set_defaults(run=cmd_bench)
 

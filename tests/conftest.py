@@ -22,10 +22,10 @@ def pytest_runtest_makereport(item, call):
 def gl_context():
     """The one headless GL context of the test session (Mesa llvmpipe through EGL here)."""
     from clapview.errors import ClapviewError
-    from clapview.render import gl
+    from clapview.render.context import create_context
 
     try:
-        ctx = gl.create_context()
+        ctx = create_context()
     except ClapviewError as error:
         pytest.skip(f"no headless OpenGL 3.3 (install libegl1 libgl1-mesa-dri): {error}")
     yield ctx

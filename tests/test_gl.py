@@ -15,7 +15,7 @@ from PIL import Image
 
 from clapview import scene, stimuli
 from clapview.errors import ClapviewError
-from clapview.render import gl
+from clapview.render import gl, templates
 
 GOLDEN = Path(__file__).parent / "golden"
 FAILURES = Path(__file__).parent / "failures"
@@ -98,7 +98,7 @@ def test_a_capsule_spans_its_length_and_tapers(gl_context, antialias):
     taper = np.sqrt(1 - (0.2 - 0.1) ** 2)  # cos of the tangent cone's angle (length 1)
     # analytic coverage is exact up to rounding; MSAA's four samples and the tessellated
     # silhouette (up to SILHOUETTE_TOLERANCE_PX inside each side) take up to a pixel off
-    tolerance = 0.25 if antialias == "analytic" else 2 * gl.SILHOUETTE_TOLERANCE_PX
+    tolerance = 0.25 if antialias == "analytic" else 2 * templates.SILHOUETTE_TOLERANCE_PX
     for (_, y), radius in zip(ends, (0.1, 0.2)):
         width = coverage[int(y)].sum()  # the tangents pass the end's centre row at r / cos
         assert abs(width - 2 * radius / taper * pixels_per_unit) <= tolerance
@@ -245,24 +245,24 @@ def test_size_over_the_driver_limit_is_refused(gl_context):
 
 
 def test_tessellation_follows_screen_size():
-    assert gl.capsule_segments(np.array([2.0, 40.0, 400.0])).tolist() == [6, 24, 48]
-    assert gl.slab_steps(np.array([0.5, 4.6, 65.0, 400.0])).tolist() == [1, 1, 4, 6]
-    for steps in gl.SLAB_STEPS[:-1]:  # the widest segment's sagitta is within the tolerance
+    assert templates.capsule_segments(np.array([2.0, 40.0, 400.0])).tolist() == [6, 24, 48]
+    assert templates.slab_steps(np.array([0.5, 4.6, 65.0, 400.0])).tolist() == [1, 1, 4, 6]
+    for steps in templates.SLAB_STEPS[:-1]:  # the widest segment's sagitta is within the tolerance
         widest = np.arctan(1 / steps)
-        largest_radius = gl.SILHOUETTE_TOLERANCE_PX / (1 - np.cos(widest / 2))
-        assert gl.slab_steps(largest_radius * 0.99) <= steps
-    for n in gl.CAPSULE_SEGMENTS:
-        radius = gl.SILHOUETTE_TOLERANCE_PX / (1 - np.cos(np.pi / n)) * 0.99
-        assert gl.capsule_segments(radius) <= n
+        largest_radius = templates.SILHOUETTE_TOLERANCE_PX / (1 - np.cos(widest / 2))
+        assert templates.slab_steps(largest_radius * 0.99) <= steps
+    for n in templates.CAPSULE_SEGMENTS:
+        radius = templates.SILHOUETTE_TOLERANCE_PX / (1 - np.cos(np.pi / n)) * 0.99
+        assert templates.capsule_segments(radius) <= n
         # a cap's latitude bands are never coarser than the steps around the axis
-        vertices, _ = gl.capsule_template(n)
+        vertices, _ = templates.capsule_template(n)
         bands = len(vertices) // n // 2 - 1
         assert 90 / bands <= 360 / n
 
 
 def test_templates_face_outward():
-    for steps in gl.SLAB_STEPS:
-        vertices, indices = gl.slab_template(steps)
+    for steps in templates.SLAB_STEPS:
+        vertices, indices = templates.slab_template(steps)
         position = vertices[:, 3:] * 0.3 + 0.2 * vertices[:, :3]
         triangles = position[indices.reshape(-1, 3)]
         normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
@@ -289,10 +289,15 @@ def test_golden_images(gl_context, case, antialias):
     scenes = [figure_scenes(cid, magnitude, times=(time_s,))[0] for cid in ids]
     image = render(gl_context, scenes, size, antialias)
     name = f"{antialias}_{case}"
-    path = GOLDEN / f"{name}.png"
     if os.environ.get("CLAPVIEW_BLESS") == "1":
         GOLDEN.mkdir(exist_ok=True)
-        Image.fromarray(image).save(path)
+        Image.fromarray(image).save(GOLDEN / f"{name}.png")
+    compare_to_golden(image, name)
+
+
+def compare_to_golden(image, name):
+    """Within the tolerance above, or the image and its amplified diff in tests/failures/."""
+    path = GOLDEN / f"{name}.png"
     expected = np.asarray(Image.open(path).convert("RGB"))
     difference = np.abs(image.astype(int) - expected.astype(int)).max(axis=2)
     outliers = (difference > CHANNEL_TOLERANCE).mean()
@@ -461,8 +466,8 @@ def test_the_command_line_names_the_anti_aliasing_modes_without_importing_gl():
 LLVMPIPE_THREADS = """
 import os, sys
 from pathlib import Path
-from clapview.render import gl
-ctx = gl.create_context()
+from clapview.render.context import create_context
+ctx = create_context()
 if "llvmpipe" not in ctx.info["GL_RENDERER"]:
     print("not llvmpipe"); sys.exit(0)
 names = [(task / "comm").read_text().strip() for task in Path("/proc/self/task").iterdir()]

@@ -118,10 +118,11 @@ def test_unwritable_outputs_change_nothing(tmp_path):
 def test_no_gl_context_is_one_clear_line(tmp_path):
     env = dict(os.environ, __EGL_VENDOR_LIBRARY_FILENAMES="/nonexistent/egl.json")
     env.pop("DISPLAY", None)
-    result = clapview("snapshot", "--condition", "ii", "--frame", "1", "--out",
-                      str(tmp_path / "a.png"), env=env)
+    result = clapview("snapshot", "--condition", "ii", "--frame", "1", "--gl-backend", "egl",
+                      "--out", str(tmp_path / "a.png"), env=env)
     assert result.returncode == 2
     assert "no OpenGL 3.3 context" in result.stderr and result.stderr.count("\n") == 1
+    assert "egl: " in result.stderr and not (tmp_path / "a.png").exists()
 
 
 def test_exported_frames_are_the_renderers_the_right_way_up(tmp_path):

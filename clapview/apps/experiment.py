@@ -280,6 +280,7 @@ def run(options):
     """Run (or resume) one session; returns the number of answers stored in it."""
     from clapview.apps.window import Window, require_display
     from clapview.render import gl
+    from clapview.render.context import create_context
 
     if options.speed <= 0:
         raise ClapviewError(f"--speed must be positive, got {options.speed:g}")
@@ -313,7 +314,7 @@ def run(options):
         with Window(title, options.size, options.fullscreen, options.monitor,
                     options.refresh_hz, options.force, command="experiment run") as window:
             window.on_display_lost(lambda: _display_lost(db, session_id, run_id))
-            ctx = gl.create_context(window=True)
+            ctx = create_context(window=True)
             renderer = gl.GLRenderer(ctx, window.framebuffer_size, frame=ctx.screen)
             ui = SheetUI(window, options.lang)
             try:

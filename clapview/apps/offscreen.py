@@ -52,11 +52,13 @@ def scenes_at(views, time_s):
     return [view.at([time_s])[0] for view in views]
 
 
-def open_renderer(size, samples=DEFAULT_SAMPLES, antialias=DEFAULT_ANTIALIAS):
-    """A headless GL renderer of this size (the context is made once, here)."""
+def open_renderer(size, samples=DEFAULT_SAMPLES, antialias=DEFAULT_ANTIALIAS, backend=None):
+    """A headless GL renderer of this size (the context is made once, here, through
+    `backend`: auto, egl or osmesa; None: $CLAPVIEW_GL_BACKEND, else auto)."""
     from clapview.render import gl
+    from clapview.render.context import create_context
 
-    return gl.GLRenderer(gl.create_context(), size, samples, antialias=antialias)
+    return gl.GLRenderer(create_context(backend=backend), size, samples, antialias=antialias)
 
 
 def png_bytes(rgb):
@@ -98,12 +100,12 @@ def povray_frame(scenes, size, threads=None):
 
 
 def snapshot(views, time_s, size, out, backend="gl", samples=DEFAULT_SAMPLES,
-             antialias=DEFAULT_ANTIALIAS):
+             antialias=DEFAULT_ANTIALIAS, gl_backend=None):
     """Render one frame with the GL renderer or POV-Ray; write it as a PNG (atomically)."""
     if backend == "povray":
         rgb = povray_frame(scenes_at(views, time_s), size)
     else:
-        renderer = open_renderer(size, samples, antialias)
+        renderer = open_renderer(size, samples, antialias, gl_backend)
         renderer.render(scenes_at(views, time_s))
         rgb = renderer.read_rgb()
     write_atomic(out, png_bytes(rgb))
@@ -152,7 +154,8 @@ def reference(views, frames, out_dir, size=DEFAULT_SIZE, fps=DEFAULT_FPS, jobs=N
 
 
 def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_dir=None,
-           progress=True, samples=DEFAULT_SAMPLES, antialias=DEFAULT_ANTIALIAS):
+           progress=True, samples=DEFAULT_SAMPLES, antialias=DEFAULT_ANTIALIAS,
+           gl_backend=None):
     """Write an H.264 MP4 with one video frame per stimulus frame at exactly `fps`.
 
     The video is written beside `out` and renamed into place only when complete, so an
@@ -170,7 +173,7 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
     frames = schedule.frame_count(duration_s, fps)
     from clapview.render import gl
 
-    renderer = open_renderer(size, samples, antialias)
+    renderer = open_renderer(size, samples, antialias, gl_backend)
     made_png_dir = png_dir is not None and make_folder(png_dir)
     temporary = temporary_beside(out, ".mp4")
     writer = imageio_ffmpeg.write_frames(
@@ -275,7 +278,7 @@ def p99(values):
 
 
 def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_SAMPLES,
-          condition_ids=None, antialias=DEFAULT_ANTIALIAS):
+          condition_ids=None, antialias=DEFAULT_ANTIALIAS, gl_backend=None):
     """Frame times of the GL renderer, from the start of drawing to the finished image,
     and the CPU time the process spent on each (all its threads: llvmpipe's rasterizer
     threads included), which a busy host changes far less than the wall time."""
@@ -283,7 +286,7 @@ def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_
         raise ClapviewError(f"--frames must be at least 1, got {frames}")
     ids = condition_ids or (["i", "ii", "iii", "x"] if quad else ["ii"])
     views = stimulus_views(ids, "large")
-    renderer = open_renderer(size, samples, antialias)
+    renderer = open_renderer(size, samples, antialias, gl_backend)
     timings, cpu = [], []
     for k in range(warmup + frames):
         scenes = scenes_at(views, k / DEFAULT_FPS)

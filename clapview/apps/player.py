@@ -118,6 +118,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
     """Present until Esc, the window closing, or `duration_s`; returns the summary."""
     from clapview.apps.window import Window, require_display
     from clapview.render import gl
+    from clapview.render.context import create_context
     from clapview.render.overlay import Overlay
 
     launched = time.perf_counter()
@@ -139,7 +140,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
             window.on_display_lost(lambda: print(error_line(
                 f"the display went away: the frame log {log.path} holds every frame "
                 "shown"), file=err, flush=True))
-            ctx = gl.create_context(window=True)
+            ctx = create_context(window=True)
             renderer = gl.GLRenderer(ctx, window.framebuffer_size, options.samples,
                                      frame=ctx.screen, antialias=options.antialias)
             summary = _present(window, ctx, renderer, Overlay(ctx), state, log, options,

@@ -12,7 +12,6 @@ into the frame by a shader) and FXAA remain as choices; on llvmpipe they cost tw
 times as much (BENCHMARKS.md).
 """
 
-import os
 from importlib import resources
 from typing import NamedTuple
 
@@ -20,7 +19,13 @@ import moderngl
 import numpy as np
 
 from clapview.errors import ClapviewError
-from clapview.render import antialiasing, llvmpipe
+from clapview.render import antialiasing
+from clapview.render.plan import (RESOLVE_TILE, FramePlan, _right_handed_axes, _View,
+                                  _view_depths, covered_tiles)
+from clapview.render.templates import (CAPSULE_SEGMENTS, SILHOUETTE_TOLERANCE_PX,
+                                       SLAB_STEPS, capsule_band_template, capsule_segments,
+                                       capsule_template, slab_band_template, slab_steps,
+                                       slab_template)
 from clapview.scene import (
     crop_matrix,
     enclosing_box,
@@ -38,11 +43,6 @@ ANTIALIAS_MODES = antialiasing.MODES
 # these shaders; the other (single-sample) modes draw straight into the frame
 RESOLVE_SHADERS = {"msaa": "resolve.frag", "fxaa": "fxaa.frag"}
 BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
-RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
-# Tessellation follows each primitive's size on screen: on llvmpipe a triangle costs more
-# than its pixels, so no primitive gets more triangles than its silhouette needs to stay
-# within this distance of the true curve (MSAA, FXAA, none; analytic coverage below).
-SILHOUETTE_TOLERANCE_PX = 0.5
 # Analytic coverage: the opaque pass draws each surface pulled in by half a pixel (only
 # pixels it covers fully); the edge pass draws only a band around each primitive's outline
 # on screen (shaders/capsule_band.vert, slab_band.vert), from inside, where the opaque
@@ -90,153 +90,12 @@ PASSES = {
     "other": (_Pass("capsule.vert", "lit.frag", "slab.vert", "lit.frag",
                     SILHOUETTE_TOLERANCE_PX, SILHOUETTE_TOLERANCE_PX, 0.0),),
 }
-CAPSULE_SEGMENTS = (6, 8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
-                                                # (rounded up: never coarser along than around)
-SLAB_STEPS = (1, 2, 3, 4, 6)  # per rounded edge
-
-
-def _segments_for(radius_px, quarter_turns, tolerance_px):
-    """Fewest equal steps over `quarter_turns` quarter circles of this radius whose
-    sagitta r (1 - cos(half step)) stays within the tolerance."""
-    ratio = np.minimum(tolerance_px / np.maximum(radius_px, 1e-9), 1.0)
-    return np.ceil(quarter_turns * (np.pi / 2) / (2 * np.arccos(1 - ratio)))
-
-
-def capsule_segments(radius_px, tolerance_px=SILHOUETTE_TOLERANCE_PX):
-    """Template segment count (from CAPSULE_SEGMENTS) for a capsule of this radius."""
-    need = _segments_for(np.asarray(radius_px, dtype=np.float64), 4, tolerance_px)
-    choices = np.array(CAPSULE_SEGMENTS)
-    return choices[np.minimum(np.searchsorted(choices, need), len(choices) - 1)]
-
-
-def slab_steps(corner_radius_px, tolerance_px=SILHOUETTE_TOLERANCE_PX):
-    """Template steps (from SLAB_STEPS) for a slab of this corner radius on screen.
-
-    A rounded edge of the cube-sphere template turns through 90 degrees in 2 x steps
-    segments, the widest (next to a face's middle) atan(1 / steps) wide; its sagitta must
-    stay within the tolerance."""
-    radius = np.maximum(np.asarray(corner_radius_px, dtype=np.float64), 1e-9)
-    half_angle = np.arccos(1 - np.minimum(tolerance_px / radius, 1.0))
-    need = np.ceil(1 / np.tan(np.minimum(2 * half_angle, np.pi / 4)) - 1e-9)
-    choices = np.array(SLAB_STEPS)
-    return choices[np.minimum(np.searchsorted(choices, need), len(choices) - 1)]
-
-
-def create_context(window=False):
-    """The one place a GL context is made: the current window's, or a headless one.
-
-    Headless tries EGL (Mesa's llvmpipe where there is no GPU), then GLX on $DISPLAY.
-    glcontext, moderngl's loader, has no OSMesa backend on Linux, so it is not tried.
-    """
-    if window:  # Window ran llvmpipe.prepare() before glfw made this context
-        attempts = [dict()]
-    else:
-        llvmpipe.prepare()
-        attempts = [dict(standalone=True, backend="egl")]
-        if os.environ.get("DISPLAY"):
-            attempts.append(dict(standalone=True))
-    problems = []
-    for options in attempts:
-        try:
-            ctx = moderngl.create_context(require=330, **options)
-        except Exception as error:  # glcontext raises bare Exceptions with the driver's text
-            problems.append(f"{options.get('backend', 'x11')}: {str(error).splitlines()[0]}")
-            continue
-        return ctx
-    raise ClapviewError(
-        "no OpenGL 3.3 context could be created (" + "; ".join(problems) + "); install "
-        "Mesa's EGL and drivers (Debian: libegl1 libgl1-mesa-dri) or run under a display"
-    )
-
-
 def load_shader(name):
     """A shader's source from the package's shaders/ folder, each `#include "file"` line
     replaced by that file's text (GLSL has no includes of its own)."""
     lines = (resources.files("clapview") / "shaders" / name).read_text().splitlines()
     return "\n".join(load_shader(line.split('"')[1]) if line.startswith("#include ") else line
                      for line in lines) + "\n"
-
-
-def capsule_template(segments):
-    """(uv, cap) per vertex and triangle indices of a capsule template grid with
-    `segments` around the axis and segments/4 latitude bands per cap.
-
-    The first and last rows lie on the poles, all their vertices at one point: the band
-    next to each pole is a fan, one triangle a segment (the grid's other triangle there
-    has no area, yet would cost llvmpipe its setup)."""
-    bands = -(-segments // 4)
-    rows = [(row / bands, cap) for cap in (0.0, 1.0) for row in range(bands + 1)]
-    vertices = [(column / segments, u, cap) for u, cap in rows for column in range(segments)]
-    last = len(rows) - 2
-    indices = []
-    for r in range(len(rows) - 1):
-        for c in range(segments):
-            a = r * segments + c
-            b = r * segments + (c + 1) % segments
-            if r != 0:  # (a, b) are one point on the first row
-                indices += [a, b, b + segments]
-            if r != last:  # (a, b) + segments are one point on the last row
-                indices += [a, b + segments, a + segments]
-    return np.array(vertices, dtype="f4"), np.array(indices, dtype="i4")
-
-
-def band_template(arcs, steps):
-    """(arc, fraction, side, steps) per vertex and triangle indices of an edge band
-    (shaders/capsule_band.vert, slab_band.vert) with `steps` segments on each of the
-    outline's arcs, taken in the order given (counter-clockwise on screen), each joined
-    to the next by a straight piece; each place has an inner and an outer vertex."""
-    ring = [(arc, step / steps) for arc in arcs for step in range(steps + 1)]
-    vertices = [(arc, fraction, side, steps) for arc, fraction in ring for side in (0.0, 1.0)]
-    indices = []
-    for k in range(len(ring)):
-        inner, outer = 2 * k, 2 * k + 1
-        next_inner, next_outer = 2 * ((k + 1) % len(ring)), 2 * ((k + 1) % len(ring)) + 1
-        indices += [inner, outer, next_outer, inner, next_outer, next_inner]
-    return np.array(vertices, dtype="f4"), np.array(indices, dtype="i4")
-
-
-def capsule_band_template(segments):
-    """A capsule's edge band: the end disc's arc, then the start disc's, `segments` / 2
-    steps each (the two arcs turn a full circle between them)."""
-    return band_template((1.0, 0.0), max(segments // 2, 3))
-
-
-def slab_band_template(steps):
-    """A rounded box's edge band: the six corners of its silhouette loop, 2 x `steps`
-    steps each (a corner turns up to half a circle; a rounded edge of the box's template,
-    a quarter in `steps`)."""
-    return band_template(tuple(float(corner) for corner in range(6)), 2 * steps)
-
-
-def slab_template(steps):
-    """(normal, sign) per vertex and triangle indices of a rounded-box template with
-    `steps` segments across each rounded edge.
-
-    Each cube face is a grid whose middle row and column are doubled (once per sign), so
-    the strip between them is the flat part of the face and the rest rounds the edges.
-    """
-    grid = np.linspace(-1, 1, 2 * steps + 1)
-    coordinates = np.concatenate([grid[:steps + 1], grid[steps:]])
-    signs = np.concatenate([-np.ones(steps + 1), np.ones(steps + 1)])
-    size = len(coordinates)
-    vertices, indices = [], []
-    for axis in range(3):
-        for face_sign in (-1.0, 1.0):
-            u_axis, v_axis = [a for a in range(3) if a != axis]
-            if np.cross(np.eye(3)[u_axis], np.eye(3)[v_axis])[axis] * face_sign < 0:
-                u_axis, v_axis = v_axis, u_axis  # counter-clockwise seen from outside
-            base = len(vertices)
-            for i in range(size):
-                for j in range(size):
-                    cube, sign = np.zeros(3), np.zeros(3)
-                    cube[axis], cube[u_axis], cube[v_axis] = face_sign, coordinates[i], coordinates[j]
-                    sign[axis], sign[u_axis], sign[v_axis] = face_sign, signs[i], signs[j]
-                    vertices.append((*(cube / np.linalg.norm(cube)), *sign))
-            for i in range(size - 1):
-                for j in range(size - 1):
-                    a = base + i * size + j
-                    indices += [a, a + size, a + size + 1, a, a + size + 1, a + 1]
-    return np.array(vertices, dtype="f4"), np.array(indices, dtype="i4")
 
 
 class _InstancedMesh:
@@ -258,81 +117,6 @@ class _InstancedMesh:
         """Draw `count` instances whose rows are `data` (float32 bytes)."""
         self.instances.write(data)
         self.vao.render(moderngl.TRIANGLES, instances=count)
-
-
-def _view_depths(scene):
-    """Distance along the camera's view of each capsule's middle, then each slab's centre
-    (up to a constant)."""
-    forward = -scene.camera.view()[0:3, 2]  # the camera looks down -Z, in the swapped frame
-    middles = (scene.capsules[:, 0:3] + scene.capsules[:, 4:7]) / 2
-    return np.concatenate([middles, scene.slab_centres])[:, ::-1] @ forward
-
-
-def _right_handed_axes(axes):
-    """Box axes in the right-handed frame, the third flipped where the swap mirrored them
-    (a box is symmetric, and a right-handed triple keeps the template's winding)."""
-    converted = to_right_handed(axes).copy()
-    mirrored = np.linalg.det(converted) < 0
-    converted[mirrored, 2] *= -1
-    return converted
-
-
-class _View(NamedTuple):
-    """One view of a frame: its Scene, where it and what is drawn of it lie (the figure's
-    box for MSAA and FXAA, the whole view in the single-sample modes), and its projection."""
-
-    scene: object
-    rect: tuple  # the view in the frame: x, y, w, h (GL's lower-left origin)
-    box_origin: tuple  # the drawn box's lower-left pixel in the view
-    box_size: tuple
-    view_projection: np.ndarray  # cropped to the box (where the box is the view: not)
-    pieces: np.ndarray  # MSAA, FXAA: the Scene's pieces' pixel boxes (scene.piece_boxes)
-    box: tuple  # MSAA, FXAA: the figure box in the view: x0, top, x1, bottom (top-left origin)
-
-    @property
-    def origin(self):
-        """The figure box's lower-left pixel in the frame."""
-        return self.rect[0] + self.box_origin[0], self.rect[1] + self.box_origin[1]
-
-    @property
-    def view_size(self):
-        return self.rect[2:]
-
-
-def covered_tiles(pieces, view_rect, box):
-    """Frame-pixel rects (GL's lower-left origin) of the RESOLVE_TILE tiles of a view's
-    figure box that some piece's pixel box (scene.piece_boxes) reaches."""
-    x, y, w, h = view_rect
-    x0, top, x1, bottom = box
-    columns = -(-(x1 - x0) // RESOLVE_TILE)
-    rows = -(-(bottom - top) // RESOLVE_TILE)
-    marked = np.zeros((rows, columns), dtype=bool)
-    pieces = pieces - np.array([x0, top, x0, top])
-    first = np.clip(pieces[:, :2] // RESOLVE_TILE, 0, [columns - 1, rows - 1])
-    last = np.clip((pieces[:, 2:] - 1) // RESOLVE_TILE, -1, [columns - 1, rows - 1])
-    for (c0, r0), (c1, r1) in zip(first, last):
-        marked[r0:r1 + 1, c0:c1 + 1] = True
-    tile_rows, tile_columns = np.nonzero(marked)
-    left = x0 + tile_columns * RESOLVE_TILE
-    upper = top + tile_rows * RESOLVE_TILE
-    right = np.minimum(left + RESOLVE_TILE, x1)
-    lower = np.minimum(upper + RESOLVE_TILE, bottom)
-    return np.stack([x + left, y + h - lower, x + right, y + h - upper], axis=1)
-
-
-class FramePlan(NamedTuple):
-    """What GLRenderer.render() draws for some Scenes at a frame size, computed without
-    GL by GLRenderer.prepare(): each view's place and its draws."""
-
-    size: tuple
-    scenes: tuple
-    rects: tuple  # each Scene's view in the frame (GL's lower-left origin)
-    views: tuple  # (_View, its draws per pass) for each view with something to draw
-
-    def holds(self, scenes, size):
-        """Whether this plan was made for these very Scenes at this frame size."""
-        return (self.size == tuple(size) and len(self.scenes) == len(scenes)
-                and all(mine is theirs for mine, theirs in zip(self.scenes, scenes)))
 
 
 class GLRenderer:

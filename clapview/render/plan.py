@@ -1,0 +1,85 @@
+"""What a frame draws, worked out before any GL call: each view's place, its figure's box
+and the tiles that box's pieces reach, and the renderer's FramePlan. Pure numpy."""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from clapview.scene import to_right_handed
+
+RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
+
+
+def _view_depths(scene):
+    """Distance along the camera's view of each capsule's middle, then each slab's centre
+    (up to a constant)."""
+    forward = -scene.camera.view()[0:3, 2]  # the camera looks down -Z, in the swapped frame
+    middles = (scene.capsules[:, 0:3] + scene.capsules[:, 4:7]) / 2
+    return np.concatenate([middles, scene.slab_centres])[:, ::-1] @ forward
+
+
+def _right_handed_axes(axes):
+    """Box axes in the right-handed frame, the third flipped where the swap mirrored them
+    (a box is symmetric, and a right-handed triple keeps the template's winding)."""
+    converted = to_right_handed(axes).copy()
+    mirrored = np.linalg.det(converted) < 0
+    converted[mirrored, 2] *= -1
+    return converted
+
+
+class _View(NamedTuple):
+    """One view of a frame: its Scene, where it and what is drawn of it lie (the figure's
+    box for MSAA and FXAA, the whole view in the single-sample modes), and its projection."""
+
+    scene: object
+    rect: tuple  # the view in the frame: x, y, w, h (GL's lower-left origin)
+    box_origin: tuple  # the drawn box's lower-left pixel in the view
+    box_size: tuple
+    view_projection: np.ndarray  # cropped to the box (where the box is the view: not)
+    pieces: np.ndarray  # MSAA, FXAA: the Scene's pieces' pixel boxes (scene.piece_boxes)
+    box: tuple  # MSAA, FXAA: the figure box in the view: x0, top, x1, bottom (top-left origin)
+
+    @property
+    def origin(self):
+        """The figure box's lower-left pixel in the frame."""
+        return self.rect[0] + self.box_origin[0], self.rect[1] + self.box_origin[1]
+
+    @property
+    def view_size(self):
+        return self.rect[2:]
+
+
+def covered_tiles(pieces, view_rect, box):
+    """Frame-pixel rects (GL's lower-left origin) of the RESOLVE_TILE tiles of a view's
+    figure box that some piece's pixel box (scene.piece_boxes) reaches."""
+    x, y, w, h = view_rect
+    x0, top, x1, bottom = box
+    columns = -(-(x1 - x0) // RESOLVE_TILE)
+    rows = -(-(bottom - top) // RESOLVE_TILE)
+    marked = np.zeros((rows, columns), dtype=bool)
+    pieces = pieces - np.array([x0, top, x0, top])
+    first = np.clip(pieces[:, :2] // RESOLVE_TILE, 0, [columns - 1, rows - 1])
+    last = np.clip((pieces[:, 2:] - 1) // RESOLVE_TILE, -1, [columns - 1, rows - 1])
+    for (c0, r0), (c1, r1) in zip(first, last):
+        marked[r0:r1 + 1, c0:c1 + 1] = True
+    tile_rows, tile_columns = np.nonzero(marked)
+    left = x0 + tile_columns * RESOLVE_TILE
+    upper = top + tile_rows * RESOLVE_TILE
+    right = np.minimum(left + RESOLVE_TILE, x1)
+    lower = np.minimum(upper + RESOLVE_TILE, bottom)
+    return np.stack([x + left, y + h - lower, x + right, y + h - upper], axis=1)
+
+
+class FramePlan(NamedTuple):
+    """What GLRenderer.render() draws for some Scenes at a frame size, computed without
+    GL by GLRenderer.prepare(): each view's place and its draws."""
+
+    size: tuple
+    scenes: tuple
+    rects: tuple  # each Scene's view in the frame (GL's lower-left origin)
+    views: tuple  # (_View, its draws per pass) for each view with something to draw
+
+    def holds(self, scenes, size):
+        """Whether this plan was made for these very Scenes at this frame size."""
+        return (self.size == tuple(size) and len(self.scenes) == len(scenes)
+                and all(mine is theirs for mine, theirs in zip(self.scenes, scenes)))
