@@ -1,11 +1,8 @@
 """The paper's figures 3-5 from the model, drawn with matplotlib (headless, Agg)."""
 
-import io
+from clapview.figures import figure_png  # first: it sets matplotlib's headless backend
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402,I001
 import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
@@ -16,10 +13,7 @@ KINDS = ("waveform", "series", "spectrum")
 
 
 def _png(fig):
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=120)
-    plt.close(fig)
-    return buffer.getvalue()
+    return figure_png(fig, dpi=120)
 
 
 def waveform(claps=4):

@@ -22,8 +22,12 @@ def test_table_1_as_data():
     assert (by_id["vii"].period_coefficient(10.6), by_id["vii"].amplitude_coefficient(10.6)) == (10.6, 10.6)
     assert by_id["x"].beta is None and by_id["x"].period_coefficient(15) == 0
     assert conditions.MAGNITUDES == {"small": 7.5, "medium": 10.6, "large": 15.0}
-    assert conditions.EXPERIMENTS["exp2"].conditions == ("i", "ii", "iii", "x")
-    assert len(conditions.EXPERIMENTS["exp1"].conditions) * 3 == 30
+    from clapview.experiment import protocol  # the two experiments are their protocols
+
+    exp1, exp2 = protocol.load("exp1"), protocol.load("exp2")
+    assert exp2.conditions == ("i", "ii", "iii", "x") and exp2.magnitudes == ("medium",)
+    assert exp1.conditions == conditions.CONDITION_IDS and len(exp1.magnitudes) == 3
+    assert exp1.presentation_s == exp2.presentation_s == 90 and exp2.revision
 
 
 @pytest.mark.parametrize("bad", ["xi", "0", ""])

@@ -4,7 +4,6 @@ self-contained HTML page with figures (scree plot, loadings heat map, condition 
 import base64
 import csv
 import html
-import io
 import sys
 
 import numpy as np
@@ -101,19 +100,14 @@ def sorted_loadings(result):
 
 
 def _png(figure):
-    import matplotlib.pyplot as plt
+    from clapview.figures import figure_png
 
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=110)
-    plt.close(figure)
-    return buffer.getvalue()
+    return figure_png(figure, dpi=110)
 
 
 def figures(result):
     """{file name: PNG bytes} of the experiment's figures."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    import clapview.figures  # noqa: F401 (matplotlib's headless backend, before pyplot)
     import matplotlib.pyplot as plt
 
     e = result["experiment"]

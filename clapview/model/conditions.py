@@ -67,23 +67,6 @@ def magnitude(name):
         ) from None
 
 
-@dataclass(frozen=True)
-class Experiment:
-    """A rating experiment of the paper (section 4; SPEC section 5)."""
-
-    name: str
-    conditions: tuple
-    magnitudes: tuple
-    presentation_s: float
-    revision_quad: bool  # experiment 2: all four at once in 2x2, sheets revisable
-
-
-EXPERIMENTS = {
-    "exp1": Experiment("exp1", CONDITION_IDS, ("small", "medium", "large"), 90.0, False),
-    "exp2": Experiment("exp2", ("i", "ii", "iii", "x"), ("medium",), 90.0, True),
-}
-
-
 def table_rows():
     """Table 1 as plain dictionaries, one per condition, for printing."""
     return [
