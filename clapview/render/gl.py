@@ -12,12 +12,12 @@ into the frame by a shader) and FXAA remain as choices; on llvmpipe they cost tw
 times as much (BENCHMARKS.md).
 """
 
-from importlib import resources
 from typing import NamedTuple
 
 import moderngl
 import numpy as np
 
+from clapview import shipped
 from clapview.errors import ClapviewError
 from clapview.render import antialiasing
 from clapview.render.plan import (RESOLVE_TILE, FramePlan, _right_handed_axes, _View,
@@ -91,9 +91,9 @@ PASSES = {
                     SILHOUETTE_TOLERANCE_PX, SILHOUETTE_TOLERANCE_PX, 0.0),),
 }
 def load_shader(name):
-    """A shader's source from the package's shaders/ folder, each `#include "file"` line
+    """A shader's source from the shipped shaders/ folder, each `#include "file"` line
     replaced by that file's text (GLSL has no includes of its own)."""
-    lines = (resources.files("clapview") / "shaders" / name).read_text().splitlines()
+    lines = (shipped.folder("shaders") / name).read_text().splitlines()
     return "\n".join(load_shader(line.split('"')[1]) if line.startswith("#include ") else line
                      for line in lines) + "\n"
 

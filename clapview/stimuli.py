@@ -1,4 +1,5 @@
-"""The shipped noise series: text files beside this module and a manifest with checksums.
+"""The shipped noise series: text files in the top-level stimuli/ folder and a manifest
+with checksums.
 
 Generation is a pure function of (beta, base seed); this module only reads, writes and
 verifies the files (SPEC section 3).
@@ -7,11 +8,11 @@ verifies the files (SPEC section 3).
 import hashlib
 import json
 from dataclasses import replace
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
+from clapview import shipped
 from clapview.errors import ClapviewError
 from clapview.files import check_output_file, make_folder, write_atomic
 from clapview.model import conditions, motion, noise
@@ -27,8 +28,8 @@ METHOD = (
 
 
 def shipped_dir():
-    """The folder of the installed package's stimuli."""
-    return Path(str(resources.files("clapview") / "stimuli"))
+    """The folder of the shipped stimuli (clapview.shipped)."""
+    return shipped.folder("stimuli")
 
 
 def series_file_name(beta):

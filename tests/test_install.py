@@ -1,0 +1,62 @@
+"""The layout the design card names (shaders/ and stimuli/ at the checkout's top, beside the
+package) survives `pip install .`: a wheel installed into a fresh virtual environment works
+from a folder outside the checkout, with its own copy of the shaders and stimuli."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+CHECKOUT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """A fresh venv (seeing this interpreter's packages for clapview's dependencies) with
+    clapview installed from a wheel built from the checkout."""
+    root = tmp_path_factory.mktemp("venv")
+    venv = root / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
+                   check=True, timeout=300)
+    python = venv / "bin" / "python"
+    wheels = root / "wheels"
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
+                            str(wheels), str(CHECKOUT)],  # as `pip install .` builds it
+                           capture_output=True, text=True, timeout=600)
+    assert build.returncode == 0, build.stderr
+    install = subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps",
+                              "--force-reinstall",
+                              *map(str, wheels.glob("clapview-*.whl"))],
+                             capture_output=True, text=True, timeout=600)
+    assert install.returncode == 0, install.stderr
+    elsewhere = root / "elsewhere"
+    elsewhere.mkdir()
+    return python, elsewhere
+
+
+def test_an_installed_wheel_carries_the_shaders_and_stimuli(installed):
+    python, elsewhere = installed
+    where = subprocess.run(
+        [str(python), "-c", "import clapview, clapview.shipped as s, clapview.stimuli as t; "
+         "print(clapview.__file__); print(s.folder('shaders')); print(t.shipped_dir())"],
+        capture_output=True, text=True, cwd=elsewhere, timeout=120)
+    assert where.returncode == 0, where.stderr
+    package, shaders, stimuli = map(Path, where.stdout.split())
+    assert CHECKOUT not in package.parents  # the installed copy, not the checkout's
+    assert shaders == package.parent / "data" / "shaders" and (shaders / "slab.vert").exists()
+    assert stimuli == package.parent / "data" / "stimuli"
+    assert (stimuli / "manifest.json").exists()
+
+
+def test_the_installed_commands_work_from_another_folder(installed):
+    python, elsewhere = installed
+    check = subprocess.run([str(python), "-m", "clapview", "stimuli", "check"],
+                           capture_output=True, text=True, cwd=elsewhere, timeout=300)
+    assert check.returncode == 0 and check.stdout.count(": ok") == 3, check.stderr
+    out = elsewhere / "frame.png"
+    snapshot = subprocess.run([str(python), "-m", "clapview", "snapshot", "--condition", "ii",
+                               "--frame", "10", "--size", "160x128", "--out", str(out)],
+                              capture_output=True, text=True, cwd=elsewhere, timeout=300)
+    assert snapshot.returncode == 0, snapshot.stderr
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
