@@ -13,8 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clapview.apps.experiment import SimulatedParticipant
-from clapview.errors import ClapviewError
+from clapview.experiment.session import SimulatedParticipant
 from clapview.experiment import protocol, sheet
 from clapview.experiment.storage import REVISION_TRIAL, Database
 
@@ -318,38 +317,6 @@ def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path, spawn):
         assert stored[(0, item)] == sheet.SCORES[item % 5]
 
 
-def test_bad_protocols_name_the_line_and_problem(env, tmp_path):
-    bad = tmp_path / "bad.toml"
-    bad.write_text('name = "bad"\nexperiment = 1\npresentation_s = 90\nblind = true\n'
-                   'order = "random"\nmagnitudes = ["medium"]\nconditions = ["i", "xi"]\n'
-                   'revision = false\n')
-    result = run(env, "run", str(bad), "--participant", "p", "--data", str(tmp_path / "a.db"))
-    assert result.returncode == 2 and "line 7" in result.stderr and "'xi'" in result.stderr
-    bad.write_text('name = "bad"\nexperiment = = 1\nblind = true\n')
-    result = run(env, "run", str(bad), "--participant", "p", "--data", str(tmp_path / "a.db"))
-    assert result.returncode == 2 and "line 2" in result.stderr
-    result = run(env, "run", "exp9", "--participant", "p", "--data", str(tmp_path / "a.db"))
-    assert result.returncode == 2 and "no protocol" in result.stderr
-    assert not (tmp_path / "a.db").exists()
-
-
-def test_foreign_databases_are_refused_untouched(env, tmp_path):
-    other = tmp_path / "other.db"
-    with sqlite3.connect(other) as db:
-        db.execute("CREATE TABLE notes (text)")
-        db.execute("INSERT INTO notes VALUES ('keep me')")
-    data = other.read_bytes()
-    result = run(env, "run", "exp2", "--participant", "p", "--data", str(other),
-                 "--simulate", "1", "--lang", "en")
-    assert result.returncode == 2 and "not a clapview database" in result.stderr
-    assert other.read_bytes() == data
-    text = tmp_path / "notes.txt"
-    text.write_text("not a database at all\n")
-    result = run(env, "export", str(text), "--out", str(tmp_path / "x.csv"))
-    assert result.returncode == 2 and "not a clapview database" in result.stderr
-    assert text.read_text() == "not a database at all\n"
-
-
 def test_a_read_only_database_is_refused(env, tmp_path):
     folder = tmp_path / "ro"
     folder.mkdir()
@@ -367,44 +334,3 @@ def test_a_read_only_database_is_refused(env, tmp_path):
         subprocess.run(["chattr", "-i", str(db), str(folder)])
     assert result.returncode == 2 and "cannot write the database" in result.stderr
     assert answers_of(db) == snapshot
-
-
-def test_a_missing_japanese_font_is_named(env, tmp_path):
-    (tmp_path / "fonts").mkdir()
-    no_fonts = dict(env, CLAPVIEW_FONT_DIRS=str(tmp_path / "fonts"))
-    result = run(no_fonts, "run", "exp2", "--participant", "p", "--data",
-                 str(tmp_path / "f.db"), "--simulate", "1")
-    assert result.returncode == 2 and "fonts-ipafont-gothic" in result.stderr
-    assert result.stderr.count("\n") == 1 and not (tmp_path / "f.db").exists()
-
-
-def test_protocol_plan_is_seeded_and_paper_order_is_fixed():
-    exp1 = protocol.load("exp1")
-    assert protocol.plan(exp1, 5) == protocol.plan(exp1, 5)
-    assert protocol.plan(exp1, 5) != protocol.plan(exp1, 6)
-    trials = protocol.plan(exp1, 5).trials
-    assert [t.magnitude for t in trials] == ["small"] * 10 + ["medium"] * 10 + ["large"] * 10
-    assert sorted(t.condition for t in trials[:10]) == sorted(exp1.conditions)
-    paper = protocol.parse(exp1.source.replace('order = "random"', 'order = "paper"'))
-    assert [t.condition for t in protocol.plan(paper, 1).trials[:10]] == list(exp1.conditions)
-    with pytest.raises(ClapviewError, match="line"):
-        protocol.parse(exp1.source.replace("presentation_s = 90.0", "presentation_s = -1"))
-
-
-def test_opening_a_new_database_waits_while_another_process_holds_it(tmp_path):
-    """Switching a new file to WAL needs it to itself, and SQLite does not wait for that
-    (busy_timeout does not apply): two sessions starting on one new database at once saw
-    "database is locked". Opening now waits until the other lets go."""
-    import threading
-
-    path = tmp_path / "new.db"
-    holder = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
-    holder.execute("BEGIN IMMEDIATE")  # as another process starting on the file holds it
-    with pytest.raises(sqlite3.OperationalError, match="locked"):  # what SQLite alone does
-        sqlite3.connect(path, timeout=5, isolation_level=None).execute(
-            "PRAGMA journal_mode = WAL")
-    threading.Timer(0.3, holder.rollback).start()
-    database = Database(path)  # waits, then makes the schema
-    assert database.connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-    database.close()
-    holder.close()

@@ -3,13 +3,12 @@ presentation and the rating sheet, then (experiment 2) the 2x2 revision phase.
 
 Every answer is committed to the database the moment it is given; a session started
 again with the same participant goes on at the first unfinished step, and a presentation
-cut short is shown again in full (the cut one is marked interrupted). The sheet is Dear
-ImGui (imgui-bundle) over the same glfw window and GL context as the renderer.
+cut short is shown again in full (the cut one is marked interrupted). Where the session
+stands is clapview.experiment.session's (window-free); the sheet is sheet_view's, Dear
+ImGui over the same glfw window and GL context as the renderer.
 """
 
-import json
 import os
-import random
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,37 +16,14 @@ from pathlib import Path
 from clapview import defaults, stimuli
 from clapview.apps import pacing
 from clapview.apps.presentation import FrameLog, FrameLoop, fit_to_window, measure_refresh
+from clapview.apps.sheet_view import SheetUI, japanese_font
 from clapview.errors import ClapviewError, FileSystemError, error_line
 from clapview.experiment import protocol as protocols
-from clapview.experiment import runs
-from clapview.files import make_folder
-from clapview.experiment import sheet
+from clapview.experiment import runs, sheet
+from clapview.experiment.session import SessionSteps, SimulatedParticipant
 from clapview.experiment.storage import REVISION_TRIAL, Database, check_writable
+from clapview.files import make_folder
 from clapview.scene import StimulusScenes
-
-JAPANESE_FONT_PACKAGE = "fonts-ipafont-gothic"
-
-
-FONT_DIRS = ("/usr/share/fonts", "/usr/local/share/fonts", "~/.local/share/fonts", "~/.fonts")
-JAPANESE_FONTS = ("ipag.ttf", "ipagp.ttf", "fonts-japanese-gothic.ttf", "NotoSansCJK-Regular.ttc",
-                  "NotoSansCJKjp-Regular.otf", "NotoSansJP-Regular.otf")
-
-
-def japanese_font():
-    """A Japanese font file: the first of JAPANESE_FONTS (IPA Gothic first, as the paper's
-    era would have it) under the font folders, or those in $CLAPVIEW_FONT_DIRS."""
-    folders = os.environ.get("CLAPVIEW_FONT_DIRS")
-    folders = folders.split(os.pathsep) if folders else FONT_DIRS
-    found = {}
-    for folder in folders:
-        for path in Path(folder).expanduser().rglob("*"):
-            if path.name in JAPANESE_FONTS and path.is_file():
-                found.setdefault(path.name, path)
-    for name in JAPANESE_FONTS:
-        if name in found:
-            return str(found[name])
-    raise ClapviewError("no Japanese font found: install one (Debian: apt-get install "
-                        f"{JAPANESE_FONT_PACKAGE}), or use --lang en")
 
 
 @dataclass
@@ -66,214 +42,6 @@ class SessionOptions:
     refresh_hz: float = defaults.REFRESH_HZ
     force: bool = False
     take_over: bool = False  # a session held by a run on another host (that machine down)
-
-
-class SimulatedParticipant:
-    """Seeded answers, one every few frames, through the same path as a real participant's.
-
-    Scores and answering order depend only on (seed, trial, item), so a resumed simulated
-    session gives the same answers and skips those already stored."""
-
-    def __init__(self, seed):
-        self.seed = seed
-        self.wait = 0
-
-    def score(self, trial, item, phase="single"):
-        return random.Random(f"{self.seed}:{trial}:{item}:{phase}").choice(sheet.SCORES)
-
-    def order(self, trial):
-        items = list(sheet.ITEM_NUMBERS)
-        random.Random(f"{self.seed}:{trial}:order").shuffle(items)
-        return items
-
-    def revisions(self):
-        """(trial, item, new score) for a few items of the four sheets."""
-        rng = random.Random(f"{self.seed}:revisions")
-        return [(rng.randrange(4), rng.choice(sheet.ITEM_NUMBERS), rng.choice(sheet.SCORES))
-                for _ in range(6)]
-
-    def ready(self):
-        """True every third frame: answers come at a pace a window can show."""
-        self.wait = (self.wait + 1) % 3
-        return self.wait == 0
-
-
-class SheetUI:
-    """The rating sheet and the other screens, drawn with Dear ImGui."""
-
-    def __init__(self, window, lang):
-        from imgui_bundle import imgui
-        from imgui_bundle.python_backends.glfw_backend import GlfwRenderer
-
-        self.imgui = imgui
-        self.lang = lang
-        self.text = sheet.TEXT[lang]
-        imgui.create_context()
-        io = imgui.get_io()
-        io.set_ini_filename("")
-        # the sheet reads its keys itself; ImGui's keyboard navigation would let Enter
-        # tick whichever point had focus
-        io.config_flags &= ~imgui.ConfigFlags_.nav_enable_keyboard.value
-        font_file = japanese_font() if lang == "ja" else None
-        # ImGui's own font (13 px) drawn larger for English; the Japanese one at 24 px
-        self.font = io.fonts.add_font_from_file_ttf(font_file, 24.0) if font_file else None
-        self.largest_px = 24.0 if font_file else 20.0
-        self.font_px = self.largest_px
-        self.eager_frames = 0
-        self.renderer = GlfwRenderer(window.handle)
-        self.window = window
-        self.row = 0
-        # Where each point and the Next button are on screen, written to this JSON file
-        # when the layout changes: lets tests aim real mouse clicks (X events) at them.
-        self.layout_file = os.environ.get("CLAPVIEW_LAYOUT_FILE")
-        self._layout, self._written_layout = {}, None
-
-    def _place(self, name):
-        if self.layout_file:
-            low, high = self.imgui.get_item_rect_min(), self.imgui.get_item_rect_max()
-            self._layout[name] = [(low.x + high.x) / 2, (low.y + high.y) / 2]
-
-    def _write_layout(self):
-        if self.layout_file and self._layout != self._written_layout:
-            Path(self.layout_file).write_text(json.dumps(self._layout))
-            self._written_layout = dict(self._layout)
-
-    # an idle screen waits for events this long at most (the goodbye screen's clock, a
-    # window closed, still get looked at), and draws a few frames after each event: ImGui
-    # spreads a press and its release over two frames
-    IDLE_WAIT_S = 0.5
-    FRAMES_AFTER_EVENT = 4
-
-    def frame(self, draw, wait=False):
-        """One GUI frame over what the GL renderer drew; returns what `draw` returns.
-        `wait`: a screen that changes only with input (a sheet, a message) waits for an
-        event first instead of being drawn as fast as the machine allows."""
-        imgui = self.imgui
-        self._layout = {}
-        if wait and self.eager_frames == 0:
-            if self.window.wait(self.IDLE_WAIT_S):
-                self.eager_frames = self.FRAMES_AFTER_EVENT
-        else:
-            self.window.glfw.poll_events()
-            self.eager_frames = max(self.eager_frames - 1, 0)
-        self.renderer.process_inputs()
-        imgui.new_frame()
-        imgui.push_font(self.font, self.font_px)
-        result = draw()
-        imgui.pop_font()
-        imgui.render()
-        self.renderer.render(imgui.get_draw_data())
-        return result
-
-    def _full_window(self, name, size=None, position=None):
-        imgui = self.imgui
-        width, height = self.window.framebuffer_size
-        imgui.set_next_window_pos(imgui.ImVec2(*(position or (0, 0))))
-        imgui.set_next_window_size(imgui.ImVec2(*(size or (width, height))))
-        flags = (imgui.WindowFlags_.no_decoration | imgui.WindowFlags_.no_move
-                 | imgui.WindowFlags_.no_saved_settings)
-        imgui.begin(name, None, flags)
-
-    def message(self, text, button):
-        """A screen of text and one button (or Enter); True when pressed."""
-        imgui = self.imgui
-        self._full_window("message")
-        imgui.dummy(imgui.ImVec2(0, 80))
-        imgui.text_wrapped(text)
-        imgui.dummy(imgui.ImVec2(0, 40))
-        pressed = imgui.button(button) or imgui.is_key_pressed(imgui.Key.enter)
-        self._place("button")
-        imgui.end()
-        self._write_layout()
-        return pressed
-
-    def rating_sheet(self, answers, title=None, allow_next=True, size=None, position=None):
-        """Draw the 19 rows; returns (item, score) given this frame or "next" or None.
-
-        Mouse: click a point. Keyboard: up/down choose the row, 1-5 or left/right choose
-        the point (1 is the left adjective, +2), Enter goes on once every row is answered.
-        """
-        imgui = self.imgui
-        self._full_window("sheet", size, position)
-        given = None
-        if title:
-            imgui.text(title)
-        if imgui.is_key_pressed(imgui.Key.down_arrow):
-            self.row = min(self.row + 1, len(sheet.ITEMS) - 1)
-        if imgui.is_key_pressed(imgui.Key.up_arrow):
-            self.row = max(self.row - 1, 0)
-        for number_key, score in zip((imgui.Key._1, imgui.Key._2, imgui.Key._3,
-                                      imgui.Key._4, imgui.Key._5), sheet.SCORES):
-            if imgui.is_key_pressed(number_key):
-                given = (self.row + 1, score)
-        current = answers.get(self.row + 1)
-        for key, step in ((imgui.Key.left_arrow, -1), (imgui.Key.right_arrow, 1)):
-            if imgui.is_key_pressed(key):
-                position_now = sheet.SCORES.index(current) if current is not None else 2
-                moved = min(max(position_now + step, 0), len(sheet.SCORES) - 1)
-                given = (self.row + 1, sheet.SCORES[moved])
-        if imgui.begin_table("items", 7, imgui.TableFlags_.row_bg):
-            imgui.table_setup_column("##left", imgui.TableColumnFlags_.width_stretch)
-            for score in sheet.SCORES:
-                imgui.table_setup_column(f"{score:+d}" if score else "0",
-                                         imgui.TableColumnFlags_.width_fixed)
-            imgui.table_setup_column("##right", imgui.TableColumnFlags_.width_stretch)
-            imgui.table_headers_row()
-            for item in sheet.ITEM_NUMBERS:
-                left, right = sheet.labels(item, self.lang)
-                imgui.table_next_row()
-                if item - 1 == self.row:
-                    imgui.table_set_bg_color(imgui.TableBgTarget_.row_bg1,
-                                             imgui.get_color_u32(imgui.Col_.header_hovered))
-                imgui.table_next_column()
-                imgui.align_text_to_frame_padding()  # on the points' line, not above it
-                imgui.text(left)
-                for score in sheet.SCORES:
-                    imgui.table_next_column()
-                    if imgui.radio_button(f"##{item}:{score}", answers.get(item) == score):
-                        given = (item, score)
-                        self.row = item - 1
-                    self._place(f"{item}:{score}")
-                imgui.table_next_column()
-                imgui.align_text_to_frame_padding()
-                imgui.text(right)
-            imgui.end_table()
-        complete = all(item in answers for item in sheet.ITEM_NUMBERS)
-        if allow_next:
-            if not complete:
-                imgui.text_disabled(self.text["unanswered"])
-            imgui.begin_disabled(not complete)
-            if (imgui.button(self.text["next"]) or imgui.is_key_pressed(imgui.Key.enter)) \
-                    and complete and given is None:
-                given = "next"
-            self._place("next")
-            imgui.end_disabled()
-        self._fit(imgui.get_cursor_pos_y() + imgui.get_style().window_padding.y,
-                  imgui.get_window_height())
-        imgui.end()
-        self._write_layout()
-        return given
-
-    SMALLEST_PX = 11.0  # below this the sheet would be hard to read: it scrolls instead
-
-    def _fit(self, used, available):
-        """Text size for the next frame: the largest (up to largest_px) at which the whole
-        sheet, row 19 and Next included, fits the window's height. The rows' height grows
-        with the text and a padding that does not, so it takes a few frames to settle."""
-        if used > available:
-            wanted = self.font_px * available / used
-        elif used < 0.92 * available and self.font_px < self.largest_px:
-            wanted = self.font_px * min(available / used, 1.1)
-        else:
-            return
-        fitted = float(max(self.SMALLEST_PX, min(self.largest_px, int(wanted))))
-        if fitted != self.font_px:
-            self.font_px = fitted
-            self.eager_frames = self.FRAMES_AFTER_EVENT  # settle before waiting again
-
-    def close(self):
-        self.renderer.shutdown()
-        self.imgui.destroy_context()
 
 
 def run(options):
@@ -379,8 +147,12 @@ def run_record(options, proto):
 
 
 class _Session:
+    """The window's side of a session: it shows what SessionSteps names next and hands
+    the participant's answers back."""
+
     def __init__(self, db, session_id, info, proto, options, window, ctx, renderer, ui, views):
         self.db, self.id, self.info, self.proto = db, session_id, info, proto
+        self.steps = SessionSteps(db, session_id)
         self.options, self.window, self.ctx, self.renderer, self.ui = (
             options, window, ctx, renderer, ui)
         self.views = views
@@ -398,20 +170,16 @@ class _Session:
         self.renderer.frame.viewport = (0, 0, *self.renderer.size)
         self.renderer.frame.clear(*self.background, 1.0)
 
-    def gui_frame(self, draw, scenes=None):
+    def gui_frame(self, draw):
         self.closed()
         fit_to_window(self.window, self.ctx, self.renderer)
-        if scenes:
-            self.renderer.render(scenes)
-        else:
-            self.blank()
+        self.blank()
         # a person's screen waits for their input; a simulated one answers every few frames
         result = self.ui.frame(draw, wait=self.participant is None)
         self.window.swap()
         return result
 
     def run(self, run_id):
-        plan = self.info["plan"]
         self.renderer.warm_up(next(iter(self.views.values())).at([0.0])[0])
         self.check, _ = measure_refresh(self.window, self.renderer, self.background,
                                         self.options.refresh_hz, self.options.force)
@@ -419,18 +187,12 @@ class _Session:
                            renderer=self.renderer.renderer_name,
                            pacing=self.check.describe(), vsync=self.check.vsync,
                            ifi_ms=self.check.ifi_s * 1000)
-        fresh = not any(self.db.presented(self.id, t.index) for t in plan.trials)
-        if fresh:
+        if self.steps.fresh:
             self.instructions()
-        for trial in plan.trials:
-            if self.db.sheet_completed(self.id, trial.index, "single"):
-                continue
-            if not self.db.presented(self.id, trial.index):
-                self.present(trial)
-            self.rate(trial)
-        if plan.quad and not self.db.sheet_completed(self.id, REVISION_TRIAL, "revised"):
-            self.revise(plan)
-        self.db.finish_session(self.id)
+        while (step := self.steps.next_step()).kind != "finished":
+            {"present": self.present, "rate": self.rate,
+             "revise": lambda _: self.revise()}[step.kind](step.trial)
+        self.steps.finish()
         self.goodbye()
 
     def instructions(self):
@@ -489,7 +251,7 @@ class _Session:
         return False
 
     def rate(self, trial):
-        answers = self.db.answers(self.id, trial.index, "single")
+        answers = self.steps.sheet(trial.index)
         self.ui.row = 0
         todo = ([i for i in self.participant.order(trial.index) if i not in answers]
                 if self.participant else None)
@@ -500,23 +262,17 @@ class _Session:
                 if given != "next":
                     given = (given[0], self.participant.score(trial.index, given[0]))
             if given == "next":
-                self.db.complete_sheet(self.id, trial.index, "single")
+                self.steps.complete(trial.index)
                 return
             if given:
-                item, score = given
-                if answers.get(item) != score:
-                    self.db.answer(self.id, trial.index, "single", item, score)
-                    answers[item] = score
+                self.steps.give(answers, trial.index, "single", *given)
 
-    def revise(self, plan):
+    def revise(self):
         """All four animations in 2x2 while any sheet may be opened and changed; the
         participant finishes when they like."""
-        trials = {t.condition: t for t in plan.trials}
-        quadrant_trials = [trials[c] for c in plan.quad]
+        quadrant_trials = self.steps.quadrant_trials()
         views = [self.views[(t.magnitude, t.condition)] for t in quadrant_trials]
-        first = {t.index: self.db.answers(self.id, t.index, "single") for t in quadrant_trials}
-        revised = {t.index: {**first[t.index], **self.db.answers(self.id, t.index, "revised")}
-                   for t in quadrant_trials}
+        revised = {t.index: self.steps.sheet(t.index, "revised") for t in quadrant_trials}
         state = {"open": None}
         todo = list(self.participant.revisions()) if self.participant else None
         presentation = self.db.start_presentation(self.id, REVISION_TRIAL)
@@ -542,7 +298,7 @@ class _Session:
             if given == "next":
                 state["open"] = None
             elif given:
-                self._revise_answer(trial.index, revised, *given)
+                self.steps.give(revised[trial.index], trial.index, "revised", *given)
             return None
 
         loop = None  # one grid for the whole phase: the animations run on through it
@@ -553,12 +309,8 @@ class _Session:
                 break
             quadrant, item, score = todo.pop(0)
             state["open"] = quadrant
-            self._revise_answer(quadrant_trials[quadrant].index, revised, item, score)
+            trial = quadrant_trials[quadrant].index
+            self.steps.give(revised[trial], trial, "revised", item, score)
         self.db.finish_presentation(presentation, loop.frame, loop.missed,
                                     pacing.interval_summary(loop.flips)[1])
-        self.db.complete_sheet(self.id, REVISION_TRIAL, "revised")
-
-    def _revise_answer(self, trial, revised, item, score):
-        if revised[trial].get(item) != score:
-            self.db.answer(self.id, trial, "revised", item, score)
-            revised[trial][item] = score
+        self.steps.complete(REVISION_TRIAL, "revised")

@@ -136,7 +136,9 @@ def check_writable(path):
         raise ClapviewError(f"cannot write the database {path}: its folder {folder} "
                             "cannot be written (SQLite keeps its journal there)")
     if path.exists() and path.stat().st_size:
-        _check_header(path)
+        # another application's file, or a newer schema: refused before anything opens (a
+        # file another clapview is making at this moment has no tables yet: it passes)
+        ReadOnlyDatabase(path, being_made=True).close()
     return path
 
 
@@ -145,9 +147,12 @@ class _Reader:
 
     connection = None
 
-    def _check_application(self, path):
+    def _check_application(self, path, being_made=False):
         application = self.connection.execute("PRAGMA application_id").fetchone()[0]
         version = self.connection.execute("PRAGMA user_version").fetchone()[0]
+        if being_made and application == 0 and not self.connection.execute(
+                "SELECT COUNT(*) FROM sqlite_master").fetchone()[0]:
+            return 0
         if application != APPLICATION_ID:
             raise ClapviewError(f"{path} is not a clapview database (another application's "
                                 "SQLite file); nothing was changed")
@@ -233,7 +238,8 @@ class ReadOnlyDatabase(_Reader):
     SQLite's `mode=ro`, which reads the WAL too; where even that cannot open (the `-shm`
     cannot be made: a read-only folder), a private copy of the file and its WAL."""
 
-    def __init__(self, path):
+    def __init__(self, path, being_made=False):
+        """`being_made`: an SQLite file with no tables yet passes (for a check only)."""
         self.path = Path(path)
         self._copy = None
         _check_header(self.path)
@@ -249,7 +255,7 @@ class ReadOnlyDatabase(_Reader):
         except sqlite3.DatabaseError as error:
             raise ClapviewError(f"{path} is not a clapview database ({error})") from None
         try:
-            self._check_application(path)
+            self._check_application(path, being_made)
         except BaseException:
             self.close()
             raise

@@ -1,0 +1,221 @@
+"""The experiment's session logic without a window or a display (issue 16): protocols,
+the steps of a session and their resume, storage. The window's side is test_experiment's."""
+
+import os
+import sqlite3
+import subprocess
+import sys
+
+import pytest
+
+from clapview.errors import ClapviewError
+from clapview.experiment import protocol, runs, sheet
+from clapview.experiment.session import SessionSteps, SimulatedParticipant
+from clapview.experiment.storage import REVISION_TRIAL, Database
+
+
+def without_display():
+    return {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+
+
+def run(env, *args):
+    return subprocess.run([sys.executable, "-m", "clapview", "experiment", *args], env=env,
+                          capture_output=True, text=True, timeout=120)
+
+
+class Options:
+    """What runs.open_run reads of the command line's options."""
+
+    def __init__(self, participant, seed=None, force_new_session=False, take_over=False,
+                 simulate=None):
+        self.participant, self.seed, self.simulate = participant, seed, simulate
+        self.force_new_session, self.take_over = force_new_session, take_over
+
+
+def open_session(path, participant="p", seed=3, protocol_name="exp2"):
+    db = Database(path)
+    proto = protocol.load(protocol_name)
+    session_id, run_id = runs.open_run(db, proto, Options(participant, seed), {"test": True})
+    return db, SessionSteps(db, session_id), run_id
+
+
+def show(db, steps, trial):
+    presentation = db.start_presentation(steps.id, trial.index)
+    db.finish_presentation(presentation, 100, 0, 0.1)
+
+
+def answer_all(steps, trial, participant, phase="single"):
+    answers = steps.sheet(trial.index, phase)
+    for item in participant.order(trial.index):
+        steps.give(answers, trial.index, phase, item, participant.score(trial.index, item))
+    return answers
+
+
+def test_a_session_goes_through_its_steps_in_the_plans_order(tmp_path):
+    db, steps, _ = open_session(tmp_path / "s.db")
+    plan = protocol.plan(protocol.load("exp2"), 3)
+    assert steps.plan == plan and steps.fresh
+    participant = SimulatedParticipant(1)
+    seen = []
+    while (step := steps.next_step()).kind != "finished":
+        seen.append((step.kind, step.trial.index if step.trial else None))
+        if step.kind == "present":
+            show(db, steps, step.trial)
+        elif step.kind == "rate":
+            answer_all(steps, step.trial, participant)
+            steps.complete(step.trial.index)
+        else:
+            assert [t.condition for t in steps.quadrant_trials()] == list(plan.quad)
+            steps.complete(REVISION_TRIAL, "revised")
+    steps.finish()
+    assert seen == [(k, t.index) for t in plan.trials for k in ("present", "rate")] + \
+        [("revise", None)]
+    assert not steps.fresh and db.session(steps.id)["finished"]
+    assert len(db.tidy_rows()) == 4 * 19 * 2
+    db.close()
+
+
+def test_a_session_resumes_where_it_stopped_with_the_half_done_sheet(tmp_path):
+    path = tmp_path / "s.db"
+    db, steps, run_id = open_session(path)
+    first = steps.next_step().trial
+    show(db, steps, first)
+    answers = steps.sheet(first.index)
+    for item in (1, 2, 3):
+        steps.give(answers, first.index, "single", item, 2)
+    db.end_run(run_id, "stopped")  # the process ends here, the sheet half done
+    db.close()
+    db, again, _ = open_session(path)
+    assert again.id == steps.id and not again.fresh
+    step = again.next_step()
+    assert step == ("rate", first)  # shown already: its sheet, not the animation again
+    assert again.sheet(first.index) == {1: 2, 2: 2, 3: 2}
+    db.close()
+
+
+def test_a_presentation_cut_short_is_shown_again(tmp_path):
+    path = tmp_path / "s.db"
+    db, steps, _ = open_session(path)
+    first = steps.next_step().trial
+    db.start_presentation(steps.id, first.index)  # and the process dies mid-animation
+    assert steps.next_step() == ("present", first)
+    show(db, steps, first)
+    interrupted = db.connection.execute(
+        "SELECT COUNT(*) FROM presentations WHERE interrupted = 1").fetchone()[0]
+    assert interrupted == 1 and steps.next_step() == ("rate", first)
+    db.close()
+
+
+def test_an_unchanged_answer_stores_nothing_and_a_revision_starts_from_the_first(tmp_path):
+    db, steps, _ = open_session(tmp_path / "s.db")
+    trial = steps.next_step().trial
+    answers = steps.sheet(trial.index)
+    steps.give(answers, trial.index, "single", 5, 1)
+    steps.give(answers, trial.index, "single", 5, 1)  # the same point clicked again
+    steps.give(answers, trial.index, "single", 5, -1)
+    rows = db.connection.execute("SELECT item, score FROM answers").fetchall()
+    assert rows == [(5, 1), (5, -1)] and answers == {5: -1}
+    revised = steps.sheet(trial.index, "revised")
+    assert revised == {5: -1}
+    steps.give(revised, trial.index, "revised", 5, -1)  # no change: nothing stored
+    steps.give(revised, trial.index, "revised", 6, 2)
+    assert db.answers(steps.id, trial.index, "revised") == {6: 2}
+    assert steps.sheet(trial.index, "revised") == {5: -1, 6: 2}
+    db.close()
+
+
+def test_a_finished_participant_needs_force_new_session(tmp_path):
+    path = tmp_path / "s.db"
+    db, steps, _ = open_session(path)
+    steps.finish()
+    proto = protocol.load("exp2")
+    with pytest.raises(ClapviewError, match="--force-new-session"):
+        runs.open_run(db, proto, Options("p"), {})
+    session, _ = runs.open_run(db, proto, Options("p", force_new_session=True), {})
+    assert session != steps.id
+    db.close()
+
+
+def test_the_simulated_participant_is_a_pure_function_of_its_seed():
+    a, b = SimulatedParticipant(4), SimulatedParticipant(4)
+    assert [a.score(t, i) for t in range(4) for i in sheet.ITEM_NUMBERS] == \
+        [b.score(t, i) for t in range(4) for i in sheet.ITEM_NUMBERS]
+    assert sorted(a.order(2)) == list(sheet.ITEM_NUMBERS) and a.order(2) == b.order(2)
+    assert a.revisions() == b.revisions() != SimulatedParticipant(5).revisions()
+    assert [a.ready() for _ in range(6)] == [False, False, True] * 2
+
+
+def test_bad_protocols_name_the_line_and_problem(tmp_path):
+    env = without_display()
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\nexperiment = 1\npresentation_s = 90\nblind = true\n'
+                   'order = "random"\nmagnitudes = ["medium"]\nconditions = ["i", "xi"]\n'
+                   'revision = false\n')
+    result = run(env, "run", str(bad), "--participant", "p", "--data", str(tmp_path / "a.db"))
+    assert result.returncode == 2 and "line 7" in result.stderr and "'xi'" in result.stderr
+    bad.write_text('name = "bad"\nexperiment = = 1\nblind = true\n')
+    result = run(env, "run", str(bad), "--participant", "p", "--data", str(tmp_path / "a.db"))
+    assert result.returncode == 2 and "line 2" in result.stderr
+    result = run(env, "run", "exp9", "--participant", "p", "--data", str(tmp_path / "a.db"))
+    assert result.returncode == 2 and "no protocol" in result.stderr
+    assert not (tmp_path / "a.db").exists()
+
+
+def test_foreign_databases_are_refused_untouched(tmp_path):
+    env = without_display()
+    other = tmp_path / "other.db"
+    with sqlite3.connect(other) as db:
+        db.execute("CREATE TABLE notes (text)")
+        db.execute("INSERT INTO notes VALUES ('keep me')")
+    data = other.read_bytes()
+    result = run(env, "run", "exp2", "--participant", "p", "--data", str(other),
+                 "--simulate", "1", "--lang", "en")
+    assert result.returncode == 2 and "not a clapview database" in result.stderr
+    assert other.read_bytes() == data
+    text = tmp_path / "notes.txt"
+    text.write_text("not a database at all\n")
+    result = run(env, "export", str(text), "--out", str(tmp_path / "x.csv"))
+    assert result.returncode == 2 and "not a clapview database" in result.stderr
+    assert text.read_text() == "not a database at all\n"
+
+
+def test_a_missing_japanese_font_is_named(tmp_path):
+    env = without_display()
+    (tmp_path / "fonts").mkdir()
+    no_fonts = dict(env, CLAPVIEW_FONT_DIRS=str(tmp_path / "fonts"))
+    result = run(no_fonts, "run", "exp2", "--participant", "p", "--data",
+                 str(tmp_path / "f.db"), "--simulate", "1")
+    assert result.returncode == 2 and "fonts-ipafont-gothic" in result.stderr
+    assert result.stderr.count("\n") == 1 and not (tmp_path / "f.db").exists()
+
+
+def test_protocol_plan_is_seeded_and_paper_order_is_fixed():
+    exp1 = protocol.load("exp1")
+    assert protocol.plan(exp1, 5) == protocol.plan(exp1, 5)
+    assert protocol.plan(exp1, 5) != protocol.plan(exp1, 6)
+    trials = protocol.plan(exp1, 5).trials
+    assert [t.magnitude for t in trials] == ["small"] * 10 + ["medium"] * 10 + ["large"] * 10
+    assert sorted(t.condition for t in trials[:10]) == sorted(exp1.conditions)
+    paper = protocol.parse(exp1.source.replace('order = "random"', 'order = "paper"'))
+    assert [t.condition for t in protocol.plan(paper, 1).trials[:10]] == list(exp1.conditions)
+    with pytest.raises(ClapviewError, match="line"):
+        protocol.parse(exp1.source.replace("presentation_s = 90.0", "presentation_s = -1"))
+
+
+def test_opening_a_new_database_waits_while_another_process_holds_it(tmp_path):
+    """Switching a new file to WAL needs it to itself, and SQLite does not wait for that
+    (busy_timeout does not apply): two sessions starting on one new database at once saw
+    "database is locked". Opening now waits until the other lets go."""
+    import threading
+
+    path = tmp_path / "new.db"
+    holder = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
+    holder.execute("BEGIN IMMEDIATE")  # as another process starting on the file holds it
+    with pytest.raises(sqlite3.OperationalError, match="locked"):  # what SQLite alone does
+        sqlite3.connect(path, timeout=5, isolation_level=None).execute(
+            "PRAGMA journal_mode = WAL")
+    threading.Timer(0.3, holder.rollback).start()
+    database = Database(path)  # waits, then makes the schema
+    assert database.connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    database.close()
+    holder.close()
