@@ -14,9 +14,7 @@
 in vec2 template_uv;      // x: fraction around the axis, y: fraction of the cap's latitudes
 in float template_cap;    // 0: the start sphere, 1: the end sphere
 
-in vec4 start_radius;     // per instance, right-handed frame: xyz, radius
-in vec4 end_radius;
-in vec3 colour;
+#include "capsule_instance.glsl"
 
 out vec3 v_normal;
 flat out vec3 v_colour;  // one colour a primitive: not interpolated

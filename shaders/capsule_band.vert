@@ -16,9 +16,7 @@
 
 in vec4 template_band;  // x: 0 the start disc's arc, 1 the end disc's; y: the fraction along
                         // it; z: 0 the inner side, 1 the outer; w: the arc's steps
-in vec4 start_radius;   // per instance, right-handed frame: xyz, radius
-in vec4 end_radius;
-in vec3 colour;
+#include "capsule_instance.glsl"
 
 uniform float band_inner_px;
 uniform float band_outer_px;

@@ -1,4 +1,4 @@
-// Analytic edge coverage, shared by capsule_coverage.frag and slab_coverage.frag.
+// Analytic edge coverage, shared by capsule.frag and slab_coverage.frag.
 //
 // A primitive is drawn in two passes. The first draws its surface shrunk by half a pixel,
 // opaque and depth-tested, so it writes only pixels the primitive covers fully. The second

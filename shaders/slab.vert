@@ -11,13 +11,7 @@
 in vec3 template_normal;
 in vec3 template_sign;
 
-in vec3 centre;           // per instance, right-handed frame
-in vec3 axis0;            // the box's own axes (a right-handed triple)
-in vec3 axis1;
-in vec3 axis2;
-in vec3 half_extent;      // to the surface, corner radius included
-in float corner_radius;
-in vec3 colour;
+#include "slab_instance.glsl"
 
 out vec3 v_normal;
 flat out vec3 v_colour;  // one colour a primitive: not interpolated

@@ -17,13 +17,7 @@
 
 in vec4 template_band;  // x: the loop's corner (0-5), y: the fraction along its arc,
                         // z: 0 the inner side, 1 the outer; w: the arc's steps
-in vec3 centre;         // per instance, right-handed frame
-in vec3 axis0;          // the box's own axes (a right-handed triple)
-in vec3 axis1;
-in vec3 axis2;
-in vec3 half_extent;    // to the surface, corner radius included
-in float corner_radius;
-in vec3 colour;
+#include "slab_instance.glsl"
 
 uniform mat4 inverse_view_projection;
 uniform float band_inner_px;

@@ -47,24 +47,21 @@ CONDITION_IDS = tuple(c.id for c in CONDITIONS)
 _BY_ID = {c.id: c for c in CONDITIONS}
 
 
+def _look_up(table, key, what):
+    try:
+        return table[key.strip().lower()]
+    except KeyError:
+        raise ClapviewError(f"unknown {what} {key!r}: use one of {', '.join(table)}") from None
+
+
 def condition(condition_id):
     """The condition with roman numeral `condition_id` (i ... x)."""
-    try:
-        return _BY_ID[condition_id.strip().lower()]
-    except KeyError:
-        raise ClapviewError(
-            f"unknown condition {condition_id!r}: use one of {', '.join(CONDITION_IDS)}"
-        ) from None
+    return _look_up(_BY_ID, condition_id, "condition")
 
 
 def magnitude(name):
     """c_f for a magnitude name (small, medium, large)."""
-    try:
-        return MAGNITUDES[name.strip().lower()]
-    except KeyError:
-        raise ClapviewError(
-            f"unknown magnitude {name!r}: use one of {', '.join(MAGNITUDES)}"
-        ) from None
+    return _look_up(MAGNITUDES, name, "magnitude")
 
 
 def table_rows():

@@ -83,17 +83,21 @@ class _Pass(NamedTuple):
 # per mode: its passes, opaque first
 PASSES = {
     "analytic": (
-        _Pass("capsule.vert", "capsule_opaque.frag", "slab.vert", "lit.frag",
+        _Pass("capsule.vert", "capsule.frag", "slab.vert", "lit.frag",
               OPAQUE_CAPSULE_TOLERANCE_PX, OPAQUE_SLAB_TOLERANCE_PX, -EROSION_PX),
-        _Pass("capsule_band.vert", "capsule_coverage.frag", "slab_band.vert",
+        _Pass("capsule_band.vert", "capsule.frag#EDGE", "slab_band.vert",
               "slab_coverage.frag", BAND_TOLERANCE_PX, BAND_TOLERANCE_PX, 0.0)),
     "other": (_Pass("capsule.vert", "lit.frag", "slab.vert", "lit.frag",
                     SILHOUETTE_TOLERANCE_PX, SILHOUETTE_TOLERANCE_PX, 0.0),),
 }
 def load_shader(name):
     """A shader's source from the shipped shaders/ folder, each `#include "file"` line
-    replaced by that file's text (GLSL has no includes of its own)."""
+    replaced by that file's text (GLSL has no includes of its own). "file#NAME" defines
+    NAME after the #version line: one source serves two variants."""
+    name, *defines = name.split("#")
     lines = (shipped.folder("shaders") / name).read_text().splitlines()
+    if defines:
+        lines[1:1] = [f"#define {define}" for define in defines]
     return "\n".join(load_shader(line.split('"')[1]) if line.startswith("#include ") else line
                      for line in lines) + "\n"
 
