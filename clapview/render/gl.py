@@ -12,7 +12,6 @@ into the frame by a shader) and FXAA remain as choices; on llvmpipe they cost tw
 times as much (BENCHMARKS.md).
 """
 
-from typing import NamedTuple
 
 import moderngl
 import numpy as np
@@ -22,10 +21,9 @@ from clapview.errors import ClapviewError
 from clapview.render import antialiasing
 from clapview.render.plan import (RESOLVE_TILE, FramePlan, _right_handed_axes, _View,
                                   _view_depths, covered_tiles)
-from clapview.render.templates import (CAPSULE_SEGMENTS, SILHOUETTE_TOLERANCE_PX,
-                                       SLAB_STEPS, capsule_band_template, capsule_segments,
-                                       capsule_template, slab_band_template, slab_steps,
-                                       slab_template)
+from clapview.render.templates import (CAPSULE_SEGMENTS, SLAB_STEPS, capsule_band_template,
+                                       capsule_segments, capsule_template,
+                                       slab_band_template, slab_steps, slab_template)
 from clapview.scene import (
     crop_matrix,
     enclosing_box,
@@ -39,57 +37,9 @@ from clapview.scene import (
 DEFAULT_SAMPLES = antialiasing.DEFAULT_SAMPLES
 DEFAULT_ANTIALIAS = antialiasing.DEFAULT
 ANTIALIAS_MODES = antialiasing.MODES
-# MSAA and FXAA draw each figure box into a target of its own, resolved into the frame by
-# these shaders; the other (single-sample) modes draw straight into the frame
-RESOLVE_SHADERS = {"msaa": "resolve.frag", "fxaa": "fxaa.frag"}
 BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
-# Analytic coverage: the opaque pass draws each surface pulled in by half a pixel (only
-# pixels it covers fully); the edge pass draws only a band around each primitive's outline
-# on screen (shaders/capsule_band.vert, slab_band.vert), from inside, where the opaque
-# pass's tessellated surface may fall short of the pulled-in outline by its tolerance (plus
-# a pixel's margin), to outside, past the last pixel centre the outline covers a part of
-# (plus half a pixel). The outline on screen is computed, not the mesh's, and capsules are
-# shaded from it in both passes (a sphere or cylinder of the outline's radius), so their
-# meshes may be coarse; rounded boxes keep their mesh's normals inside, so their opaque pass
-# keeps a finer mesh. A band's arcs take templates for BAND_TOLERANCE_PX: its chords then
-# stay that close to its sides. The edge pass takes its depth this many pixels' worth
-# behind the surface, so that a surface's own inside, drawn by the opaque pass, is rejected
-# before the edge shader runs.
-EROSION_PX = 0.5
-OPAQUE_CAPSULE_TOLERANCE_PX = 2.0
-OPAQUE_SLAB_TOLERANCE_PX = 1.0
-BAND_INNER_PX = EROSION_PX + max(OPAQUE_CAPSULE_TOLERANCE_PX, OPAQUE_SLAB_TOLERANCE_PX) + 1.0
-BAND_OUTER_PX = 0.5 + 0.5
-BAND_TOLERANCE_PX = 1.0
-EDGE_DEPTH_PUSH_PX = 2.0
-# glPolygonOffset's factor: a band's triangles span BAND_INNER_PX + BAND_OUTER_PX across
-# the outline, where the surface turns away fastest: its depth moves by that many pixels'
-# worth of slope (and half a pixel more)
-EDGE_SLOPE_OFFSET = BAND_INNER_PX + BAND_OUTER_PX + 0.5
 
 
-class _Pass(NamedTuple):
-    """How one pass of a figure's draw draws capsules and slabs."""
-
-    capsule_vertex: str  # "capsule.vert" (the surface) or "capsule_band.vert" (its edge band)
-    capsule_fragment: str
-    slab_vertex: str  # "slab.vert" or "slab_band.vert"
-    slab_fragment: str
-    capsule_tolerance_px: float  # tessellation
-    slab_tolerance_px: float
-    dilation_px: float  # the surface pulled in (where negative) along its normal
-
-
-# per mode: its passes, opaque first
-PASSES = {
-    "analytic": (
-        _Pass("capsule.vert", "capsule.frag", "slab.vert", "lit.frag",
-              OPAQUE_CAPSULE_TOLERANCE_PX, OPAQUE_SLAB_TOLERANCE_PX, -EROSION_PX),
-        _Pass("capsule_band.vert", "capsule.frag#EDGE", "slab_band.vert",
-              "slab_coverage.frag", BAND_TOLERANCE_PX, BAND_TOLERANCE_PX, 0.0)),
-    "other": (_Pass("capsule.vert", "lit.frag", "slab.vert", "lit.frag",
-                    SILHOUETTE_TOLERANCE_PX, SILHOUETTE_TOLERANCE_PX, 0.0),),
-}
 def load_shader(name):
     """A shader's source from the shipped shaders/ folder, each `#include "file"` line
     replaced by that file's text (GLSL has no includes of its own). "file#NAME" defines
@@ -137,26 +87,12 @@ class GLRenderer:
         (`samples` per pixel; FXAA where the driver has none), "fxaa" (a post-pass on the
         figure's tiles), or "none"."""
         self.ctx = ctx
-        if antialias not in ANTIALIAS_MODES:
-            raise ClapviewError(f"anti-aliasing is one of {', '.join(ANTIALIAS_MODES)}, "
-                                f"not {antialias!r}")
-        if samples < 0:
-            raise ClapviewError(f"MSAA samples must be 0 (off) or more, got {samples}")
-        if antialias == "msaa" and ctx.max_samples >= 2 and (
-                samples > ctx.max_samples or samples & (samples - 1)):
-            offered = ", ".join(str(2 ** k) for k in range(1, ctx.max_samples.bit_length()))
-            raise ClapviewError(f"{samples} MSAA samples are not offered by this driver "
-                                f"({ctx.info['GL_RENDERER']}: {offered})")
-        self.samples = min(samples, ctx.max_samples) if antialias == "msaa" else 0
-        if antialias == "msaa" and self.samples < 2:
-            # asked for no samples, or the driver has none: the cheap post-pass instead
-            antialias, self.samples = ("fxaa" if samples else "none"), 0
-        self.antialias = antialias
-        self.in_place = antialias not in RESOLVE_SHADERS
         self.renderer_name = ctx.info["GL_RENDERER"]
-        # one program per pass: the opaque pass (every mode), the analytic mode's edges
-        analytic = antialias == "analytic"
-        self._passes_settings = PASSES["analytic" if analytic else "other"]
+        self.mode = antialiasing.choose(antialias, samples, ctx.max_samples,
+                                        self.renderer_name)
+        self.antialias, self.samples, self.in_place = (
+            self.mode.name, self.mode.samples, self.mode.in_place)
+        self._passes_settings = self.mode.passes  # one program per pass
         # (passes, 1): each pass's tessellation tolerance, against primitives' sizes
         self._capsule_tolerances, self._slab_tolerances = (
             np.array([[getattr(settings, name)] for settings in self._passes_settings])
@@ -171,7 +107,7 @@ class GLRenderer:
             for settings in self._passes_settings]
         self.resolve_program = None if self.in_place else ctx.program(
             vertex_shader=load_shader("resolve.vert"),
-            fragment_shader=load_shader(RESOLVE_SHADERS[antialias]))
+            fragment_shader=load_shader(self.mode.resolve_shader))
         # per pass, a mesh per template size: a capsule's surface or its edge band, a
         # rounded box's surface or its band
         templates = {"capsule.vert": (capsule_template, "2f 1f", ("template_uv", "template_cap")),
@@ -205,8 +141,7 @@ class GLRenderer:
 
     def antialias_label(self):
         """'analytic coverage', '4x MSAA', 'FXAA' or 'no anti-aliasing'."""
-        return {"analytic": "analytic coverage", "msaa": f"{self.samples}x MSAA",
-                "fxaa": "FXAA", "none": "no anti-aliasing"}[self.antialias]
+        return self.mode.label
 
     def resize(self, size, frame=None):
         """Draw frames of a new size from now on (into `frame`, or an offscreen one)."""
@@ -249,7 +184,7 @@ class GLRenderer:
                 for resource in current:
                     resource.release()
             colour = self.ctx.texture(grown, 4, samples=self.samples)
-            if self.antialias == "fxaa":  # it samples between texels, and never wraps around
+            if self.mode.filtered_target:  # it samples between texels, never wrapping around
                 colour.filter = (moderngl.LINEAR, moderngl.LINEAR)
                 colour.repeat_x = colour.repeat_y = False
             depth = self.ctx.depth_renderbuffer(grown, samples=self.samples)
@@ -302,8 +237,9 @@ class GLRenderer:
                 "focal_px": focal_pixels(scene.camera, *view_size), "eye": tuple(eye),
                 "camera_right": tuple(camera_view[0:3, 0]),
                 "camera_up": tuple(camera_view[0:3, 1]),
-                "band_inner_px": BAND_INNER_PX, "band_outer_px": BAND_OUTER_PX,
-                "depth_push_px": EDGE_DEPTH_PUSH_PX, "view_projection": matrix,
+                "band_inner_px": antialiasing.BAND_INNER_PX,
+                "band_outer_px": antialiasing.BAND_OUTER_PX,
+                "depth_push_px": antialiasing.EDGE_DEPTH_PUSH_PX, "view_projection": matrix,
                 "inverse_view_projection": np.linalg.inv(view_projection).astype("f4").tobytes(),
             }
             for programs in (self.capsule_programs, self.slab_programs):
@@ -332,23 +268,25 @@ class GLRenderer:
                 held[name] = value
 
     def _passes(self):
-        """Set up each pass of a figure's draw in turn and yield the program it draws
-        with: the opaque pass, and for analytic coverage the edge pass, blended over the
-        first and depth-tested against it (so an edge never shows over what lies in front
-        of it, and a primitive's own inside costs no second shading) without writing depth,
-        so that edges which share a pixel all blend into it, farthest first."""
-        self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        yield 0
-        if self.antialias != "analytic":
-            return
-        self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
-        self.ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
-                               moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
-        self.ctx.fbo.depth_mask = False
-        self.ctx.polygon_offset = (EDGE_SLOPE_OFFSET, 0.0)
-        yield 1
-        self.ctx.polygon_offset = (0.0, 0.0)
-        self.ctx.fbo.depth_mask = True
+        """Set up each pass of a figure's draw in turn, as its mode states it, and yield the
+        program it draws with: an opaque pass, and for analytic coverage the edge pass,
+        blended over the first and depth-tested against it (so an edge never shows over
+        what lies in front of it, and a primitive's own inside costs no second shading)
+        without writing depth, so that edges which share a pixel all blend into it,
+        farthest first."""
+        for index, settings in enumerate(self._passes_settings):
+            if not settings.blended:
+                self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+                yield index
+                continue
+            self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
+            self.ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
+                                   moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
+            self.ctx.fbo.depth_mask = False
+            self.ctx.polygon_offset = (settings.slope_offset, 0.0)
+            yield index
+            self.ctx.polygon_offset = (0.0, 0.0)
+            self.ctx.fbo.depth_mask = True
 
     def _figure_draws(self, view):
         """A view's draws, per pass: (mesh, instance rows as float32 bytes, count), each
@@ -480,7 +418,7 @@ class GLRenderer:
         first = 0
         for view, colour, view_tiles in zip(views, colours, tiles):
             colour.use(0)
-            if self.antialias == "fxaa":
+            if self.mode.filtered_target:
                 program["texel_size"].value = (1 / colour.size[0], 1 / colour.size[1])
             # from a frame pixel to its texel: the target's corner is the box's frame pixel
             program["sample_offset"].value = (-view.origin[0], -view.origin[1])
