@@ -15,8 +15,9 @@ from pathlib import Path
 import pytest
 from test_hostile import make_database
 
-from clapview.experiment import storage
-from clapview.experiment.storage import Database, ReadOnlyDatabase
+from clapview.experiment import schema
+from clapview.experiment.reading import ReadOnlyDatabase
+from clapview.experiment.storage import Database
 
 
 def clapview(*args, cwd=None, umask=None):
@@ -152,7 +153,7 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
         connection.execute("SELECT id, options, host, pid FROM runs").fetchall()
     assert tidy(db) == rows
     with sqlite3.connect(db) as connection:
-        connection.execute(f"PRAGMA user_version = {storage.SCHEMA_VERSION + 1}")
+        connection.execute(f"PRAGMA user_version = {schema.SCHEMA_VERSION + 1}")
     result = clapview("experiment", "export", str(db), "--out", str(tmp_path / "x.csv"))
     assert result.returncode == 2 and "newer clapview" in result.stderr
 

@@ -15,7 +15,8 @@ import pytest
 
 from clapview.experiment.session import SimulatedParticipant
 from clapview.experiment import protocol, sheet
-from clapview.experiment.storage import REVISION_TRIAL, Database
+from clapview.experiment.reading import REVISION_TRIAL
+from clapview.experiment.storage import Database
 
 pytestmark = pytest.mark.usefixtures("virtual_display")
 

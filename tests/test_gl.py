@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from clapview import scene, stimuli
+from clapview import defaults, scene, stimuli
 from clapview.errors import ClapviewError
-from clapview.render import gl, templates
+from clapview.render import antialiasing, gl, templates
 
 GOLDEN = Path(__file__).parent / "golden"
 FAILURES = Path(__file__).parent / "failures"
@@ -27,7 +27,7 @@ HEAD_ON = scene.Light(direction=(-1.0, 0.0, 0.0), diffuse=0.75, ambient=0.25)
 FLAT = scene.Light(direction=(-1.0, 0.0, 0.0), diffuse=0.0, ambient=1.0)  # colour as given
 
 
-def render(ctx, scenes, size, antialias=gl.DEFAULT_ANTIALIAS, samples=gl.DEFAULT_SAMPLES):
+def render(ctx, scenes, size, antialias=defaults.ANTIALIAS, samples=defaults.SAMPLES):
     renderer = gl.GLRenderer(ctx, size, samples, antialias=antialias)
     renderer.render(scenes)
     image = renderer.read_rgb().copy()
@@ -56,7 +56,7 @@ def figure_scenes(condition="ii", magnitude="medium", times=(0.1,), **changes):
     return [replace(s, **changes) for s in views.at(list(times))]
 
 
-@pytest.mark.parametrize("antialias", gl.ANTIALIAS_MODES)
+@pytest.mark.parametrize("antialias", antialiasing.MODES)
 def test_background_and_a_spheres_centre_pixel_are_exact(gl_context, antialias):
     sphere = [0.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.3]  # a capsule of length zero
     image = render(gl_context, [lone_primitive_scene([sphere])], (64, 48), antialias)
@@ -458,9 +458,9 @@ def test_the_command_line_names_the_anti_aliasing_modes_without_importing_gl():
         capture_output=True, text=True, check=True).stdout.strip()
     assert loaded == "[]"
     parser = cli.build_parser()
-    assert parser.parse_args(["bench"]).antialias == gl.DEFAULT_ANTIALIAS
+    assert parser.parse_args(["bench"]).antialias == defaults.ANTIALIAS
     assert sorted(parser.parse_args(["bench", "--antialias", mode]).antialias
-                  for mode in gl.ANTIALIAS_MODES) == sorted(gl.ANTIALIAS_MODES)
+                  for mode in antialiasing.MODES) == sorted(antialiasing.MODES)
 
 
 LLVMPIPE_THREADS = """

@@ -11,7 +11,8 @@ import pytest
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol, runs, sheet
 from clapview.experiment.session import SessionSteps, SimulatedParticipant
-from clapview.experiment.storage import REVISION_TRIAL, Database
+from clapview.experiment.reading import REVISION_TRIAL
+from clapview.experiment.storage import Database
 
 
 def without_display():

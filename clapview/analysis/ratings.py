@@ -8,7 +8,7 @@ import numpy as np
 
 from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, SCORES
-from clapview.experiment.storage import SQLITE_MAGIC
+from clapview.experiment.schema import SQLITE_MAGIC
 from clapview.files import check_input
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 
@@ -57,7 +57,7 @@ def _read_csv(path):
 
 
 def _read_database(path, include_simulated):
-    from clapview.experiment.storage import ReadOnlyDatabase
+    from clapview.experiment.reading import ReadOnlyDatabase
 
     db = ReadOnlyDatabase(path)
     try:

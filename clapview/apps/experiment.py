@@ -21,7 +21,8 @@ from clapview.errors import ClapviewError, FileSystemError, error_line
 from clapview.experiment import protocol as protocols
 from clapview.experiment import runs, sheet
 from clapview.experiment.session import SessionSteps, SimulatedParticipant
-from clapview.experiment.storage import REVISION_TRIAL, Database, check_writable
+from clapview.experiment.reading import REVISION_TRIAL
+from clapview.experiment.storage import Database, check_writable
 from clapview.files import make_folder
 from clapview.scene import StimulusScenes
 

@@ -22,10 +22,6 @@ from clapview.files import make_folder, remove_folder, temporary_beside, write_a
 from clapview.model import schedule
 from clapview.scene import StimulusScenes
 
-DEFAULT_FPS = defaults.REFRESH_HZ
-DEFAULT_SIZE = defaults.SIZE
-DEFAULT_SAMPLES = defaults.SAMPLES
-DEFAULT_ANTIALIAS = defaults.ANTIALIAS
 # x264's fastest preset: at CRF 18 the quality is the same and the file about four times
 # larger than "veryfast", but on two cores encoding then leaves room to draw in real time
 ENCODER_PRESET = "ultrafast"
@@ -52,7 +48,7 @@ def scenes_at(views, time_s):
     return [view.at([time_s])[0] for view in views]
 
 
-def open_renderer(size, samples=DEFAULT_SAMPLES, antialias=DEFAULT_ANTIALIAS, backend=None):
+def open_renderer(size, samples=defaults.SAMPLES, antialias=defaults.ANTIALIAS, backend=None):
     """A headless GL renderer of this size (the context is made once, here, through
     `backend`: auto, egl or osmesa; None: $CLAPVIEW_GL_BACKEND, else auto)."""
     from clapview.render import gl
@@ -71,7 +67,7 @@ def png_bytes(rgb):
     return buffer.getvalue()
 
 
-def frame_time(frame=None, time_s=None, fps=DEFAULT_FPS):
+def frame_time(frame=None, time_s=None, fps=defaults.REFRESH_HZ):
     """The stimulus time of a snapshot: frame K at t = K / fps, or a time in seconds."""
     if frame is not None:
         if frame < 0:
@@ -99,8 +95,8 @@ def povray_frame(scenes, size, threads=None):
     return np.asarray(frame)
 
 
-def snapshot(views, time_s, size, out, backend="gl", samples=DEFAULT_SAMPLES,
-             antialias=DEFAULT_ANTIALIAS, gl_backend=None):
+def snapshot(views, time_s, size, out, backend="gl", samples=defaults.SAMPLES,
+             antialias=defaults.ANTIALIAS, gl_backend=None):
     """Render one frame with the GL renderer or POV-Ray; write it as a PNG (atomically)."""
     if backend == "povray":
         rgb = povray_frame(scenes_at(views, time_s), size)
@@ -111,7 +107,7 @@ def snapshot(views, time_s, size, out, backend="gl", samples=DEFAULT_SAMPLES,
     write_atomic(out, png_bytes(rgb))
 
 
-def reference(views, frames, out_dir, size=DEFAULT_SIZE, fps=DEFAULT_FPS, jobs=None,
+def reference(views, frames, out_dir, size=defaults.SIZE, fps=defaults.REFRESH_HZ, jobs=None,
               progress=True):
     """Ray-trace frames with POV-Ray into out_dir/frame_NNNNNN.png, in parallel.
 
@@ -153,8 +149,8 @@ def reference(views, frames, out_dir, size=DEFAULT_SIZE, fps=DEFAULT_FPS, jobs=N
     return len(todo), len(frames) - len(todo)
 
 
-def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_dir=None,
-           progress=True, samples=DEFAULT_SAMPLES, antialias=DEFAULT_ANTIALIAS,
+def export(views, out, size=defaults.SIZE, duration_s=None, fps=defaults.REFRESH_HZ, png_dir=None,
+           progress=True, samples=defaults.SAMPLES, antialias=defaults.ANTIALIAS,
            gl_backend=None):
     """Write an H.264 MP4 with one video frame per stimulus frame at exactly `fps`.
 
@@ -171,7 +167,7 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
         raise ClapviewError(f"--duration must be positive seconds, got {duration_s}")
     duration_s = views[0].duration_s if duration_s is None else duration_s
     frames = schedule.frame_count(duration_s, fps)
-    from clapview.render import gl
+    from clapview.render.plan import top_row_first
 
     renderer = open_renderer(size, samples, antialias, gl_backend)
     made_png_dir = png_dir is not None and make_folder(png_dir)
@@ -194,7 +190,7 @@ def export(views, out, size=DEFAULT_SIZE, duration_s=None, fps=DEFAULT_FPS, png_
                 bottom_up = renderer.read_bottom_up(components=4)
                 feeder.put(bottom_up)  # ffmpeg's vflip turns it the right way up, copying nothing
                 if png_dir is not None:
-                    rgb = np.ascontiguousarray(gl.top_row_first(bottom_up, size))
+                    rgb = np.ascontiguousarray(top_row_first(bottom_up, size))
                     write_atomic(Path(png_dir) / f"frame_{k:06d}.png", png_bytes(rgb))
                 bar.update()
             feeder.finish()
@@ -277,8 +273,8 @@ def p99(values):
     return ordered[min(len(ordered) - 1, int(np.ceil(0.99 * len(ordered))) - 1)]
 
 
-def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_SAMPLES,
-          condition_ids=None, antialias=DEFAULT_ANTIALIAS, gl_backend=None):
+def bench(size=defaults.SIZE, quad=False, frames=300, warmup=10, samples=defaults.SAMPLES,
+          condition_ids=None, antialias=defaults.ANTIALIAS, gl_backend=None):
     """Frame times of the GL renderer, from the start of drawing to the finished image,
     and the CPU time the process spent on each (all its threads: llvmpipe's rasterizer
     threads included), which a busy host changes far less than the wall time."""
@@ -289,7 +285,7 @@ def bench(size=DEFAULT_SIZE, quad=False, frames=300, warmup=10, samples=DEFAULT_
     renderer = open_renderer(size, samples, antialias, gl_backend)
     timings, cpu = [], []
     for k in range(warmup + frames):
-        scenes = scenes_at(views, k / DEFAULT_FPS)
+        scenes = scenes_at(views, k / defaults.REFRESH_HZ)
         start, start_cpu = time.perf_counter(), time.process_time()
         renderer.render(scenes)
         renderer.ctx.finish()

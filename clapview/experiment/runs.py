@@ -16,7 +16,7 @@ from pathlib import Path
 
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
-from clapview.experiment.storage import now
+from clapview.experiment.reading import now
 from clapview.files import describe_file_system, human_bytes
 
 # What a session writes, for the estimate made before it starts: the WAL grows to about

@@ -12,7 +12,7 @@ import random
 from typing import NamedTuple
 
 from clapview.experiment import sheet
-from clapview.experiment.storage import REVISION_TRIAL
+from clapview.experiment.reading import REVISION_TRIAL
 
 
 class Step(NamedTuple):

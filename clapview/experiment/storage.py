@@ -9,113 +9,16 @@ Reading (export, analysis) opens the file read-only and never needs write access
 import errno
 import json
 import os
-import shutil
 import socket
 import sqlite3
-import tempfile
 import time
-from datetime import datetime, timezone
 from pathlib import Path
 
 from clapview import files
 from clapview.errors import ClapviewError
 from clapview.experiment import sheet
-from clapview.experiment.protocol import Plan
-
-APPLICATION_ID = 0x436C6170  # "Clap"
-SCHEMA_VERSION = 2
-SQLITE_MAGIC = b"SQLite format 3\x00"
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS sessions (
-    id INTEGER PRIMARY KEY,
-    participant TEXT NOT NULL,
-    protocol TEXT NOT NULL,
-    experiment INTEGER NOT NULL,
-    protocol_source TEXT NOT NULL,
-    seed INTEGER NOT NULL,
-    plan TEXT NOT NULL,
-    simulated INTEGER NOT NULL,
-    started_at TEXT NOT NULL,
-    finished_at TEXT
-);
-CREATE TABLE IF NOT EXISTS presentations (
-    id INTEGER PRIMARY KEY,
-    session_id INTEGER NOT NULL REFERENCES sessions(id),
-    trial INTEGER NOT NULL,          -- a trial index, or -1 for the 2x2 revision phase
-    started_at TEXT NOT NULL,
-    finished_at TEXT,
-    interrupted INTEGER NOT NULL DEFAULT 0,
-    frames INTEGER,
-    missed_refreshes INTEGER,
-    interval_sd_ms REAL
-);
-CREATE TABLE IF NOT EXISTS answers (
-    id INTEGER PRIMARY KEY,
-    session_id INTEGER NOT NULL REFERENCES sessions(id),
-    trial INTEGER NOT NULL,
-    phase TEXT NOT NULL CHECK (phase IN ('single', 'revised')),
-    item INTEGER NOT NULL CHECK (item BETWEEN 1 AND 19),
-    score INTEGER NOT NULL CHECK (score BETWEEN -2 AND 2),
-    answered_at TEXT NOT NULL
-);
-CREATE TABLE IF NOT EXISTS sheets (
-    session_id INTEGER NOT NULL REFERENCES sessions(id),
-    trial INTEGER NOT NULL,
-    phase TEXT NOT NULL,
-    completed_at TEXT NOT NULL,
-    PRIMARY KEY (session_id, trial, phase)
-);
-"""
-# each step from schema N-1 to N, run in the transaction that opens an older database
-# (a new one is made as schema 1, then brought up the same way)
-MIGRATIONS = {2: (
-    # each time a session is run or resumed: every option that shaped what was shown
-    # (speed, window, refresh, language, ...) and where it ran
-    """CREATE TABLE runs (
-    id INTEGER PRIMARY KEY,
-    session_id INTEGER NOT NULL REFERENCES sessions(id),
-    started_at TEXT NOT NULL,
-    ended_at TEXT,
-    options TEXT NOT NULL,
-    ended_how TEXT,                  -- finished, stopped, taken over, display lost, ...
-    host TEXT NOT NULL,
-    pid INTEGER NOT NULL,
-    process_started TEXT             -- the process's start (a pid used again is not it)
-)""",
-    # each presentation's frame log
-    "ALTER TABLE presentations ADD COLUMN frame_log TEXT",
-)}
-REVISION_TRIAL = -1
-
-
-def now():
-    return datetime.now(timezone.utc).isoformat(timespec="microseconds")
-
-
-def _migrations(version):
-    """The statements that bring a database of schema `version` to SCHEMA_VERSION."""
-    return [statement for v in range(version + 1, SCHEMA_VERSION + 1)
-            for statement in MIGRATIONS[v]]
-
-
-def database_files(path):
-    """The database and the files SQLite keeps beside it: what no output may replace."""
-    path = Path(path)
-    return [path, path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")]
-
-
-def _check_header(path):
-    """Refuse, without opening it, a file that is not an SQLite database (a 0-byte file
-    included: SQLite would take it for a new database and write one into it)."""
-    try:
-        with open(path, "rb") as stream:
-            header = stream.read(len(SQLITE_MAGIC))
-    except OSError as error:
-        raise ClapviewError(f"cannot read {path}: {error.strerror}") from None
-    if header != SQLITE_MAGIC:
-        what = "an empty file" if not header else "not an SQLite file"
-        raise ClapviewError(f"{path} is not a clapview database ({what}); nothing was changed")
-
+from clapview.experiment.reading import ReadOnlyDatabase, _Reader, now
+from clapview.experiment.schema import APPLICATION_ID, SCHEMA, SCHEMA_VERSION, migrations
 
 def check_writable(path):
     """Refuse, before anything is made, a database path a session cannot write: no name,
@@ -140,150 +43,6 @@ def check_writable(path):
         # file another clapview is making at this moment has no tables yet: it passes)
         ReadOnlyDatabase(path, being_made=True).close()
     return path
-
-
-class _Reader:
-    """The queries of a ratings database, on a connection made by a subclass."""
-
-    connection = None
-
-    def _check_application(self, path, being_made=False):
-        application = self.connection.execute("PRAGMA application_id").fetchone()[0]
-        version = self.connection.execute("PRAGMA user_version").fetchone()[0]
-        if being_made and application == 0 and not self.connection.execute(
-                "SELECT COUNT(*) FROM sqlite_master").fetchone()[0]:
-            return 0
-        if application != APPLICATION_ID:
-            raise ClapviewError(f"{path} is not a clapview database (another application's "
-                                "SQLite file); nothing was changed")
-        if version > SCHEMA_VERSION:
-            raise ClapviewError(f"{path} was made by a newer clapview (schema {version}; "
-                                f"this one knows {SCHEMA_VERSION}): update clapview")
-        return version
-
-    def sessions_of(self, participant, protocol_name):
-        return self.connection.execute(
-            "SELECT id, finished_at FROM sessions WHERE participant = ? AND protocol = ? "
-            "ORDER BY id", (participant, protocol_name)).fetchall()
-
-    def session(self, session_id):
-        row = self.connection.execute(
-            "SELECT participant, protocol, experiment, seed, plan, simulated, finished_at "
-            "FROM sessions WHERE id = ?", (session_id,)).fetchone()
-        participant, protocol, experiment, seed, plan, simulated, finished = row
-        return {"participant": participant, "protocol": protocol, "experiment": experiment,
-                "seed": seed, "plan": Plan.from_json(json.loads(plan)),
-                "simulated": bool(simulated), "finished": finished is not None}
-
-    def presented(self, session_id, trial):
-        return self.connection.execute(
-            "SELECT 1 FROM presentations WHERE session_id = ? AND trial = ? AND finished_at "
-            "IS NOT NULL", (session_id, trial)).fetchone() is not None
-
-    def answers(self, session_id, trial, phase):
-        """The latest answer per item: {item: score}."""
-        rows = self.connection.execute(
-            "SELECT item, score FROM answers WHERE session_id = ? AND trial = ? AND phase = ? "
-            "ORDER BY id", (session_id, trial, phase)).fetchall()
-        return dict(rows)
-
-    def sheet_completed(self, session_id, trial, phase):
-        return self.connection.execute(
-            "SELECT 1 FROM sheets WHERE session_id = ? AND trial = ? AND phase = ?",
-            (session_id, trial, phase)).fetchone() is not None
-
-    def simulated_sessions(self):
-        return self.connection.execute(
-            "SELECT COUNT(*) FROM sessions WHERE simulated = 1").fetchone()[0]
-
-    def tidy_rows(self, include_simulated=False):
-        """SPEC section 11's tidy table: the final single sheets, and for experiment 2 the
-        revised ones (an item not revised keeps its first answer). Simulated participants'
-        sessions are left out unless asked for: demos never mix with real data."""
-        rows = []
-        sessions = self.connection.execute(
-            "SELECT id, participant, experiment, plan FROM sessions WHERE simulated = 0 OR ? "
-            "ORDER BY id", (int(include_simulated),)).fetchall()
-        for session_id, participant, experiment, plan_text in sessions:
-            plan = Plan.from_json(json.loads(plan_text))
-            for trial in plan.trials:
-                if not self.sheet_completed(session_id, trial.index, "single"):
-                    continue
-                first = self.answers(session_id, trial.index, "single")
-                rows += [(participant, experiment, trial.magnitude, trial.condition, "single",
-                          item, first[item]) for item in sheet.ITEM_NUMBERS]
-                if plan.quad and self.sheet_completed(session_id, REVISION_TRIAL, "revised"):
-                    revised = self.answers(session_id, trial.index, "revised")
-                    rows += [(participant, experiment, trial.magnitude, trial.condition,
-                              "revised", item, revised.get(item, first[item]))
-                             for item in sheet.ITEM_NUMBERS]
-        return rows
-
-    def close(self):
-        self.connection.close()
-        self._cleanup()
-
-    def _cleanup(self):
-        pass
-
-
-class ReadOnlyDatabase(_Reader):
-    """A ratings database opened for reading only: the file, its folder and its WAL are
-    never written, so an archived study (a read-only file, `chattr +i`, a read-only
-    mount) reads as well as a live one.
-
-    With no `-wal` beside it no connection has the file open (SQLite removes the WAL when
-    the last one closes), so the file is whole and is read as immutable: nothing is made
-    beside it. With one (a session running, or killed before SQLite folded its WAL in),
-    SQLite's `mode=ro`, which reads the WAL too; where even that cannot open (the `-shm`
-    cannot be made: a read-only folder), a private copy of the file and its WAL."""
-
-    def __init__(self, path, being_made=False):
-        """`being_made`: an SQLite file with no tables yet passes (for a check only)."""
-        self.path = Path(path)
-        self._copy = None
-        _check_header(self.path)
-        wal = database_files(self.path)[1]
-        try:
-            if not wal.exists():
-                self.connection = self._open("immutable=1")
-            else:
-                try:
-                    self.connection = self._open("mode=ro")
-                except sqlite3.OperationalError:
-                    self.connection = self._open_copy(wal)
-        except sqlite3.DatabaseError as error:
-            raise ClapviewError(f"{path} is not a clapview database ({error})") from None
-        try:
-            self._check_application(path, being_made)
-        except BaseException:
-            self.close()
-            raise
-
-    def _open(self, flags, path=None):
-        uri = f"{Path(os.path.abspath(path or self.path)).as_uri()}?{flags}"
-        connection = sqlite3.connect(uri, uri=True, timeout=30, isolation_level=None)
-        try:
-            connection.execute("SELECT COUNT(*) FROM sqlite_master").fetchone()
-        except BaseException:
-            connection.close()
-            raise
-        return connection
-
-    def _open_copy(self, wal):
-        self._copy = Path(tempfile.mkdtemp(prefix="clapview-read-"))
-        try:
-            shutil.copyfile(self.path, self._copy / "ratings.db")
-            shutil.copyfile(wal, self._copy / "ratings.db-wal")
-            return self._open("mode=ro", self._copy / "ratings.db")
-        except (OSError, sqlite3.DatabaseError) as error:
-            self._cleanup()
-            raise ClapviewError(f"cannot read the database {self.path}: {error}") from None
-
-    def _cleanup(self):
-        if self._copy is not None:
-            shutil.rmtree(self._copy, ignore_errors=True)
-            self._copy = None
 
 
 class Database(_Reader):
@@ -324,14 +83,14 @@ class Database(_Reader):
         schema is brought up to date; a newer one is refused."""
         db = self.connection
         if db.execute("PRAGMA application_id").fetchone()[0] != APPLICATION_ID:
-            for statement in [s for s in SCHEMA.split(";") if s.strip()] + _migrations(1):
+            for statement in [s for s in SCHEMA.split(";") if s.strip()] + migrations(1):
                 db.execute(statement)
             db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
             db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
             return
         version = self._check_application(path)
         db.execute("UPDATE sessions SET id = id WHERE 0")  # a write, to fail early
-        for statement in _migrations(version):
+        for statement in migrations(version):
             db.execute(statement)
         db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 

@@ -12,65 +12,22 @@ into the frame by a shader) and FXAA remain as choices; on llvmpipe they cost tw
 times as much (BENCHMARKS.md).
 """
 
-
 import moderngl
 import numpy as np
 
-from clapview import shipped
+from clapview import defaults
 from clapview.errors import ClapviewError
 from clapview.render import antialiasing
-from clapview.render.plan import (RESOLVE_TILE, FramePlan, _right_handed_axes, _View,
-                                  _view_depths, covered_tiles)
+from clapview.render.mesh import InstancedMesh, load_shader
+from clapview.render.plan import (RESOLVE_TILE, FramePlan, _View, _view_depths, covered_tiles,
+                                  instance_rows, top_row_first)
 from clapview.render.templates import (CAPSULE_SEGMENTS, SLAB_STEPS, capsule_band_template,
                                        capsule_segments, capsule_template,
                                        slab_band_template, slab_steps, slab_template)
-from clapview.scene import (
-    crop_matrix,
-    enclosing_box,
-    focal_pixels,
-    piece_boxes,
-    pixels_per_unit,
-    to_right_handed,
-    view_layout,
-)
+from clapview.scene import (crop_matrix, enclosing_box, focal_pixels, piece_boxes,
+                            pixels_per_unit, to_right_handed, view_layout)
 
-DEFAULT_SAMPLES = antialiasing.DEFAULT_SAMPLES
-DEFAULT_ANTIALIAS = antialiasing.DEFAULT
-ANTIALIAS_MODES = antialiasing.MODES
 BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
-
-
-def load_shader(name):
-    """A shader's source from the shipped shaders/ folder, each `#include "file"` line
-    replaced by that file's text (GLSL has no includes of its own). "file#NAME" defines
-    NAME after the #version line: one source serves two variants."""
-    name, *defines = name.split("#")
-    lines = (shipped.folder("shaders") / name).read_text().splitlines()
-    if defines:
-        lines[1:1] = [f"#define {define}" for define in defines]
-    return "\n".join(load_shader(line.split('"')[1]) if line.startswith("#include ") else line
-                     for line in lines) + "\n"
-
-
-class _InstancedMesh:
-    """One template mesh drawn by one program, with its own per-instance buffer."""
-
-    def __init__(self, ctx, program, template, template_format, template_names,
-                 instance_format, instance_names, instance_floats, max_instances):
-        vertices, indices = template
-        self.instances = ctx.buffer(reserve=max_instances * instance_floats * 4, dynamic=True)
-        self.vao = ctx.vertex_array(program,
-                                    [(ctx.buffer(vertices), template_format, *template_names),
-                                     (self.instances, instance_format, *instance_names)],
-                                    index_buffer=ctx.buffer(indices))
-
-    def draw(self, rows):
-        self.draw_data(np.ascontiguousarray(rows, dtype="f4").tobytes(), len(rows))
-
-    def draw_data(self, data, count):
-        """Draw `count` instances whose rows are `data` (float32 bytes)."""
-        self.instances.write(data)
-        self.vao.render(moderngl.TRIANGLES, instances=count)
 
 
 class GLRenderer:
@@ -79,8 +36,8 @@ class GLRenderer:
     MAX_CAPSULES = 64
     MAX_SLABS = 16
 
-    def __init__(self, ctx, size, samples=DEFAULT_SAMPLES, frame=None,
-                 antialias=DEFAULT_ANTIALIAS):
+    def __init__(self, ctx, size, samples=defaults.SAMPLES, frame=None,
+                 antialias=defaults.ANTIALIAS):
         """`frame`: the framebuffer to draw into (a window's `ctx.screen`); by default an
         offscreen RGBA8 renderbuffer of `size`, for snapshots, export and tests.
         `antialias`: "analytic" (exact edge coverage, two single-sample passes), "msaa"
@@ -117,7 +74,7 @@ class GLRenderer:
 
         def meshes(programs, vertex_shaders, sizes, instance_format, instance_names, floats,
                    most):
-            return [{n: _InstancedMesh(ctx, program, templates[shader][0](n),
+            return [{n: InstancedMesh(ctx, program, templates[shader][0](n),
                                        *templates[shader][1:], instance_format,
                                        instance_names, floats, most)
                      for n in sizes}
@@ -201,25 +158,6 @@ class GLRenderer:
             raise ClapviewError(str(error)) from None
         return [(x, self.size[1] - y - h, w, h) for x, y, w, h in layout]
 
-    def _instance_rows(self, scene):
-        """Per-instance rows for the capsule and slab meshes, in the right-handed frame."""
-        capsule_count, slab_count = len(scene.capsules), len(scene.slab_centres)
-        if capsule_count > self.MAX_CAPSULES or slab_count > self.MAX_SLABS:
-            raise ClapviewError("a scene holds more primitives than the renderer's buffers")
-        capsules = np.empty((capsule_count, 11), dtype="f4")
-        capsules[:, 0:3] = to_right_handed(scene.capsules[:, 0:3])
-        capsules[:, 3] = scene.capsules[:, 3]
-        capsules[:, 4:7] = to_right_handed(scene.capsules[:, 4:7])
-        capsules[:, 7] = scene.capsules[:, 7]
-        capsules[:, 8:11] = scene.capsule_colours
-        slabs = np.empty((slab_count, 19), dtype="f4")
-        slabs[:, 0:3] = to_right_handed(scene.slab_centres)
-        slabs[:, 3:12] = _right_handed_axes(scene.slab_axes).reshape(slab_count, 9)
-        slabs[:, 12:15] = scene.slab_half_extents  # along the box's own axes
-        slabs[:, 15] = scene.slab_corner_radii
-        slabs[:, 16:19] = scene.slab_colours
-        return capsules, slabs
-
     def _set_uniforms(self, scene, view_projection, viewport_size, view_size, viewport_origin):
         """Each program's uniforms for a view. All but the viewport's origin follow from
         the camera, the light, the sizes and the projection, which a 2x2's four views and
@@ -298,7 +236,7 @@ class GLRenderer:
         order = np.argsort(-_view_depths(scene))
         capsule_order = order[order < len(scene.capsules)]
         slab_order = order[order >= len(scene.capsules)] - len(scene.capsules)
-        capsules, slabs = self._instance_rows(scene)
+        capsules, slabs = instance_rows(scene, self.MAX_CAPSULES, self.MAX_SLABS)
         capsules, slabs = capsules[capsule_order], slabs[slab_order]
         count = len(scene.capsules)
         points = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7],
@@ -431,7 +369,7 @@ class GLRenderer:
         template, single and 2x2, the resolve), so a presentation's first frames are on
         time. Leaves the frame holding `scene`."""
         self.render([scene] * 4)
-        capsules, slabs = self._instance_rows(scene)
+        capsules, slabs = instance_rows(scene, self.MAX_CAPSULES, self.MAX_SLABS)
         target = self.frame if self.in_place else self._box_target(0, (64, 64))[0]
         target.use()
         target.viewport = (0, 0, 64, 64)
@@ -454,9 +392,3 @@ class GLRenderer:
         """The frame as an (height, width, 3) uint8 array, top row first."""
         return top_row_first(self.read_bottom_up(), self.size)
 
-
-def top_row_first(bottom_up, size):
-    """GL's bottom-up RGB or RGBA bytes of a width x height frame as an (height, width, 3)
-    uint8 array, top row first (a view: no copy)."""
-    pixels = np.frombuffer(bottom_up, dtype=np.uint8).reshape(size[1], size[0], -1)
-    return pixels[::-1, :, :3]

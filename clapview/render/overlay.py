@@ -3,7 +3,7 @@
 import moderngl
 import numpy as np
 
-from clapview.render.gl import load_shader
+from clapview.render.mesh import load_shader
 
 
 class Overlay:

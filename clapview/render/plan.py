@@ -5,6 +5,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from clapview.errors import ClapviewError
 from clapview.scene import to_right_handed
 
 RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
@@ -83,3 +84,32 @@ class FramePlan(NamedTuple):
         """Whether this plan was made for these very Scenes at this frame size."""
         return (self.size == tuple(size) and len(self.scenes) == len(scenes)
                 and all(mine is theirs for mine, theirs in zip(self.scenes, scenes)))
+
+
+def instance_rows(scene, max_capsules, max_slabs):
+    """Per-instance rows for the capsule and slab meshes (float32), in the right-handed
+    frame: start xyz, radius, end xyz, radius, colour; centre, the box's three axes, its
+    half extents, corner radius, colour."""
+    capsule_count, slab_count = len(scene.capsules), len(scene.slab_centres)
+    if capsule_count > max_capsules or slab_count > max_slabs:
+        raise ClapviewError("a scene holds more primitives than the renderer's buffers")
+    capsules = np.empty((capsule_count, 11), dtype="f4")
+    capsules[:, 0:3] = to_right_handed(scene.capsules[:, 0:3])
+    capsules[:, 3] = scene.capsules[:, 3]
+    capsules[:, 4:7] = to_right_handed(scene.capsules[:, 4:7])
+    capsules[:, 7] = scene.capsules[:, 7]
+    capsules[:, 8:11] = scene.capsule_colours
+    slabs = np.empty((slab_count, 19), dtype="f4")
+    slabs[:, 0:3] = to_right_handed(scene.slab_centres)
+    slabs[:, 3:12] = _right_handed_axes(scene.slab_axes).reshape(slab_count, 9)
+    slabs[:, 12:15] = scene.slab_half_extents  # along the box's own axes
+    slabs[:, 15] = scene.slab_corner_radii
+    slabs[:, 16:19] = scene.slab_colours
+    return capsules, slabs
+
+
+def top_row_first(bottom_up, size):
+    """GL's bottom-up RGB or RGBA bytes of a width x height frame as an (height, width, 3)
+    uint8 array, top row first (a view: no copy)."""
+    pixels = np.frombuffer(bottom_up, dtype=np.uint8).reshape(size[1], size[0], -1)
+    return pixels[::-1, :, :3]

@@ -1,0 +1,271 @@
+"""What each `clapview` command does, once its arguments are parsed: check the outputs,
+call one library function, print (SPEC section 11). The parser is clapview.cli's."""
+
+import io
+import json
+import sys
+
+import numpy as np
+
+from clapview import arguments as types
+from clapview import defaults
+from clapview.errors import ClapviewError
+from clapview.files import check_input, check_output_file, check_output_folder
+
+
+def _samples(args):
+    """--samples, which only MSAA uses: refused with another mode rather than ignored."""
+    if args.samples is None:
+        return defaults.SAMPLES
+    if args.antialias != "msaa":
+        raise ClapviewError(f"--samples applies to --antialias msaa only, not to "
+                            f"--antialias {args.antialias}")
+    return args.samples
+
+
+def _schedule(args):
+    from clapview import stimuli
+
+    return stimuli.schedule_for(args.condition, args.magnitude, args.cf, args.beta)
+
+
+def _check_out(path, inputs=()):
+    """--out checked before any work ("-" or none: standard output)."""
+    if path not in (None, "-"):
+        check_output_file(path, "--out", inputs)
+
+
+def _write_output(path, data):
+    """Bytes to a file atomically (an unwritable path changes nothing), or to stdout."""
+    from clapview.files import write_atomic
+
+    if path in (None, "-"):
+        sys.stdout.buffer.write(data)
+        sys.stdout.flush()
+    else:
+        write_atomic(path, data)
+
+
+def cmd_conditions(args):
+    from clapview.model import conditions
+
+    rows = conditions.table_rows()
+    if args.json:
+        print(json.dumps({"conditions": rows, "magnitudes": conditions.MAGNITUDES}, indent=2))
+        return
+    print(f"{'id':<6}{'target':<22}{'beta':<6}{'T_f':<5}{'A_f':<5}")
+    for row in rows:
+        beta = "-" if row["beta"] is None else f"{row['beta']:g}"
+        target = f"({row['target']}) {row['target_name']}"
+        print(f"{row['id']:<6}{target:<22}{beta:<6}{row['T_f']!s:<5}{row['A_f']!s:<5}")
+    print("magnitudes: " + ", ".join(f"{k} c_f = {v:g}" for k, v in conditions.MAGNITUDES.items()))
+
+
+def cmd_trajectory(args):
+    from clapview.model import motion, schedule
+
+    _check_out(args.out)
+    clap_schedule = _schedule(args)
+    total = schedule.frame_count(clap_schedule.duration_s, args.fps)
+    first, last = args.frames if args.frames else (0, None)
+    if last is None and first >= total:
+        raise ClapviewError(f"--frames {first}: starts past the stimulus's last frame "
+                            f"({total} frames at {args.fps:g} fps)")
+    last = total if last is None else last
+    if last - first > types.MAX_TRAJECTORY_FRAMES:
+        raise ClapviewError(f"--frames {first}:{last} is over the limit of "
+                            f"{types.MAX_TRAJECTORY_FRAMES} frames a trajectory")
+    frames = np.arange(first, last)
+    table = motion.trajectory_table(
+        frames, motion.motion_at(clap_schedule, motion.frame_times(frames, args.fps))
+    )
+    integer = {"frame", "clap"}
+    rows = [
+        [int(value) if name in integer else value
+         for name, value in zip(motion.TRAJECTORY_COLUMNS, row)]
+        for row in table.tolist()
+    ]
+    if args.format == "csv":
+        lines = [",".join(motion.TRAJECTORY_COLUMNS)] + [",".join(map(repr, row)) for row in rows]
+        data = ("\n".join(lines) + "\n").encode()
+    else:
+        objects = [dict(zip(motion.TRAJECTORY_COLUMNS, row)) for row in rows]
+        data = (json.dumps(objects) + "\n").encode()
+    _write_output(args.out, data)
+
+
+def cmd_stimuli_generate(args):
+    from clapview import stimuli
+
+    check_output_folder(args.dir, "--dir")
+    for path in stimuli.generate(args.dir, force=args.force):
+        print(path)
+
+
+def cmd_stimuli_check(args):
+    from clapview import stimuli
+
+    if args.dir is not None:
+        check_input(args.dir, "stimulus folder (--dir)", folder=True)
+    results = stimuli.check(args.dir)
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        for r in results:
+            fits = (f"literal {r['beta_fit_literal']:.4f}, exact {r['beta_fit_exact']:.4f}"
+                    if "beta_fit_exact" in r else "unreadable")
+            verdict = "ok" if r["ok"] else "FAILED: " + "; ".join(r["problems"])
+            print(f"beta {r['beta']:g}: seed {r['seed']}, n {r['n']}, {fits}: {verdict}")
+    if not all(r["ok"] for r in results):
+        raise ClapviewError("stimulus check failed: " + "; ".join(
+            p for r in results for p in r["problems"]))
+
+
+def cmd_plot(args):
+    from clapview import plots
+
+    _check_out(args.out)
+    _write_output(args.out, plots.plot(args.kind))
+
+
+def _views(args):
+    from clapview.apps import offscreen
+
+    ids = offscreen.parse_quad(args.quad) if args.quad else [args.condition]
+    return offscreen.stimulus_views(ids, args.magnitude, args.cf, args.beta)
+
+
+def cmd_snapshot(args):
+    from clapview.apps import offscreen
+
+    if not args.quad and not args.condition:
+        raise ClapviewError("snapshot needs --condition ID (or --quad ID,ID,ID,ID)")
+    check_output_file(args.out)
+    samples = _samples(args)
+    if args.backend == "povray" and (args.antialias != defaults.ANTIALIAS
+                                     or args.samples is not None):
+        raise ClapviewError("--antialias and --samples are the GL renderer's: POV-Ray "
+                            "traces with its own anti-aliasing")
+    views = _views(args)
+    time_s = offscreen.frame_time(args.frame, args.time, args.fps)
+    offscreen.snapshot(views, time_s, args.size, args.out, args.backend,
+                       samples=samples, antialias=args.antialias, gl_backend=args.gl_backend)
+
+
+def cmd_export(args):
+    from clapview.apps import offscreen
+
+    if not args.quad and not args.condition:
+        raise ClapviewError("export needs --condition ID (or --quad ID,ID,ID,ID)")
+    check_output_file(args.out)
+    if args.png_dir is not None:
+        check_output_folder(args.png_dir, "--png-dir")
+    samples = _samples(args)
+    frames = offscreen.export(_views(args), args.out, args.size, args.duration,
+                              args.fps, args.png_dir, progress=not args.quiet,
+                              samples=samples, antialias=args.antialias,
+                              gl_backend=args.gl_backend)
+    print(f"{args.out}: {frames} frames at {args.fps:g} fps")
+
+
+def cmd_reference(args):
+    from clapview.apps import offscreen
+    from clapview.model import schedule
+
+    check_output_folder(args.out)
+    views = _views(args)
+    total = schedule.frame_count(views[0].duration_s, args.fps)
+    first, last = args.frames
+    frames = range(first, total if last is None else last)
+    if not frames:
+        raise ClapviewError(f"--frames {first}: holds no frame (the stimulus has {total})")
+    rendered, skipped = offscreen.reference(views, frames, args.out, args.size,
+                                            args.fps, args.jobs, progress=not args.quiet)
+    print(f"{args.out}: {rendered} frames traced, {skipped} already there")
+
+
+def cmd_bench(args):
+    from clapview.apps import offscreen
+
+    four = offscreen.parse_quad(args.quad) if args.quad else None
+    result = offscreen.bench(args.size, bool(four), args.frames, samples=_samples(args),
+                             condition_ids=four, antialias=args.antialias,
+                             gl_backend=args.gl_backend)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(f"{result['renderer']}, {result['size']}{' 2x2' if args.quad else ''}, "
+              f"{result['antialias_label']}, {result['frames']} frames: median "
+              f"{result['frame_ms_median']:.2f} ms, p99 {result['frame_ms_p99']:.2f} ms, "
+              f"max {result['frame_ms_max']:.2f} ms; CPU (all threads) median "
+              f"{result['cpu_ms_median']:.2f} ms")
+
+
+def cmd_play(args):
+    from clapview.apps import offscreen, player
+
+    options = player.PlayOptions(
+        condition=args.condition, magnitude=args.magnitude,
+        quad=tuple(offscreen.parse_quad(args.quad)) if args.quad else defaults.QUAD,
+        start_in_quad=bool(args.quad), fullscreen=args.fullscreen, monitor=args.monitor,
+        refresh_hz=args.refresh, duration_s=args.duration, frame_log=args.frame_log,
+        blind=args.blind, force=args.force, size=args.size, samples=_samples(args),
+        antialias=args.antialias)
+    if args.frame_log is not None:
+        check_output_file(args.frame_log, "--frame-log")
+    player.play(options)
+
+
+def cmd_experiment_run(args):
+    from clapview.apps import experiment
+
+    if args.simulate is None and args.speed is not None:
+        raise ClapviewError("--speed shortens the presentations of a simulated participant "
+                            "only: give --simulate SEED, or leave --speed out")
+    options = experiment.SessionOptions(
+        protocol=args.protocol, participant=args.participant, database=args.data,
+        simulate=args.simulate, speed=1.0 if args.speed is None else args.speed,
+        lang=args.lang, force_new_session=args.force_new_session, seed=args.seed,
+        size=args.size, fullscreen=args.fullscreen, monitor=args.monitor,
+        refresh_hz=args.refresh, force=args.force, take_over=args.take_over)
+    answers = experiment.run(options)
+    print(f"{args.participant}: session complete, {answers} answers in {args.data}")
+
+
+def cmd_experiment_export(args):
+    import csv
+
+    from clapview.experiment.reading import ReadOnlyDatabase, database_files
+
+    check_input(args.db, "database")
+    _check_out(args.out, inputs=database_files(args.db))
+    db = ReadOnlyDatabase(args.db)
+    try:
+        rows = db.tidy_rows(args.include_simulated)
+        left_out = 0 if args.include_simulated else db.simulated_sessions()
+    finally:
+        db.close()
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["participant", "experiment", "magnitude", "condition", "phase", "item",
+                     "score"])
+    writer.writerows(rows)
+    _write_output(args.out, buffer.getvalue().encode())
+    note = f"; {left_out} simulated session(s) left out (--include-simulated)" if left_out \
+        else ""
+    print(f"clapview: {args.out}: {len(rows)} rows{note}", file=sys.stderr)
+
+
+def cmd_analyze(args):
+    from clapview.analysis import report
+
+    results = report.analyze(args.inputs, args.out, args.factors, args.method, args.alpha,
+                             args.include_simulated)
+    if args.json:
+        print(json.dumps(results, indent=1))
+    else:
+        for r in results:
+            significant = sum(c["significant"] for c in r["comparisons"])
+            print(f"experiment {r['experiment']}: {r['sheets']} sheets, {r['n_factors']} "
+                  f"factors, {significant} of {len(r['comparisons'])} pairs significant")
+        print(f"report: {args.out}/report.html")

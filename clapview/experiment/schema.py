@@ -1,0 +1,72 @@
+"""The ratings database's schema: its tables as made new (schema 1) and each step up from
+there, run in the transaction that opens an older database (storage.Database)."""
+
+APPLICATION_ID = 0x436C6170  # "Clap"
+SCHEMA_VERSION = 2
+SQLITE_MAGIC = b"SQLite format 3\x00"
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS sessions (
+    id INTEGER PRIMARY KEY,
+    participant TEXT NOT NULL,
+    protocol TEXT NOT NULL,
+    experiment INTEGER NOT NULL,
+    protocol_source TEXT NOT NULL,
+    seed INTEGER NOT NULL,
+    plan TEXT NOT NULL,
+    simulated INTEGER NOT NULL,
+    started_at TEXT NOT NULL,
+    finished_at TEXT
+);
+CREATE TABLE IF NOT EXISTS presentations (
+    id INTEGER PRIMARY KEY,
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    trial INTEGER NOT NULL,          -- a trial index, or -1 for the 2x2 revision phase
+    started_at TEXT NOT NULL,
+    finished_at TEXT,
+    interrupted INTEGER NOT NULL DEFAULT 0,
+    frames INTEGER,
+    missed_refreshes INTEGER,
+    interval_sd_ms REAL
+);
+CREATE TABLE IF NOT EXISTS answers (
+    id INTEGER PRIMARY KEY,
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    trial INTEGER NOT NULL,
+    phase TEXT NOT NULL CHECK (phase IN ('single', 'revised')),
+    item INTEGER NOT NULL CHECK (item BETWEEN 1 AND 19),
+    score INTEGER NOT NULL CHECK (score BETWEEN -2 AND 2),
+    answered_at TEXT NOT NULL
+);
+CREATE TABLE IF NOT EXISTS sheets (
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    trial INTEGER NOT NULL,
+    phase TEXT NOT NULL,
+    completed_at TEXT NOT NULL,
+    PRIMARY KEY (session_id, trial, phase)
+);
+"""
+# each step from schema N-1 to N, run in the transaction that opens an older database
+# (a new one is made as schema 1, then brought up the same way)
+MIGRATIONS = {2: (
+    # each time a session is run or resumed: every option that shaped what was shown
+    # (speed, window, refresh, language, ...) and where it ran
+    """CREATE TABLE runs (
+    id INTEGER PRIMARY KEY,
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    started_at TEXT NOT NULL,
+    ended_at TEXT,
+    options TEXT NOT NULL,
+    ended_how TEXT,                  -- finished, stopped, taken over, display lost, ...
+    host TEXT NOT NULL,
+    pid INTEGER NOT NULL,
+    process_started TEXT             -- the process's start (a pid used again is not it)
+)""",
+    # each presentation's frame log
+    "ALTER TABLE presentations ADD COLUMN frame_log TEXT",
+)}
+
+
+def migrations(version):
+    """The statements that bring a database of schema `version` to SCHEMA_VERSION."""
+    return [statement for v in range(version + 1, SCHEMA_VERSION + 1)
+            for statement in MIGRATIONS[v]]
