@@ -504,7 +504,7 @@ def test_the_heap_settings_pass_to_the_processes_started_after_them(monkeypatch)
     for name in llvmpipe.HEAP_ENVIRONMENT:
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "12345")  # a user's own setting is kept
-    llvmpipe.prepare()
+    llvmpipe.configure_process()
     child = subprocess.run([sys.executable, "-c", "import os; print(os.environ["
                             "'MALLOC_MMAP_THRESHOLD_'], os.environ['MALLOC_TRIM_THRESHOLD_'])"],
                            capture_output=True, text=True, timeout=60)
@@ -580,7 +580,7 @@ def test_a_prepared_frame_draws_what_render_would_and_only_for_its_own_scenes(gl
     first, later = figure_scenes(times=(0.1, 0.6))
     renderer = gl.GLRenderer(gl_context, size)
     plain = renderer.render([first]) and renderer.read_rgb().copy()
-    plan = renderer.prepare([first])
+    plan = renderer.plan([first])
     assert plan.holds([first], size) and not plan.holds([later], size)
     assert not plan.holds([first], (640, 512)) and not plan.holds([first] * 4, size)
     renderer.render([first], plan)
@@ -593,5 +593,5 @@ def test_a_prepared_frame_draws_what_render_would_and_only_for_its_own_scenes(gl
     quad = gl.GLRenderer(gl_context, (480, 270), antialias="msaa")  # its figure boxes too
     quad.render([first, later, first, later])
     expected_quad = quad.read_rgb().copy()
-    quad.render([first, later, first, later], quad.prepare([first, later, first, later]))
+    quad.render([first, later, first, later], quad.plan([first, later, first, later]))
     assert np.array_equal(quad.read_rgb(), expected_quad)

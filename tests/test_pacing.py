@@ -362,7 +362,7 @@ def test_a_prepared_frame_is_drawn_only_if_the_next_frame_is_the_same():
         def __init__(self):
             self.drawn = []
 
-        def prepare(self, scenes):
+        def plan(self, scenes):
             return ("plan", tuple(map(id, scenes)))
 
         def render(self, scenes, plan=None):
@@ -372,11 +372,11 @@ def test_a_prepared_frame_is_drawn_only_if_the_next_frame_is_the_same():
     renderer, clock = Renderer(), pacing.StimulusClock(IFI)
     frames, ii, iv = FramesAhead(renderer), CountingView("ii"), CountingView("iv")
     frames.render([ii], clock, 1)
-    frames.prepare([ii], clock, 2)
+    frames.plan_next([ii], clock, 2)
     frames.render([ii], clock, 2)  # the frame prepared
-    frames.prepare([ii], clock, 3)
+    frames.plan_next([ii], clock, 3)
     frames.render([iv], clock, 3)  # a key switched the condition meanwhile
-    frames.prepare([ii], clock, 4)
+    frames.plan_next([ii], clock, 4)
     frames.render([ii], clock, 5)  # the frame of refresh 4 was late: 5 is drawn
     frames.render([ii], clock, 6)  # nothing prepared
     assert renderer.drawn == [("afresh", False), ("prepared", True), ("afresh", True),

@@ -52,7 +52,7 @@ def factor_analysis(scores, items, n_factors=None):
 
 @functools.lru_cache(maxsize=None)
 def studentized_range_quantile(probability, means, df):
-    """q(probability; means, df), by scipy (a numerical integral: ~10 ms a call, so cached)."""
+    """q(probability; means, df), by scipy (a numerical integral, slow: cached)."""
     from scipy.stats import studentized_range
 
     return float(studentized_range.ppf(probability, means, df))

@@ -27,7 +27,7 @@ PROBE_DELAY_FRACTION = 0.25
 # before their own (a frame logged as shown before its time)
 MAX_LEAD_FRACTION = 0.25
 # a frame drawn this long or more before its swap is due prepares the next one meanwhile
-# (a 2x2 frame's preparation takes 1-1.5 ms on the 2-core machine)
+# (longer than a 2x2 frame's preparation takes: BENCHMARKS.md)
 PREPARE_AHEAD_S = 0.004
 
 

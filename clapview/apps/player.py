@@ -59,7 +59,7 @@ class Presentation:
             self._views[key] = StimulusScenes(stimuli.schedule_for(cid, self.magnitude))
         return self._views[key]
 
-    def prepare(self):
+    def load_views(self):
         """Build the views of the condition and of the four, raising on a bad one."""
         for cid in (self.condition, *self.quad):
             self._view(cid)
@@ -126,7 +126,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
                          quad_mode=options.start_in_quad, blind=options.blind)
     if len(state.quad) != 4:
         raise ClapviewError(f"--quad takes four conditions, got {len(state.quad)}")
-    state.prepare()  # refuse bad conditions and magnitudes before anything opens
+    state.load_views()  # refuse bad conditions and magnitudes before anything opens
     if options.duration_s is not None and options.duration_s <= 0:
         raise ClapviewError(f"--duration must be positive seconds, got {options.duration_s}")
     if options.frame_log is not None and Path(options.frame_log).exists():

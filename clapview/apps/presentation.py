@@ -53,7 +53,7 @@ class FrameLoop:
             done = bool(over(stimulus_time)) if over else False
             flip, shown, lost, drawn = flip_on_grid(
                 self.window, self.ctx, self.pacer, refresh,
-                meanwhile=lambda: self.frames_ahead.prepare(views(), self.clock, refresh + 1))
+                meanwhile=lambda: self.frames_ahead.plan_next(views(), self.clock, refresh + 1))
             self.flips.append(flip)
             self.missed += lost
             if self.log:
@@ -126,8 +126,8 @@ def flip_on_grid(window, ctx, pacer, refresh, meanwhile=None):
 
 class ScenesAhead:
     """Each view's Scenes for the refreshes ahead, computed in blocks: the model evaluates
-    a block of times in one batched call for about twice the cost of one (0.38 against
-    0.17 ms), and a 2x2 frame would otherwise spend ~0.7 ms of its refresh on four.
+    a block of times in one batched call for about twice the cost of one, where a 2x2
+    frame would otherwise evaluate four every refresh (BENCHMARKS.md).
 
     A block holds the Scenes of the clock's times for the next refreshes as the clock
     stands; a refresh whose time is not in it (the clock restarted, paused, or running on
@@ -152,8 +152,8 @@ class ScenesAhead:
 
 class FramesAhead:
     """The Scenes of the views ahead (ScenesAhead), and the next frame's draw prepared
-    while the frame before it waits for its refresh (GLRenderer.prepare): its numpy work,
-    about 1.4 ms of a 2x2 frame here, then no longer delays the frame. A prepared frame
+    while the frame before it waits for its refresh (GLRenderer.plan): its numpy work
+    (BENCHMARKS.md) then no longer delays the frame. A prepared frame
     is drawn only if the next frame turns out the same (same Scenes, same frame size):
     a key, a late frame or a resize in between make it compute afresh."""
 
@@ -171,8 +171,8 @@ class FramesAhead:
         self.renderer.render(self.scenes(views, clock, refresh), self.plan)
         self.plan = None
 
-    def prepare(self, views, clock, refresh):
-        self.plan = self.renderer.prepare(self.scenes(views, clock, refresh))
+    def plan_next(self, views, clock, refresh):
+        self.plan = self.renderer.plan(self.scenes(views, clock, refresh))
 
 
 class FrameLog:

@@ -76,7 +76,7 @@ class Window:
                  refresh_hz=defaults.REFRESH_HZ,
                  force=False, command="play"):
         require_display(command)
-        llvmpipe.prepare()  # before glfw makes the GL context
+        llvmpipe.configure_process()  # before glfw makes the GL context
         glfw = self.glfw = _glfw(command)
         if not glfw.init():
             raise ClapviewError(no_display(command))
@@ -109,7 +109,7 @@ class Window:
         glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
         glfw.window_hint(glfw.DOUBLEBUFFER, True)
         # depth, no stencil (nothing uses one): a frame's clear then overwrites the depth
-        # buffer instead of keeping stencil bits in it (llvmpipe: 0.09 ms less a frame)
+        # buffer instead of keeping stencil bits in it (measured: BENCHMARKS.md)
         glfw.window_hint(glfw.DEPTH_BITS, 24)
         glfw.window_hint(glfw.STENCIL_BITS, 0)
         glfw.window_hint(glfw.RESIZABLE, False)

@@ -38,9 +38,9 @@ def chosen_backend(backend=None):
 
 def create_context(window=False, backend=None):
     """The current window's context, or a headless one by `backend` (chosen_backend)."""
-    if window:  # Window ran llvmpipe.prepare() before glfw made this context
+    if window:  # Window ran llvmpipe.configure_process() before glfw made this context
         return moderngl.create_context(require=330)
-    llvmpipe.prepare()
+    llvmpipe.configure_process()
     backend = chosen_backend(backend)
     names = {"egl": ["egl"], "osmesa": ["osmesa"]}.get(backend, ["egl", "osmesa"])
     if backend == "auto" and os.environ.get("DISPLAY"):

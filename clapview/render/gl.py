@@ -206,8 +206,8 @@ class GLRenderer:
                 held[name] = value
 
     def _passes(self):
-        """Set up each pass of a figure's draw in turn, as its mode states it, and yield the
-        program it draws with: an opaque pass, and for analytic coverage the edge pass,
+        """Set up each pass of a figure's draw in turn, as its mode states it, and yield its
+        index (its programs and meshes): an opaque pass, and for analytic coverage the edge pass,
         blended over the first and depth-tested against it (so an edge never shows over
         what lies in front of it, and a primitive's own inside costs no second shading)
         without writing depth, so that edges which share a pixel all blend into it,
@@ -249,13 +249,13 @@ class GLRenderer:
         capsule_lods = capsule_segments(capsule_px, self._capsule_tolerances)[:, capsule_order]
         slab_lods = slab_steps(slab_px, self._slab_tolerances)[:, slab_order]
         draws = []
-        for program in range(len(self._passes_settings)):
+        for pass_index in range(len(self._passes_settings)):
             draws.append([])
-            for meshes, lods, rows in ((self.capsule_meshes, capsule_lods[program], capsules),
-                                       (self.slab_meshes, slab_lods[program], slabs)):
+            for meshes, lods, rows in ((self.capsule_meshes, capsule_lods[pass_index], capsules),
+                                       (self.slab_meshes, slab_lods[pass_index], slabs)):
                 for lod in sorted(set(lods.tolist())):
                     chosen = rows[lods == lod]
-                    draws[-1].append((meshes[program][lod], chosen.tobytes(), len(chosen)))
+                    draws[-1].append((meshes[pass_index][lod], chosen.tobytes(), len(chosen)))
         return draws
 
     def _draw_figure(self, view, box_in_target, draws):
@@ -263,11 +263,11 @@ class GLRenderer:
         `box_in_target`: the box's lower-left pixel in the target."""
         self._set_uniforms(view.scene, view.view_projection, view.box_size, view.view_size,
                            box_in_target)
-        for program in self._passes():
-            for mesh, data, count in draws[program]:
+        for pass_index in self._passes():
+            for mesh, data, count in draws[pass_index]:
                 mesh.draw_data(data, count)
 
-    def prepare(self, scenes):
+    def plan(self, scenes):
         """All render() computes for these Scenes before it draws (no GL), as a FramePlan:
         the player prepares the next frame while it waits for the refresh."""
         rects = self.view_rects(len(scenes))
@@ -290,7 +290,7 @@ class GLRenderer:
 
     def render(self, scenes, plan=None):
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
-        `plan`: what prepare() made of these same Scenes at this size, if at hand.
+        `plan`: what plan() made of these same Scenes at this size, if at hand.
 
         The single-sample modes draw each view straight into the frame (only the figure's
         own pixels cost anything there). Coverage is computed from the pixel's place in
@@ -304,7 +304,7 @@ class GLRenderer:
         by a shader; FXAA likewise into a single-sample one.
         """
         if plan is None or not plan.holds(scenes, self.size):
-            plan = self.prepare(scenes)
+            plan = self.plan(scenes)
         self.ctx.enable_only(moderngl.NOTHING)
         self.frame.use()
         self.frame.scissor = None

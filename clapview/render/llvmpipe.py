@@ -1,6 +1,6 @@
 """Process settings for frames drawn by Mesa's llvmpipe, the CPU rasterizer most of
 clapview's users draw with (BENCHMARKS.md has what each bought on the 2-core test
-machine). Harmless elsewhere: other drivers read neither. `prepare()` must run before the
+machine). Harmless elsewhere: other drivers read neither. `configure_process()` must run before the
 first GL context (a window's or a headless one) is made, since llvmpipe reads its
 environment then.
 """
@@ -10,17 +10,16 @@ import os
 
 # llvmpipe starts one rasterizer thread a CPU. With more threads than CPUs a frame's tiles
 # are shared out in smaller portions, so a thread the host holds up delays less of the
-# frame: 2x2 at 1920x1080 p99 13.0-14.1 -> 10.7-11.0 ms with 8 threads on 2 CPUs (llvmpipe
-# caps the count itself). An LP_NUM_THREADS already set is kept.
+# frame (the p99 it bought: BENCHMARKS.md, "Figures behind the code"); llvmpipe caps the
+# count itself. An LP_NUM_THREADS already set is kept.
 THREADS_PER_CPU = 4
 # glibc maps allocations over 128 KiB afresh each time (the limit then rises as they are
 # freed) and hands the top of its heap back to the kernel once 128 KiB of it is free: the
 # few MB llvmpipe allocates and frees every frame, and each frame read back for export
-# (5 MB at 1280x1024), were faulted in page by page every frame: some 480 pages a 2x2
-# frame (2 ms of 10.5), 1400 an exported one. They are now taken from the heap and
-# left there for the next frame, which costs nothing until a frame needs it.
-# The same through glibc's environment for the processes this one starts: the encoder
-# (ffmpeg) then faults 66K pages in a 10 s export instead of 144-289K (77 -> 82-86 frames/s).
+# (5 MB at 1280x1024), were faulted in page by page every frame. They are now taken from
+# the heap and left there for the next frame, which costs nothing until a frame needs it.
+# The same through glibc's environment for the processes this one starts (the encoder,
+# ffmpeg). The page faults and frame times: BENCHMARKS.md, "Figures behind the code".
 MMAP_THRESHOLD_BYTES = 32 << 20  # glibc's largest
 HEAP_KEPT_BYTES = 64 << 20
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameter numbers
@@ -28,7 +27,7 @@ HEAP_ENVIRONMENT = {"MALLOC_MMAP_THRESHOLD_": str(MMAP_THRESHOLD_BYTES),
                     "MALLOC_TRIM_THRESHOLD_": str(HEAP_KEPT_BYTES)}
 
 
-def prepare():
+def configure_process():
     """Set the rasterizer's thread count (unless set), and have frames' memory come from
     the heap and stay there for the next frame, in this process (glibc's mallopt; nothing
     where the C library has none) and in those it starts (unless set)."""

@@ -73,7 +73,7 @@ def covered_tiles(pieces, view_rect, box):
 
 class FramePlan(NamedTuple):
     """What GLRenderer.render() draws for some Scenes at a frame size, computed without
-    GL by GLRenderer.prepare(): each view's place and its draws."""
+    GL by GLRenderer.plan(): each view's place and its draws."""
 
     size: tuple
     scenes: tuple
