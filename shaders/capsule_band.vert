@@ -18,8 +18,6 @@ in vec4 template_band;  // x: 0 the start disc's arc, 1 the end disc's; y: the f
                         // it; z: 0 the inner side, 1 the outer; w: the arc's steps
 #include "capsule_instance.glsl"
 
-uniform float band_inner_px;
-uniform float band_outer_px;
 
 flat out vec3 v_colour;
 out vec3 v_position;       // the capsule's surface point here, right-handed frame

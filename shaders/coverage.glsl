@@ -9,11 +9,7 @@
 // whatever the first pass left behind it. Four MSAA samples give five levels of coverage;
 // this gives the exact share.
 
-uniform vec3 light_direction;  // where the light travels, unit length
-uniform float diffuse;
-uniform float ambient;
-uniform vec3 eye;              // the camera's position, right-handed frame
-uniform vec2 viewport_origin;  // the viewport's lower-left pixel in the target
+#include "frame.glsl"
 
 flat in vec3 v_colour;
 in vec3 v_position;            // the fragment's point: on the surface, or on its view ray

@@ -3,12 +3,9 @@
 // pixels, keeping the exact surface's depth, and the normal the exact surface has where it
 // lands; for its edge bands, depth pushed back.
 
-uniform mat4 view_projection;
-uniform vec2 viewport_size;    // the viewport's size in pixels
-uniform float focal_px;     // pixels spanned by one unit at unit depth
-uniform vec3 eye;           // the camera's position
-uniform float depth_push_px;  // depth taken this many pixels' worth farther from the eye
-uniform float dilation_px;  // 0 draws the exact surface; < 0 shrinks it
+#include "frame.glsl"
+
+uniform float dilation_px;  // 0 draws the exact surface; < 0 shrinks it (its pass's own)
 
 // A clip position in pixels from the viewport's corner.
 vec2 clip_to_pixels(vec4 clip) {

@@ -1,9 +1,7 @@
 #version 330 core
 // One directional light plus ambient, Lambertian: the same model the POV-Ray scene uses.
 
-uniform vec3 light_direction;  // where the light travels, unit length
-uniform float diffuse;
-uniform float ambient;
+#include "frame.glsl"
 
 in vec3 v_normal;
 flat in vec3 v_colour;

@@ -19,9 +19,6 @@ in vec4 template_band;  // x: the loop's corner (0-5), y: the fraction along its
                         // z: 0 the inner side, 1 the outer; w: the arc's steps
 #include "slab_instance.glsl"
 
-uniform mat4 inverse_view_projection;
-uniform float band_inner_px;
-uniform float band_outer_px;
 
 flat out vec3 v_colour;
 out vec3 v_position;          // the box's surface depth on this pixel's view ray

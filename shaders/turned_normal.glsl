@@ -4,8 +4,7 @@
 // towards that outward direction, taken into the view across the eye's direction. Shared
 // by the coverage shaders (at a fragment) and the edge bands (at a vertex).
 
-uniform vec3 camera_right;  // the screen's x and y directions, right-handed frame
-uniform vec3 camera_up;
+#include "frame.glsl"
 
 vec3 turned_normal(vec2 outward_px, vec3 toward_eye, float across) {
     vec3 lateral = outward_px.x * camera_right + outward_px.y * camera_up;

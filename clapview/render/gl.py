@@ -28,6 +28,8 @@ from clapview.scene import (crop_matrix, enclosing_box, focal_pixels, piece_boxe
                             pixels_per_unit, to_right_handed, view_layout)
 
 BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
+FRAME_BINDING = 0  # the Frame uniform block's binding point (shaders/frame.glsl)
+FRAME_BLOCK_FLOATS = 56  # its std140 size: two mat4, four vec3+float, a vec2 and two floats, padded
 
 
 class GLRenderer:
@@ -90,9 +92,20 @@ class GLRenderer:
             ("centre", "axis0", "axis1", "axis2", "half_extent", "corner_radius", "colour"), 19,
             self.MAX_SLABS)
         self._box_targets = []  # per view: (framebuffer, colour texture, depth)
-        self._uniforms_held = {}  # per program: the uniform values last written
-        self._uniform_key = None  # what the programs' shared uniforms were last set from
-        self._uniform_names = {}  # per program: its uniforms' names
+        # the Frame uniform block every figure program reads, bound once; each program's
+        # own: its pass's dilation, and the viewport origin last written to it
+        self.frame_block = ctx.buffer(reserve=FRAME_BLOCK_FLOATS * 4, dynamic=True)
+        self.frame_block.bind_to_uniform_block(FRAME_BINDING)
+        self._figure_programs = []
+        for programs in (self.capsule_programs, self.slab_programs):
+            for program, settings in zip(programs, self._passes_settings):
+                program["Frame"].binding = FRAME_BINDING
+                if "dilation_px" in program:
+                    program["dilation_px"].value = settings.dilation_px
+                if "viewport_origin" in program:  # where a shader reads pixels' places
+                    self._figure_programs.append(program)
+        self._uniform_key = None  # what the Frame block was last written from
+        self._origins_held = {}
         self.frame = self.resolve_vertices = self.resolve_vao = None
         self.resize(size, frame)
 
@@ -159,51 +172,32 @@ class GLRenderer:
         return [(x, self.size[1] - y - h, w, h) for x, y, w, h in layout]
 
     def _set_uniforms(self, scene, view_projection, viewport_size, view_size, viewport_origin):
-        """Each program's uniforms for a view. All but the viewport's origin follow from
-        the camera, the light, the sizes and the projection, which a 2x2's four views and
-        every frame after the first share: while they stay the same, only the origin is
-        written; otherwise each program gets what changed since its last draw."""
+        """The uniforms of a view. The Frame block (shaders/frame.glsl) follows from the
+        camera, the light, the sizes and the projection, which a 2x2's four views and every
+        frame after the first share: it is written only when one of them changes. Each
+        program's viewport origin is written where it changed."""
         matrix = view_projection.astype("f4").tobytes()
         key = (scene.camera, scene.light, tuple(viewport_size), tuple(view_size), matrix)
         if key != self._uniform_key:
-            light = to_right_handed(scene.light.unit_direction()).astype("f4")
-            eye = to_right_handed(np.array(scene.camera.position, dtype=np.float64))
             camera_view = scene.camera.view()  # its columns: the camera's right, up and back
-            values = {
-                "light_direction": tuple(light), "diffuse": scene.light.diffuse,
-                "ambient": scene.light.ambient, "viewport_size": tuple(viewport_size),
-                "focal_px": focal_pixels(scene.camera, *view_size), "eye": tuple(eye),
-                "camera_right": tuple(camera_view[0:3, 0]),
-                "camera_up": tuple(camera_view[0:3, 1]),
-                "band_inner_px": antialiasing.BAND_INNER_PX,
-                "band_outer_px": antialiasing.BAND_OUTER_PX,
-                "depth_push_px": antialiasing.EDGE_DEPTH_PUSH_PX, "view_projection": matrix,
-                "inverse_view_projection": np.linalg.inv(view_projection).astype("f4").tobytes(),
-            }
-            for programs in (self.capsule_programs, self.slab_programs):
-                for program, settings in zip(programs, self._passes_settings):
-                    values["dilation_px"] = settings.dilation_px
-                    self._write_changed(program, values)
+            block = np.zeros(FRAME_BLOCK_FLOATS, dtype="f4")
+            block[0:16] = np.frombuffer(matrix, dtype="f4")
+            block[16:32] = np.linalg.inv(view_projection).astype("f4").ravel()
+            block[32:35] = to_right_handed(scene.light.unit_direction())
+            block[35] = scene.light.diffuse
+            block[36:39] = to_right_handed(np.array(scene.camera.position, dtype=np.float64))
+            block[39] = scene.light.ambient
+            block[40:43], block[43] = camera_view[0:3, 0], focal_pixels(scene.camera, *view_size)
+            block[44:47], block[47] = camera_view[0:3, 1], antialiasing.EDGE_DEPTH_PUSH_PX
+            block[48:50] = viewport_size
+            block[50:52] = antialiasing.BAND_INNER_PX, antialiasing.BAND_OUTER_PX
+            self.frame_block.write(block.tobytes())
             self._uniform_key = key
-        origin = {"viewport_origin": tuple(viewport_origin)}
-        for programs in (self.capsule_programs, self.slab_programs):
-            for program in programs:
-                self._write_changed(program, origin)
-
-    def _write_changed(self, program, values):
-        """Write those of `values` that the program has and holds another value for (a
-        matrix as its float32 bytes)."""
-        held = self._uniforms_held.setdefault(program.glo, {})
-        names = self._uniform_names.get(program.glo)
-        if names is None:
-            names = self._uniform_names[program.glo] = set(program)
-        for name, value in values.items():
-            if held.get(name) != value and name in names:
-                if isinstance(value, bytes):
-                    program[name].write(value)
-                else:
-                    program[name].value = value
-                held[name] = value
+        origin = tuple(viewport_origin)
+        for program in self._figure_programs:
+            if self._origins_held.get(program.glo) != origin:
+                program["viewport_origin"].value = origin
+                self._origins_held[program.glo] = origin
 
     def _passes(self):
         """Set up each pass of a figure's draw in turn, as its mode states it, and yield its
