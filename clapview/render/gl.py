@@ -49,21 +49,18 @@ class GLRenderer:
         self.renderer_name = ctx.info["GL_RENDERER"]
         self.mode = antialiasing.choose(antialias, samples, ctx.max_samples,
                                         self.renderer_name)
-        self.antialias, self.samples, self.in_place = (
-            self.mode.name, self.mode.samples, self.mode.in_place)
-        self._passes_settings = self.mode.passes  # one program per pass
         # (passes, 1): each pass's tessellation tolerance, against primitives' sizes
         self._capsule_tolerances, self._slab_tolerances = (
-            np.array([[getattr(settings, name)] for settings in self._passes_settings])
+            np.array([[getattr(settings, name)] for settings in self.mode.passes])
             for name in ("capsule_tolerance_px", "slab_tolerance_px"))
         self.capsule_programs = [
             ctx.program(vertex_shader=load_shader(settings.capsule_vertex),
                         fragment_shader=load_shader(settings.capsule_fragment))
-            for settings in self._passes_settings]
+            for settings in self.mode.passes]
         self.slab_programs = [
             ctx.program(vertex_shader=load_shader(settings.slab_vertex),
                         fragment_shader=load_shader(settings.slab_fragment))
-            for settings in self._passes_settings]
+            for settings in self.mode.passes]
         self.resolve_program = None if self.in_place else ctx.program(
             vertex_shader=load_shader("resolve.vert"),
             fragment_shader=load_shader(self.mode.resolve_shader))
@@ -83,11 +80,11 @@ class GLRenderer:
                     for program, shader in zip(programs, vertex_shaders)]
 
         self.capsule_meshes = meshes(
-            self.capsule_programs, [s.capsule_vertex for s in self._passes_settings],
+            self.capsule_programs, [s.capsule_vertex for s in self.mode.passes],
             CAPSULE_SEGMENTS, "4f 4f 3f/i", ("start_radius", "end_radius", "colour"), 11,
             self.MAX_CAPSULES)
         self.slab_meshes = meshes(
-            self.slab_programs, [s.slab_vertex for s in self._passes_settings], SLAB_STEPS,
+            self.slab_programs, [s.slab_vertex for s in self.mode.passes], SLAB_STEPS,
             "3f 3f 3f 3f 3f 1f 3f/i",
             ("centre", "axis0", "axis1", "axis2", "half_extent", "corner_radius", "colour"), 19,
             self.MAX_SLABS)
@@ -98,7 +95,7 @@ class GLRenderer:
         self.frame_block.bind_to_uniform_block(FRAME_BINDING)
         self._figure_programs = []
         for programs in (self.capsule_programs, self.slab_programs):
-            for program, settings in zip(programs, self._passes_settings):
+            for program, settings in zip(programs, self.mode.passes):
                 program["Frame"].binding = FRAME_BINDING
                 if "dilation_px" in program:
                     program["dilation_px"].value = settings.dilation_px
@@ -108,6 +105,11 @@ class GLRenderer:
         self._origins_held = {}
         self.frame = self.resolve_vertices = self.resolve_vao = None
         self.resize(size, frame)
+
+    # what the mode states, asked of it (one program per pass of mode.passes)
+    antialias = property(lambda self: self.mode.name)
+    samples = property(lambda self: self.mode.samples)
+    in_place = property(lambda self: self.mode.in_place)
 
     def antialias_label(self):
         """'analytic coverage', '4x MSAA', 'FXAA' or 'no anti-aliasing'."""
@@ -206,7 +208,7 @@ class GLRenderer:
         what lies in front of it, and a primitive's own inside costs no second shading)
         without writing depth, so that edges which share a pixel all blend into it,
         farthest first."""
-        for index, settings in enumerate(self._passes_settings):
+        for index, settings in enumerate(self.mode.passes):
             if not settings.blended:
                 self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
                 yield index
@@ -243,7 +245,7 @@ class GLRenderer:
         capsule_lods = capsule_segments(capsule_px, self._capsule_tolerances)[:, capsule_order]
         slab_lods = slab_steps(slab_px, self._slab_tolerances)[:, slab_order]
         draws = []
-        for pass_index in range(len(self._passes_settings)):
+        for pass_index in range(len(self.mode.passes)):
             draws.append([])
             for meshes, lods, rows in ((self.capsule_meshes, capsule_lods[pass_index], capsules),
                                        (self.slab_meshes, slab_lods[pass_index], slabs)):
