@@ -17,9 +17,9 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames", type=int, default=3)
     args = parser.parse_args()
-    views = offscreen.stimulus_views(["ix"], "large")
+    animations = offscreen.stimulus_animations(["ix"], "large")
     times = [k * 0.37 for k in range(args.frames)]
-    scenes = [offscreen.scenes_at(views, t)[0] for t in times]
+    scenes = [offscreen.scenes_at(animations, t)[0] for t in times]
     for size in ((640, 480), (1280, 1024)):
         traced = []
         for s in scenes:

@@ -76,9 +76,9 @@ MODES = ("analytic", "msaa", "none")  # the default, 4x MSAA, and no anti-aliasi
 
 def export_rate(seconds, antialias):
     with tempfile.TemporaryDirectory() as folder:
-        views = offscreen.stimulus_views(["ii"], "medium")
+        animations = offscreen.stimulus_animations(["ii"], "medium")
         start = time.perf_counter()
-        frames = offscreen.export(views, os.path.join(folder, "b.mp4"), (1280, 1024),
+        frames = offscreen.export(animations, os.path.join(folder, "b.mp4"), (1280, 1024),
                                   seconds, progress=False, antialias=antialias)
         elapsed = time.perf_counter() - start
     return {"export_1280x1024": antialias, "frames": frames,

@@ -128,11 +128,11 @@ def cmd_plot(args):
     _write_output(args.out, plots.plot(args.kind))
 
 
-def _views(args):
+def _animations(args):
     from clapview.apps import offscreen
 
     ids = offscreen.parse_quad(args.quad) if args.quad else [args.condition]
-    return offscreen.stimulus_views(ids, args.magnitude, args.cf, args.beta)
+    return offscreen.stimulus_animations(ids, args.magnitude, args.cf, args.beta)
 
 
 def cmd_snapshot(args):
@@ -146,9 +146,9 @@ def cmd_snapshot(args):
                                      or args.samples is not None):
         raise ClapviewError("--antialias and --samples are the GL renderer's: POV-Ray "
                             "traces with its own anti-aliasing")
-    views = _views(args)
+    animations = _animations(args)
     time_s = offscreen.frame_time(args.frame, args.time, args.fps)
-    offscreen.snapshot(views, time_s, args.size, args.out, args.backend,
+    offscreen.snapshot(animations, time_s, args.size, args.out, args.backend,
                        samples=samples, antialias=args.antialias, gl_backend=args.gl_backend)
 
 
@@ -161,7 +161,7 @@ def cmd_export(args):
     if args.png_dir is not None:
         check_output_folder(args.png_dir, "--png-dir")
     samples = _samples(args)
-    frames = offscreen.export(_views(args), args.out, args.size, args.duration,
+    frames = offscreen.export(_animations(args), args.out, args.size, args.duration,
                               args.fps, args.png_dir, progress=not args.quiet,
                               samples=samples, antialias=args.antialias,
                               gl_backend=args.gl_backend)
@@ -173,13 +173,13 @@ def cmd_reference(args):
     from clapview.model import schedule
 
     check_output_folder(args.out)
-    views = _views(args)
-    total = schedule.frame_count(views[0].duration_s, args.fps)
+    animations = _animations(args)
+    total = schedule.frame_count(animations[0].duration_s, args.fps)
     first, last = args.frames
     frames = range(first, total if last is None else last)
     if not frames:
         raise ClapviewError(f"--frames {first}: holds no frame (the stimulus has {total})")
-    rendered, skipped = offscreen.reference(views, frames, args.out, args.size,
+    rendered, skipped = offscreen.reference(animations, frames, args.out, args.size,
                                             args.fps, args.jobs, progress=not args.quiet)
     print(f"{args.out}: {rendered} frames traced, {skipped} already there")
 

@@ -5,7 +5,7 @@ left-handed frame). Renderers convert with `to_right_handed`, which swaps x and 
 the figure faces a camera looking down -Z and its left hand is on the viewer's right.
 
 Matrix convention, one for the whole project: pyrr's row vectors,
-clip = [X, Y, Z, 1] @ view_projection, in the right-handed frame. pyrr's matrices have
+clip = [X, Y, Z, 1] @ world_to_clip, in the right-handed frame. pyrr's matrices have
 exactly the memory layout GLSL expects for `mat4 * vec4`, so they upload unchanged.
 """
 
@@ -61,23 +61,23 @@ class Camera:
         needed = 2 * np.degrees(np.arctan(self.half_width_needed / distance / aspect))
         return max(self.fov_y_deg, needed)
 
-    def view(self):
-        return _view_matrix(self).copy()
+    def world_to_camera(self):
+        return _world_to_camera_matrix(self).copy()
 
     def projection(self, aspect):
         return matrix44.create_perspective_projection(
             self.fov_y_for(aspect), aspect, self.near, self.far, dtype=np.float64
         )
 
-    def view_projection(self, aspect):
+    def world_to_clip(self, aspect):
         """Row-vector matrix: clip = [X, Y, Z, 1] @ M for right-handed points."""
-        return _view_projection_matrix(self, aspect).copy()
+        return _world_to_clip_matrix(self, aspect).copy()
 
 
 # A frame asks for the same camera's matrices many times (per view, per primitive size,
 # per projection of its hull); cameras are frozen, so each is built once.
 @functools.lru_cache(maxsize=64)
-def _view_matrix(camera):
+def _world_to_camera_matrix(camera):
     return matrix44.create_look_at(
         to_right_handed(np.array(camera.position, dtype=np.float64)),
         to_right_handed(np.array(camera.target, dtype=np.float64)),
@@ -87,8 +87,8 @@ def _view_matrix(camera):
 
 
 @functools.lru_cache(maxsize=64)
-def _view_projection_matrix(camera, aspect):
-    return _view_matrix(camera) @ camera.projection(aspect)
+def _world_to_clip_matrix(camera, aspect):
+    return _world_to_camera_matrix(camera) @ camera.projection(aspect)
 
 
 def project(camera, points, width, height):
@@ -96,7 +96,7 @@ def project(camera, points, width, height):
     paper-frame points, as the GL renderer rasterises them."""
     points = to_right_handed(np.asarray(points, dtype=np.float64))
     homogeneous = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
-    clip = homogeneous @ camera.view_projection(width / height)
+    clip = homogeneous @ camera.world_to_clip(width / height)
     ndc = clip[..., :3] / clip[..., 3:4]
     pixel_x = (ndc[..., 0] + 1) / 2 * width
     pixel_y = (1 - ndc[..., 1]) / 2 * height
@@ -274,5 +274,5 @@ def pixels_per_unit(camera, points, width, height):
     """Screen pixels spanned by one shoulder width at each paper-frame point's depth."""
     points = to_right_handed(np.asarray(points, dtype=np.float64))
     homogeneous = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
-    depth = -(homogeneous @ camera.view())[..., 2]  # the camera looks down -Z
+    depth = -(homogeneous @ camera.world_to_camera())[..., 2]  # the camera looks down -Z
     return focal_pixels(camera, width, height) / np.maximum(depth, camera.near)

@@ -37,29 +37,16 @@ def virtual_display():
     """A private Xvfb display for real glfw windows (no vsync there: the player paces
     itself). Yields the DISPLAY string."""
     import shutil
-    import subprocess
-    import time
-    from pathlib import Path
+
+    from helpers import start_xvfb
 
     if not shutil.which("Xvfb"):
         pytest.skip("Xvfb is not installed (Debian: apt-get install xvfb)")
-    for number in range(91, 120):
-        if not Path(f"/tmp/.X{number}-lock").exists():
-            break
-    else:
-        pytest.skip("no free X display number for Xvfb")
-    server = subprocess.Popen(["Xvfb", f":{number}", "-screen", "0", "1280x1024x24",
-                               "-nolisten", "tcp"], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
-    socket = Path(f"/tmp/.X11-unix/X{number}")
-    for _ in range(100):
-        if socket.exists():
-            break
-        time.sleep(0.05)
-    else:
-        server.kill()
-        pytest.fail("Xvfb did not start")
-    yield f":{number}"
+    try:
+        server, display = start_xvfb()
+    except RuntimeError as error:
+        pytest.fail(str(error))
+    yield display
     server.terminate()
     server.wait(timeout=10)
 
@@ -91,3 +78,18 @@ def spawn():
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+# The modules whose tests run longest (real sessions in windows, every frame of every
+# condition), started first: with two workers taking the next test as each finishes,
+# the short tests then fill in around them instead of one long test running alone at the end.
+LONGEST_FIRST = ("test_faults.py", "test_experiment.py", "test_body.py", "test_install.py",
+                 "test_scene.py", "test_analysis.py")
+
+
+def pytest_collection_modifyitems(items):
+    def rank(item):
+        name = item.path.name
+        return LONGEST_FIRST.index(name) if name in LONGEST_FIRST else len(LONGEST_FIRST)
+
+    items.sort(key=rank)  # stable: each module keeps its own order

@@ -25,3 +25,32 @@ def screenshot(display):
         return pixels[..., 2::-1].copy()  # BGRX -> RGB
     finally:
         connection.close()
+
+
+def start_xvfb(popen=subprocess.Popen, size="1280x1024"):
+    """A new Xvfb server on a display number it picks itself (-displayfd: no race with
+    another test process choosing the same number). Returns (process, ":N")."""
+    import os
+    import select
+
+    read_end, write_end = os.pipe()
+    try:
+        server = popen(["Xvfb", "-displayfd", str(write_end), "-screen", "0", f"{size}x24",
+                        "-nolisten", "tcp"], stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL, pass_fds=(write_end,))
+        os.close(write_end)
+        write_end = None
+        number = b""
+        while not number.endswith(b"\n"):
+            ready, _, _ = select.select([read_end], [], [], 30)
+            chunk = os.read(read_end, 16) if ready else b""
+            if not chunk:  # it exited, or said nothing for 30 s
+                server.kill()
+                server.wait()
+                raise RuntimeError("Xvfb did not start")
+            number += chunk
+    finally:
+        os.close(read_end)
+        if write_end is not None:
+            os.close(write_end)
+    return server, f":{int(number)}"

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import start_xvfb
 from test_experiment import answers_of, check_session, command, integrity, state_of
 
 pytestmark = pytest.mark.usefixtures("virtual_display")
@@ -78,9 +79,9 @@ def one_error_line(stderr):
     return lines[0]
 
 
-# experiment 2 with 8 s presentations: at --speed 2 a presentation lasts long enough to
+# experiment 2 with 4 s presentations: at --speed 2 a presentation lasts long enough to
 # be cut while it runs, and a whole session takes seconds, not minutes
-SHORT_EXP2 = ('name = "short2"\nexperiment = 2\npresentation_s = 8\nblind = true\n'
+SHORT_EXP2 = ('name = "short2"\nexperiment = 2\npresentation_s = {seconds}\nblind = true\n'
               'order = "random"\nmagnitudes = ["medium"]\n'
               'conditions = ["i", "ii", "iii", "x"]\nrevision = true\n')
 
@@ -90,23 +91,23 @@ def session_args(db, participant="f", seed=4, speed=30, protocol="exp2"):
                    "--simulate", str(seed), "--speed", str(speed), "--lang", "en")
 
 
-def short_protocol(folder):
+def short_protocol(folder, seconds=4):
     path = Path(folder) / "short2.toml"
-    path.write_text(SHORT_EXP2)
+    path.write_text(SHORT_EXP2.format(seconds=seconds))
     return str(path)
 
 
-@pytest.mark.parametrize("moment, speed, refused", [
-    ("presentation", 40, "database"),  # its 15 log rows fit a page: the end's commit fails
-    ("sheet", 4, "database"),  # an answer's commit
-    ("presentation", 2, "frame log"),  # a row of the frame log
+@pytest.mark.parametrize("moment, speed, seconds, refused", [
+    ("presentation", 40, 8, "database"),  # its 15 log rows fit a page: the end's commit fails
+    ("sheet", 1, 1, "database"),  # an answer's commit (at speed 1: one every third frame)
+    ("presentation", 2, 4, "frame log"),  # a row of the frame log
 ])
 def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, tmp_path, small_disk,
                                                                  spawn, moment, speed,
-                                                                 refused):
+                                                                 seconds, refused):
     disk = small_disk(32_000_000)
     db = disk / "d.db"
-    args = session_args(db, speed=speed, protocol=short_protocol(tmp_path))
+    args = session_args(db, speed=speed, protocol=short_protocol(tmp_path, seconds))
     runner = spawn(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for(lambda: state_of(db) == moment, runner)
     if moment == "sheet":
@@ -227,19 +228,10 @@ def test_a_killed_runners_hold_is_taken_over(env, tmp_path, spawn):
 def test_the_display_lost_mid_presentation_is_one_line_and_resumes(env, tmp_path, spawn):
     if not shutil.which("Xvfb"):
         pytest.skip("Xvfb is not installed")
-    for number in range(150, 200):
-        if not Path(f"/tmp/.X{number}-lock").exists():
-            break
-    server = spawn(["Xvfb", f":{number}", "-screen", "0", "1280x1024x24", "-nolisten", "tcp"],
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    socket = Path(f"/tmp/.X11-unix/X{number}")
-    deadline = time.monotonic() + 10
-    while not socket.exists():
-        assert time.monotonic() < deadline, "Xvfb did not start"
-        time.sleep(0.05)
+    server, display = start_xvfb(spawn)
     db = tmp_path / "lost.db"
     args = session_args(db, "L", 9, 2, short_protocol(tmp_path))
-    runner = spawn(args, env=dict(env, DISPLAY=f":{number}"), stdout=subprocess.PIPE,
+    runner = spawn(args, env=dict(env, DISPLAY=display), stdout=subprocess.PIPE,
                    stderr=subprocess.PIPE, text=True)
     wait_for(lambda: state_of(db) == "presentation", runner)
     time.sleep(0.5)

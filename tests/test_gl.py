@@ -52,8 +52,8 @@ def lone_primitive_scene(capsules=(), slabs=(), background=(0.1, 0.2, 0.3)):
 
 
 def figure_scenes(condition="ii", magnitude="medium", times=(0.1,), **changes):
-    views = scene.StimulusScenes(stimuli.schedule_for(condition, magnitude))
-    return [replace(s, **changes) for s in views.at(list(times))]
+    animation = scene.StimulusScenes(stimuli.schedule_for(condition, magnitude))
+    return [replace(s, **changes) for s in animation.at(list(times))]
 
 
 @pytest.mark.parametrize("antialias", antialiasing.MODES)

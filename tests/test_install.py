@@ -2,6 +2,7 @@
 package) survives `pip install .`: a wheel installed into a fresh virtual environment works
 from a folder outside the checkout, with its own copy of the shaders and stimuli."""
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -9,6 +10,8 @@ from pathlib import Path
 import pytest
 
 CHECKOUT = Path(__file__).resolve().parent.parent
+# the venv's own sys.path only: a PYTHONPATH naming a checkout would hide the installed copy
+CLEAN_ENV = {name: value for name, value in os.environ.items() if name != "PYTHONPATH"}
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +43,7 @@ def test_an_installed_wheel_carries_the_shaders_and_stimuli(installed):
     where = subprocess.run(
         [str(python), "-c", "import clapview, clapview.shipped as s, clapview.stimuli as t; "
          "print(clapview.__file__); print(s.folder('shaders')); print(t.shipped_dir())"],
-        capture_output=True, text=True, cwd=elsewhere, timeout=120)
+        capture_output=True, text=True, cwd=elsewhere, timeout=120, env=CLEAN_ENV)
     assert where.returncode == 0, where.stderr
     package, shaders, stimuli = map(Path, where.stdout.split())
     assert CHECKOUT not in package.parents  # the installed copy, not the checkout's
@@ -52,11 +55,13 @@ def test_an_installed_wheel_carries_the_shaders_and_stimuli(installed):
 def test_the_installed_commands_work_from_another_folder(installed):
     python, elsewhere = installed
     check = subprocess.run([str(python), "-m", "clapview", "stimuli", "check"],
-                           capture_output=True, text=True, cwd=elsewhere, timeout=300)
+                           capture_output=True, text=True, cwd=elsewhere, timeout=300,
+                           env=CLEAN_ENV)
     assert check.returncode == 0 and check.stdout.count(": ok") == 3, check.stderr
     out = elsewhere / "frame.png"
     snapshot = subprocess.run([str(python), "-m", "clapview", "snapshot", "--condition", "ii",
                                "--frame", "10", "--size", "160x128", "--out", str(out)],
-                              capture_output=True, text=True, cwd=elsewhere, timeout=300)
+                              capture_output=True, text=True, cwd=elsewhere, timeout=300,
+                              env=CLEAN_ENV)
     assert snapshot.returncode == 0, snapshot.stderr
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

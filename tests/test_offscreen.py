@@ -2,6 +2,7 @@
 
 import json
 import os
+import time
 
 import imageio_ffmpeg
 import numpy as np
@@ -154,27 +155,54 @@ def test_an_encoder_that_stops_fails_the_export_cleanly(tmp_path, monkeypatch):
     monkeypatch.setattr(imageio_ffmpeg, "write_frames", failing_writer)
     out = tmp_path / "clip.mp4"
     out.write_bytes(b"an earlier export")
-    views = offscreen.stimulus_views(["ii"])
+    animations = offscreen.stimulus_animations(["ii"])
     with pytest.raises(ClapviewError, match=r"encoder \(ffmpeg\) stopped: \[Errno 32\] Broken pipe$"):
-        offscreen.export(views, out, (64, 48), 1.0, progress=False)
+        offscreen.export(animations, out, (64, 48), 1.0, progress=False)
     assert out.read_bytes() == b"an earlier export"  # untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.mp4"]  # no temporary left
+
+
+def recording_writer(received):
+    """An encoder stand-in (imageio-ffmpeg's generator protocol) keeping what it is sent."""
+    while True:
+        frame = yield
+        if frame is not None:
+            received.append(frame)
 
 
 def test_the_encoder_feeder_sends_every_frame_in_order():
     from clapview.apps.offscreen import _Feeder
 
     received = []
-
-    def recording_writer():
-        while True:
-            frame = yield
-            if frame is not None:
-                received.append(frame)
-
-    writer = recording_writer()
-    feeder = _Feeder(writer)
+    feeder = _Feeder(recording_writer(received))
     for k in range(50):
         feeder.put(k)
     feeder.finish()
     assert received == list(range(50))
+
+
+@pytest.mark.parametrize("ending", ["finish", "abandon"])
+def test_the_encoder_feeder_survives_a_lost_wake_up(ending):
+    """A signal raised inside the queue's notify (between releasing the waiting thread's
+    lock and taking it off the list) leaves a stale waiter that takes the next wake-up:
+    an export interrupted there once hung for good. The feeder must still end."""
+    import threading
+
+    from clapview.apps.offscreen import _Feeder
+
+    received = []
+    feeder = _Feeder(recording_writer(received))
+    feeder.put(0)
+    deadline = time.monotonic() + 30
+    while received != [0]:  # the thread has taken frame 0 and waits for the next
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    stale = threading.Lock()
+    stale.acquire()
+    with feeder.frames.mutex:  # as an interrupted notify leaves it: first in line
+        feeder.frames.not_empty._waiters.appendleft(stale)
+    ender = threading.Thread(target=feeder.finish if ending == "finish" else feeder.abandon)
+    ender.start()
+    ender.join(timeout=30)
+    assert not ender.is_alive(), f"{ending} hung after a lost wake-up"
+    assert received == [0] and not feeder.thread.is_alive()

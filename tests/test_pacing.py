@@ -275,18 +275,18 @@ def test_a_self_paced_frame_is_drawn_before_the_wait_not_inside_the_swap():
     assert drawn <= flip  # the drawing's end, logged as draw_ms, comes before the flip
 
 
-class CountingView:
+class CountingAnimation:
     """A StimulusScenes that counts the model's batched evaluations."""
 
     def __init__(self, condition="ii"):
-        self.view = StimulusScenes(stimuli.schedule_for(condition, "medium"))
+        self.animation = StimulusScenes(stimuli.schedule_for(condition, "medium"))
         self.calls = 0
         self.last_times = None
 
     def at(self, times):
         self.calls += 1
         self.last_times = list(times)
-        return self.view.at(times)
+        return self.animation.at(times)
 
 
 def same_scene(a, b):
@@ -296,40 +296,41 @@ def same_scene(a, b):
 
 
 def test_scenes_ahead_are_the_scenes_of_each_refresh_computed_once_a_block():
-    view, clock, ahead = CountingView(), pacing.StimulusClock(1 / 75), ScenesAhead()
+    animation, clock, ahead = CountingAnimation(), pacing.StimulusClock(1 / 75), ScenesAhead()
     clock.restart(1)
     for refresh in range(1, 1 + 2 * ScenesAhead.BLOCK, 7):  # late frames skip refreshes
-        scene = ahead.scene(view, clock, refresh)
-        assert same_scene(scene, view.view.at([clock.time_at(refresh)])[0])
-    assert view.calls == 2  # refreshes 1..75, then 76..150
+        scene = ahead.scene(animation, clock, refresh)
+        assert same_scene(scene, animation.animation.at([clock.time_at(refresh)])[0])
+    assert animation.calls == 2  # refreshes 1..75, then 76..150
 
 
 def test_scenes_ahead_follow_a_pause_and_a_restart():
-    view, clock, ahead = CountingView(), pacing.StimulusClock(1 / 75), ScenesAhead()
+    animation, clock, ahead = CountingAnimation(), pacing.StimulusClock(1 / 75), ScenesAhead()
     clock.restart(1)
-    ahead.scene(view, clock, 30)
+    ahead.scene(animation, clock, 30)
     clock.toggle_pause(40)
-    paused = ahead.scene(view, clock, 41)
-    assert same_scene(paused, ahead.scene(view, clock, 500))  # frozen at refresh 40's pose
-    assert same_scene(paused, view.view.at([39 / 75])[0])
+    paused = ahead.scene(animation, clock, 41)
+    assert same_scene(paused, ahead.scene(animation, clock, 500))  # frozen at refresh 40's pose
+    assert same_scene(paused, animation.animation.at([39 / 75])[0])
     clock.restart(600)  # clap 0 again, still paused: time 0
-    assert same_scene(ahead.scene(view, clock, 601), view.view.at([0.0])[0])
-    assert view.last_times == [0.0]  # a paused clock's block is its one time
+    assert same_scene(ahead.scene(animation, clock, 601), animation.animation.at([0.0])[0])
+    assert animation.last_times == [0.0]  # a paused clock's block is its one time
     clock.toggle_pause(601)
-    assert same_scene(ahead.scene(view, clock, 610), view.view.at([(610 - 601) / 75])[0])
+    later = animation.animation.at([(610 - 601) / 75])[0]
+    assert same_scene(ahead.scene(animation, clock, 610), later)
 
 
 def test_scenes_ahead_stagger_the_views_of_a_frame():
-    views = [CountingView(cid) for cid in ("i", "ii", "iii", "x")]
+    animations = [CountingAnimation(cid) for cid in ("i", "ii", "iii", "x")]
     clock, ahead = pacing.StimulusClock(1 / 75), ScenesAhead()
     clock.restart(1)
     refills = []
     for refresh in range(1, 1 + 10 * ScenesAhead.BLOCK):
-        before = sum(v.calls for v in views)
-        for place, view in enumerate(views):
-            ahead.scene(view, clock, refresh, place)
-        refills.append(sum(v.calls for v in views) - before)
-    assert refills[0] == 4  # the first frame computes every view's block
+        before = sum(v.calls for v in animations)
+        for place, animation in enumerate(animations):
+            ahead.scene(animation, clock, refresh, place)
+        refills.append(sum(v.calls for v in animations) - before)
+    assert refills[0] == 4  # the first frame computes every animation's block
     assert max(refills[1:]) <= 2  # after it, never all four on one frame
 
 
@@ -370,7 +371,7 @@ def test_a_prepared_frame_is_drawn_only_if_the_next_frame_is_the_same():
             self.drawn.append(("prepared" if holds else "afresh", plan is not None))
 
     renderer, clock = Renderer(), pacing.StimulusClock(IFI)
-    frames, ii, iv = FramesAhead(renderer), CountingView("ii"), CountingView("iv")
+    frames, ii, iv = FramesAhead(renderer), CountingAnimation("ii"), CountingAnimation("iv")
     frames.render([ii], clock, 1)
     frames.plan_next([ii], clock, 2)
     frames.render([ii], clock, 2)  # the frame prepared

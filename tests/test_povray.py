@@ -73,9 +73,9 @@ def centroid(image):
 
 
 def test_each_wrist_lands_on_the_same_pixel_in_both(gl_context):
-    views = scene.StimulusScenes(stimuli.schedule_for("ii", "large"))
-    s = views.at([0.2])[0]
-    wrists = motion.motion_at(views.clap_schedule, [0.2]).pose.wrists[0]  # W_L, W_R
+    animation = scene.StimulusScenes(stimuli.schedule_for("ii", "large"))
+    s = animation.at([0.2])[0]
+    wrists = motion.motion_at(animation.clap_schedule, [0.2]).pose.wrists[0]  # W_L, W_R
     for wrist in wrists:
         by_gl = scene.project(s.camera, wrist[None], *SIZE)[0][0]
         by_pov = povray.project(s.camera, wrist[None], *SIZE)[0]

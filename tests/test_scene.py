@@ -30,14 +30,25 @@ def test_right_handed_conversion_swaps_x_and_z():
     assert scene.to_right_handed(np.array([1.0, 2.0, 3.0])).tolist() == [3.0, 2.0, 1.0]
 
 
-@pytest.mark.parametrize("size", [(1280, 1024), (960, 540), (640, 480), (512, 512)])
-def test_the_whole_figure_is_in_view_at_every_frame_of_the_large_magnitude(size):
-    width, height = size
+@pytest.fixture(scope="module")
+def large_hulls():
+    """Every frame's hull points at the large magnitude, by condition, with its camera:
+    built once (about 112,000 Scenes), projected at each size."""
+    hulls = {}
     for c in conditions.CONDITIONS:
-        views = scene.StimulusScenes(stimuli.schedule_for(c.id, "large"))
-        frames = np.arange(schedule.frame_count(views.duration_s, 75))
-        points = np.concatenate([s.hull_points() for s in views.at(frames / 75)])
-        pixels, depth = scene.project(views.camera, points, width, height)
+        animation = scene.StimulusScenes(stimuli.schedule_for(c.id, "large"))
+        frames = np.arange(schedule.frame_count(animation.duration_s, 75))
+        points = np.concatenate([s.hull_points() for s in animation.at(frames / 75)])
+        hulls[c.id] = animation.camera, points
+    return hulls
+
+
+@pytest.mark.parametrize("size", [(1280, 1024), (960, 540), (640, 480), (512, 512)])
+def test_the_whole_figure_is_in_view_at_every_frame_of_the_large_magnitude(size, large_hulls):
+    width, height = size
+    assert len(large_hulls) == 10
+    for camera, points in large_hulls.values():
+        pixels, depth = scene.project(camera, points, width, height)
         assert pixels.min() >= 0 and pixels[:, 0].max() <= width and pixels[:, 1].max() <= height
         assert np.all(np.abs(depth) < 1)
 
@@ -50,7 +61,7 @@ def test_screen_box_holds_the_figure_and_the_crop_keeps_the_pixel_grid():
     assert x0 <= pixels[:, 0].min() and pixels[:, 0].max() <= x1
     assert y0 <= pixels[:, 1].min() and pixels[:, 1].max() <= y1
     points = scene.to_right_handed(s.hull_points())
-    clip = np.c_[points, np.ones(len(points))] @ s.camera.view_projection(width / height) \
+    clip = np.c_[points, np.ones(len(points))] @ s.camera.world_to_clip(width / height) \
         @ scene.crop_matrix((x0, y0, x1, y1), width, height)
     ndc = clip[:, :2] / clip[:, 3:]
     in_box_x = (ndc[:, 0] + 1) / 2 * (x1 - x0)

@@ -144,6 +144,9 @@ def test_the_simulated_participant_is_a_pure_function_of_its_seed():
     assert sorted(a.order(2)) == list(sheet.ITEM_NUMBERS) and a.order(2) == b.order(2)
     assert a.revisions() == b.revisions() != SimulatedParticipant(5).revisions()
     assert [a.ready() for _ in range(6)] == [False, False, True] * 2
+    quick, quicker = SimulatedParticipant(4, speed=2), SimulatedParticipant(4, speed=30)
+    assert [quick.ready() for _ in range(4)] == [False, True] * 2
+    assert [quicker.ready() for _ in range(4)] == [True] * 4
 
 
 def test_bad_protocols_name_the_line_and_problem(tmp_path):

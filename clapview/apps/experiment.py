@@ -76,7 +76,7 @@ def run(options):
         runs.check_room(options.database, runs.bytes_needed(
             proto, runs.trials_done(db, session_id), options.speed, options.refresh_hz))
         info = db.session(session_id)
-        views = {(t.magnitude, t.condition): StimulusScenes(stimuli.schedule_for(t.condition,
+        animations = {(t.magnitude, t.condition): StimulusScenes(stimuli.schedule_for(t.condition,
                                                                                t.magnitude))
                  for t in info["plan"].trials}
         title = "clapview" if proto.blind else f"clapview - {proto.name} {options.participant}"
@@ -88,7 +88,7 @@ def run(options):
             ui = SheetUI(window, options.lang)
             try:
                 session = _Session(db, session_id, info, proto, options, window, ctx,
-                                   renderer, ui, views)
+                                   renderer, ui, animations)
                 session.run(run_id)
             finally:
                 ui.close()
@@ -151,15 +151,15 @@ class _Session:
     """The window's side of a session: it shows what SessionSteps names next and hands
     the participant's answers back."""
 
-    def __init__(self, db, session_id, info, proto, options, window, ctx, renderer, ui, views):
+    def __init__(self, db, session_id, info, proto, options, window, ctx, renderer, ui, animations):
         self.db, self.id, self.info, self.proto = db, session_id, info, proto
         self.steps = SessionSteps(db, session_id)
         self.options, self.window, self.ctx, self.renderer, self.ui = (
             options, window, ctx, renderer, ui)
-        self.views = views
-        self.participant = (SimulatedParticipant(options.simulate)
+        self.animations = animations
+        self.participant = (SimulatedParticipant(options.simulate, options.speed)
                             if options.simulate is not None else None)
-        self.background = next(iter(views.values())).at([0.0])[0].background
+        self.background = next(iter(animations.values())).at([0.0])[0].background
 
     def closed(self):
         if self.window.should_close:
@@ -181,7 +181,7 @@ class _Session:
         return result
 
     def run(self, run_id):
-        self.renderer.warm_up(next(iter(self.views.values())).at([0.0])[0])
+        self.renderer.warm_up(next(iter(self.animations.values())).at([0.0])[0])
         self.check, _ = measure_refresh(self.window, self.renderer, self.background,
                                         self.options.refresh_hz, self.options.force)
         self.db.add_to_run(run_id, framebuffer_size=list(self.window.framebuffer_size),
@@ -212,12 +212,12 @@ class _Session:
 
     def present(self, trial):
         """The animation for presentation_s / speed, on the refresh grid as in `play`."""
-        view = self.views[(trial.magnitude, trial.condition)]
+        animation = self.animations[(trial.magnitude, trial.condition)]
         presentation = self.db.start_presentation(self.id, trial.index)
         log = self.frame_log(presentation, trial.index)
         self.db.name_frame_log(presentation, log.path)
         try:
-            shown = self._animate([view], self.proto.presentation_s / self.options.speed,
+            shown = self._animate([animation], self.proto.presentation_s / self.options.speed,
                                   log=log, label=(trial.condition, trial.magnitude))
         finally:
             log.close()
@@ -235,14 +235,14 @@ class _Session:
         return FrameLog(folder / f"session{self.id}-trial{trial}-presentation{presentation}.csv",
                         events=False, numbered=True)
 
-    def _animate(self, views, duration_s, draw_gui=None, log=None, label=("", ""),
+    def _animate(self, animations, duration_s, draw_gui=None, log=None, label=("", ""),
                  loop=None):
-        """Frames of `views` (StimulusScenes: one, or four in 2x2) for duration_s (or
+        """Frames of `animations` (StimulusScenes: one, or four in 2x2) for duration_s (or
         until draw_gui returns True), on `loop`'s grid (a new one by default); returns
         the FrameLoop (its frame count, missed refreshes and flips). Each frame goes to
         `log` (a FrameLog), if given."""
         loop = loop or FrameLoop(self.window, self.ctx, self.renderer, self.check, log)
-        loop.run(lambda: views, duration_s, label=lambda: label,
+        loop.run(lambda: animations, duration_s, label=lambda: label,
                  over=(lambda _: self.ui.frame(draw_gui)) if draw_gui else None,
                  after=None if draw_gui else self._poll, stop=self.closed)
         return loop
@@ -272,7 +272,7 @@ class _Session:
         """All four animations in 2x2 while any sheet may be opened and changed; the
         participant finishes when they like."""
         quadrant_trials = self.steps.quadrant_trials()
-        views = [self.views[(t.magnitude, t.condition)] for t in quadrant_trials]
+        animations = [self.animations[(t.magnitude, t.condition)] for t in quadrant_trials]
         revised = {t.index: self.steps.sheet(t.index, "revised") for t in quadrant_trials}
         state = {"open": None}
         todo = list(self.participant.revisions()) if self.participant else None
@@ -305,7 +305,7 @@ class _Session:
         loop = None  # one grid for the whole phase: the animations run on through it
         while True:  # a real participant ends it with Finish; a simulated one, when done
             duration = 1.0 / self.options.speed if self.participant else None
-            loop = self._animate(views, duration, draw_gui=draw, loop=loop)
+            loop = self._animate(animations, duration, draw_gui=draw, loop=loop)
             if not self.participant or not todo:
                 break
             quadrant, item, score = todo.pop(0)

@@ -27,7 +27,7 @@ from clapview.scene import StimulusScenes
 ENCODER_PRESET = "ultrafast"
 
 
-def stimulus_views(condition_ids, magnitude="medium", c_f=None, beta=None):
+def stimulus_animations(condition_ids, magnitude="medium", c_f=None, beta=None):
     """One StimulusScenes per condition: one for a single view, four for 2x2."""
     if len(condition_ids) not in (1, 4):
         raise ClapviewError(f"--quad takes four conditions (ID,ID,ID,ID), got {len(condition_ids)}")
@@ -43,9 +43,9 @@ def parse_quad(text):
     return ids
 
 
-def scenes_at(views, time_s):
-    """The Scene of every view at one time."""
-    return [view.at([time_s])[0] for view in views]
+def scenes_at(animations, time_s):
+    """The Scene of every animation at one time."""
+    return [animation.at([time_s])[0] for animation in animations]
 
 
 def open_renderer(size, samples=defaults.SAMPLES, antialias=defaults.ANTIALIAS, backend=None):
@@ -95,19 +95,19 @@ def povray_frame(scenes, size, threads=None):
     return np.asarray(frame)
 
 
-def snapshot(views, time_s, size, out, backend="gl", samples=defaults.SAMPLES,
+def snapshot(animations, time_s, size, out, backend="gl", samples=defaults.SAMPLES,
              antialias=defaults.ANTIALIAS, gl_backend=None):
     """Render one frame with the GL renderer or POV-Ray; write it as a PNG (atomically)."""
     if backend == "povray":
-        rgb = povray_frame(scenes_at(views, time_s), size)
+        rgb = povray_frame(scenes_at(animations, time_s), size)
     else:
         renderer = open_renderer(size, samples, antialias, gl_backend)
-        renderer.render(scenes_at(views, time_s))
+        renderer.render(scenes_at(animations, time_s))
         rgb = renderer.read_rgb()
     write_atomic(out, png_bytes(rgb))
 
 
-def reference(views, frames, out_dir, size=defaults.SIZE, fps=defaults.REFRESH_HZ, jobs=None,
+def reference(animations, frames, out_dir, size=defaults.SIZE, fps=defaults.REFRESH_HZ, jobs=None,
               progress=True):
     """Ray-trace frames with POV-Ray into out_dir/frame_NNNNNN.png, in parallel.
 
@@ -129,7 +129,7 @@ def reference(views, frames, out_dir, size=defaults.SIZE, fps=defaults.REFRESH_H
     jobs = jobs or os.cpu_count() or 1
 
     def render(k):
-        rgb = povray_frame(scenes_at(views, k / fps), size, threads=1)
+        rgb = povray_frame(scenes_at(animations, k / fps), size, threads=1)
         write_atomic(out_dir / f"frame_{k:06d}.png", png_bytes(rgb))
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -149,9 +149,9 @@ def reference(views, frames, out_dir, size=defaults.SIZE, fps=defaults.REFRESH_H
     return len(todo), len(frames) - len(todo)
 
 
-def export(views, out, size=defaults.SIZE, duration_s=None, fps=defaults.REFRESH_HZ, png_dir=None,
-           progress=True, samples=defaults.SAMPLES, antialias=defaults.ANTIALIAS,
-           gl_backend=None):
+def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.REFRESH_HZ,
+           png_dir=None, progress=True, samples=defaults.SAMPLES,
+           antialias=defaults.ANTIALIAS, gl_backend=None):
     """Write an H.264 MP4 with one video frame per stimulus frame at exactly `fps`.
 
     The video is written beside `out` and renamed into place only when complete, so an
@@ -165,7 +165,7 @@ def export(views, out, size=defaults.SIZE, duration_s=None, fps=defaults.REFRESH
         raise ClapviewError(f"H.264 (yuv420p) needs an even width and height, got {size[0]}x{size[1]}")
     if duration_s is not None and (not np.isfinite(duration_s) or duration_s <= 0):
         raise ClapviewError(f"--duration must be positive seconds, got {duration_s}")
-    duration_s = views[0].duration_s if duration_s is None else duration_s
+    duration_s = animations[0].duration_s if duration_s is None else duration_s
     frames = schedule.frame_count(duration_s, fps)
     from clapview.render.plan import top_row_first
 
@@ -186,7 +186,7 @@ def export(views, out, size=defaults.SIZE, duration_s=None, fps=defaults.REFRESH
         with tqdm(total=frames, unit="frame", desc=Path(out).name, disable=not progress,
                   file=sys.stderr) as bar:
             for k in range(frames):
-                renderer.render(scenes_at(views, k / fps))
+                renderer.render(scenes_at(animations, k / fps))
                 bottom_up = renderer.read_bottom_up(components=4)
                 feeder.put(bottom_up)  # ffmpeg's vflip turns it the right way up, copying nothing
                 if png_dir is not None:
@@ -219,27 +219,44 @@ FULL_BELOW_BYTES = 1_000_000  # an encoder that stops with less room than this r
 
 class _Feeder:
     """Hands frames to the encoder from a thread of its own, so that the next frame is
-    drawn while ffmpeg takes this one in (the pipe holds far less than a frame)."""
+    drawn while ffmpeg takes this one in (the pipe holds far less than a frame).
+
+    The encoder thread never waits on the queue for long: a signal (SIGTERM, SIGHUP,
+    Ctrl-C) raises in the drawing thread wherever it is, and raised inside the queue's
+    notify it leaves a stale waiter that swallows the next wake-up (seen as an export that
+    hung after SIGHUP on a busy machine). Polling every POLL_S, the thread sees a stop,
+    or the end marker, even when a wake-up was lost."""
 
     DEPTH = 3  # frames waiting at most
+    POLL_S = 0.1
 
     def __init__(self, writer):
         self.writer = writer
         self.frames = queue.Queue(self.DEPTH)
         self.error = None
+        self.stopping = False
         writer.send(None)  # starts ffmpeg
         self.thread = threading.Thread(target=self._run, name="clapview-encoder", daemon=True)
         self.thread.start()
 
+    def _next(self):
+        """The next frame, or None at the end marker or once stopping."""
+        while not self.stopping:
+            try:
+                return self.frames.get(timeout=self.POLL_S)
+            except queue.Empty:
+                continue
+        return None
+
     def _run(self):
         try:
-            while (frame := self.frames.get()) is not None:
+            while (frame := self._next()) is not None:
                 self.writer.send(frame)
         except Exception as error:  # reported to the drawing thread at its next put
             text = str(error).strip()
             reason = text.splitlines()[0] if text else repr(error)
             self.error = EncoderStopped(f"the encoder (ffmpeg) stopped: {reason}")
-            while self.frames.get() is not None:  # let the drawing thread go on to fail
+            while self._next() is not None:  # let the drawing thread go on to fail
                 pass
 
     def put(self, frame):
@@ -256,12 +273,7 @@ class _Feeder:
 
     def abandon(self):
         """Stop after the frame being sent, if any, and close the encoder."""
-        while True:  # what still waits is dropped; then there is room for the stop
-            try:
-                self.frames.get_nowait()
-            except queue.Empty:
-                break
-        self.frames.put(None)
+        self.stopping = True
         self.thread.join()
         self.writer.close()
 
@@ -281,11 +293,11 @@ def bench(size=defaults.SIZE, quad=False, frames=300, warmup=10, samples=default
     if frames < 1:
         raise ClapviewError(f"--frames must be at least 1, got {frames}")
     ids = condition_ids or (["i", "ii", "iii", "x"] if quad else ["ii"])
-    views = stimulus_views(ids, "large")
+    animations = stimulus_animations(ids, "large")
     renderer = open_renderer(size, samples, antialias, gl_backend)
     timings, cpu = [], []
     for k in range(warmup + frames):
-        scenes = scenes_at(views, k / defaults.REFRESH_HZ)
+        scenes = scenes_at(animations, k / defaults.REFRESH_HZ)
         start, start_cpu = time.perf_counter(), time.process_time()
         renderer.render(scenes)
         renderer.ctx.finish()

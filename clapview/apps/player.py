@@ -46,21 +46,21 @@ class Presentation:
     quad_mode: bool = False
     hud: bool = False
     blind: bool = False
-    _views: dict = field(default_factory=dict)
+    _animations: dict = field(default_factory=dict)
 
-    def views(self):
+    def animations(self):
         """StimulusScenes for what is shown now: one condition, or the four of 2x2."""
         ids = self.quad if self.quad_mode else (self.condition,)
         return [self._view(cid) for cid in ids]
 
     def _view(self, cid):
         key = (cid, self.magnitude)
-        if key not in self._views:
-            self._views[key] = StimulusScenes(stimuli.schedule_for(cid, self.magnitude))
-        return self._views[key]
+        if key not in self._animations:
+            self._animations[key] = StimulusScenes(stimuli.schedule_for(cid, self.magnitude))
+        return self._animations[key]
 
-    def load_views(self):
-        """Build the views of the condition and of the four, raising on a bad one."""
+    def load_animations(self):
+        """Build the animations of the condition and of the four, raising on a bad one."""
         for cid in (self.condition, *self.quad):
             self._view(cid)
 
@@ -126,7 +126,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
                          quad_mode=options.start_in_quad, blind=options.blind)
     if len(state.quad) != 4:
         raise ClapviewError(f"--quad takes four conditions, got {len(state.quad)}")
-    state.load_views()  # refuse bad conditions and magnitudes before anything opens
+    state.load_animations()  # refuse bad conditions and magnitudes before anything opens
     if options.duration_s is not None and options.duration_s <= 0:
         raise ClapviewError(f"--duration must be positive seconds, got {options.duration_s}")
     if options.frame_log is not None and Path(options.frame_log).exists():
@@ -157,7 +157,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
 
 
 def _present(window, ctx, renderer, overlay, state, log, options, launched, err):
-    first_scene = state.views()[0].at([0.0])[0]
+    first_scene = state.animations()[0].at([0.0])[0]
     renderer.warm_up(first_scene)
     check, last_flip = measure_refresh(window, renderer, first_scene.background,
                                        options.refresh_hz, options.force)
@@ -184,7 +184,7 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
                 window.set_title(f"clapview - {state.label()}")
         return False
 
-    loop.run(state.views, options.duration_s, label=lambda: (state.shown(), state.magnitude),
+    loop.run(state.animations, options.duration_s, label=lambda: (state.shown(), state.magnitude),
              over=hud, after=keys, stop=lambda: window.should_close)
     return _summary(loop.flips, loop.missed, check, launched,
                     loop.flips[0] if loop.flips else None)

@@ -18,7 +18,7 @@ from clapview.files import write_failure
 
 
 class FrameLoop:
-    """Frames of some views on the refresh grid that starts at `origin` (a flip's time;
+    """Frames of some animations on the refresh grid that starts at `origin` (a flip's time;
     now by default), their stimulus time from refresh 1 on. Used by one presentation or
     several in a row (the experiment's revision phase)."""
 
@@ -34,11 +34,11 @@ class FrameLoop:
         self.frames_ahead = FramesAhead(renderer)
         self.flips, self.missed, self.frame = [], 0, 0
 
-    def run(self, views, duration_s=None, label=lambda: ("", ""), over=None, after=None,
+    def run(self, animations, duration_s=None, label=lambda: ("", ""), over=None, after=None,
             stop=lambda: False):
         """Present until `duration_s` (None: until told), `stop()` before a frame, or
         `over` (drawn over each frame with its stimulus time: the HUD, a GUI) or
-        `after` (called after each flip) returning True. `views()`: the StimulusScenes
+        `after` (called after each flip) returning True. `animations()`: the StimulusScenes
         to show now; `label()`: the (condition, magnitude) the log gives them."""
         end = None if duration_s is None else \
             self.pacer.last_refresh + round(duration_s / self.check.ifi_s)
@@ -49,11 +49,12 @@ class FrameLoop:
             started = time.perf_counter()
             fit_to_window(self.window, self.ctx, self.renderer)
             stimulus_time = self.clock.time_at(refresh)
-            self.frames_ahead.render(views(), self.clock, refresh)
+            self.frames_ahead.render(animations(), self.clock, refresh)
             done = bool(over(stimulus_time)) if over else False
             flip, shown, lost, drawn = flip_on_grid(
                 self.window, self.ctx, self.pacer, refresh,
-                meanwhile=lambda: self.frames_ahead.plan_next(views(), self.clock, refresh + 1))
+                meanwhile=lambda: self.frames_ahead.plan_next(animations(), self.clock,
+                                                              refresh + 1))
             self.flips.append(flip)
             self.missed += lost
             if self.log:
@@ -125,7 +126,7 @@ def flip_on_grid(window, ctx, pacer, refresh, meanwhile=None):
 
 
 class ScenesAhead:
-    """Each view's Scenes for the refreshes ahead, computed in blocks: the model evaluates
+    """Each animation's Scenes for the refreshes ahead, computed in blocks: the model evaluates
     a block of times in one batched call for about twice the cost of one, where a 2x2
     frame would otherwise evaluate four every refresh (BENCHMARKS.md).
 
@@ -138,20 +139,20 @@ class ScenesAhead:
     STAGGER = 8  # refreshes more per place in the frame
 
     def __init__(self):
-        self._blocks = {}  # view -> {stimulus time: Scene}
+        self._blocks = {}  # animation -> {stimulus time: Scene}
 
-    def scene(self, view, clock, refresh, place=0):
+    def scene(self, animation, clock, refresh, place=0):
         time_s = clock.time_at(refresh)
-        block = self._blocks.get(view)
+        block = self._blocks.get(animation)
         if block is None or time_s not in block:
             ahead = range(refresh, refresh + self.BLOCK + self.STAGGER * place)
             times = list(dict.fromkeys(clock.time_at(r) for r in ahead))  # paused: one
-            block = self._blocks[view] = dict(zip(times, view.at(times)))
+            block = self._blocks[animation] = dict(zip(times, animation.at(times)))
         return block[time_s]
 
 
 class FramesAhead:
-    """The Scenes of the views ahead (ScenesAhead), and the next frame's draw prepared
+    """The Scenes of the animations ahead (ScenesAhead), and the next frame's draw prepared
     while the frame before it waits for its refresh (GLRenderer.plan): its numpy work
     (BENCHMARKS.md) then no longer delays the frame. A prepared frame
     is drawn only if the next frame turns out the same (same Scenes, same frame size):
@@ -162,17 +163,17 @@ class FramesAhead:
         self.ahead = ScenesAhead()
         self.plan = None
 
-    def scenes(self, views, clock, refresh):
-        return [self.ahead.scene(view, clock, refresh, place)
-                for place, view in enumerate(views)]
+    def scenes(self, animations, clock, refresh):
+        return [self.ahead.scene(animation, clock, refresh, place)
+                for place, animation in enumerate(animations)]
 
-    def render(self, views, clock, refresh):
+    def render(self, animations, clock, refresh):
         """Draw the frame of `refresh` (with the plan prepared for it, if it holds)."""
-        self.renderer.render(self.scenes(views, clock, refresh), self.plan)
+        self.renderer.render(self.scenes(animations, clock, refresh), self.plan)
         self.plan = None
 
-    def plan_next(self, views, clock, refresh):
-        self.plan = self.renderer.plan(self.scenes(views, clock, refresh))
+    def plan_next(self, animations, clock, refresh):
+        self.plan = self.renderer.plan(self.scenes(animations, clock, refresh))
 
 
 class FrameLog:

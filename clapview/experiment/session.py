@@ -72,10 +72,15 @@ class SimulatedParticipant:
     """Seeded answers, one every few frames, through the same path as a real participant's.
 
     Scores and answering order depend only on (seed, trial, item), so a resumed simulated
-    session gives the same answers and skips those already stored."""
+    session gives the same answers and skips those already stored. At speed 1 an answer
+    comes every third frame (a pace a window can show); --speed X makes the answers X
+    times quicker too, up to one a frame."""
 
-    def __init__(self, seed):
+    FRAMES_AN_ANSWER = 3  # at speed 1
+
+    def __init__(self, seed, speed=1.0):
         self.seed = seed
+        self.frames_an_answer = max(1, round(self.FRAMES_AN_ANSWER / speed))
         self.wait = 0
 
     def score(self, trial, item, phase="single"):
@@ -93,6 +98,6 @@ class SimulatedParticipant:
                 for _ in range(6)]
 
     def ready(self):
-        """True every third frame: answers come at a pace a window can show."""
-        self.wait = (self.wait + 1) % 3
+        """True on every frames_an_answer-th frame: time for the next answer."""
+        self.wait = (self.wait + 1) % self.frames_an_answer
         return self.wait == 0

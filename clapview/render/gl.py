@@ -173,24 +173,24 @@ class GLRenderer:
             raise ClapviewError(str(error)) from None
         return [(x, self.size[1] - y - h, w, h) for x, y, w, h in layout]
 
-    def _set_uniforms(self, scene, view_projection, viewport_size, view_size, viewport_origin):
+    def _set_uniforms(self, scene, world_to_clip, viewport_size, view_size, viewport_origin):
         """The uniforms of a view. The Frame block (shaders/frame.glsl) follows from the
         camera, the light, the sizes and the projection, which a 2x2's four views and every
         frame after the first share: it is written only when one of them changes. Each
         program's viewport origin is written where it changed."""
-        matrix = view_projection.astype("f4").tobytes()
+        matrix = world_to_clip.astype("f4").tobytes()
         key = (scene.camera, scene.light, tuple(viewport_size), tuple(view_size), matrix)
         if key != self._uniform_key:
-            camera_view = scene.camera.view()  # its columns: the camera's right, up and back
+            to_camera = scene.camera.world_to_camera()  # columns: the camera's right, up, back
             block = np.zeros(FRAME_BLOCK_FLOATS, dtype="f4")
             block[0:16] = np.frombuffer(matrix, dtype="f4")
-            block[16:32] = np.linalg.inv(view_projection).astype("f4").ravel()
+            block[16:32] = np.linalg.inv(world_to_clip).astype("f4").ravel()
             block[32:35] = to_right_handed(scene.light.unit_direction())
             block[35] = scene.light.diffuse
             block[36:39] = to_right_handed(np.array(scene.camera.position, dtype=np.float64))
             block[39] = scene.light.ambient
-            block[40:43], block[43] = camera_view[0:3, 0], focal_pixels(scene.camera, *view_size)
-            block[44:47], block[47] = camera_view[0:3, 1], antialiasing.EDGE_DEPTH_PUSH_PX
+            block[40:43], block[43] = to_camera[0:3, 0], focal_pixels(scene.camera, *view_size)
+            block[44:47], block[47] = to_camera[0:3, 1], antialiasing.EDGE_DEPTH_PUSH_PX
             block[48:50] = viewport_size
             block[50:52] = antialiasing.BAND_INNER_PX, antialiasing.BAND_OUTER_PX
             self.frame_block.write(block.tobytes())
@@ -257,7 +257,7 @@ class GLRenderer:
     def _draw_figure(self, view, box_in_target, draws):
         """Draw a view's primitives (its `draws`) into the current target's viewport.
         `box_in_target`: the box's lower-left pixel in the target."""
-        self._set_uniforms(view.scene, view.view_projection, view.box_size, view.view_size,
+        self._set_uniforms(view.scene, view.world_to_clip, view.box_size, view.view_size,
                            box_in_target)
         for pass_index in self._passes():
             for mesh, data, count in draws[pass_index]:
@@ -271,7 +271,7 @@ class GLRenderer:
         for scene, (x, y, w, h) in zip(scenes, rects):
             if self.in_place:  # drawn over the whole view: only the figure's pixels cost anything
                 view = _View(scene, (x, y, w, h), (0, 0), (w, h),
-                             scene.camera.view_projection(w / h), None, None)
+                             scene.camera.world_to_clip(w / h), None, None)
             else:
                 pieces = piece_boxes(scene, w, h)
                 box = enclosing_box(pieces, w, h)
@@ -279,7 +279,7 @@ class GLRenderer:
                     continue
                 x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
                 view = _View(scene, (x, y, w, h), (x0, h - bottom), (x1 - x0, bottom - top),
-                             scene.camera.view_projection(w / h) @ crop_matrix(box, w, h),
+                             scene.camera.world_to_clip(w / h) @ crop_matrix(box, w, h),
                              pieces, box)
             views.append((view, self._figure_draws(view)))
         return FramePlan(self.size, tuple(scenes), tuple(rects), tuple(views))
@@ -369,7 +369,7 @@ class GLRenderer:
         target = self.frame if self.in_place else self._box_target(0, (64, 64))[0]
         target.use()
         target.viewport = (0, 0, 64, 64)
-        self._set_uniforms(scene, scene.camera.view_projection(1.0), (64, 64), (64, 64), (0, 0))
+        self._set_uniforms(scene, scene.camera.world_to_clip(1.0), (64, 64), (64, 64), (0, 0))
         for program in self._passes():
             for mesh in self.capsule_meshes[program].values():
                 mesh.draw(capsules[:1])

@@ -14,7 +14,8 @@ RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the
 def _view_depths(scene):
     """Distance along the camera's view of each capsule's middle, then each slab's centre
     (up to a constant)."""
-    forward = -scene.camera.view()[0:3, 2]  # the camera looks down -Z, in the swapped frame
+    # the camera looks down -Z, in the swapped frame
+    forward = -scene.camera.world_to_camera()[0:3, 2]
     middles = (scene.capsules[:, 0:3] + scene.capsules[:, 4:7]) / 2
     return np.concatenate([middles, scene.slab_centres])[:, ::-1] @ forward
 
@@ -36,7 +37,7 @@ class _View(NamedTuple):
     rect: tuple  # the view in the frame: x, y, w, h (GL's lower-left origin)
     box_origin: tuple  # the drawn box's lower-left pixel in the view
     box_size: tuple
-    view_projection: np.ndarray  # cropped to the box (where the box is the view: not)
+    world_to_clip: np.ndarray  # cropped to the box (where the box is the view: not)
     pieces: np.ndarray  # MSAA, FXAA: the Scene's pieces' pixel boxes (scene.piece_boxes)
     box: tuple  # MSAA, FXAA: the figure box in the view: x0, top, x1, bottom (top-left origin)
 
