@@ -76,7 +76,10 @@ def check_log(rows, first_key_frame=None):
     for previous, current, lost in zip(refreshes, refreshes[1:], missed[1:]):
         assert current - previous - 1 == lost
     # before any key: stimulus time t was planned for refresh t / IFI + origin
-    origin = int(rows[0]["refresh"]) - round(float(rows[0]["stimulus_time"]) / IFI)
+    # the loop's clock starts at refresh 1 (FrameLoop), known, not read off frame 0, whose
+    # own flip may be late on a busy machine (seen: frame 0 at refresh 2, which shifted
+    # every later frame's plan by one and made on-time frames look early)
+    origin = 1
     for row in rows[:first_key_frame]:
         planned = round(float(row["stimulus_time"]) / IFI) + origin
         assert planned <= int(row["refresh"])  # never shown before its time

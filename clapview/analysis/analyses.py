@@ -1,0 +1,167 @@
+"""The analyses of the paper's section 4, as the paper ran them: experiment 1 once per
+magnitude (table 2 (a)-(c), with the pooled analysis as a supplement), experiment 2 once
+over its final (revised) sheets (table 5); the key adjective pairs by the paper's rule;
+the condition means, ranges, target averages and comparisons built for them."""
+
+import numpy as np
+
+from clapview.analysis import diagnostics
+from clapview.analysis.statistics import factor_analysis, tukey_comparisons
+from clapview.experiment.sheet import ITEM_NUMBERS
+from clapview.model.conditions import CONDITIONS, MAGNITUDES
+
+KEY_LOADING = 0.8  # the paper's |loading| that makes an adjective pair a key pair
+HEYWOOD_COMMUNALITY = 1.0  # at or above it a solution is improper (a Heywood case)
+# the rule's magnitudes for experiment 1: key pairs load >= 0.8 on the first factor at both
+KEY_MAGNITUDES = ("medium", "large")
+TARGETS = {t: tuple(c.id for c in CONDITIONS if c.target == t) for t in "ABCD"}
+
+
+def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None):
+    """Every analysis of every experiment ({experiment: Sheets}), in the report's order."""
+    out = []
+    for sheets in experiments.values():
+        magnitudes = [m for m in MAGNITUDES if m in set(sheets.magnitudes)]
+        if sheets.experiment == 2 or len(magnitudes) == 1:
+            group = [analyse(sheets, None if sheets.experiment == 2 else magnitudes[0],
+                             False, n_factors, method, alpha, warn)]
+        else:
+            group = [analyse(sheets.at(m), m, False, n_factors, method, alpha, warn)
+                     for m in magnitudes]
+            group.append(analyse(sheets, None, True, n_factors, method, alpha, warn))
+        choose_key_items(group)
+        out += group
+    return out
+
+
+def label(result):
+    """exp1_medium, exp1_pooled, exp2: the analysis's name in file names."""
+    e = result["experiment"]
+    if result["pooled"]:
+        return f"exp{e}_pooled"
+    return f"exp{e}_{result['magnitude']}" if result["magnitude"] else f"exp{e}"
+
+
+def analyse(sheets, magnitude, pooled, n_factors=None, method="wsd", alpha=0.01, warn=None):
+    """Factor analysis with its diagnostics, means, ranges and comparisons of one set of
+    final sheets (one magnitude of experiment 1, all of it pooled, or experiment 2)."""
+    where = f"experiment {sheets.experiment}" + (
+        " pooled" if pooled else f", {magnitude}" if magnitude else "")
+    variances = sheets.scores.var(axis=0)
+    kept = [i for i, v in zip(ITEM_NUMBERS, variances) if v > 0]
+    for item, variance in zip(ITEM_NUMBERS, variances):
+        if variance == 0 and warn:
+            warn(f"{where}: item {item} has zero variance and is left out of the factor "
+                 "analysis")
+    scores = sheets.scores[:, [i - 1 for i in kept]]
+    solution = factor_analysis(scores, kept, n_factors)
+    heywood = heywood_items(solution)
+    if heywood and warn:
+        warn(heywood_text(where, heywood))
+    correlation = np.corrcoef(scores, rowvar=False)
+    overall_kmo, item_kmo = diagnostics.kmo(correlation)
+    magnitudes = [m for m in MAGNITUDES if m in set(sheets.magnitudes)]
+    means_by_magnitude, ranges, comparisons, matrices = {}, {}, [], {}
+    for m in magnitudes:
+        table = {}
+        for index, item in enumerate(ITEM_NUMBERS):
+            people, conditions, matrix = sheets.matrix(m, index)
+            matrices[(m, item)] = (conditions, matrix)
+            for c, mean in zip(conditions, matrix.mean(axis=0)):
+                table.setdefault(c, {})[item] = float(mean)
+            for pair in tukey_comparisons(matrix, conditions, alpha, method):
+                comparisons.append({"magnitude": m, "item": item, **pair})
+        means_by_magnitude[m] = table
+        ranges[m] = {item: max(t[item] for t in table.values())
+                     - min(t[item] for t in table.values()) for item in ITEM_NUMBERS}
+    conditions = list(means_by_magnitude[magnitudes[0]])
+    means = {c: {item: float(np.mean([means_by_magnitude[m][c][item] for m in magnitudes]))
+                 for item in ITEM_NUMBERS} for c in conditions}
+    first = solution.loadings[:, 0]
+    return {
+        "experiment": sheets.experiment,
+        "magnitude": magnitude,
+        "pooled": pooled,
+        "n_sheets": len(sheets.scores),
+        "sheets": len(sheets.scores),
+        "participants": len(set(sheets.participants)),
+        "eigenvalues": [float(v) for v in solution.eigenvalues],
+        "n_factors": solution.loadings.shape[1],
+        "items_analysed": list(solution.items),
+        "loadings": {item: [float(v) for v in row]
+                     for item, row in zip(solution.items, solution.loadings)},
+        "communalities": {item: float(v) for item, v in zip(solution.items,
+                                                            solution.communalities)},
+        "heywood": heywood,
+        "kmo": {"overall": overall_kmo,
+                "items": {item: float(v) for item, v in zip(solution.items, item_kmo)}},
+        "bartlett": diagnostics.bartlett(correlation, len(scores)),
+        "parallel": diagnostics.parallel_analysis(len(scores), len(kept),
+                                                  solution.eigenvalues),
+        "first_factor_strong": [item for item, v in zip(solution.items, first)
+                                if abs(v) >= KEY_LOADING],
+        "means": means,
+        "means_by_magnitude": means_by_magnitude,
+        "target_means": target_means(means) if sheets.experiment == 1 and not pooled else {},
+        "ranges": ranges if (len(magnitudes) > 1 or sheets.experiment == 1) else {},
+        "comparisons": comparisons,
+        "method": method,
+        "alpha": alpha,
+        "_matrices": matrices,
+        "_sheets": sheets,
+    }
+
+
+def target_means(means):
+    """Table 4's bottom row: per target (A amplitude, B period, C both, D none), the
+    average of its conditions' means (three each; D is (x) alone)."""
+    return {target: {item: float(np.mean([means[c][item] for c in ids]))
+                     for item in ITEM_NUMBERS}
+            for target, ids in TARGETS.items() if all(c in means for c in ids)}
+
+
+def choose_key_items(group):
+    """The paper's rule, written into every analysis of one experiment: the items with
+    |loading| >= 0.8 on the first factor, for experiment 1 at both the medium and the
+    large magnitude (those present), otherwise in its one analysis. Where no item meets
+    it, the item whose smallest |first-factor loading| over those analyses is largest,
+    marked as a fallback. Adds the repeated-measures ANOVA of each key item."""
+    ruling = [r for r in group if not r["pooled"] and r["magnitude"] in KEY_MAGNITUDES]
+    ruling = ruling or [r for r in group if not r["pooled"]] or group
+    common = set.intersection(*(set(r["first_factor_strong"]) for r in ruling))
+    fallback = not common
+    if fallback:
+        items = set.intersection(*(set(r["loadings"]) for r in ruling))
+        common = {max(sorted(items), key=lambda i: min(abs(r["loadings"][i][0])
+                                                       for r in ruling))}
+    rule = (f"|loading| >= {KEY_LOADING} on the first factor in "
+            + ", ".join(label(r) for r in ruling))
+    keys = sorted(common, key=lambda i: -min(abs(r["loadings"][i][0]) for r in ruling))
+    for result in group:
+        result["key_items"] = keys
+        result["key_rule"] = {"rule": rule, "fallback": fallback}
+        result["anova"] = {}
+        for item in keys:
+            for m in result["means_by_magnitude"]:
+                conditions, matrix = result["_matrices"][(m, item)]
+                key = str(item) if len(result["means_by_magnitude"]) == 1 else f"{m}:{item}"
+                result["anova"][key] = diagnostics.rm_anova(matrix, conditions)
+
+
+def heywood_items(solution):
+    """The items of an improper solution (a Heywood case): communality >= 1, so the
+    unique variance left to them is zero or negative, and a loading may pass +-1."""
+    return [{"item": item, "communality": float(h),
+             "largest_loading": float(row[np.argmax(np.abs(row))])}
+            for item, h, row in zip(solution.items, solution.communalities, solution.loadings)
+            if h >= HEYWOOD_COMMUNALITY]
+
+
+def heywood_text(where, heywood):
+    items = "; ".join(f"item {h['item']}: communality {h['communality']:.3f}, loading "
+                      f"{h['largest_loading']:.3f}" for h in heywood)
+    return (f"{where}: a Heywood case ({items}): a communality of 1 or more "
+            "leaves the item a negative unique variance, so this factor solution is "
+            "improper, most often from too few sheets for the number of factors, or an item "
+            "that nearly repeats others; fit fewer factors (--factors) or rate with more "
+            "participants before reading its loadings")
