@@ -157,6 +157,10 @@ def build_parser():
     p.add_argument("--method", choices=("wsd", "hsd"), default="wsd",
                    help="Tukey's WSD (default, as the paper) or HSD")
     p.add_argument("--alpha", type=types.fraction, default=0.01, help="level (default 0.01)")
+    p.add_argument("--lang", choices=("ja", "en"), default="ja",
+                   help="the report's language (default ja, as the paper)")
+    p.add_argument("--names", metavar="TOML",
+                   help='factor names per analysis, e.g. exp1_medium = ["自然さ"]')
     types.add_flag(p, "--json", "print the results as JSON")
     types.add_flag(p, "--include-simulated",
                    "count simulated participants' sessions in databases")

@@ -260,12 +260,15 @@ def cmd_analyze(args):
     from clapview.analysis import report
 
     results = report.analyze(args.inputs, args.out, args.factors, args.method, args.alpha,
-                             args.include_simulated)
+                             args.include_simulated, args.lang, args.names)
     if args.json:
         print(json.dumps(results, indent=1))
     else:
         for r in results:
             significant = sum(c["significant"] for c in r["comparisons"])
-            print(f"experiment {r['experiment']}: {r['sheets']} sheets, {r['n_factors']} "
-                  f"factors, {significant} of {len(r['comparisons'])} pairs significant")
+            which = "pooled" if r["pooled"] else r["magnitude"] or ""
+            print(f"experiment {r['experiment']} {which}".rstrip() + f": {r['n_sheets']} "
+                  f"sheets, {r['n_factors']} factors, key pairs "
+                  f"{', '.join(map(str, r['key_items']))}, {significant} of "
+                  f"{len(r['comparisons'])} pairs significant")
         print(f"report: {args.out}/report.html")

@@ -166,29 +166,37 @@ def test_the_report_and_its_json(tmp_path):
     result = clapview("analyze", str(exp1), str(exp2), "--out", str(out), "--json")
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
-    assert [d["experiment"] for d in data] == [1, 2]
+    # experiment 1 per magnitude (the paper's table 2 a-c), pooled as a supplement; then 2
+    assert [(d["experiment"], d["magnitude"], d["pooled"]) for d in data] == [
+        (1, "small", False), (1, "medium", False), (1, "large", False), (1, None, True),
+        (2, None, False)]
+    assert [d["n_sheets"] for d in data] == [80, 80, 80, 240, 56]
     for d in data:
-        assert {"experiment", "eigenvalues", "n_factors", "loadings", "means",
-                "comparisons"} <= set(d)
+        assert {"experiment", "magnitude", "pooled", "n_sheets", "eigenvalues", "n_factors",
+                "loadings", "communalities", "key_items", "means", "target_means",
+                "comparisons", "kmo", "bartlett", "heywood"} <= set(d)
         assert all(len(v) == d["n_factors"] for v in d["loadings"].values())
         assert {"item", "a", "b", "diff", "critical", "significant"} <= set(d["comparisons"][0])
-    assert len(data[1]["comparisons"]) == 19 * 6  # 4 conditions: 6 pairs per item
-    assert set(data[0]["ranges"]) == {"small", "medium", "large"}
+        assert 0 < d["kmo"]["overall"] <= 1 and {"chi2", "df", "p"} == set(d["bartlett"])
+        assert d["bartlett"]["df"] == 19 * 18 // 2
+    assert len(data[4]["comparisons"]) == 19 * 6  # 4 conditions: 6 pairs per item
+    assert set(data[1]["target_means"]) == {"A", "B", "C", "D"} and data[3]["target_means"] == {}
     # the condition effect on items 1-10 is found: x (largest effect) against i
-    item1 = [c for c in data[1]["comparisons"] if c["item"] == 1 and {c["a"], c["b"]} == {"i", "x"}]
+    item1 = [c for c in data[4]["comparisons"] if c["item"] == 1 and {c["a"], c["b"]} == {"i", "x"}]
     assert item1[0]["significant"]
     page = (out / "report.html").read_text()
     pngs = sorted(out.glob("*.png"))
-    assert len(pngs) == 2 + 3 + 2 + 1  # scree + loadings + means per magnitude, twice
+    assert len(pngs) == 3 * 4 + 2  # scree, loadings, means per analysis; pooled: no means
     embedded = dict(re.findall(r'title="([^"]+)" src="data:image/png;base64,([^"]+)"', page))
     for png in pngs:
         assert png.name in embedded and base64.b64decode(embedded[png.name]) == png.read_bytes()
         Image.open(png).verify()
-    assert (out / "report.md").exists() and (out / "exp1_ranges.csv").exists()
-    strong = [v for d in data for values in d["loadings"].values() for v in values
-              if abs(v) >= 0.8]
-    assert strong and page.count("<b>") == len(strong)  # |loading| >= 0.8 marked
-    assert (out / "report.md").read_text().count("**") == 2 * page.count("<b>")
+    for name in ("report.md", "table2a.csv", "table2b.csv", "table2c.csv", "table3.csv",
+                 "table3_all.csv", "table5.csv", "exp1_medium_loadings.csv",
+                 "exp1_pooled_loadings.csv", "exp2_comparisons.csv", "exp2_anova.csv"):
+        assert (out / name).exists(), name
+    for caption in ("表 2 (a)", "表 2 (b)", "表 2 (c)", "表 3", "表 5", "表 6 (a)"):
+        assert caption in page
 
 
 @pytest.mark.parametrize("mutate, words", [

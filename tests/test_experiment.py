@@ -49,7 +49,7 @@ def integrity(db_path):
 def expected_answers(seed, plan):
     """What the simulated participant of `seed` answers: single sheets and revisions."""
     participant = SimulatedParticipant(seed)
-    single = {(t.index, item): participant.score(t.index, item)
+    single = {(t.index, item): participant.score(t, item)
               for t in plan.trials for item in sheet.ITEM_NUMBERS}
     revised = {}
     if plan.quad:

@@ -234,6 +234,11 @@ CASES = [
     (["analyze", "ratings.csv", "--out", "rep", "--alpha", "nan"], "--alpha"),
     (["analyze", "ratings.csv", "--out", "rep", "--alpha", "2"], "--alpha"),
     (["analyze", "ratings.csv", "--out", "rep", "--factors", "0"], "--factors"),
+    (["analyze", "ratings.csv", "--out", "rep", "--names", "/nonexistent.toml"],
+     "no such input"),
+    (["analyze", "ratings.csv", "--out", "rep", "--names", "notes.txt"], "--names notes.txt"),
+    (["analyze", "ratings.csv", "--out", "rep", "--names", "dir"], "is a folder"),
+    (["analyze", "ratings.csv", "--out", "rep", "--lang", "fr"], "invalid choice"),
     # the rest
     (["conditions", "--jsn"], "unrecognized arguments"),
     (["nonsense"], "invalid choice"),

@@ -48,7 +48,7 @@ def show(db, steps, trial):
 def answer_all(steps, trial, participant, phase="single"):
     answers = steps.sheet(trial.index, phase)
     for item in participant.order(trial.index):
-        steps.give(answers, trial.index, phase, item, participant.score(trial.index, item))
+        steps.give(answers, trial.index, phase, item, participant.score(trial, item))
     return answers
 
 
@@ -139,8 +139,10 @@ def test_a_finished_participant_needs_force_new_session(tmp_path):
 
 def test_the_simulated_participant_is_a_pure_function_of_its_seed():
     a, b = SimulatedParticipant(4), SimulatedParticipant(4)
-    assert [a.score(t, i) for t in range(4) for i in sheet.ITEM_NUMBERS] == \
-        [b.score(t, i) for t in range(4) for i in sheet.ITEM_NUMBERS]
+    trials = protocol.plan(protocol.load("exp1"), 2).trials[:12]
+    assert [a.score(t, i) for t in trials for i in sheet.ITEM_NUMBERS] == \
+        [b.score(t, i) for t in trials for i in sheet.ITEM_NUMBERS]
+    assert {a.score(t, i) for t in trials for i in sheet.ITEM_NUMBERS} <= set(sheet.SCORES)
     assert sorted(a.order(2)) == list(sheet.ITEM_NUMBERS) and a.order(2) == b.order(2)
     assert a.revisions() == b.revisions() != SimulatedParticipant(5).revisions()
     assert [a.ready() for _ in range(6)] == [False, False, True] * 2

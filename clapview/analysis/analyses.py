@@ -135,13 +135,14 @@ def choose_key_items(group):
         common = {max(sorted(items), key=lambda i: min(abs(r["loadings"][i][0])
                                                        for r in ruling))}
     rule = (f"|loading| >= {KEY_LOADING} on the first factor in "
-            + ", ".join(label(r) for r in ruling))
+            + " and ".join(label(r) for r in ruling))
     keys = sorted(common, key=lambda i: -min(abs(r["loadings"][i][0]) for r in ruling))
     for result in group:
         result["key_items"] = keys
-        result["key_rule"] = {"rule": rule, "fallback": fallback}
+        result["key_rule"] = {"rule": rule, "analyses": [label(r) for r in ruling],
+                              "fallback": fallback}
         result["anova"] = {}
-        for item in keys:
+        for item in keys if not result["pooled"] else ():
             for m in result["means_by_magnitude"]:
                 conditions, matrix = result["_matrices"][(m, item)]
                 key = str(item) if len(result["means_by_magnitude"]) == 1 else f"{m}:{item}"

@@ -3,6 +3,8 @@ Bartlett's sphericity test), how many factors the data hold beyond the eigenvalu
 rule (Horn's parallel analysis), and, beside the paper's pairwise tests, a one-way
 repeated-measures ANOVA with a sphericity correction."""
 
+import warnings
+
 import numpy as np
 
 PARALLEL_ITERATIONS = 500
@@ -65,8 +67,11 @@ def rm_anova(matrix, conditions):
     frame = pd.DataFrame([(p, c, matrix[p, j]) for p in range(matrix.shape[0])
                           for j, c in enumerate(conditions)],
                          columns=["participant", "condition", "score"])
-    table = pingouin.rm_anova(frame, dv="score", within="condition", subject="participant",
-                              correction=True, detailed=False)
+    with warnings.catch_warnings():  # pingouin 0.7 on pandas 3: a deprecated dropna keyword
+        warnings.simplefilter("ignore", FutureWarning)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        table = pingouin.rm_anova(frame, dv="score", within="condition",
+                                  subject="participant", correction=True, detailed=False)
     row = table.iloc[0]
 
     def number(name):

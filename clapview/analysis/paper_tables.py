@@ -121,7 +121,7 @@ def loadings_table(result, name, caption, lang, names, every_item=False):
 
 
 def table2(result, lang, names=()):
-    letter = "abc"[MAGNITUDES.index(result["magnitude"])]
+    letter = "abc"[list(MAGNITUDES).index(result["magnitude"])]
     caption = WORDS[lang]["table2"].format(letter=letter,
                                            magnitude=WORDS[lang][result["magnitude"]])
     return loadings_table(result, f"table2{letter}", caption, lang, names)

@@ -25,6 +25,13 @@ class Sheets:
     conditions: tuple
     scores: np.ndarray  # (sheets, 19) int
 
+    def at(self, magnitude):
+        """The sheets of one magnitude only."""
+        keep = [i for i, m in enumerate(self.magnitudes) if m == magnitude]
+        return Sheets(self.experiment, *(tuple(column[i] for i in keep) for column in
+                                         (self.participants, self.magnitudes,
+                                          self.conditions)), self.scores[keep])
+
     def matrix(self, magnitude, item_index):
         """participants x conditions of one item at one magnitude (participants sorted,
         conditions in table order); raises where a participant lacks a condition."""

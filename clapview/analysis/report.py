@@ -1,284 +1,275 @@
-"""The analysis report: the paper's tables 2-6 for any data set, as CSV, Markdown and a
-self-contained HTML page with figures (scree plot, loadings heat map, condition means)."""
+"""The analysis report: the paper's section 4 in its form (tables 2-6, in Japanese or
+English), the supplements and diagnostics a reviewer asks for, as CSV, Markdown and one
+self-contained HTML page with the figures."""
 
 import base64
 import csv
 import html
 import sys
-
-import numpy as np
+import tomllib
 
 from clapview.analysis import ratings
-from clapview.analysis.statistics import factor_analysis, tukey_comparisons
+from clapview.analysis.analyses import KEY_LOADING, analyses, heywood_text, label
+from clapview.analysis.paper_tables import WORDS, Table, factor_groups, loadings_table, \
+    paper_tables, plus_side
+from clapview.analysis.report_figures import figures
 from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, labels
-from clapview.files import check_output_file, check_output_folder, remove_folder, \
-    staging_folder, write_failure
-from clapview.model.conditions import MAGNITUDES
+from clapview.files import check_input, check_output_file, check_output_folder, \
+    remove_folder, staging_folder, write_failure
 
-STRONG_LOADING = 0.8  # marked in the loadings tables, as the paper's tables 2 and 5
-HEYWOOD_COMMUNALITY = 1.0  # at or above it a solution is improper (a Heywood case)
-
-
-def analyse_experiment(sheets, n_factors=None, method="wsd", alpha=0.01, warn=None):
-    """Factor analysis, means, ranges and comparisons of one experiment's final sheets."""
-    variances = sheets.scores.var(axis=0)
-    kept = [i for i, v in zip(ITEM_NUMBERS, variances) if v > 0]
-    for item, variance in zip(ITEM_NUMBERS, variances):
-        if variance == 0 and warn:
-            warn(f"experiment {sheets.experiment}: item {item} has zero variance and is left "
-                 "out of the factor analysis")
-    solution = factor_analysis(sheets.scores[:, [i - 1 for i in kept]], kept, n_factors)
-    heywood = heywood_items(solution)
-    if heywood and warn:
-        warn(heywood_text(sheets.experiment, heywood))
-    magnitudes = [m for m in MAGNITUDES if m in set(sheets.magnitudes)]
-    means_by_magnitude, ranges, comparisons = {}, {}, []
-    for magnitude in magnitudes:
-        table = {}
-        for index, item in enumerate(ITEM_NUMBERS):
-            people, conditions, matrix = sheets.matrix(magnitude, index)
-            for c, mean in zip(conditions, matrix.mean(axis=0)):
-                table.setdefault(c, {})[item] = float(mean)
-            for pair in tukey_comparisons(matrix, conditions, alpha, method):
-                comparisons.append({"magnitude": magnitude, "item": item, **pair})
-        means_by_magnitude[magnitude] = table
-        ranges[magnitude] = {item: max(t[item] for t in table.values())
-                             - min(t[item] for t in table.values()) for item in ITEM_NUMBERS}
-    conditions = list(means_by_magnitude[magnitudes[0]])
-    means = {c: {item: float(np.mean([means_by_magnitude[m][c][item] for m in magnitudes]))
-                 for item in ITEM_NUMBERS} for c in conditions}
-    return {
-        "experiment": sheets.experiment,
-        "sheets": len(sheets.scores),
-        "participants": len(set(sheets.participants)),
-        "eigenvalues": [float(v) for v in solution.eigenvalues],
-        "n_factors": solution.loadings.shape[1],
-        "items_analysed": list(solution.items),
-        "loadings": {item: [float(v) for v in row]
-                     for item, row in zip(solution.items, solution.loadings)},
-        "communalities": {item: float(v) for item, v in zip(solution.items,
-                                                            solution.communalities)},
-        "heywood": heywood,
-        "means": means,
-        "means_by_magnitude": means_by_magnitude,
-        "ranges": ranges if len(magnitudes) > 1 else {},
-        "comparisons": comparisons,
-        "method": method,
-        "alpha": alpha,
-        "_sheets": sheets,
-    }
+# each phrase as (Japanese, English)
+_PHRASES = {
+    "title": ("clapview 分析レポート", "clapview analysis report"),
+    "participants": ("参加者", "Participants"),
+    "exp1": ("4.1 第一次評価実験", "4.1 Experiment 1"),
+    "exp2": ("4.2 第二次評価実験", "4.2 Experiment 2"),
+    "supplements": ("補足", "Supplements"),
+    "diagnostics": ("診断", "Diagnostics"),
+    "inputs": ("入力", "inputs"),
+    "experiment": ("実験", "experiment"),
+    "n": ("人数", "participants"),
+    "sheets": ("評価票", "sheets"),
+    "key": ("主要な形容詞対 ({analyses}で第一因子の因子負荷量の絶対値が {limit} 以上)",
+            "Key adjective pairs (|first-factor loading| >= {limit} in {analyses})"),
+    "fallback": ("規則を満たす形容詞対がないため、第一因子の因子負荷量の絶対値が最大のものを用いた",
+                 "no pair meets the rule, so the one with the largest |first-factor "
+                 "loading| is used"),
+    "caution": ("注意", "Caution"),
+}
+TEXT = {lang: {key: pair[k] for key, pair in _PHRASES.items()}
+        for k, lang in enumerate(("ja", "en"))}
 
 
-def heywood_items(solution):
-    """The items of an improper solution (a Heywood case): communality >= 1, so the
-    unique variance left to them is zero or negative, and a loading may pass +-1."""
-    return [{"item": item, "communality": float(h),
-             "largest_loading": float(row[np.argmax(np.abs(row))])}
-            for item, h, row in zip(solution.items, solution.communalities, solution.loadings)
-            if h >= HEYWOOD_COMMUNALITY]
+def load_names(path):
+    """Factor names from a TOML file: one array of names per analysis, first factor first,
+    e.g. exp1_medium = ["自然さ"]. None: no names."""
+    if path is None:
+        return {}
+    check_input(path)
+    try:
+        with open(path, "rb") as stream:
+            data = tomllib.load(stream)
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+        raise ClapviewError(f"--names {path}: {error}") from None
+    for key, value in data.items():
+        if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
+            raise ClapviewError(f"--names {path}: {key} must be an array of names, e.g. "
+                                f'{key} = ["自然さ"]')
+    return data
 
 
-def heywood_text(experiment, heywood):
-    items = "; ".join(f"item {h['item']}: communality {h['communality']:.3f}, loading "
-                      f"{h['largest_loading']:.3f}" for h in heywood)
-    return (f"experiment {experiment}: a Heywood case ({items}): a communality of 1 or more "
-            "leaves the item a negative unique variance, so this factor solution is "
-            "improper, most often from too few sheets for the number of factors, or an item "
-            "that nearly repeats others; fit fewer factors (--factors) or rate with more "
-            "participants before reading its loadings")
+def analysis_title(result, lang):
+    e, m = result["experiment"], result["magnitude"]
+    if lang == "ja":
+        head = {1: "第一次評価実験", 2: "第二次評価実験"}.get(e, f"実験 {e}")
+        return head + (" (全大きさ)" if result["pooled"] else
+                       f" ({WORDS['ja'][m]})" if m else "")
+    return f"Experiment {e}" + (" (pooled)" if result["pooled"] else f", {m}" if m else "")
 
 
-def sorted_loadings(result):
-    """Rows (item, factor, loadings) grouped by each item's factor of largest |loading|,
-    strongest first within a factor (the layout of the paper's tables 2 and 5)."""
-    rows = []
-    for item, values in result["loadings"].items():
-        factor = int(np.argmax(np.abs(values)))
-        rows.append((factor, -abs(values[factor]), item, values))
-    return [(item, factor, values) for factor, _, item, values in sorted(rows)]
-
-
-def _png(figure):
-    from clapview.figures import figure_png
-
-    return figure_png(figure, dpi=110)
-
-
-def figures(result):
-    """{file name: PNG bytes} of the experiment's figures."""
-    import clapview.figures  # noqa: F401 (matplotlib's headless backend, before pyplot)
-    import matplotlib.pyplot as plt
-
-    e = result["experiment"]
-    out = {}
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    values = result["eigenvalues"]
-    ax.plot(range(1, len(values) + 1), values, "o-")
-    ax.axhline(1.0, color="C3", lw=0.8, label="eigenvalue 1")
-    ax.set_xlabel("factor")
-    ax.set_ylabel("eigenvalue")
-    ax.set_title(f"Experiment {e}: scree plot")
-    ax.legend()
-    fig.tight_layout()
-    out[f"exp{e}_scree.png"] = _png(fig)
-
-    rows = sorted_loadings(result)
-    matrix = np.array([values for _, _, values in rows])
-    fig, ax = plt.subplots(figsize=(2 + 1.2 * matrix.shape[1], 0.35 * len(rows) + 1.5))
-    image = ax.imshow(matrix, cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
-    ax.set_yticks(range(len(rows)), [f"{item}: {' / '.join(labels(item, 'en'))}"
-                                     for item, _, _ in rows], fontsize=8)
-    ax.set_xticks(range(matrix.shape[1]), [f"F{i + 1}" for i in range(matrix.shape[1])])
-    fig.colorbar(image, ax=ax, label="loading")
-    ax.set_title(f"Experiment {e}: varimax loadings")
-    fig.tight_layout()
-    out[f"exp{e}_loadings.png"] = _png(fig)
-
-    sheets = result["_sheets"]
-    for magnitude, table in result["means_by_magnitude"].items():
-        conditions = list(table)
-        fig, axes = plt.subplots(4, 5, figsize=(15, 10), sharey=True)
-        for index, (ax, item) in enumerate(zip(axes.flat, ITEM_NUMBERS)):
-            _, _, matrix = sheets.matrix(magnitude, index)
-            means = matrix.mean(axis=0)
-            if len(matrix) > 1:
-                from scipy import stats
-
-                half = stats.t.ppf(0.975, len(matrix) - 1) * matrix.std(axis=0, ddof=1) \
-                    / np.sqrt(len(matrix))
-            else:
-                half = np.zeros_like(means)
-            ax.errorbar(range(len(conditions)), means, yerr=half, fmt="o", capsize=2)
-            ax.axhline(0, color="0.7", lw=0.6)
-            ax.set_xticks(range(len(conditions)), conditions, fontsize=7)
-            ax.set_title(f"{item}: {' / '.join(labels(item, 'en'))}", fontsize=8)
-            ax.set_ylim(-2.2, 2.2)
-        axes.flat[-1].axis("off")
-        fig.suptitle(f"Experiment {e}, {magnitude}: condition means with 95% CIs "
-                     "(+2 = left adjective)")
-        fig.tight_layout()
-        out[f"exp{e}_means_{magnitude}.png"] = _png(fig)
-    return out
-
-
-def tables(result):
-    """{file name: (header, rows)} of every table of the experiment."""
-    e = result["experiment"]
-    out = {}
+def data_tables(result, lang):
+    """The per-analysis tables behind the printed ones, numbers in full, as CSV."""
+    name = label(result)
     factors = result["n_factors"]
-    out[f"exp{e}_loadings.csv"] = (
-        ["item", "left", "right", "factor"] + [f"F{i + 1}" for i in range(factors)]
-        + ["communality"],
-        [[item, *labels(item, "en"), factor + 1, *[round(v, 4) for v in values],
-          round(result["communalities"][item], 4)]
-         for item, factor, values in sorted_loadings(result)])
-    out[f"exp{e}_eigenvalues.csv"] = (["factor", "eigenvalue"],
-                                      [[i + 1, round(v, 6)] for i, v in
-                                       enumerate(result["eigenvalues"])])
-    for magnitude, table in result["means_by_magnitude"].items():
-        conditions = list(table)
-        out[f"exp{e}_means_{magnitude}.csv"] = (
-            ["item", "left", "right", *conditions],
-            [[item, *labels(item, "en"), *[round(table[c][item], 4) for c in conditions]]
-             for item in ITEM_NUMBERS])
-    if result["ranges"]:
-        magnitudes = list(result["ranges"])
-        out[f"exp{e}_ranges.csv"] = (
-            ["item", "left", "right", *magnitudes],
-            [[item, *labels(item, "en"), *[round(result["ranges"][m][item], 4)
-                                           for m in magnitudes]] for item in ITEM_NUMBERS])
-    out[f"exp{e}_comparisons.csv"] = (
-        ["magnitude", "item", "a", "b", "diff", "critical", "significant", "steps", "mse", "df"],
-        [[c["magnitude"], c["item"], c["a"], c["b"], round(c["diff"], 4), round(c["critical"], 4),
-          "*" if c["significant"] else "", c["steps"], round(c["mse"], 6), c["df"]]
-         for c in result["comparisons"]])
+    rows = []
+    for k, items in factor_groups(result).items():
+        for item in items:
+            rows.append([item, *labels(item, lang), k + 1,
+                         *[round(v, 4) for v in result["loadings"][item]],
+                         round(result["communalities"][item], 4),
+                         round(result["kmo"]["items"][item], 4)])
+    out = [Table(f"{name}_loadings", "", ["item", "left", "right", "factor"]
+                 + [f"F{i + 1}" for i in range(factors)] + ["communality", "msa"], rows)]
+    parallel = result["parallel"]
+    out.append(Table(f"{name}_eigenvalues", "", ["factor", "eigenvalue", "random_mean",
+                                                 "random_95"],
+                     [[i + 1, round(v, 6), round(parallel["random_mean"][i], 6),
+                       round(parallel["random_95"][i], 6)]
+                      for i, v in enumerate(result["eigenvalues"])]))
+    conditions = list(result["means"])
+    out.append(Table(f"{name}_means", "", ["item", "left", "right", *conditions],
+                     [[item, *labels(item, lang), *[round(result["means"][c][item], 4)
+                                                    for c in conditions]]
+                      for item in ITEM_NUMBERS]))
+    out.append(Table(f"{name}_comparisons", "",
+                     ["magnitude", "item", "a", "b", "diff", "critical", "significant",
+                      "steps", "mse", "df"],
+                     [[c["magnitude"], c["item"], c["a"], c["b"], round(c["diff"], 4),
+                       round(c["critical"], 4), "*" if c["significant"] else "", c["steps"],
+                       round(c["mse"], 6), c["df"]] for c in result["comparisons"]]))
+    out.append(Table(f"{name}_anova", "", ["item", "F", "df1", "df2", "p", "epsilon_gg",
+                                           "p_gg", "mauchly_w", "mauchly_p"],
+                     [[key] + ([_round(a[k]) for k in ("F", "df1", "df2", "p", "epsilon_gg",
+                                                        "p_gg", "mauchly_w", "mauchly_p")]
+                               if a else [""] * 8)
+                      for key, a in result["anova"].items()]))
     return out
 
 
-def _markdown_table(header, rows):
-    lines = ["| " + " | ".join(map(str, header)) + " |",
-             "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(map(str, row)) + " |" for row in rows]
-    return "\n".join(lines)
+def _round(value):
+    return "" if value is None else round(value, 6) if isinstance(value, float) else value
 
 
-def _html_cell(value):
-    """A table cell, with Markdown's **strong** loadings in <b>."""
-    text = html.escape(str(value))
-    if text.startswith("**") and text.endswith("**"):
-        return f"<b>{text[2:-2]}</b>"
+def diagnostics_lines(result, lang):
+    """One paragraph of what a reviewer checks before reading the loadings."""
+    bartlett, parallel = result["bartlett"], result["parallel"]
+    p = p_text(bartlett["p"])
+    if lang == "ja":
+        text = (f"評価票 {result['n_sheets']} 枚 ({result['participants']} 人)。"
+                f"固有値 1 以上の因子数 {sum(v >= 1 for v in result['eigenvalues'])}、"
+                f"並行分析 (Horn, 乱数 {parallel['iterations']} 組) では {parallel['n_factors']}。"
+                f"KMO = {result['kmo']['overall']:.3f}、Bartlett の球面性検定 χ²"
+                f"({bartlett['df']}) = {bartlett['chi2']:.1f}, {p}。")
+    else:
+        text = (f"{result['n_sheets']} sheets from {result['participants']} participants. "
+                f"Factors with eigenvalue >= 1: {sum(v >= 1 for v in result['eigenvalues'])}; "
+                f"Horn's parallel analysis ({parallel['iterations']} random sets): "
+                f"{parallel['n_factors']}. KMO = {result['kmo']['overall']:.3f}; Bartlett's "
+                f"sphericity chi2({bartlett['df']}) = {bartlett['chi2']:.1f}, {p}.")
     return text
 
 
-def _strong(values):
-    return [f"**{v:.3f}**" if abs(v) >= STRONG_LOADING else f"{v:.3f}" for v in values]
+def p_text(p):
+    return "p < 0.001" if p < 0.001 else f"p = {p:.3f}"
 
 
-def write_report(results, out_dir, inputs=()):
+def anova_table(result, lang):
+    """The repeated-measures ANOVA of each key pair (a supplement to table 6's tests)."""
+    caption = ("主要な形容詞対の一元配置反復測定分散分析 (Greenhouse-Geisser 補正、Mauchly の球面性検定)"
+               if lang == "ja" else "One-way repeated-measures ANOVA of the key pairs "
+               "(Greenhouse-Geisser correction, Mauchly's sphericity test)")
+    rows = []
+    for key, a in result["anova"].items():
+        item = int(key.split(":")[-1])
+        if a is None or a["F"] is None:
+            rows.append([f"{item} {plus_side(item, lang)}", "", "", "", "", "", ""])
+            continue
+        rows.append([f"{item} {plus_side(item, lang)}", f"F({a['df1']}, {a['df2']}) = "
+                     f"{a['F']:.2f}", p_text(a["p"]), f"{a['epsilon_gg']:.3f}",
+                     p_text(a["p_gg"]), "" if a["mauchly_w"] is None else
+                     f"{a['mauchly_w']:.3f}", "" if a["mauchly_p"] is None else
+                     p_text(a["mauchly_p"])])
+    return Table(f"{label(result)}_anova_shown", caption,
+                 ["", "F", "p", "ε (GG)", "p (GG)", "Mauchly W", "p (Mauchly)"], rows)
+
+
+class _Page:
+    """The report as Markdown and as HTML at once."""
+
+    def __init__(self):
+        self.markdown, self.body = [], []
+
+    def heading(self, level, text):
+        self.markdown += ["#" * level + " " + text, ""]
+        self.body.append(f"<h{level}>{html.escape(text)}</h{level}>")
+
+    def paragraph(self, text, css=None):
+        self.markdown += [f"**{text}**" if css else text, ""]
+        attribute = f' class="{css}"' if css else ""
+        self.body.append(f"<p{attribute}>{html.escape(text)}</p>")
+
+    def table(self, table):
+        if table.caption:
+            self.markdown += [f"**{table.caption}**", ""]
+        self.markdown += ["| " + " | ".join(map(str, table.header)) + " |",
+                          "|" + "---|" * len(table.header)]
+        self.markdown += ["| " + " | ".join(map(str, row)) + " |" for row in table.rows]
+        self.markdown += [""] + [f"*{note}*" for note in table.notes] + [""]
+        if table.caption:  # above the table, as wide as the page (a caption element
+            # would wrap to the table's width)
+            self.body.append(f'<p class="caption">{html.escape(table.caption)}</p>')
+        self.body += ["<table>"]
+        self.body.append("<tr>" + "".join(f"<th>{html.escape(str(h))}</th>"
+                                          for h in table.header) + "</tr>")
+        self.body += ["<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in row)
+                      + "</tr>" for row in table.rows]
+        self.body.append("</table>")
+        self.body += [f'<p class="note">{html.escape(note)}</p>' for note in table.notes]
+
+    def figure(self, name, png):
+        self.markdown += [f"![{name}]({name})", ""]
+        encoded = base64.b64encode(png).decode()
+        self.body.append(f'<figure><img alt="{name}" title="{name}" '
+                         f'src="data:image/png;base64,{encoded}"><figcaption>{name}'
+                         "</figcaption></figure>")
+
+    def html(self, lang, title):
+        return (f"<!DOCTYPE html><html lang='{lang}'><head><meta charset='utf-8'><title>"
+                f"{html.escape(title)}</title><style>body{{font-family:sans-serif;"
+                "max-width:70em;margin:auto}table{border-collapse:collapse;margin:0.5em 0}"
+                ".caption{font-weight:bold;margin:1.2em 0 0.3em}"
+                "td,th{border:1px solid #ccc;padding:2px 6px}td{text-align:right}"
+                "td:first-child{text-align:left}img{max-width:100%}.caution{color:#a00000}"
+                ".note{font-size:small;color:#555}</style></head><body>"
+                + "\n".join(self.body) + "</body></html>\n")
+
+
+def write_report(results, out_dir, inputs=(), lang="ja", names=None):
     """Write every table, figure, report.md and report.html into out_dir, all or nothing:
     the report is assembled in a temporary folder and moved into place at the end. No
     file of the report replaces one of `inputs`."""
     out_dir = check_output_folder(out_dir, "--out", inputs)
     staging = staging_folder(out_dir)
+    words = TEXT[lang]
     try:
-        markdown = ["# clapview analysis report", ""]
-        body = ["<h1>clapview analysis report</h1>"]
-        for result in results:
-            e = result["experiment"]
-            method = "Tukey's WSD" if result["method"] == "wsd" else "Tukey's HSD"
-            intro = (f"Experiment {e}: {result['sheets']} final sheets from "
-                     f"{result['participants']} participants. Principal-axis factoring, "
-                     f"Kaiser-normalised varimax, {result['n_factors']} factors (eigenvalues "
-                     f">= 1); loadings >= {STRONG_LOADING} in bold. Comparisons: {method} at "
-                     f"{result['alpha']:.0%}, within-participant error; * significant.")
-            markdown += [f"## Experiment {e}", "", intro, ""]
-            body += [f"<h2>Experiment {e}</h2>", f"<p>{html.escape(intro)}</p>"]
-            if result["heywood"]:
-                caution = "Caution: " + heywood_text(e, result["heywood"]) + "."
-                markdown += [f"**{caution}**", ""]
-                body.append(f'<p class="caution"><b>{html.escape(caution)}</b></p>')
-            for name, png in figures(result).items():
+        page = _Page()
+        page.heading(1, words["title"])
+        page.paragraph(f"{words['inputs']}: " + ", ".join(map(str, inputs)))
+        page.heading(2, words["participants"])
+        seen = {}
+        for r in results:
+            seen.setdefault(r["experiment"], r)
+        page.table(Table("participants", "", [words["experiment"], words["n"], words["sheets"]],
+                         [[e, r["participants"], sum(x["n_sheets"] for x in results
+                                                     if x["experiment"] == e and not x["pooled"])]
+                          for e, r in seen.items()]))
+        printed = paper_tables(results, lang, names)
+        for e in seen:
+            group = [r for r in results if r["experiment"] == e]
+            page.heading(2, words.get(f"exp{e}", f"{words['experiment']} {e}"))
+            rule = group[0]["key_rule"]
+            keys = ", ".join(f"{item} {plus_side(item, lang)}" for item in group[0]["key_items"])
+            ruling = [analysis_title(r, lang) for r in group if label(r) in rule["analyses"]]
+            which = "、".join(ruling) + ("の両方" if len(ruling) > 1 else "") if lang == "ja" \
+                else " and ".join(ruling)
+            page.paragraph(words["key"].format(analyses=which, limit=KEY_LOADING) + ": " + keys
+                           + (f" ({words['fallback']})" if rule["fallback"] else ""))
+            prefix = ("table2", "table3", "table4") if e == 1 else ("table5", "table6")
+            for table in printed:
+                if table.name.startswith(prefix) and table.name != "table3_all":
+                    page.table(table)
+        supplements = [t for t in printed if t.name == "table3_all"]
+        pooled = [r for r in results if r["pooled"]]
+        if supplements or pooled:
+            page.heading(2, words["supplements"])
+            for table in supplements:
+                page.table(table)
+        for r in pooled:
+            page.table(loadings_table(r, label(r), WORDS[lang]["pooled"], lang,
+                                      (names or {}).get(label(r), ()), every_item=True))
+        page.heading(2, words["diagnostics"])
+        for r in results:
+            title = analysis_title(r, lang)
+            page.heading(3, title)
+            page.paragraph(diagnostics_lines(r, lang))
+            if r["anova"]:
+                page.table(anova_table(r, lang))
+            if r["heywood"]:
+                page.paragraph(f"{words['caution']}: " + heywood_text(title, r["heywood"]),
+                               css="caution")
+            for suffix, png in figures(r, title, lang).items():
+                name = f"{label(r)}_{suffix}.png"
                 (staging / name).write_bytes(png)
-                markdown += [f"![{name}]({name})", ""]
-                encoded = base64.b64encode(png).decode()
-                body.append(f'<figure><img alt="{name}" title="{name}" '
-                            f'src="data:image/png;base64,{encoded}"><figcaption>{name}'
-                            "</figcaption></figure>")
-            for name, (header, rows) in tables(result).items():
-                with open(staging / name, "w", newline="") as stream:
-                    writer = csv.writer(stream)
-                    writer.writerow(header)
-                    writer.writerows(rows)
-                shown = rows
-                if name.endswith("_loadings.csv"):
-                    shown = [r[:4] + _strong(r[4:-1]) + r[-1:] for r in rows]
-                if name.endswith("_comparisons.csv"):
-                    shown = [r for r in rows if r[6] == "*"]
-                    name = name.replace(".csv", " (significant pairs; all in the CSV)")
-                markdown += [f"### {name}", "", _markdown_table(header, shown), ""]
-                body += [f"<h3>{html.escape(name)}</h3>", "<table>",
-                         "<tr>" + "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
-                         + "</tr>"]
-                body += ["<tr>" + "".join(f"<td>{_html_cell(v)}</td>" for v in row) + "</tr>"
-                         for row in shown]
-                body.append("</table>")
-        (staging / "report.md").write_text("\n".join(markdown) + "\n", encoding="utf-8")
-        page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>clapview analysis"
-                "</title><style>body{font-family:sans-serif;max-width:70em;margin:auto}"
-                "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px}"
-                "img{max-width:100%}.caution{color:#a00000}</style></head><body>" + "\n".join(body)
-                + "</body></html>\n")
-        (staging / "report.html").write_text(page, encoding="utf-8")
-        if out_dir.exists():
-            targets = [out_dir / path.name for path in staging.iterdir()]
-            for target in targets:  # all checked before the first is replaced
-                check_output_file(target, "--out", inputs)
-            for path in staging.iterdir():
-                path.replace(out_dir / path.name)
-            staging.rmdir()
-        else:
-            staging.rename(out_dir)
+                page.figure(name, png)
+        for table in printed + [t for r in results for t in data_tables(r, lang)]:
+            with open(staging / f"{table.name}.csv", "w", newline="", encoding="utf-8") as out:
+                writer = csv.writer(out)
+                writer.writerow(table.header)
+                writer.writerows(table.rows)
+        (staging / "report.md").write_text("\n".join(page.markdown) + "\n", encoding="utf-8")
+        (staging / "report.html").write_text(page.html(lang, words["title"]), encoding="utf-8")
+        _move_into_place(staging, out_dir, inputs)
     except OSError as error:  # a full disk, say: the partial report goes with its folder
         remove_folder(staging)
         raise write_failure(error, out_dir, "report") from None
@@ -287,17 +278,36 @@ def write_report(results, out_dir, inputs=()):
         raise
 
 
-def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_simulated=False):
-    """Read, analyse and report; returns SPEC section 11's list of objects."""
+def _move_into_place(staging, out_dir, inputs):
+    if out_dir.exists():
+        targets = [out_dir / path.name for path in staging.iterdir()]
+        for target in targets:  # all checked before the first is replaced
+            check_output_file(target, "--out", inputs)
+        for path in staging.iterdir():
+            path.replace(out_dir / path.name)
+        staging.rmdir()
+    else:
+        staging.rename(out_dir)
+
+
+def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_simulated=False,
+            lang="ja", names_path=None):
+    """Read, analyse and report; returns the list of analyses (one object each)."""
     if not 0 < alpha < 1:
         raise ClapviewError(f"--alpha must lie between 0 and 1, got {alpha}")
-    check_output_folder(out_dir, "--out", paths)
+    inputs = list(paths) + ([names_path] if names_path else [])
+    check_output_folder(out_dir, "--out", inputs)
+    names = load_names(names_path)
 
     def warn(message):
         print(f"clapview: warning: {message}", file=sys.stderr)
 
-    experiments = ratings.read(paths, include_simulated)
-    results = [analyse_experiment(sheets, n_factors, method, alpha, warn)
-               for sheets in experiments.values()]
-    write_report(results, out_dir, paths)
+    results = analyses(ratings.read(paths, include_simulated), n_factors, method, alpha, warn)
+    unknown = set(names) - {label(r) for r in results}
+    if unknown:
+        raise ClapviewError(f"--names {names_path}: no analysis named "
+                            f"{', '.join(sorted(unknown))} (these are: "
+                            f"{', '.join(label(r) for r in results)})")
+    write_report(results, out_dir, inputs, lang, names)
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]
+

@@ -46,7 +46,10 @@ def factor_analysis(scores, items, n_factors=None):
         height = np.sqrt(communalities)[:, None]
         normalised, _ = rotate_factors(unrotated / height, "varimax")
         rotated = normalised * height
-    rotated = rotated * np.where(rotated.sum(axis=0) < 0, -1.0, 1.0)  # mostly positive
+    # factors by the variance they take after rotation, largest first (the "first
+    # factor" of the paper's rule; psych::fa orders them so too), each mostly positive
+    rotated = rotated[:, np.argsort(-np.sum(rotated**2, axis=0), kind="stable")]
+    rotated = rotated * np.where(rotated.sum(axis=0) < 0, -1.0, 1.0)
     return FactorSolution(eigenvalues, rotated, communalities, tuple(items))
 
 

@@ -261,7 +261,7 @@ class _Session:
             if self.participant and self.participant.ready():
                 given = (todo.pop(0), None) if todo else "next"
                 if given != "next":
-                    given = (given[0], self.participant.score(trial.index, given[0]))
+                    given = (given[0], self.participant.score(trial, given[0]))
             if given == "next":
                 self.steps.complete(trial.index)
                 return

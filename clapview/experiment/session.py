@@ -68,13 +68,34 @@ class SessionSteps:
         self.db.finish_session(self.id)
 
 
+# The simulated participant's answers follow a small three-factor model, so that a demo's
+# analysis finds what the paper's did: a "naturalness" factor, strongest on the pairs the
+# paper found loading on it (signed by their + side), the animation's condition moving it by
+# the paper's table 4 (a) means at the medium magnitude (Yamada, Sato and Asoh:
+# "unnatural-natural" for (i)-(x)), scaled per magnitude as its table 3 ranges go; and two
+# weaker factors (liveliness, interest) on the rest. A demo's data, never a finding.
+ITEM_FACTORS = {  # item: (factor, signed weight)
+    12: ("natural", 1.0), 17: ("natural", 1.0), 11: ("natural", 1.0), 5: ("natural", -1.0),
+    13: ("natural", -0.8), 9: ("natural", 0.6), 7: ("natural", 0.6), 14: ("natural", 0.6),
+    16: ("natural", -0.6),
+    2: ("lively", 0.8), 10: ("lively", 0.8), 3: ("lively", -0.8), 18: ("lively", 0.7),
+    8: ("lively", -0.6),
+    6: ("interest", 0.8), 1: ("interest", -0.7), 4: ("interest", -0.8), 15: ("interest", -0.6),
+    19: ("interest", -0.6),
+}
+CONDITION_EFFECT = {"i": 0.00, "ii": -0.333, "iii": 0.556, "iv": 1.56, "v": 0.667,
+                    "vi": 0.667, "vii": 1.00, "viii": -0.222, "ix": 0.111, "x": 0.333}
+MAGNITUDE_SCALE = {"small": 0.6, "medium": 1.0, "large": 0.9}
+
+
 class SimulatedParticipant:
     """Seeded answers, one every few frames, through the same path as a real participant's.
 
     Scores and answering order depend only on (seed, trial, item), so a resumed simulated
     session gives the same answers and skips those already stored. At speed 1 an answer
     comes every third frame (a pace a window can show); --speed X makes the answers X
-    times quicker too, up to one a frame."""
+    times quicker too, up to one a frame. Scores follow the model above (a demo's data,
+    never a finding)."""
 
     FRAMES_AN_ANSWER = 3  # at speed 1
 
@@ -84,7 +105,18 @@ class SimulatedParticipant:
         self.wait = 0
 
     def score(self, trial, item, phase="single"):
-        return random.Random(f"{self.seed}:{trial}:{item}:{phase}").choice(sheet.SCORES)
+        """The score for `item` on the sheet of `trial` (a protocol Trial: its index,
+        condition and magnitude), -2..2."""
+        person = random.Random(f"{self.seed}:person")
+        bias = {factor: person.gauss(0, 0.3) for factor in ("natural", "lively", "interest")}
+        sheet_latent = random.Random(f"{self.seed}:{trial.index}:latent")
+        latent = {factor: sheet_latent.gauss(0, 0.6) for factor in bias}
+        latent["natural"] += 1.4 * CONDITION_EFFECT[trial.condition] \
+            * MAGNITUDE_SCALE[trial.magnitude]
+        noise = random.Random(f"{self.seed}:{trial.index}:{item}:{phase}").gauss(0, 0.4)
+        factor, weight = ITEM_FACTORS[item]
+        value = weight * (latent[factor] + bias[factor]) * 1.6 + noise
+        return int(min(2, max(-2, round(value))))
 
     def order(self, trial):
         items = list(sheet.ITEM_NUMBERS)
