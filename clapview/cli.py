@@ -145,6 +145,9 @@ def build_parser():
     p = actions.add_parser("export", help="the tidy ratings table as CSV")
     p.add_argument("db", help="a clapview database")
     types.add_out(p, "CSV path")
+    p.add_argument("--participants", metavar="CSV",
+                   help="the participant record as a tidy table (participant, experiment, "
+                        "field, value); default: beside --out, NAME-participants.csv")
     types.add_flag(p, "--include-simulated",
                    "also simulated participants' sessions (left out by default)")
     p.set_defaults(run=commands.cmd_experiment_export)

@@ -4,6 +4,7 @@ call one library function, print (SPEC section 11). The parser is clapview.cli's
 import io
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -233,27 +234,48 @@ def cmd_experiment_run(args):
 
 
 def cmd_experiment_export(args):
-    import csv
-
     from clapview.experiment.reading import ReadOnlyDatabase, database_files
 
     check_input(args.db, "database")
-    _check_out(args.out, inputs=database_files(args.db))
+    inputs = database_files(args.db)
+    _check_out(args.out, inputs=inputs)
+    participants = args.participants
+    if participants is None and args.out not in (None, "-"):
+        out = Path(args.out)
+        participants = str(out.with_name(f"{out.stem}-participants.csv"))
+    if participants is not None:
+        if args.out not in (None, "-") and \
+                Path(participants).resolve() == Path(args.out).resolve():
+            raise ClapviewError("--participants and --out name the same file")
+        check_output_file(participants, "--participants", inputs)
     db = ReadOnlyDatabase(args.db)
     try:
         rows = db.tidy_rows(args.include_simulated)
+        record = db.record_rows(args.include_simulated)
         left_out = 0 if args.include_simulated else db.simulated_sessions()
     finally:
         db.close()
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["participant", "experiment", "magnitude", "condition", "phase", "item",
-                     "score"])
-    writer.writerows(rows)
-    _write_output(args.out, buffer.getvalue().encode())
+    _write_output(args.out, _csv_bytes(["participant", "experiment", "magnitude", "condition",
+                                        "phase", "item", "score"], rows))
+    if participants is not None:
+        _write_output(participants, _csv_bytes(["participant", "experiment", "field",
+                                                "value"], record))
     note = f"; {left_out} simulated session(s) left out (--include-simulated)" if left_out \
         else ""
     print(f"clapview: {args.out}: {len(rows)} rows{note}", file=sys.stderr)
+    if participants is not None:
+        print(f"clapview: {participants}: {len(record)} rows (the participant record)",
+              file=sys.stderr)
+
+
+def _csv_bytes(header, rows):
+    import csv
+
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    return buffer.getvalue().encode()
 
 
 def cmd_analyze(args):

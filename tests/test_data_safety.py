@@ -149,7 +149,7 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
     assert len(rows) == 4 * 19 * 2
     Database(db).close()
     with sqlite3.connect(db) as connection:
-        assert connection.execute("PRAGMA user_version").fetchone()[0] == 2
+        assert connection.execute("PRAGMA user_version").fetchone()[0] == schema.SCHEMA_VERSION
         connection.execute("SELECT id, options, host, pid FROM runs").fetchall()
     assert tidy(db) == rows
     with sqlite3.connect(db) as connection:

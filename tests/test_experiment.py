@@ -4,6 +4,7 @@ import csv
 import json
 import os
 import random
+import signal
 import sqlite3
 import subprocess
 import sys
@@ -217,9 +218,9 @@ QUICK_PROTOCOL = ('name = "quick"\nexperiment = 1\npresentation_s = 0.5\nblind =
                   'revision = false\n')
 
 
-def a_person_at_the_sheet(env, tmp_path, spawn, size, lang="ja"):
-    """A real (not simulated) participant's session of one animation, brought to its sheet
-    by real key events: (process, xdotool, window id, places on the sheet)."""
+def a_person(env, tmp_path, spawn, size, lang="ja"):
+    """A real (not simulated) participant's session of one animation, started:
+    (process, xdotool, wait_for_layout(name) -> places on the screen, window id once up)."""
     import shutil
 
     if not shutil.which("xdotool"):
@@ -227,6 +228,7 @@ def a_person_at_the_sheet(env, tmp_path, spawn, size, lang="ja"):
     quick = tmp_path / "quick.toml"
     quick.write_text(QUICK_PROTOCOL)
     db, layout = tmp_path / "q.db", tmp_path / "layout.json"
+    layout.unlink(missing_ok=True)
     process = spawn(command("run", str(quick), "--participant", "human", "--lang", lang,
                             "--data", str(db), "--size", size),
                     env=dict(env, CLAPVIEW_LAYOUT_FILE=str(layout)),
@@ -247,13 +249,70 @@ def a_person_at_the_sheet(env, tmp_path, spawn, size, lang="ja"):
                 pass
             time.sleep(0.05)
 
+    def window():
+        found = subprocess.run(["xdotool", "search", "--pid", str(process.pid), "--name",
+                                "^clapview"], env=env, capture_output=True, text=True)
+        window_id = found.stdout.split()[0]
+        xdotool("windowfocus", "--sync", window_id)
+        return window_id
+
+    return process, xdotool, wait_for_layout, window
+
+
+def click(xdotool, window, place):
+    x, y = place
+    xdotool("mousemove", "--window", window, str(int(x)), str(int(y)))
+    xdotool("click", "1")
+
+
+def a_person_at_the_sheet(env, tmp_path, spawn, size, lang="ja"):
+    """A real participant brought to the sheet by real key and mouse events, the record
+    answered on the way: (process, xdotool, window id, places on the sheet)."""
+    process, xdotool, wait_for_layout, window = a_person(env, tmp_path, spawn, size, lang)
+    wait_for_layout("number")  # the record's first question: age
+    window_id = window()
+    xdotool("type", "23")
+    xdotool("key", "Return")
+    click(xdotool, window_id, wait_for_layout("choice:male")["choice:male"])
+    time.sleep(0.2)
+    xdotool("key", "Return")
     wait_for_layout("button")  # the instruction screen is up
-    window = subprocess.run(["xdotool", "search", "--pid", str(process.pid), "--name",
-                             "^clapview"], env=env, capture_output=True,
-                            text=True).stdout.split()[0]
-    xdotool("windowfocus", "--sync", window)
     xdotool("key", "Return")  # instructions -> presentation -> sheet
-    return process, xdotool, window, wait_for_layout("1:-1")
+    return process, xdotool, window_id, wait_for_layout("1:-1")
+
+
+def record_of(db_path):
+    with sqlite3.connect(f"file:{db_path}?mode=ro", uri=True) as db:
+        return dict(db.execute("SELECT field, value FROM participant_fields"))
+
+
+def test_the_record_survives_a_sigkill_and_is_never_asked_twice(env, tmp_path, spawn):
+    db = tmp_path / "q.db"
+    process, xdotool, wait_for_layout, window = a_person(env, tmp_path, spawn, "800x600")
+    wait_for_layout("number")
+    window_id = window()
+    xdotool("type", "123")  # out of range: refused, asked again
+    xdotool("key", "Return")
+    time.sleep(0.5)
+    assert "number" in wait_for_layout("number") and record_of(db) == {}
+    xdotool("key", "BackSpace", "BackSpace", "BackSpace")
+    xdotool("type", "21")
+    xdotool("key", "Return")
+    wait_for_layout("choice:male")  # the next question: sex; age is stored
+    assert record_of(db) == {"age": "21"}
+    process.send_signal(signal.SIGKILL)  # during the form
+    process.wait(timeout=30)
+    process, xdotool, wait_for_layout, window = a_person(env, tmp_path, spawn, "800x600")
+    places = wait_for_layout("choice:female")
+    assert "number" not in places  # age is not asked again
+    window_id = window()
+    click(xdotool, window_id, places["choice:prefer not to say"])
+    time.sleep(0.2)
+    xdotool("key", "Return")
+    wait_for_layout("button")  # on to the instructions
+    process.kill()
+    process.wait(timeout=30)
+    assert record_of(db) == {"age": "21", "sex": "prefer not to say"}
 
 
 def cpu_seconds(pid):

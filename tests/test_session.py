@@ -89,7 +89,7 @@ def test_a_session_resumes_where_it_stopped_with_the_half_done_sheet(tmp_path):
     db, again, _ = open_session(path)
     assert again.id == steps.id and not again.fresh
     step = again.next_step()
-    assert step == ("rate", first)  # shown already: its sheet, not the animation again
+    assert step[:2] == ("rate", first)  # shown already: its sheet, not the animation again
     assert again.sheet(first.index) == {1: 2, 2: 2, 3: 2}
     db.close()
 
@@ -99,11 +99,11 @@ def test_a_presentation_cut_short_is_shown_again(tmp_path):
     db, steps, _ = open_session(path)
     first = steps.next_step().trial
     db.start_presentation(steps.id, first.index)  # and the process dies mid-animation
-    assert steps.next_step() == ("present", first)
+    assert steps.next_step()[:2] == ("present", first)
     show(db, steps, first)
     interrupted = db.connection.execute(
         "SELECT COUNT(*) FROM presentations WHERE interrupted = 1").fetchone()[0]
-    assert interrupted == 1 and steps.next_step() == ("rate", first)
+    assert interrupted == 1 and steps.next_step()[:2] == ("rate", first)
     db.close()
 
 
@@ -225,3 +225,87 @@ def test_opening_a_new_database_waits_while_another_process_holds_it(tmp_path):
     assert database.connection.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
     database.close()
     holder.close()
+
+
+EXTRA_RECORD = '''
+[[record]]
+name = "handedness"
+ja = "利き手"
+en = "Handedness"
+choices = ["right", "left", "both"]
+choices_ja = ["右", "左", "両手"]
+
+[[record]]
+name = "vision_corrected"
+ja = "視力の矯正"
+en = "Vision corrected"
+choices = ["yes", "no"]
+'''
+
+
+def test_the_record_comes_first_each_field_once_and_survives_a_restart(tmp_path):
+    from clapview.experiment.record import DECLINED
+
+    path = tmp_path / "r.db"
+    db, _, _ = open_session(path)
+    proto = protocol.parse(protocol.load("exp2").source + EXTRA_RECORD)
+    assert [f.name for f in proto.record] == ["age", "sex", "handedness", "vision_corrected"]
+    steps = SessionSteps(db, 1, proto.record)
+    age = steps.next_step()
+    assert age.kind == "record" and age.field.name == "age"
+    assert not steps.give_record(age.field, "7") and not steps.give_record(age.field, "abc")
+    assert not steps.give_record(age.field, "121") and db.record(1) == {}
+    assert steps.give_record(age.field, "22")
+    db.close()
+    db = Database(path)  # as a resumed run finds it
+    steps = SessionSteps(db, 1, proto.record)
+    sex = steps.next_step()
+    assert sex.field.name == "sex"  # age is not asked again
+    assert not steps.give_record(sex.field, "unknown")
+    assert steps.give_record(sex.field, DECLINED)
+    hand = steps.next_step().field
+    assert hand.shown("left", "ja") == "左" and hand.shown(DECLINED, "en") == "Prefer not to say"
+    assert steps.give_record(hand, "left")
+    assert steps.give_record(steps.next_step().field, "yes")
+    assert steps.next_step().kind == "present" and steps.fresh  # then the instructions
+    assert steps.give_record(age.field, "30")  # a field given before keeps its first value
+    assert db.record(1) == {"age": "22", "sex": DECLINED, "handedness": "left",
+                            "vision_corrected": "yes"}
+    db.close()
+
+
+@pytest.mark.parametrize("table, words", [
+    ('name = "Hand"\nchoices = ["a"]', "needs a name"),
+    ('name = "sex"\nchoices = ["a"]', "asked twice"),
+    ('name = "h"\nchoices = []', "choices is a list"),
+    ('name = "h"\nchoices = ["a", "b"]\nchoices_ja = ["x"]', "choices_ja must give"),
+    ('name = "h"\nkind = "number"\nmin = 5\nmax = 1', "min and max"),
+    ('name = "h"\nkind = "slider"', "kind is"),
+    ('name = "h"\ncolour = "red"\nchoices = ["a"]', "unknown key 'colour'"),
+])
+def test_a_bad_record_field_is_named_with_its_line(table, words):
+    source = protocol.load("exp2").source + "\n[[record]]\n" + table + "\n"
+    with pytest.raises(ClapviewError, match=words) as raised:
+        protocol.parse(source, "p.toml")
+    assert f"line {source.count(chr(10), 0, source.index('[[record]]')) + 1}" in \
+        str(raised.value)
+
+
+def test_export_writes_the_participant_record_beside_the_ratings(tmp_path):
+    db, steps, _ = open_session(tmp_path / "e.db", participant="P7")
+    proto = protocol.load("exp2")
+    steps = SessionSteps(db, 1, proto.record)
+    steps.give_record(proto.record[0], "24")
+    steps.give_record(proto.record[1], "male")
+    db.close()
+    out = tmp_path / "ratings.csv"
+    result = run(without_display(), "export", str(tmp_path / "e.db"), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert out.read_text().splitlines()[0] == \
+        "participant,experiment,magnitude,condition,phase,item,score"  # as it was
+    assert (tmp_path / "ratings-participants.csv").read_text().splitlines() == [
+        "participant,experiment,field,value", "P7,2,age,24", "P7,2,sex,male"]
+    named = tmp_path / "who.csv"
+    result = run(without_display(), "export", str(tmp_path / "e.db"), "--out", str(out),
+                 "--participants", str(named))
+    assert result.returncode == 0 and named.read_text().count("\n") == 3

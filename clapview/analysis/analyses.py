@@ -17,8 +17,9 @@ KEY_MAGNITUDES = ("medium", "large")
 TARGETS = {t: tuple(c.id for c in CONDITIONS if c.target == t) for t in "ABCD"}
 
 
-def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None):
-    """Every analysis of every experiment ({experiment: Sheets}), in the report's order."""
+def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None, record=None):
+    """Every analysis of every experiment ({experiment: Sheets}), in the report's order;
+    `record`: the participant record ({experiment: {participant: {field: value}}})."""
     out = []
     for sheets in experiments.values():
         magnitudes = [m for m in MAGNITUDES if m in set(sheets.magnitudes)]
@@ -30,8 +31,27 @@ def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None):
                      for m in magnitudes]
             group.append(analyse(sheets, None, True, n_factors, method, alpha, warn))
         choose_key_items(group)
+        summary = record_summary(sheets, (record or {}).get(sheets.experiment, {}))
+        for result in group:
+            result["participant_record"] = summary
         out += group
     return out
+
+
+def record_summary(sheets, record):
+    """Who took part, from the participant record ({participant: {field: value}}) of the
+    participants whose sheets are analysed: n, sex counts, age range, the other fields'
+    counts; participants without a record are counted as such."""
+    from collections import Counter
+
+    people = sorted(set(sheets.participants))
+    given = [record.get(p, {}) for p in people]
+    ages = [int(g["age"]) for g in given if g.get("age", "").isdigit()]
+    fields = sorted({f for g in given for f in g} - {"age", "sex"})
+    return {"n": len(people), "recorded": sum(1 for g in given if g),
+            "sex": dict(Counter(g["sex"] for g in given if "sex" in g)),
+            "age": {"min": min(ages), "max": max(ages), "n": len(ages)} if ages else None,
+            "fields": {f: dict(Counter(g[f] for g in given if f in g)) for f in fields}}
 
 
 def label(result):

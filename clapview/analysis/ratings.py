@@ -13,6 +13,7 @@ from clapview.files import check_input
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 
 COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item", "score")
+RECORD_COLUMNS = ("participant", "experiment", "field", "value")  # experiment export's second
 
 
 @dataclass(frozen=True)
@@ -51,11 +52,15 @@ class Sheets:
                                              for p in people], dtype=float)
 
 
-def _read_csv(path):
+def _read_csv(path, columns=COLUMNS):
+    """The rows of a tidy CSV, or [] for the other kind of table (ratings or record)."""
     try:
         with open(path, newline="", encoding="utf-8") as stream:
             reader = csv.DictReader(stream)
-            missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+            other = RECORD_COLUMNS if columns == COLUMNS else COLUMNS
+            if tuple(reader.fieldnames or ()) == other:
+                return []
+            missing = [c for c in columns if c not in (reader.fieldnames or [])]
             if missing:
                 raise ClapviewError(f"{path}: missing columns: {', '.join(missing)}")
             return [(f"{path} row {n}", row) for n, row in enumerate(reader, start=2)]
@@ -75,15 +80,45 @@ def _read_database(path, include_simulated):
             for n, row in enumerate(rows, start=1)]
 
 
+def _is_database(path):
+    with open(path, "rb") as stream:
+        return stream.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
+
+
+def read_record(paths, include_simulated=False):
+    """The participant record of every input (databases, and participants CSVs as
+    `experiment export` writes them): {experiment: {participant: {field: value}}}."""
+    from clapview.experiment.reading import ReadOnlyDatabase
+
+    out = defaultdict(dict)
+    for path in paths:
+        if _is_database(path):
+            db = ReadOnlyDatabase(path)
+            try:
+                rows = db.record_rows(include_simulated)
+            finally:
+                db.close()
+        else:
+            rows = [(r["participant"], r["experiment"], r["field"], r["value"])
+                    for _, r in _read_csv(path, RECORD_COLUMNS)]
+        for participant, experiment, field, value in rows:
+            try:
+                experiment = int(experiment)
+            except ValueError:
+                raise ClapviewError(f"{path}: experiment must be a whole number, not "
+                                    f"{experiment!r}") from None
+            out[experiment].setdefault(participant, {})[field] = value
+    return dict(out)
+
+
 def read(paths, include_simulated=False):
     """Every row of every input, checked; returns {experiment: Sheets} of final sheets.
     Simulated participants' sessions in databases count only with include_simulated."""
     rows = []
     for path in paths:
         check_input(path)
-        with open(path, "rb") as stream:
-            is_sqlite = stream.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
-        rows += _read_database(path, include_simulated) if is_sqlite else _read_csv(path)
+        rows += _read_database(path, include_simulated) if _is_database(path) \
+            else _read_csv(path)
     if not rows:
         raise ClapviewError("the inputs hold no ratings (simulated sessions count only with "
                             "--include-simulated)")

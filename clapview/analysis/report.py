@@ -36,6 +36,9 @@ _PHRASES = {
                  "no pair meets the rule, so the one with the largest |first-factor "
                  "loading| is used"),
     "caution": ("注意", "Caution"),
+    "sex": ("性別", "sex"),
+    "age": ("年齢", "age"),
+    "no_record": ("記録なし", "no record"),
 }
 TEXT = {lang: {key: pair[k] for key, pair in _PHRASES.items()}
         for k, lang in enumerate(("ja", "en"))}
@@ -66,6 +69,26 @@ def analysis_title(result, lang):
         return head + (" (全大きさ)" if result["pooled"] else
                        f" ({WORDS['ja'][m]})" if m else "")
     return f"Experiment {e}" + (" (pooled)" if result["pooled"] else f", {m}" if m else "")
+
+
+def participants_table(results, first_of, lang):
+    """Who took part, per experiment: n, sheets, sex counts, age range (the record)."""
+    from clapview.experiment.record import STANDARD
+
+    words, sex = TEXT[lang], STANDARD[1]
+    rows = []
+    for e, r in first_of.items():
+        summary = r["participant_record"]
+        counts = ", ".join(f"{sex.shown(value, lang)} {count}" for value, count in
+                           sorted(summary["sex"].items(), key=lambda kv: -kv[1]))
+        age = summary["age"]
+        ages = f"{age['min']}-{age['max']} (n = {age['n']})" if age else "-"
+        missing = summary["n"] - summary["recorded"]
+        rows.append([e, summary["n"], sum(x["n_sheets"] for x in results
+                                          if x["experiment"] == e and not x["pooled"]),
+                     counts or "-", ages, missing])
+    return Table("participants", "", [words["experiment"], words["n"], words["sheets"],
+                                      words["sex"], words["age"], words["no_record"]], rows)
 
 
 def data_tables(result, lang):
@@ -220,10 +243,7 @@ def write_report(results, out_dir, inputs=(), lang="ja", names=None):
         seen = {}
         for r in results:
             seen.setdefault(r["experiment"], r)
-        page.table(Table("participants", "", [words["experiment"], words["n"], words["sheets"]],
-                         [[e, r["participants"], sum(x["n_sheets"] for x in results
-                                                     if x["experiment"] == e and not x["pooled"])]
-                          for e, r in seen.items()]))
+        page.table(participants_table(results, seen, lang))
         printed = paper_tables(results, lang, names)
         for e in seen:
             group = [r for r in results if r["experiment"] == e]
@@ -302,7 +322,8 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_si
     def warn(message):
         print(f"clapview: warning: {message}", file=sys.stderr)
 
-    results = analyses(ratings.read(paths, include_simulated), n_factors, method, alpha, warn)
+    results = analyses(ratings.read(paths, include_simulated), n_factors, method, alpha, warn,
+                       ratings.read_record(paths, include_simulated))
     unknown = set(names) - {label(r) for r in results}
     if unknown:
         raise ClapviewError(f"--names {names_path}: no analysis named "

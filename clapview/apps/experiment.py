@@ -20,6 +20,7 @@ from clapview.apps.sheet_view import SheetUI, japanese_font
 from clapview.errors import ClapviewError, FileSystemError, error_line
 from clapview.experiment import protocol as protocols
 from clapview.experiment import runs, sheet
+from clapview.experiment.record import simulated_value
 from clapview.experiment.session import SessionSteps, SimulatedParticipant
 from clapview.experiment.reading import REVISION_TRIAL
 from clapview.experiment.storage import Database, check_writable
@@ -153,7 +154,7 @@ class _Session:
 
     def __init__(self, db, session_id, info, proto, options, window, ctx, renderer, ui, animations):
         self.db, self.id, self.info, self.proto = db, session_id, info, proto
-        self.steps = SessionSteps(db, session_id)
+        self.steps = SessionSteps(db, session_id, proto.record)
         self.options, self.window, self.ctx, self.renderer, self.ui = (
             options, window, ctx, renderer, ui)
         self.animations = animations
@@ -188,9 +189,14 @@ class _Session:
                            renderer=self.renderer.renderer_name,
                            pacing=self.check.describe(), vsync=self.check.vsync,
                            ifi_ms=self.check.ifi_s * 1000)
-        if self.steps.fresh:
-            self.instructions()
+        instructed = not self.steps.fresh
         while (step := self.steps.next_step()).kind != "finished":
+            if step.kind == "record":
+                self.ask(step.field)
+                continue
+            if not instructed:
+                self.instructions()
+                instructed = True
             {"present": self.present, "rate": self.rate,
              "revise": lambda _: self.revise()}[step.kind](step.trial)
         self.steps.finish()
@@ -204,6 +210,19 @@ class _Session:
                                                              self.ui.text["start"]))
             if pressed or (self.participant and frames > 5):
                 return
+
+    def ask(self, field):
+        """One question of the participant record, until a valid answer is stored."""
+        state, frames = {}, 0
+        while True:
+            frames += 1
+            given = self.gui_frame(lambda: self.ui.record_question(field, state))
+            if self.participant and frames > 5 and self.participant.ready():
+                given = simulated_value(field, self.options.simulate)
+            if given is not None:
+                if self.steps.give_record(field, given):
+                    return
+                state["invalid"] = True
 
     def goodbye(self):
         end = time.monotonic() + (0.1 if self.participant else 1.5)

@@ -123,6 +123,53 @@ class SheetUI:
         self._write_layout()
         return pressed
 
+    def record_question(self, field, state):
+        """One question of the participant record (a record.Field): its choices, or a
+        whole number typed, and "prefer not to say". `state` holds what is chosen
+        ("choice") and typed ("text") across frames, and "invalid" once a typed number was
+        refused. Returns the answer when Next (or Enter) is pressed, else None."""
+        from clapview.experiment.record import DECLINED, DECLINED_TEXT
+
+        imgui = self.imgui
+        self._full_window("record")
+        imgui.dummy(imgui.ImVec2(0, 40))
+        imgui.text_wrapped(self.text["record"])
+        imgui.dummy(imgui.ImVec2(0, 20))
+        imgui.text(field.question[self.lang])
+        options = list(field.choices) if field.kind == "choice" else []
+        if field.kind == "number":
+            imgui.set_keyboard_focus_here()  # the field takes the keys from the start
+            imgui.set_next_item_width(6 * self.font_px)
+            changed, text = imgui.input_text(f"##{field.name}", state.get("text", ""),
+                                             imgui.InputTextFlags_.chars_decimal.value)
+            if imgui.is_item_active():  # placed once it has the keys (a frame later)
+                self._place("number")
+            else:
+                self.eager_frames = self.FRAMES_AFTER_EVENT
+            if changed:
+                state["text"], state["choice"], state["invalid"] = text[:3], None, False
+            if state.get("invalid"):
+                imgui.text_colored(imgui.ImVec4(0.8, 0.1, 0.1, 1.0),
+                                   self.text["record_invalid"].format(low=field.low,
+                                                                      high=field.high))
+        for value in options + [DECLINED]:
+            shown = DECLINED_TEXT[self.lang] if value == DECLINED else \
+                field.shown(value, self.lang)
+            if imgui.radio_button(shown, state.get("choice") == value):
+                state["choice"] = value
+                if value == DECLINED:
+                    state["text"], state["invalid"] = "", False
+            self._place(f"choice:{value}")
+        imgui.dummy(imgui.ImVec2(0, 20))
+        answer = state.get("choice") or state.get("text", "").strip() or None
+        imgui.begin_disabled(answer is None)
+        pressed = imgui.button(self.text["next"]) or imgui.is_key_pressed(imgui.Key.enter)
+        self._place("next")
+        imgui.end_disabled()
+        imgui.end()
+        self._write_layout()
+        return answer if pressed else None
+
     def rating_sheet(self, answers, title=None, allow_next=True, size=None, position=None):
         """Draw the 19 rows; returns (item, score) given this frame or "next" or None.
 

@@ -9,6 +9,7 @@ from importlib import resources
 from pathlib import Path
 
 from clapview.errors import ClapviewError
+from clapview.experiment import record as record_fields
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 
 BUILT_IN = ("exp1", "exp2")
@@ -16,6 +17,7 @@ FIELDS = {
     "name": str, "experiment": int, "presentation_s": (int, float), "blind": bool,
     "order": str, "magnitudes": list, "conditions": list, "revision": bool,
 }
+OPTIONAL = {"record": list}  # the protocol's own participant-record fields ([[record]])
 
 
 @dataclass(frozen=True)
@@ -29,6 +31,7 @@ class Protocol:
     conditions: tuple
     revision: bool  # experiment 2's final 2x2 phase with revisable sheets
     source: str  # the TOML text, stored with every session
+    record: tuple = record_fields.STANDARD  # the participant record's questions, in order
 
 
 @dataclass(frozen=True)
@@ -56,7 +59,8 @@ class Plan:
 
 
 def _line_of(text, key):
-    match = re.search(rf"^\s*{re.escape(key)}\s*=", text, flags=re.MULTILINE)
+    match = re.search(rf"^[ \t]*({re.escape(key)}\s*=|\[\[{re.escape(key)}\]\])", text,
+                      flags=re.MULTILINE)
     return text.count("\n", 0, match.start()) + 1 if match else None
 
 
@@ -73,8 +77,8 @@ def parse(text, origin="protocol"):
         raise ClapviewError(f"{where}: {problem}")
 
     for key in data:
-        if key not in FIELDS:
-            fail(key, f"unknown field {key!r} (fields: {', '.join(FIELDS)})")
+        if key not in FIELDS and key not in OPTIONAL:
+            fail(key, f"unknown field {key!r} (fields: {', '.join([*FIELDS, *OPTIONAL])})")
     for key, kind in FIELDS.items():
         if key not in data:
             raise ClapviewError(f"{origin}: the field {key!r} is missing")
@@ -98,7 +102,8 @@ def parse(text, origin="protocol"):
         fail("revision", "the 2x2 revision phase needs exactly four conditions at one magnitude")
     return Protocol(data["name"], data["experiment"], float(data["presentation_s"]),
                     data["blind"], data["order"], tuple(data["magnitudes"]),
-                    tuple(data["conditions"]), data["revision"], text)
+                    tuple(data["conditions"]), data["revision"], text,
+                    record_fields.parse(data.get("record", []), fail))
 
 
 def load(name_or_path):

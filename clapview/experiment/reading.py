@@ -91,6 +91,30 @@ class _Reader:
             "SELECT 1 FROM sheets WHERE session_id = ? AND trial = ? AND phase = ?",
             (session_id, trial, phase)).fetchone() is not None
 
+    def has_record(self):
+        """Whether the database has the participant record's table (schema 3 on)."""
+        return self.connection.execute(
+            "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = "
+            "'participant_fields'").fetchone() is not None
+
+    def record(self, session_id):
+        """The participant record given so far: {field: value}."""
+        if not self.has_record():
+            return {}
+        return dict(self.connection.execute(
+            "SELECT field, value FROM participant_fields WHERE session_id = ? ORDER BY "
+            "rowid", (session_id,)).fetchall())
+
+    def record_rows(self, include_simulated=False):
+        """The participants table: (participant, experiment, field, value), one row per
+        field of each session's record, simulated sessions only when asked for."""
+        if not self.has_record():
+            return []
+        return self.connection.execute(
+            "SELECT s.participant, s.experiment, f.field, f.value FROM participant_fields f "
+            "JOIN sessions s ON s.id = f.session_id WHERE s.simulated = 0 OR ? "
+            "ORDER BY s.id, f.rowid", (int(include_simulated),)).fetchall()
+
     def simulated_sessions(self):
         return self.connection.execute(
             "SELECT COUNT(*) FROM sessions WHERE simulated = 1").fetchone()[0]

@@ -2,7 +2,7 @@
 there, run in the transaction that opens an older database (storage.Database)."""
 
 APPLICATION_ID = 0x436C6170  # "Clap"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 SQLITE_MAGIC = b"SQLite format 3\x00"
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -63,6 +63,16 @@ MIGRATIONS = {2: (
 )""",
     # each presentation's frame log
     "ALTER TABLE presentations ADD COLUMN frame_log TEXT",
+), 3: (
+    # the participant record (clapview.experiment.record): one row per field, kept from
+    # the moment it is given, never asked again
+    """CREATE TABLE participant_fields (
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    field TEXT NOT NULL,
+    value TEXT NOT NULL,
+    given_at TEXT NOT NULL,
+    PRIMARY KEY (session_id, field)
+)""",
 )}
 
 

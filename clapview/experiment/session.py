@@ -1,7 +1,8 @@
 """One session's steps, from the database alone: no window, no clock (SPEC section 9).
 
-A session is a plan's trials, each an animation then its sheet, then, in experiment 2, the
-revision phase. Where it stands is read from storage every time, so the same code resumes
+A session is the participant record (age, sex and the protocol's own questions, each
+stored as it is given and never asked again), then a plan's trials, each an animation then
+its sheet, then, in experiment 2, the revision phase. Where it stands is read from storage every time, so the same code resumes
 a session killed at any moment: the first trial whose sheet is not complete is next (its
 presentation shown again in full unless one finished), a half-done sheet comes back with
 its answers. The window (apps/experiment.py) shows what `next_step` names and hands the
@@ -16,15 +17,17 @@ from clapview.experiment.reading import REVISION_TRIAL
 
 
 class Step(NamedTuple):
-    kind: str  # "present", "rate", "revise" or "finished"
+    kind: str  # "record", "present", "rate", "revise" or "finished"
     trial: object = None  # the Trial, for "present" and "rate"
+    field: object = None  # the record.Field, for "record"
 
 
 class SessionSteps:
-    """The steps of session `session_id` of `db` (a storage.Database)."""
+    """The steps of session `session_id` of `db` (a storage.Database); `record`: the
+    participant record's fields (the protocol's)."""
 
-    def __init__(self, db, session_id):
-        self.db, self.id = db, session_id
+    def __init__(self, db, session_id, record=()):
+        self.db, self.id, self.record = db, session_id, tuple(record)
         self.plan = db.session(session_id)["plan"]
 
     @property
@@ -33,6 +36,10 @@ class SessionSteps:
         return not any(self.db.presented(self.id, t.index) for t in self.plan.trials)
 
     def next_step(self):
+        given = self.db.record(self.id)
+        for field in self.record:
+            if field.name not in given:
+                return Step("record", field=field)
         for trial in self.plan.trials:
             if not self.db.sheet_completed(self.id, trial.index, "single"):
                 kind = "rate" if self.db.presented(self.id, trial.index) else "present"
@@ -61,6 +68,15 @@ class SessionSteps:
             self.db.answer(self.id, trial_index, phase, item, score)
             answers[item] = score
 
+    def give_record(self, field, text):
+        """A record field's answer (typed, chosen, or record.DECLINED): stored at once and
+        True, or False (nothing stored) where it is not one of the field's values."""
+        value = field.check(text)
+        if value is None:
+            return False
+        self.db.record_field(self.id, field.name, value)
+        return True
+
     def complete(self, trial_index, phase="single"):
         self.db.complete_sheet(self.id, trial_index, phase)
 
@@ -76,7 +92,7 @@ class SessionSteps:
 # weaker factors (liveliness, interest) on the rest. A demo's data, never a finding.
 ITEM_FACTORS = {  # item: (factor, signed weight)
     12: ("natural", 1.0), 17: ("natural", 1.0), 11: ("natural", 1.0), 5: ("natural", -1.0),
-    13: ("natural", -0.8), 9: ("natural", 0.6), 7: ("natural", 0.6), 14: ("natural", 0.6),
+    13: ("natural", -0.7), 9: ("natural", 0.6), 7: ("natural", 0.6), 14: ("natural", 0.6),
     16: ("natural", -0.6),
     2: ("lively", 0.8), 10: ("lively", 0.8), 3: ("lively", -0.8), 18: ("lively", 0.7),
     8: ("lively", -0.6),
@@ -113,9 +129,10 @@ class SimulatedParticipant:
         latent = {factor: sheet_latent.gauss(0, 0.6) for factor in bias}
         latent["natural"] += 1.4 * CONDITION_EFFECT[trial.condition] \
             * MAGNITUDE_SCALE[trial.magnitude]
-        noise = random.Random(f"{self.seed}:{trial.index}:{item}:{phase}").gauss(0, 0.4)
         factor, weight = ITEM_FACTORS[item]
-        value = weight * (latent[factor] + bias[factor]) * 1.6 + noise
+        spread = 0.3 + 1.5 * (1 - abs(weight))  # the weaker the pair, the more its own noise
+        noise = random.Random(f"{self.seed}:{trial.index}:{item}:{phase}").gauss(0, spread)
+        value = 1.6 * weight * (latent[factor] + bias[factor]) + noise
         return int(min(2, max(-2, round(value))))
 
     def order(self, trial):

@@ -45,6 +45,8 @@ TEXT = {
         "finish": "終了",
         "sheet": "評価票",
         "done": "ご協力ありがとうございました。",
+        "record": "はじめに、あなたについて教えてください。",
+        "record_invalid": "{low} から {high} までの数で答えてください",
     },
     "en": {
         "instructions": ("You will see animations of a figure clapping its hands. After each "
@@ -57,5 +59,7 @@ TEXT = {
         "finish": "Finish",
         "sheet": "Sheet",
         "done": "Thank you for taking part.",
+        "record": "First, a little about you.",
+        "record_invalid": "Please give a whole number from {low} to {high}",
     },
 }

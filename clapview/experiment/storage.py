@@ -229,6 +229,13 @@ class Database(_Reader):
             db.execute("INSERT INTO answers (session_id, trial, phase, item, score, answered_at)"
                        " VALUES (?, ?, ?, ?, ?, ?)", (session_id, trial, phase, item, score, now()))
 
+    def record_field(self, session_id, field, value):
+        """One field of the participant record, durable when this returns; a field given
+        before keeps its first value."""
+        with self.transaction() as db:
+            db.execute("INSERT OR IGNORE INTO participant_fields VALUES (?, ?, ?, ?)",
+                       (session_id, field, value, now()))
+
     def complete_sheet(self, session_id, trial, phase):
         with self.transaction() as db:
             db.execute("INSERT OR IGNORE INTO sheets VALUES (?, ?, ?, ?)",
