@@ -144,6 +144,7 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
     with sqlite3.connect(db) as connection:  # back to the first schema
         connection.execute("DROP TABLE runs")
         connection.execute("ALTER TABLE presentations DROP COLUMN frame_log")
+        connection.execute("DROP TABLE participant_fields")
         connection.execute("PRAGMA user_version = 1")
     rows = tidy(db)
     assert len(rows) == 4 * 19 * 2
@@ -151,6 +152,7 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
     with sqlite3.connect(db) as connection:
         assert connection.execute("PRAGMA user_version").fetchone()[0] == schema.SCHEMA_VERSION
         connection.execute("SELECT id, options, host, pid FROM runs").fetchall()
+        connection.execute("SELECT session_id, field, value FROM participant_fields")
     assert tidy(db) == rows
     with sqlite3.connect(db) as connection:
         connection.execute(f"PRAGMA user_version = {schema.SCHEMA_VERSION + 1}")

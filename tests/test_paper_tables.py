@@ -191,7 +191,10 @@ def test_the_repeated_measures_anova_matches_the_textbook_sums_of_squares():
     assert result["F"] == pytest.approx(f, rel=1e-9)
     assert (result["df1"], result["df2"]) == (3, 33)
     assert 1 / (k - 1) <= result["epsilon_gg"] <= 1 and result["p"] <= result["p_gg"]
+    assert 0 < result["mauchly_w"] <= 1 and 0 <= result["mauchly_p"] <= 1
     assert diagnostics.rm_anova(np.ones((5, 4)), ["i", "ii", "iii", "x"]) is None
+    few = diagnostics.rm_anova(rng.normal(size=(3, 4)), ["i", "ii", "iii", "x"])
+    assert few["F"] is not None and few["mauchly_w"] is None  # 3 people, 4 conditions
 
 
 def test_a_names_file_names_the_factors_and_a_wrong_one_is_refused(ruled, tmp_path):

@@ -78,6 +78,11 @@ def rm_anova(matrix, conditions):
         value = row.get(name, np.nan)
         return None if value is None or not np.isfinite(value) else float(value)
 
+    # Mauchly's test needs the k - 1 contrasts' covariance to be of full rank, so at least
+    # as many participants as conditions: with fewer (experiment 1: 9 participants, 10
+    # conditions) W is 0 and its p meaningless, so neither is given
+    testable = matrix.shape[0] >= matrix.shape[1]
     return {"F": number("F"), "df1": int(row["ddof1"]), "df2": int(row["ddof2"]),
             "p": number("p_unc"), "epsilon_gg": number("eps"), "p_gg": number("p_GG_corr"),
-            "mauchly_w": number("W_spher"), "mauchly_p": number("p_spher")}
+            "mauchly_w": number("W_spher") if testable else None,
+            "mauchly_p": number("p_spher") if testable else None}

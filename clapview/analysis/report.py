@@ -10,7 +10,7 @@ import tomllib
 
 from clapview.analysis import ratings
 from clapview.analysis.analyses import KEY_LOADING, analyses, heywood_text, label
-from clapview.analysis.paper_tables import WORDS, Table, factor_groups, loadings_table, \
+from clapview.analysis.paper_tables import WORDS, Table, factor_groups, loadings_table, number, \
     paper_tables, plus_side
 from clapview.analysis.report_figures import figures
 from clapview.errors import ClapviewError
@@ -89,6 +89,18 @@ def participants_table(results, first_of, lang):
                      counts or "-", ages, missing])
     return Table("participants", "", [words["experiment"], words["n"], words["sheets"],
                                       words["sex"], words["age"], words["no_record"]], rows)
+
+
+def communality_table(results, lang):
+    """Every item's communality (h²) and sampling adequacy (KMO's MSA), per analysis."""
+    caption = ("共通性 (h²) と KMO の項目別 MSA" if lang == "ja" else
+               "Communalities (h²) and KMO's per-item MSA")
+    header = [WORDS[lang]["pair"]] + [f"{label(r)} {k}" for r in results
+                                      for k in ("h²", "MSA")]
+    rows = [[f"{item} {plus_side(item, lang)}"] + [
+        number(r[key][item]) if item in r[key] else "-"
+        for r in results for key in ("communalities", "msa")] for item in ITEM_NUMBERS]
+    return Table("communalities", caption, header, rows)
 
 
 def data_tables(result, lang):
@@ -201,7 +213,8 @@ class _Page:
         self.markdown += [""] + [f"*{note}*" for note in table.notes] + [""]
         if table.caption:  # above the table, as wide as the page (a caption element
             # would wrap to the table's width)
-            self.body.append(f'<p class="caption">{html.escape(table.caption)}</p>')
+            self.body.append(f'<p class="caption" id="{table.name}">'
+                             f"{html.escape(table.caption)}</p>")
         self.body += ["<table>"]
         self.body.append("<tr>" + "".join(f"<th>{html.escape(str(h))}</th>"
                                           for h in table.header) + "</tr>")
@@ -269,6 +282,7 @@ def write_report(results, out_dir, inputs=(), lang="ja", names=None):
             page.table(loadings_table(r, label(r), WORDS[lang]["pooled"], lang,
                                       (names or {}).get(label(r), ()), every_item=True))
         page.heading(2, words["diagnostics"])
+        page.table(communality_table([dict(r, msa=r["kmo"]["items"]) for r in results], lang))
         for r in results:
             title = analysis_title(r, lang)
             page.heading(3, title)

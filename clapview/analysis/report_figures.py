@@ -86,5 +86,6 @@ def _means_figure(result, title, lang):
         ax.set_ylim(-2.2, 2.2)
     axes.flat[-1].axis("off")
     fig.suptitle(f"{title}: {TEXT[lang]['means']}")
-    fig.tight_layout()
+    # a fixed layout: tight_layout took a third of this figure's time, for the same grid
+    fig.subplots_adjust(left=0.04, right=0.99, bottom=0.04, top=0.92, wspace=0.08, hspace=0.4)
     return _png(fig)
