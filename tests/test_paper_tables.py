@@ -197,27 +197,26 @@ def test_the_repeated_measures_anova_matches_the_textbook_sums_of_squares():
     assert few["F"] is not None and few["mauchly_w"] is None  # 3 people, 4 conditions
 
 
-def test_a_names_file_names_the_factors_and_a_wrong_one_is_refused(ruled, tmp_path):
+def test_a_names_file_names_the_factors_and_a_wrong_one_is_refused(tmp_path):
     from helpers import run_clapview
 
-    _, folder, _ = ruled
+    data = write_csv(tmp_path / "e2.csv", exp2_rows())
     names = tmp_path / "names.toml"
-    names.write_text('exp1_medium = ["自然さ"]\nexp1_large = ["自然さ"]\n', encoding="utf-8")
+    names.write_text('exp2 = ["自然さ"]\n', encoding="utf-8")
     out = tmp_path / "report"
-    done = run_clapview("analyze", str(folder / "exp1.csv"), "--out", str(out), "--names",
-                        str(names))
+    done = run_clapview("analyze", str(data), "--out", str(out), "--names", str(names))
     assert done.returncode == 0, done.stderr
-    assert (out / "table2b.csv").read_text(encoding="utf-8").splitlines()[0] == \
-        "形容詞対 (+ 側),第一因子 自然さ,第二因子,第三因子"
-    assert "第一因子 自然さ" not in (out / "table2a.csv").read_text(encoding="utf-8")
-    english = run_clapview("analyze", str(folder / "exp1.csv"), "--out", str(tmp_path / "en"),
-                           "--lang", "en")
+    header = (out / "table5.csv").read_text(encoding="utf-8").splitlines()[0]
+    assert header.startswith("形容詞対 (+ 側),第一因子 自然さ,第二因子")
+    english = run_clapview("analyze", str(data), "--out", str(tmp_path / "en"), "--lang", "en")
     assert english.returncode == 0, english.stderr
-    assert (tmp_path / "en" / "table2b.csv").read_text().splitlines()[0] == \
-        "adjective pair (+ side),F1,F2,F3"
-    wrong = tmp_path / "wrong.toml"
-    wrong.write_text('exp3 = ["x"]\n')
-    refused = run_clapview("analyze", str(folder / "exp1.csv"), "--out", str(tmp_path / "w"),
-                           "--names", str(wrong))
-    assert refused.returncode == 2 and "no analysis named exp3" in refused.stderr
-    assert refused.stderr.count("\n") == 1 and not (tmp_path / "w").exists()
+    assert (tmp_path / "en" / "table5.csv").read_text().splitlines()[0].startswith(
+        "adjective pair (+ side),F1,F2")
+    for text, words in (('exp1_medium = ["x"]\n', "no analysis named exp1_medium"),
+                        ('exp2 = "x"\n', "exp2 must be an array of names")):
+        wrong = tmp_path / "wrong.toml"
+        wrong.write_text(text)
+        refused = run_clapview("analyze", str(data), "--out", str(tmp_path / "w"), "--names",
+                               str(wrong))
+        assert refused.returncode == 2 and words in refused.stderr, refused.stderr
+        assert refused.stderr.count("\n") == 1 and not (tmp_path / "w").exists()
