@@ -27,6 +27,11 @@ def env(virtual_display):
     return dict(os.environ, DISPLAY=virtual_display)
 
 
+# whole simulated sessions whose window size does not matter to what they test draw a
+# quarter of the default's pixels (the full size is tested by experiment 1's session)
+SMALL_WINDOW = "640x512"
+
+
 def command(*args):
     return [sys.executable, "-m", "clapview", "experiment", *args]
 
@@ -83,7 +88,8 @@ def check_session(db_path, seed, session_id=1):
 def test_a_simulated_experiment_2_completes(env, tmp_path):
     db = tmp_path / "e2.db"
     result = run(env, "run", "exp2", "--participant", "p1", "--data", str(db),
-                 "--simulate", "3", "--speed", "100", "--seed", "42", "--lang", "en")
+                 "--simulate", "3", "--speed", "100", "--seed", "42", "--lang", "en",
+                 "--size", SMALL_WINDOW)
     assert result.returncode == 0, result.stderr
     info = check_session(db, 3)
     assert info["simulated"] and info["finished"] and info["seed"] == 42
@@ -158,7 +164,7 @@ def state_of(db_path):
 def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_path, spawn):
     db = tmp_path / "kill.db"
     args = command("run", "exp2", "--participant", "k", "--data", str(db), "--simulate", "9",
-                   "--speed", "30", "--lang", "en")
+                   "--speed", "30", "--lang", "en", "--size", SMALL_WINDOW)
     targets = ["presentation", "sheet", "presentation", "sheet", "revision", "sheet"]
     rng = random.Random(1)
     before, kills = [], []
@@ -196,7 +202,8 @@ def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_p
 def test_two_sessions_write_one_database_at_once(env, tmp_path, spawn):
     db = tmp_path / "shared.db"
     runs = [spawn(command("run", "exp2", "--participant", name, "--data", str(db),
-                                     "--simulate", str(seed), "--speed", "100", "--lang", "en"),
+                                     "--simulate", str(seed), "--speed", "100", "--lang", "en",
+                                     "--size", SMALL_WINDOW),
                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             for name, seed in (("a", 21), ("b", 22))]
     for process in runs:

@@ -86,9 +86,13 @@ SHORT_EXP2 = ('name = "short2"\nexperiment = 2\npresentation_s = {seconds}\nblin
               'conditions = ["i", "ii", "iii", "x"]\nrevision = true\n')
 
 
+SMALL_WINDOW = "640x512"  # a quarter of the pixels to draw and copy to Xvfb each frame
+
+
 def session_args(db, participant="f", seed=4, speed=30, protocol="exp2"):
     return command("run", protocol, "--participant", participant, "--data", str(db),
-                   "--simulate", str(seed), "--speed", str(speed), "--lang", "en")
+                   "--simulate", str(seed), "--speed", str(speed), "--lang", "en",
+                   "--size", SMALL_WINDOW)
 
 
 def short_protocol(folder, seconds=4):
