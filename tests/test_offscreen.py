@@ -206,3 +206,25 @@ def test_the_encoder_feeder_survives_a_lost_wake_up(ending):
     ender.join(timeout=30)
     assert not ender.is_alive(), f"{ending} hung after a lost wake-up"
     assert received == [0] and not feeder.thread.is_alive()
+
+
+def test_the_first_middle_and_last_frames_decode_to_their_snapshots(tmp_path):
+    """Frame-exact export: video frame k is the snapshot of stimulus frame k, within what
+    H.264 at CRF 18 changes (PSNR >= 40 dB), for the first, a middle and the last frame."""
+    out = tmp_path / "clip.mp4"
+    assert clapview("export", "--condition", "ii", "--duration", "1", "--size", "320x256",
+                    "--quiet", "--out", str(out)).returncode == 0
+    reader = imageio_ffmpeg.read_frames(str(out))
+    next(reader)
+    decoded = [np.frombuffer(frame, np.uint8).reshape(256, 320, 3).astype(float)
+               for frame in reader]
+    assert len(decoded) == 75
+    for k in (0, 37, 74):
+        snapshot = tmp_path / f"frame{k}.png"
+        assert clapview("snapshot", "--condition", "ii", "--frame", str(k), "--size",
+                        "320x256", "--out", str(snapshot)).returncode == 0
+        expected = np.asarray(Image.open(snapshot).convert("RGB")).astype(float)
+        psnr = {j: 10 * np.log10(255**2 / np.mean((decoded[j] - expected) ** 2))
+                for j in {k, max(k - 1, 0), min(k + 1, 74)}}
+        assert psnr[k] >= 40, (k, psnr)
+        assert psnr[k] == max(psnr.values()), (k, psnr)  # its own frame, not a neighbour

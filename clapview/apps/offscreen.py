@@ -25,6 +25,10 @@ from clapview.scene import StimulusScenes
 # x264's fastest preset: at CRF 18 the quality is the same and the file about four times
 # larger than "veryfast", but on two cores encoding then leaves room to draw in real time
 ENCODER_PRESET = "ultrafast"
+# x264 gets the cores the rasterizer does not need: ffmpeg's own choice (1.5 threads a core)
+# left the two cores of the test machine oversubscribed; one thread there exported 126
+# frames/s against 110 (benchmarks/bench_export.py, BENCHMARKS.md). Measured on 2 cores only.
+ENCODER_THREADS = max(1, (os.cpu_count() or 1) - 1)
 
 
 def stimulus_animations(condition_ids, magnitude="medium", c_f=None, beta=None):
@@ -175,7 +179,8 @@ def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.RE
     writer = imageio_ffmpeg.write_frames(
         str(temporary), size, fps=fps, codec="libx264", quality=None, macro_block_size=1,
         pix_fmt_in="rgba", ffmpeg_log_level="error",
-        output_params=["-vf", "vflip", "-preset", ENCODER_PRESET, "-crf", "18"],
+        output_params=["-vf", "vflip", "-preset", ENCODER_PRESET, "-crf", "18",
+                       "-threads", str(ENCODER_THREADS)],
     )
     try:
         feeder = _Feeder(writer)
