@@ -27,6 +27,9 @@ def build_parser():
     parser = _Parser(prog="clapview", description=(
         "Hand-clapping animation with 1/f^beta fluctuation (Yamada, Sato, Asoh): "
         "model, stimuli, rendering and experiments."))
+    from clapview import __version__
+
+    parser.add_argument("--version", action="version", version=f"clapview {__version__}")
     subcommands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     json_flag = "print JSON"
 
@@ -151,6 +154,18 @@ def build_parser():
     types.add_flag(p, "--include-simulated",
                    "also simulated participants' sessions (left out by default)")
     p.set_defaults(run=commands.cmd_experiment_export)
+
+    p = actions.add_parser("check", help="validate a protocol and show a participant's plan, "
+                                         "without a window")
+    p.add_argument("protocol", help="exp1, exp2, or a protocol TOML file")
+    p.add_argument("--seed", type=types.SEED, default=1,
+                   help="the order's seed (a session draws and stores its own; default 1)")
+    types.add_flag(p, "--json", json_flag)
+    p.set_defaults(run=commands.cmd_experiment_check)
+    p = actions.add_parser("status", help="who is in a database, how far each session got")
+    p.add_argument("db", help="a clapview database (read, never written)")
+    types.add_flag(p, "--json", json_flag)
+    p.set_defaults(run=commands.cmd_experiment_status)
 
     p = subcommands.add_parser("analyze", help="the paper's analysis of collected ratings")
     p.add_argument("inputs", nargs="+", help="clapview databases and/or tidy CSV files")

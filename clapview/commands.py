@@ -278,6 +278,64 @@ def _csv_bytes(header, rows):
     return buffer.getvalue().encode()
 
 
+def cmd_experiment_check(args):
+    from clapview.experiment import protocol
+    from clapview.experiment.runs import REVISION_SECONDS
+
+    proto = protocol.load(args.protocol)
+    plan = protocol.plan(proto, args.seed)
+    seconds = len(plan.trials) * proto.presentation_s
+    report = {"protocol": proto.name, "experiment": proto.experiment,
+              "presentation_s": proto.presentation_s, "blind": proto.blind,
+              "order": proto.order, "seed": args.seed,
+              "trials": [{"index": t.index, "magnitude": t.magnitude,
+                          "condition": t.condition} for t in plan.trials],
+              "quad": list(plan.quad), "record": [f.name for f in proto.record],
+              "presentation_total_s": seconds,
+              "revision_allowance_s": REVISION_SECONDS if proto.revision else 0}
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return
+    print(f"{proto.name}: experiment {proto.experiment}, {len(plan.trials)} presentations of "
+          f"{proto.presentation_s:g} s, {'blind' if proto.blind else 'labelled'}, "
+          f"order {proto.order} (seed {args.seed})")
+    print(f"participant record: {', '.join(report['record'])}")
+    for block in dict.fromkeys(t.magnitude for t in plan.trials):
+        ids = [t.condition for t in plan.trials if t.magnitude == block]
+        print(f"  {block}: {' '.join(ids)}")
+    if plan.quad:
+        print(f"  then all four in 2x2 (reading order): {' '.join(plan.quad)}, the sheets "
+              "open to revise")
+    total = seconds + report["revision_allowance_s"]
+    print(f"presentations {seconds / 60:.1f} min"
+          + (f", with the revision phase up to {total / 60:.1f} min" if plan.quad else "")
+          + ", plus the sheets")
+
+
+def cmd_experiment_status(args):
+    from clapview.experiment.reading import ReadOnlyDatabase
+
+    check_input(args.db, "database")
+    db = ReadOnlyDatabase(args.db)
+    try:
+        sessions = db.status()
+    finally:
+        db.close()
+    if args.json:
+        print(json.dumps(sessions, indent=1))
+        return
+    if not sessions:
+        print(f"{args.db}: no sessions")
+    for s in sessions:
+        state = "finished" if s["finished"] else "not finished"
+        print(f"session {s['id']}: {s['participant']} ({s['protocol']}, experiment "
+              f"{s['experiment']}{', simulated' if s['simulated'] else ''}): "
+              f"{s['sheets_completed']} of {s['sheets_planned']} sheets, {state}; "
+              f"{s['interrupted']} presentation(s) interrupted, {s['missed_refreshes']} "
+              f"missed refreshes; record: "
+              + (", ".join(f"{k} {v}" for k, v in s["record"].items()) or "none"))
+
+
 def cmd_analyze(args):
     from clapview.analysis import report
 

@@ -99,3 +99,11 @@ def test_a_corrupted_stimulus_file_fails_check_with_exit_2(tmp_path):
         stream.write("0.5\n")
     result = clapview("stimuli", "check", "--dir", str(folder))
     assert result.returncode == 2 and "checksum" in result.stderr
+
+
+def test_version_is_the_installed_packages():
+    from clapview import __version__
+
+    result = clapview("--version")
+    assert result.returncode == 0 and result.stdout == f"clapview {__version__}\n"
+    assert __version__ != "unknown"

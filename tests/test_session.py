@@ -309,3 +309,50 @@ def test_export_writes_the_participant_record_beside_the_ratings(tmp_path):
     result = run(without_display(), "export", str(tmp_path / "e.db"), "--out", str(out),
                  "--participants", str(named))
     assert result.returncode == 0 and named.read_text().count("\n") == 3
+
+
+@pytest.mark.parametrize("name", ["exp1", "exp2"])
+def test_experiment_check_shows_the_plan_a_session_with_that_seed_runs(name):
+    import json
+
+    result = run(without_display(), "check", name, "--seed", "42", "--json")
+    assert result.returncode == 0 and result.stderr == "", result.stderr
+    shown = json.loads(result.stdout)
+    plan = protocol.plan(protocol.load(name), 42)
+    assert [(t["index"], t["magnitude"], t["condition"]) for t in shown["trials"]] == \
+        [(t.index, t.magnitude, t.condition) for t in plan.trials]
+    assert shown["quad"] == list(plan.quad) and shown["record"] == ["age", "sex"]
+    assert shown["presentation_total_s"] == len(plan.trials) * 90.0
+    text = run(without_display(), "check", name, "--seed", "42")
+    assert text.returncode == 0
+    assert f"{len(plan.trials)} presentations of 90 s" in text.stdout
+    for magnitude in dict.fromkeys(t.magnitude for t in plan.trials):
+        order = " ".join(t.condition for t in plan.trials if t.magnitude == magnitude)
+        assert f"  {magnitude}: {order}\n" in text.stdout
+
+
+def test_experiment_status_says_how_far_each_session_got(tmp_path):
+    import json
+
+    path = tmp_path / "s.db"
+    db, steps, _ = open_session(path, participant="A1")
+    participant = SimulatedParticipant(2)
+    first = steps.plan.trials[0]
+    show(db, steps, first)
+    answer_all(steps, first, participant)
+    steps.complete(first.index)
+    steps.give_record(protocol.load("exp2").record[0], "20")
+    interrupted = db.start_presentation(steps.id, steps.plan.trials[1].index)
+    db.interrupt_presentations(steps.id)
+    db.close()
+    before = path.read_bytes()
+    result = run(without_display(), "status", str(path), "--json")
+    assert result.returncode == 0, result.stderr
+    [session] = json.loads(result.stdout)
+    assert session["participant"] == "A1" and session["protocol"] == "exp2"
+    assert (session["sheets_completed"], session["sheets_planned"]) == (1, 5)
+    assert session["interrupted"] == 1 and not session["finished"] and interrupted
+    assert session["record"] == {"age": "20"} and session["missed_refreshes"] == 0
+    assert path.read_bytes() == before  # reading never writes
+    text = run(without_display(), "status", str(path))
+    assert "1 of 5 sheets, not finished; 1 presentation(s) interrupted" in text.stdout

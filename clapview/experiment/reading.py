@@ -115,6 +115,30 @@ class _Reader:
             "JOIN sessions s ON s.id = f.session_id WHERE s.simulated = 0 OR ? "
             "ORDER BY s.id, f.rowid", (int(include_simulated),)).fetchall()
 
+    def status(self):
+        """Every session: who, which protocol, how far (sheets completed of those planned,
+        the revision counted where there is one), interrupted presentations, the missed
+        refreshes of all its presentations, its record."""
+        out = []
+        rows = self.connection.execute(
+            "SELECT id, participant, protocol, experiment, plan, simulated, started_at, "
+            "finished_at FROM sessions ORDER BY id").fetchall()
+        for session_id, participant, protocol, experiment, plan_text, simulated, started, \
+                finished in rows:
+            plan = Plan.from_json(json.loads(plan_text))
+            completed, interrupted, missed = self.connection.execute(
+                "SELECT (SELECT COUNT(*) FROM sheets WHERE session_id = ?), "
+                "(SELECT COUNT(*) FROM presentations WHERE session_id = ? AND interrupted = 1),"
+                " (SELECT COALESCE(SUM(missed_refreshes), 0) FROM presentations WHERE "
+                "session_id = ?)", (session_id,) * 3).fetchone()
+            out.append({"id": session_id, "participant": participant, "protocol": protocol,
+                        "experiment": experiment, "simulated": bool(simulated),
+                        "started_at": started, "finished": finished is not None,
+                        "sheets_planned": len(plan.trials) + (1 if plan.quad else 0),
+                        "sheets_completed": completed, "interrupted": interrupted,
+                        "missed_refreshes": missed, "record": self.record(session_id)})
+        return out
+
     def simulated_sessions(self):
         return self.connection.execute(
             "SELECT COUNT(*) FROM sessions WHERE simulated = 1").fetchone()[0]
