@@ -88,7 +88,8 @@ def build_parser():
     types.add_out(p, "PNG path")
     p.set_defaults(run=commands.cmd_snapshot)
 
-    p = subcommands.add_parser("export", help="an H.264 MP4 at the refresh rate, headless")
+    p = subcommands.add_parser("export", help="a video (H.264 MP4 or VP9 WebM) at the refresh "
+                                              "rate, headless")
     types.add_stimulus(p)
     types.add_quad(p)
     p.add_argument("--duration", type=types.SECONDS,
@@ -96,6 +97,13 @@ def build_parser():
     types.add_fps(p)
     types.add_size(p, note=", even")
     p.add_argument("--png-dir", help="also write every frame as a PNG into this folder")
+    p.add_argument("--codec", choices=("h264", "vp9"), default="h264",
+                   help="h264 (MP4, faststart; default) or vp9 (WebM, for browsers)")
+    p.add_argument("--crf", type=types.whole(0, 63),
+                   help="constant quality, lower is better (default 18 for h264, 24 for vp9)")
+    p.add_argument("--preset", choices=("ultrafast", "superfast", "veryfast", "faster", "fast",
+                                        "medium", "slow", "slower", "veryslow"),
+                   help="x264's speed/size trade-off (default ultrafast)")
     types.add_antialias(p)
     types.add_gl_backend(p)
     types.add_flag(p, "--quiet", "no progress bar")

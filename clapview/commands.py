@@ -159,13 +159,15 @@ def cmd_export(args):
     if not args.quad and not args.condition:
         raise ClapviewError("export needs --condition ID (or --quad ID,ID,ID,ID)")
     check_output_file(args.out)
+    offscreen.encoder_settings(args.out, args.codec, args.crf, args.preset)  # before any work
     if args.png_dir is not None:
         check_output_folder(args.png_dir, "--png-dir")
     samples = _samples(args)
     frames = offscreen.export(_animations(args), args.out, args.size, args.duration,
                               args.fps, args.png_dir, progress=not args.quiet,
                               samples=samples, antialias=args.antialias,
-                              gl_backend=args.gl_backend)
+                              gl_backend=args.gl_backend, codec=args.codec, crf=args.crf,
+                              preset=args.preset)
     print(f"{args.out}: {frames} frames at {args.fps:g} fps")
 
 

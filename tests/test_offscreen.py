@@ -2,6 +2,7 @@
 
 import json
 import os
+import subprocess
 import time
 
 import imageio_ffmpeg
@@ -228,3 +229,33 @@ def test_the_first_middle_and_last_frames_decode_to_their_snapshots(tmp_path):
                 for j in {k, max(k - 1, 0), min(k + 1, 74)}}
         assert psnr[k] >= 40, (k, psnr)
         assert psnr[k] == max(psnr.values()), (k, psnr)  # its own frame, not a neighbour
+
+
+def top_level_boxes(path):
+    """The MP4's top-level box types in file order (ISO BMFF: 32-bit size, 4-byte type)."""
+    import struct
+
+    boxes, data = [], path.read_bytes()
+    at = 0
+    while at + 8 <= len(data):
+        size, kind = struct.unpack(">I4s", data[at:at + 8])
+        if size == 1:
+            size = struct.unpack(">Q", data[at + 8:at + 16])[0]
+        boxes.append(kind.decode("ascii", "replace"))
+        at += size if size else len(data)
+    return boxes
+
+
+def test_an_mp4_is_faststart_and_vp9_goes_in_webm(tmp_path):
+    mp4, webm = tmp_path / "clip.mp4", tmp_path / "clip.webm"
+    for out, extra in ((mp4, ["--crf", "23", "--preset", "veryfast"]), (webm, ["--codec", "vp9"])):
+        result = clapview("export", "--condition", "ii", "--duration", "0.4", "--size",
+                          "160x128", "--quiet", *extra, "--out", str(out))
+        assert result.returncode == 0, result.stderr
+        assert imageio_ffmpeg.count_frames_and_secs(str(out))[0] == 30
+    boxes = top_level_boxes(mp4)
+    assert "moov" in boxes and boxes.index("moov") < boxes.index("mdat")  # index first
+    assert webm.read_bytes()[:4] == b"\x1a\x45\xdf\xa3"  # EBML: Matroska/WebM
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(webm)],
+                           capture_output=True, text=True)
+    assert "Video: vp9" in probe.stderr and "75 fps" in probe.stderr

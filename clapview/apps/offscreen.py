@@ -29,6 +29,37 @@ ENCODER_PRESET = "ultrafast"
 # left the two cores of the test machine oversubscribed; one thread there exported 126
 # frames/s against 110 (benchmarks/bench_export.py, BENCHMARKS.md). Measured on 2 cores only.
 ENCODER_THREADS = max(1, (os.cpu_count() or 1) - 1)
+# --codec: the encoder, the containers it goes in (the first the default), its default CRF
+CODECS = {"h264": ("libx264", (".mp4", ".mov", ".mkv"), 18),
+          "vp9": ("libvpx-vp9", (".webm", ".mkv"), 24)}  # WebM for browsers
+X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow",
+                "slower", "veryslow")
+MAX_CRF = {"h264": 51, "vp9": 63}
+
+
+def encoder_settings(out, codec="h264", crf=None, preset=None):
+    """(ffmpeg's encoder, its output options, the suffix of the temporary file) for `out`,
+    checked against the codec. H.264 MP4s are written faststart (the index at
+    the front, so a browser starts playing before the whole file is loaded); VP9 at
+    constant quality (-b:v 0), libvpx's fastest realtime speed."""
+    encoder, containers, default_crf = CODECS[codec]
+    suffix = Path(out).suffix.lower()
+    if suffix not in containers:
+        raise ClapviewError(f"--out {out}: a {codec} video goes in a "
+                            f"{' or '.join(containers)} file")
+    crf = default_crf if crf is None else crf
+    if not 0 <= crf <= MAX_CRF[codec]:
+        raise ClapviewError(f"--crf for {codec} is 0-{MAX_CRF[codec]}, got {crf}")
+    if codec == "h264":
+        params = ["-preset", preset or ENCODER_PRESET, "-crf", str(crf)]
+        if suffix in (".mp4", ".mov"):
+            params += ["-movflags", "+faststart"]
+    else:
+        if preset is not None:
+            raise ClapviewError("--preset is x264's (--codec h264)")
+        params = ["-crf", str(crf), "-b:v", "0", "-deadline", "realtime", "-cpu-used", "8",
+                  "-row-mt", "1"]
+    return encoder, ["-vf", "vflip", *params, "-threads", str(ENCODER_THREADS)], suffix
 
 
 def stimulus_animations(condition_ids, magnitude="medium", c_f=None, beta=None):
@@ -155,8 +186,10 @@ def reference(animations, frames, out_dir, size=defaults.SIZE, fps=defaults.REFR
 
 def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.REFRESH_HZ,
            png_dir=None, progress=True, samples=defaults.SAMPLES,
-           antialias=defaults.ANTIALIAS, gl_backend=None):
-    """Write an H.264 MP4 with one video frame per stimulus frame at exactly `fps`.
+           antialias=defaults.ANTIALIAS, gl_backend=None, codec="h264", crf=None,
+           preset=None):
+    """Write a video (H.264 MP4 by default, or VP9 WebM) with one video frame per
+    stimulus frame at exactly `fps`.
 
     The video is written beside `out` and renamed into place only when complete, so an
     interrupted or failed export never leaves a truncated file under the final name.
@@ -166,22 +199,21 @@ def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.RE
     from tqdm import tqdm
 
     if size[0] % 2 or size[1] % 2:
-        raise ClapviewError(f"H.264 (yuv420p) needs an even width and height, got {size[0]}x{size[1]}")
+        raise ClapviewError(f"a video (yuv420p) needs an even width and height, got "
+                            f"{size[0]}x{size[1]}")
     if duration_s is not None and (not np.isfinite(duration_s) or duration_s <= 0):
         raise ClapviewError(f"--duration must be positive seconds, got {duration_s}")
     duration_s = animations[0].duration_s if duration_s is None else duration_s
     frames = schedule.frame_count(duration_s, fps)
     from clapview.render.plan import top_row_first
 
+    encoder, params, suffix = encoder_settings(out, codec, crf, preset)
     renderer = open_renderer(size, samples, antialias, gl_backend)
     made_png_dir = png_dir is not None and make_folder(png_dir)
-    temporary = temporary_beside(out, ".mp4")
+    temporary = temporary_beside(out, suffix)
     writer = imageio_ffmpeg.write_frames(
-        str(temporary), size, fps=fps, codec="libx264", quality=None, macro_block_size=1,
-        pix_fmt_in="rgba", ffmpeg_log_level="error",
-        output_params=["-vf", "vflip", "-preset", ENCODER_PRESET, "-crf", "18",
-                       "-threads", str(ENCODER_THREADS)],
-    )
+        str(temporary), size, fps=fps, codec=encoder, quality=None, macro_block_size=1,
+        pix_fmt_in="rgba", ffmpeg_log_level="error", output_params=params)
     try:
         feeder = _Feeder(writer)
     except BaseException:
