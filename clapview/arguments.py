@@ -190,6 +190,13 @@ def add_stimulus(parser, condition=None):
                         help="a custom c_f instead of the magnitude")
     parser.add_argument("--beta", type=finite,
                         help="a custom exponent instead of the condition's (not for x)")
+    add_stimuli_folder(parser)
+
+
+def add_stimuli_folder(parser):
+    parser.add_argument("--stimuli", metavar="DIR",
+                        help="take the noise series from this folder (as `stimuli generate` "
+                             "writes it; checked by its manifest) instead of the shipped ones")
 
 
 def add_window(parser):

@@ -64,6 +64,7 @@ def build_parser():
     p.add_argument("--magnitude", default=defaults.MAGNITUDE,
                    help=f"small, medium or large (default {defaults.MAGNITUDE})")
     types.add_quad(p, "start in 2x2 with these four (Q toggles)")
+    types.add_stimuli_folder(p)
     types.add_window(p)
     p.add_argument("--duration", type=types.SECONDS, help="stop after this many seconds")
     p.add_argument("--frame-log", help="frame log CSV (default clapview-frames-<time>.csv)")
@@ -149,6 +150,7 @@ def build_parser():
     p.add_argument("--seed", type=types.SEED, help="order seed (default: drawn and recorded)")
     types.add_flag(p, "--force-new-session",
                    "a new session for a participant who already finished")
+    types.add_stimuli_folder(p)
     types.add_window(p)
     types.add_flag(p, "--take-over",
                    "run a session another host holds (only where that machine is down)")
@@ -217,6 +219,10 @@ def main(argv=None):
         signal.signal(signum, _terminate)
     try:
         args = build_parser().parse_args(argv)
+        if getattr(args, "stimuli", None) is not None:
+            from clapview import stimuli
+
+            stimuli.use(args.stimuli)
         args.run(args)
     except ClapviewError as error:
         print(error_line(error), file=sys.stderr)

@@ -32,6 +32,26 @@ def shipped_dir():
     return shipped.folder("stimuli")
 
 
+_chosen = None  # the folder --stimuli chose for this process, or None: the shipped one
+
+
+def use(directory):
+    """Take the series from `directory` (--stimuli) for the rest of this process: a folder
+    with a manifest; each series is checked against the manifest's checksum as it loads."""
+    global _chosen
+    path = Path(directory)
+    if not path.is_dir():
+        raise ClapviewError(f"--stimuli {directory}: " + (
+            "not a folder" if path.exists() else "no such folder"))
+    read_manifest(path)
+    _chosen = path.resolve()
+
+
+def series_dir():
+    """Where the series come from: --stimuli's folder, else the shipped one."""
+    return _chosen or shipped_dir()
+
+
 def series_file_name(beta):
     return f"beta{beta:g}.txt"
 
@@ -137,11 +157,12 @@ def _parse(path, data, expected_n):
 
 
 def load_series(beta, directory=None):
-    """The shipped series for beta, verified against the manifest's checksum."""
-    directory = Path(directory) if directory else shipped_dir()
+    """The series for beta from `directory` (default: series_dir()), verified against the
+    manifest's checksum."""
+    directory = Path(directory) if directory else series_dir()
     _, entries = read_manifest(directory)
     if float(beta) not in entries:
-        raise ClapviewError(f"no shipped series for beta = {beta:g} in {directory}")
+        raise ClapviewError(f"no series for beta = {beta:g} in {directory}")
     entry = entries[float(beta)]
     path = directory / entry["file"]
     try:

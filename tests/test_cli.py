@@ -107,3 +107,32 @@ def test_version_is_the_installed_packages():
     result = clapview("--version")
     assert result.returncode == 0 and result.stdout == f"clapview {__version__}\n"
     assert __version__ != "unknown"
+
+
+def test_a_stimulus_folder_given_is_used_and_checked_by_its_manifest(tmp_path):
+    import hashlib
+    import json as jsonlib
+
+    folder = tmp_path / "set"
+    folder.mkdir()
+    assert clapview("stimuli", "generate", "--dir", str(folder)).returncode == 0
+    shipped, same, other = (tmp_path / f"{n}.png" for n in ("shipped", "same", "other"))
+    frame = ["snapshot", "--condition", "ii", "--frame", "300", "--size", "160x128"]
+    assert clapview(*frame, "--out", str(shipped)).returncode == 0
+    assert clapview(*frame, "--stimuli", str(folder), "--out", str(same)).returncode == 0
+    assert same.read_bytes() == shipped.read_bytes()  # the regenerated set is the shipped one
+    # a set whose 1/f file holds another series (its manifest updated to match) is the one used
+    manifest = jsonlib.loads((folder / "manifest.json").read_text())
+    data = (folder / "beta0.txt").read_bytes()
+    (folder / "beta1.txt").write_bytes(data)
+    for entry in manifest["series"]:
+        if entry["beta"] == 1.0:
+            entry["sha256"] = hashlib.sha256(data).hexdigest()
+    (folder / "manifest.json").write_text(jsonlib.dumps(manifest))
+    assert clapview(*frame, "--stimuli", str(folder), "--out", str(other)).returncode == 0
+    assert other.read_bytes() != shipped.read_bytes()
+    # a file changed behind its manifest's back is refused
+    (folder / "beta1.txt").write_bytes(data.replace(b"0", b"1", 1))
+    refused = clapview(*frame, "--stimuli", str(folder), "--out", str(tmp_path / "x.png"))
+    assert refused.returncode == 2 and "does not match its checksum" in refused.stderr
+    assert not (tmp_path / "x.png").exists()

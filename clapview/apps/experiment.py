@@ -139,13 +139,17 @@ def run_record(options, proto):
     from clapview import __version__
     from clapview.render import antialiasing
 
+    stimulus_folder = stimuli.series_dir()
+
     return {"clapview": __version__, "protocol": proto.name,
             "presentation_s": proto.presentation_s / options.speed,
             "simulate": options.simulate, "speed": options.speed, "lang": options.lang,
             "seed_given": options.seed, "force_new_session": options.force_new_session,
             "size": list(options.size), "fullscreen": options.fullscreen,
             "monitor": options.monitor, "refresh_hz": options.refresh_hz,
-            "force": options.force, "antialias": antialiasing.DEFAULT}
+            "force": options.force, "antialias": antialiasing.DEFAULT,
+            "stimuli": None if stimulus_folder == stimuli.shipped_dir() else
+            str(stimulus_folder)}
 
 
 class _Session:
