@@ -44,6 +44,20 @@ def positive(maximum, unit=""):
     return parse
 
 
+def between(low, high):
+    """A finite number > low and <= high."""
+
+    def parse(text):
+        value = _number(text)
+        if not low < value <= high:
+            raise argparse.ArgumentTypeError(f"wants a number > {low:g} and <= {high:g}, "
+                                             f"got {text!r}")
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
 def non_negative(maximum, unit=""):
     """A finite number >= 0 and <= maximum."""
 

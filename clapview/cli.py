@@ -68,6 +68,9 @@ def build_parser():
     types.add_window(p)
     p.add_argument("--duration", type=types.SECONDS, help="stop after this many seconds")
     p.add_argument("--frame-log", help="frame log CSV (default clapview-frames-<time>.csv)")
+    p.add_argument("--drop-threshold", type=types.between(1.0, 10.0), default=1.2,
+                   help="a frame interval over this many frame periods is a dropped frame "
+                        "(PsychoPy's refreshThreshold; default 1.2)")
     types.add_flag(p, "--blind", "no labels, no HUD (participants)")
     types.add_antialias(p)
     p.set_defaults(run=commands.cmd_play)
@@ -170,6 +173,9 @@ def build_parser():
     p.add_argument("protocol", help="exp1, exp2, or a protocol TOML file")
     p.add_argument("--seed", type=types.SEED, default=1,
                    help="the order's seed (a session draws and stores its own; default 1)")
+    p.add_argument("--participant-index", type=types.whole(0, 10**6), default=0,
+                   help="the participant's place in the database (0 = first), which picks "
+                        "the block order where the protocol counterbalances (default 0)")
     types.add_flag(p, "--json", json_flag)
     p.set_defaults(run=commands.cmd_experiment_check)
     p = actions.add_parser("status", help="who is in a database, how far each session got")

@@ -159,7 +159,8 @@ def cmd_export(args):
     if not args.quad and not args.condition:
         raise ClapviewError("export needs --condition ID (or --quad ID,ID,ID,ID)")
     check_output_file(args.out)
-    offscreen.encoder_settings(args.out, args.codec, args.crf, args.preset)  # before any work
+    offscreen.check_video_size(args.size)  # before any work
+    offscreen.encoder_settings(args.out, args.codec, args.crf, args.preset)
     if args.png_dir is not None:
         check_output_folder(args.png_dir, "--png-dir")
     samples = _samples(args)
@@ -213,7 +214,7 @@ def cmd_play(args):
         start_in_quad=bool(args.quad), fullscreen=args.fullscreen, monitor=args.monitor,
         refresh_hz=args.refresh, duration_s=args.duration, frame_log=args.frame_log,
         blind=args.blind, force=args.force, size=args.size, samples=_samples(args),
-        antialias=args.antialias)
+        antialias=args.antialias, drop_threshold=args.drop_threshold)
     if args.frame_log is not None:
         check_output_file(args.frame_log, "--frame-log")
     player.play(options)
@@ -285,7 +286,7 @@ def cmd_experiment_check(args):
     from clapview.experiment.runs import REVISION_SECONDS
 
     proto = protocol.load(args.protocol)
-    plan = protocol.plan(proto, args.seed)
+    plan = protocol.plan(proto, args.seed, args.participant_index)
     seconds = len(plan.trials) * proto.presentation_s
     report = {"protocol": proto.name, "experiment": proto.experiment,
               "presentation_s": proto.presentation_s, "blind": proto.blind,
@@ -293,6 +294,7 @@ def cmd_experiment_check(args):
               "trials": [{"index": t.index, "magnitude": t.magnitude,
                           "condition": t.condition} for t in plan.trials],
               "quad": list(plan.quad), "record": [f.name for f in proto.record],
+              "counterbalance": list(plan.blocks) if plan.blocks else None,
               "presentation_total_s": seconds,
               "revision_allowance_s": REVISION_SECONDS if proto.revision else 0}
     if args.json:
@@ -302,6 +304,11 @@ def cmd_experiment_check(args):
           f"{proto.presentation_s:g} s, {'blind' if proto.blind else 'labelled'}, "
           f"order {proto.order} (seed {args.seed})")
     print(f"participant record: {', '.join(report['record'])}")
+    if plan.blocks:
+        scheme, row = plan.blocks
+        count = len(protocol.block_orders(scheme, len(proto.magnitudes)))
+        print(f"blocks counterbalanced ({scheme}): participant {args.participant_index} takes "
+              f"row {row} of {count}")
     for block in dict.fromkeys(t.magnitude for t in plan.trials):
         ids = [t.condition for t in plan.trials if t.magnitude == block]
         print(f"  {block}: {' '.join(ids)}")
@@ -334,7 +341,9 @@ def cmd_experiment_status(args):
               f"{s['experiment']}{', simulated' if s['simulated'] else ''}): "
               f"{s['sheets_completed']} of {s['sheets_planned']} sheets, {state}; "
               f"{s['interrupted']} presentation(s) interrupted, {s['missed_refreshes']} "
-              f"missed refreshes; record: "
+              f"missed refreshes, {s['dropped_frames'] or 0} dropped frames; blocks {' '.join(s['blocks'])}"
+              + (f" ({s['counterbalance'][0]} row {s['counterbalance'][1]})"
+                 if s["counterbalance"] else "") + "; record: "
               + (", ".join(f"{k} {v}" for k, v in s["record"].items()) or "none"))
 
 

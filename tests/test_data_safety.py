@@ -145,6 +145,7 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
         connection.execute("DROP TABLE runs")
         connection.execute("ALTER TABLE presentations DROP COLUMN frame_log")
         connection.execute("DROP TABLE participant_fields")
+        connection.execute("ALTER TABLE presentations DROP COLUMN dropped_frames")
         connection.execute("PRAGMA user_version = 1")
     rows = tidy(db)
     assert len(rows) == 4 * 19 * 2

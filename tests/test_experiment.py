@@ -118,8 +118,10 @@ def test_a_simulated_experiment_1_completes_fast(env, tmp_path):
     assert again.returncode == 2 and "--force-new-session" in again.stderr
     with sqlite3.connect(db) as connection:
         presentations = connection.execute(
-            "SELECT COUNT(*), SUM(interrupted), MIN(frames) FROM presentations").fetchone()
+            "SELECT COUNT(*), SUM(interrupted), MIN(frames), COUNT(dropped_frames) "
+            "FROM presentations").fetchone()
     assert presentations[0] == 30 and presentations[1] == 0 and presentations[2] > 0
+    assert presentations[3] == 30  # each with its PsychoPy-rule drop count
     logs = sorted((tmp_path / "e1-frames").glob("session1-trial*-presentation*.csv"))
     assert len(logs) == 30
     with sqlite3.connect(db) as connection:  # every option that shaped what was shown

@@ -193,6 +193,8 @@ CASES = [
     (["experiment", "export", "link.db", "--out", "./good.db"], "replaces an input"),
     (["experiment", "export", "empty.csv", "--out", "x.csv"], "an empty file"),
     (["experiment", "check", "exp9"], "no protocol"),
+    (["play", "--drop-threshold", "1", "--duration", "1"], "--drop-threshold"),
+    (["play", "--drop-threshold", "nan", "--duration", "1"], "--drop-threshold"),
     (["snapshot", "--condition", "ii", "--frame", "1", "--stimuli", "/nonexistent", "--out",
       "x.png"], "no such folder"),
     (["snapshot", "--condition", "ii", "--frame", "1", "--stimuli", "notes.txt", "--out",

@@ -382,3 +382,15 @@ def test_a_prepared_frame_is_drawn_only_if_the_next_frame_is_the_same():
     frames.render([ii], clock, 6)  # nothing prepared
     assert renderer.drawn == [("afresh", False), ("prepared", True), ("afresh", True),
                               ("afresh", True), ("afresh", False)]
+
+
+def test_a_dropped_frame_is_psychopys_an_interval_over_1_2_frames():
+    ifi = 1 / 75
+    assert pacing.DROP_THRESHOLD == 1.2
+    assert not pacing.dropped(ifi, ifi) and not pacing.dropped(1.2 * ifi, ifi)  # the edge
+    assert pacing.dropped(1.2 * ifi + 1e-9, ifi) and pacing.dropped(2 * ifi, ifi)
+    assert not pacing.dropped(1.4 * ifi, ifi, threshold=1.5)  # configurable
+    # a run of fake flips: on time, one late by half a frame, one missed refresh
+    flips = [0.0, ifi, 2 * ifi, 3.5 * ifi, 4.5 * ifi, 6.5 * ifi]
+    drops = [pacing.dropped(b - a, ifi) for a, b in zip(flips, flips[1:])]
+    assert drops == [False, False, True, False, True]

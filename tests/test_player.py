@@ -105,6 +105,12 @@ def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_
     late = sum(1 for r in rows if r["missed"] != "0")
     assert late <= max(3, 0.15 * len(rows)), f"{late} late frames of {len(rows)} ({missed} missed)"
     assert {r["pacing"] for r in rows} == {"self"}
+    # PsychoPy's drop rule, row by row: an interval over 1.2 x the frame's (the first frame's
+    # from the grid's origin, a flip at time 0)
+    flips = [0.0] + [float(r["flip_time"]) for r in rows]
+    assert [int(r["dropped"]) for r in rows] == [
+        int(b - a > 1.2 * IFI) for a, b in zip(flips, flips[1:])]
+    assert f"dropped frames {sum(int(r['dropped']) for r in rows)} " in out
     assert all(float(r["draw_ms"]) > 0 for r in rows)  # each frame's drawing time, logged
 
 

@@ -356,3 +356,55 @@ def test_experiment_status_says_how_far_each_session_got(tmp_path):
     assert path.read_bytes() == before  # reading never writes
     text = run(without_display(), "status", str(path))
     assert "1 of 5 sheets, not finished; 1 presentation(s) interrupted" in text.stdout
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6])
+def test_the_williams_square_is_balanced_for_position_and_carry_over(n):
+    from collections import Counter
+
+    rows = protocol.williams(n)
+    assert len(rows) == (n if n % 2 == 0 else 2 * n)
+    assert all(sorted(row) == list(range(n)) for row in rows)
+    positions = Counter((position, t) for row in rows for position, t in enumerate(row))
+    assert set(positions.values()) == {len(rows) // n}  # each block in each place alike
+    pairs = Counter((a, b) for row in rows for a, b in zip(row, row[1:]))
+    assert len(pairs) == n * (n - 1) and len(set(pairs.values())) == 1  # first-order carry-over
+
+
+def test_full_counterbalancing_is_every_order_once():
+    rows = protocol.block_orders("full", 4)
+    assert len(rows) == 24 and len({tuple(r) for r in rows}) == 24
+
+
+def test_participants_take_the_squares_rows_in_turn(tmp_path):
+    source = protocol.load("exp1").source.replace('order = "random"',
+                                                  'order = "random"\ncounterbalance = "latin"')
+    path = tmp_path / "cb.toml"
+    path.write_text(source)
+    proto = protocol.load(str(path))
+    rows = protocol.williams(3)
+    db = Database(tmp_path / "cb.db")
+    seen = []
+    for k, name in enumerate(["a", "b", "c", "d", "e", "f", "g"]):
+        if k == 2:  # a simulated participant between them shifts no real one's row
+            runs.open_run(db, proto, Options("sim", 9, simulate=1), {"test": True})
+        session_id, run_id = runs.open_run(db, proto, Options(name, 7), {"test": True})
+        if name == "b":
+            db.end_run(run_id)
+            db.finish_session(session_id)
+        plan = db.session(session_id)["plan"]
+        blocks = list(dict.fromkeys(t.magnitude for t in plan.trials))
+        assert blocks == [proto.magnitudes[i] for i in rows[k % len(rows)]], name
+        assert plan.blocks == ("latin", k % len(rows))
+        seen.append(blocks)
+    again, _ = runs.open_run(db, proto, Options("b", 7, force_new_session=True), {"test": True})
+    assert list(dict.fromkeys(t.magnitude for t in db.session(again)["plan"].trials)) == seen[1]
+    db.close()
+    import json
+
+    status = json.loads(run(without_display(), "status", str(tmp_path / "cb.db"),
+                            "--json").stdout)
+    assert [s["counterbalance"] for s in status if s["participant"] == "c"] == [["latin", 2]]
+    bad = source.replace('counterbalance = "latin"', 'counterbalance = "greek"')
+    with pytest.raises(ClapviewError, match="counterbalance is"):
+        protocol.parse(bad, "cb.toml")

@@ -148,6 +148,7 @@ def run_record(options, proto):
             "size": list(options.size), "fullscreen": options.fullscreen,
             "monitor": options.monitor, "refresh_hz": options.refresh_hz,
             "force": options.force, "antialias": antialiasing.DEFAULT,
+            "drop_threshold": proto.drop_threshold,
             "stimuli": None if stimulus_folder == stimuli.shipped_dir() else
             str(stimulus_folder)}
 
@@ -245,7 +246,7 @@ class _Session:
         finally:
             log.close()
         sd = pacing.interval_summary(shown.flips)[1]
-        self.db.finish_presentation(presentation, shown.frame, shown.missed, sd)
+        self.db.finish_presentation(presentation, shown.frame, shown.missed, sd, shown.dropped)
 
     def frame_log(self, presentation, trial):
         """The presentation's frame log (as `play` writes), in a folder beside the database:
@@ -264,7 +265,8 @@ class _Session:
         until draw_gui returns True), on `loop`'s grid (a new one by default); returns
         the FrameLoop (its frame count, missed refreshes and flips). Each frame goes to
         `log` (a FrameLog), if given."""
-        loop = loop or FrameLoop(self.window, self.ctx, self.renderer, self.check, log)
+        loop = loop or FrameLoop(self.window, self.ctx, self.renderer, self.check, log,
+                                 drop_threshold=self.proto.drop_threshold)
         loop.run(lambda: animations, duration_s, label=lambda: label,
                  over=(lambda _: self.ui.frame(draw_gui)) if draw_gui else None,
                  after=None if draw_gui else self._poll, stop=self.closed)
@@ -336,5 +338,5 @@ class _Session:
             trial = quadrant_trials[quadrant].index
             self.steps.give(revised[trial], trial, "revised", item, score)
         self.db.finish_presentation(presentation, loop.frame, loop.missed,
-                                    pacing.interval_summary(loop.flips)[1])
+                                    pacing.interval_summary(loop.flips)[1], loop.dropped)
         self.steps.complete(REVISION_TRIAL, "revised")

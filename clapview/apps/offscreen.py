@@ -37,6 +37,12 @@ X264_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium"
 MAX_CRF = {"h264": 51, "vp9": 63}
 
 
+def check_video_size(size):
+    if size[0] % 2 or size[1] % 2:
+        raise ClapviewError(f"a video (yuv420p) needs an even width and height, got "
+                            f"{size[0]}x{size[1]}")
+
+
 def encoder_settings(out, codec="h264", crf=None, preset=None):
     """(ffmpeg's encoder, its output options, the suffix of the temporary file) for `out`,
     checked against the codec. H.264 MP4s are written faststart (the index at
@@ -198,9 +204,7 @@ def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.RE
     import imageio_ffmpeg
     from tqdm import tqdm
 
-    if size[0] % 2 or size[1] % 2:
-        raise ClapviewError(f"a video (yuv420p) needs an even width and height, got "
-                            f"{size[0]}x{size[1]}")
+    check_video_size(size)
     if duration_s is not None and (not np.isfinite(duration_s) or duration_s <= 0):
         raise ClapviewError(f"--duration must be positive seconds, got {duration_s}")
     duration_s = animations[0].duration_s if duration_s is None else duration_s

@@ -213,3 +213,15 @@ def interval_summary(flip_times):
     if not intervals:
         return 0.0, 0.0, 0.0
     return statistics.fmean(intervals), statistics.pstdev(intervals), max(intervals)
+
+
+# PsychoPy's rule for a dropped frame (Window.refreshThreshold, set to 1.2 x the measured
+# frame period once the frame rate is measured; Window.nDroppedFrames counts the intervals
+# longer than it), beside the refresh grid's own count of missed refreshes
+DROP_THRESHOLD = 1.2
+
+
+def dropped(interval_s, ifi_s, threshold=DROP_THRESHOLD):
+    """Whether a flip-to-flip interval is a dropped frame by PsychoPy's rule: longer than
+    `threshold` x the frame interval (strictly: an interval of exactly that is not)."""
+    return interval_s > threshold * ifi_s

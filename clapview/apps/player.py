@@ -34,6 +34,7 @@ class PlayOptions:
     size: tuple = defaults.SIZE
     samples: int = defaults.SAMPLES  # with antialias "msaa"
     antialias: str = defaults.ANTIALIAS
+    drop_threshold: float = pacing.DROP_THRESHOLD  # PsychoPy's rule, x the frame interval
 
 
 @dataclass
@@ -162,7 +163,8 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
     check, last_flip = measure_refresh(window, renderer, first_scene.background,
                                        options.refresh_hz, options.force)
     print(f"clapview: {check.describe()}", file=err)
-    loop = FrameLoop(window, ctx, renderer, check, log, origin=last_flip)
+    loop = FrameLoop(window, ctx, renderer, check, log, origin=last_flip,
+                     drop_threshold=options.drop_threshold)
     hud_text = None
 
     def hud(stimulus_time):
@@ -187,7 +189,7 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
     loop.run(state.animations, options.duration_s, label=lambda: (state.shown(), state.magnitude),
              over=hud, after=keys, stop=lambda: window.should_close)
     return _summary(loop.flips, loop.missed, check, launched,
-                    loop.flips[0] if loop.flips else None)
+                    loop.flips[0] if loop.flips else None, loop.dropped, loop.drop_threshold)
 
 
 def _apply_key(key, state, clock, window, next_refresh):
@@ -212,11 +214,14 @@ def _hud_lines(state, stimulus_time, missed_total, pacing_name):
             f"pacing {pacing_name}")
 
 
-def _summary(flips, missed_total, check, launched, first_stimulus):
+def _summary(flips, missed_total, check, launched, first_stimulus, dropped=0,
+             threshold=pacing.DROP_THRESHOLD):
     mean, sd, largest = pacing.interval_summary(flips)
     return {
         "frames": len(flips),
         "missed_refreshes": missed_total,
+        "dropped_frames": dropped,  # PsychoPy's rule: intervals over threshold x the frame's
+        "drop_threshold": threshold,
         "interval_ms_mean": mean,
         "interval_ms_sd": sd,
         "interval_ms_max": largest,
@@ -228,6 +233,8 @@ def _summary(flips, missed_total, check, launched, first_stimulus):
 
 def summary_text(summary, log_path):
     return (f"frames {summary['frames']}, missed refreshes {summary['missed_refreshes']}, "
+            f"dropped frames {summary['dropped_frames']} (PsychoPy's rule: an interval over "
+            f"{summary['drop_threshold']:g} x the frame's), "
             f"interval mean {summary['interval_ms_mean']:.3f} ms, "
             f"SD {summary['interval_ms_sd']:.3f} ms, max {summary['interval_ms_max']:.3f} ms; "
             f"{summary['pacing']}; frame log {log_path}")

@@ -22,9 +22,11 @@ class FrameLoop:
     now by default), their stimulus time from refresh 1 on. Used by one presentation or
     several in a row (the experiment's revision phase)."""
 
-    def __init__(self, window, ctx, renderer, check, log=None, origin=None):
+    def __init__(self, window, ctx, renderer, check, log=None, origin=None,
+                 drop_threshold=pacing.DROP_THRESHOLD):
         self.window, self.ctx, self.renderer, self.check, self.log = (
             window, ctx, renderer, check, log)
+        self.drop_threshold = drop_threshold
         self.pacer = pacing.Pacer(check.ifi_s, time.perf_counter, time.sleep,
                                   not check.vsync, check.swap_s)
         self.pacer.start(time.perf_counter() if origin is None else origin)
@@ -33,6 +35,7 @@ class FrameLoop:
         self.pacing_name = "vsync" if check.vsync else "self"
         self.frames_ahead = FramesAhead(renderer)
         self.flips, self.missed, self.frame = [], 0, 0
+        self.dropped = 0  # frames dropped by PsychoPy's rule (pacing.dropped)
 
     def run(self, animations, duration_s=None, label=lambda: ("", ""), over=None, after=None,
             stop=lambda: False):
@@ -55,12 +58,15 @@ class FrameLoop:
                 self.window, self.ctx, self.pacer, refresh,
                 meanwhile=lambda: self.frames_ahead.plan_next(animations(), self.clock,
                                                               refresh + 1))
+            previous = self.flips[-1] if self.flips else self.pacer.origin
+            drop = pacing.dropped(flip - previous, self.check.ifi_s, self.drop_threshold)
             self.flips.append(flip)
             self.missed += lost
+            self.dropped += drop
             if self.log:
                 self.log.frame(self.frame, shown, flip - self.pacer.origin, *label(), lost,
                                stimulus_time, self.clock.paused, self.pacing_name,
-                               (drawn - started) * 1000)
+                               (drawn - started) * 1000, drop)
             self.frame += 1
             if done or (after and after()):
                 return
@@ -185,8 +191,10 @@ class FrameLog:
 
     # draw_ms: from the frame's start to its drawing done, before any wait for its refresh;
     # a late frame with a short draw_ms was held up by the machine, not by the frame
+    # dropped: 1 where the interval since the previous flip is a dropped frame by
+    # PsychoPy's rule (over 1.2 x the frame interval, pacing.dropped)
     FRAME_COLUMNS = ["frame", "refresh", "flip_time", "condition", "magnitude", "missed",
-                     "stimulus_time", "paused", "pacing", "draw_ms"]
+                     "stimulus_time", "paused", "pacing", "draw_ms", "dropped"]
     EVENT_COLUMNS = ["time", "key", "action", "effective_frame"]
 
     def __init__(self, path=None, events=True, numbered=False):
@@ -226,11 +234,11 @@ class FrameLog:
         return log
 
     def frame(self, frame, refresh, flip_time, condition, magnitude, missed, stimulus_time,
-              paused, pacing, draw_ms):
+              paused, pacing, draw_ms, dropped=False):
         """One frame's row (times in seconds from the grid's origin, draw_ms in ms)."""
         self._write(self._frames, (frame, refresh, f"{flip_time:.6f}", condition, magnitude,
                                    missed, f"{stimulus_time:.6f}", int(paused), pacing,
-                                   f"{draw_ms:.3f}"))
+                                   f"{draw_ms:.3f}", int(dropped)))
         self.rows += 1
 
     def event(self, time_s, key, action, effective_frame):

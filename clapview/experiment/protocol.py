@@ -1,6 +1,7 @@
 """Experiment protocols: TOML files, `exp1` and `exp2` built in (SPEC sections 5 and 9), and
 the per-participant plan (order and quadrant positions) drawn from a recorded seed."""
 
+import itertools
 import random
 import re
 import tomllib
@@ -17,7 +18,10 @@ FIELDS = {
     "name": str, "experiment": int, "presentation_s": (int, float), "blind": bool,
     "order": str, "magnitudes": list, "conditions": list, "revision": bool,
 }
-OPTIONAL = {"record": list}  # the protocol's own participant-record fields ([[record]])
+OPTIONAL = {"record": list,  # the protocol's own participant-record fields ([[record]])
+            "counterbalance": str,  # "latin" or "full": the blocks' order across participants
+            "drop_threshold": (int, float)}  # PsychoPy's rule for a dropped frame (x interval)
+COUNTERBALANCING = ("none", "latin", "full")
 
 
 @dataclass(frozen=True)
@@ -32,6 +36,8 @@ class Protocol:
     revision: bool  # experiment 2's final 2x2 phase with revisable sheets
     source: str  # the TOML text, stored with every session
     record: tuple = record_fields.STANDARD  # the participant record's questions, in order
+    counterbalance: str = "none"  # the magnitude blocks' order across participants
+    drop_threshold: float = 1.2  # an interval over this x the frame's is a dropped frame
 
 
 @dataclass(frozen=True)
@@ -47,15 +53,21 @@ class Trial:
 class Plan:
     trials: tuple
     quad: tuple  # the revision phase's four conditions in reading order (or ())
+    # the counterbalancing: (scheme, row of its square or permutations), or None
+    blocks: tuple = None
 
     def to_json(self):
-        return {"trials": [[t.magnitude, t.condition] for t in self.trials],
+        data = {"trials": [[t.magnitude, t.condition] for t in self.trials],
                 "quad": list(self.quad)}
+        if self.blocks is not None:
+            data["blocks"] = list(self.blocks)
+        return data
 
     @classmethod
     def from_json(cls, data):
         trials = tuple(Trial(i, m, c) for i, (m, c) in enumerate(data["trials"]))
-        return cls(trials, tuple(data["quad"]))
+        blocks = tuple(data["blocks"]) if "blocks" in data else None
+        return cls(trials, tuple(data["quad"]), blocks)
 
 
 def _line_of(text, key):
@@ -100,10 +112,20 @@ def parse(text, origin="protocol"):
         fail("conditions", "a condition is listed twice")
     if data["revision"] and (len(data["conditions"]) != 4 or len(data["magnitudes"]) != 1):
         fail("revision", "the 2x2 revision phase needs exactly four conditions at one magnitude")
+    if data.get("counterbalance", "none") not in COUNTERBALANCING:
+        fail("counterbalance", f"counterbalance is \"latin\" or \"full\", not "
+                               f"{data['counterbalance']!r}")
+    threshold = data.get("drop_threshold", 1.2)
+    if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or \
+            not 1.0 < threshold <= 10.0:
+        fail("drop_threshold", "drop_threshold is a number > 1 and <= 10 (frame intervals)")
+    if len(set(data["magnitudes"])) != len(data["magnitudes"]):
+        fail("magnitudes", "a magnitude is listed twice")
     return Protocol(data["name"], data["experiment"], float(data["presentation_s"]),
                     data["blind"], data["order"], tuple(data["magnitudes"]),
                     tuple(data["conditions"]), data["revision"], text,
-                    record_fields.parse(data.get("record", []), fail))
+                    record_fields.parse(data.get("record", []), fail),
+                    data.get("counterbalance", "none"), float(threshold))
 
 
 def load(name_or_path):
@@ -122,13 +144,42 @@ def load(name_or_path):
     return parse(text, str(path))
 
 
-def plan(protocol, seed):
-    """The participant's order: magnitude blocks in the protocol's order, the conditions
+def williams(n):
+    """A balanced Latin square of n treatments (Williams 1949): every treatment once in
+    each position, and, over its rows, each ordered pair of neighbours equally often. For
+    an even n, n rows; for an odd n, the square and its mirror, 2n rows."""
+    first, low, high = [0], 1, n - 1
+    while len(first) < n:
+        first.append(low)
+        low += 1
+        if len(first) < n:
+            first.append(high)
+            high -= 1
+    rows = [[(t + r) % n for t in first] for r in range(n)]
+    return rows if n % 2 == 0 else rows + [row[::-1] for row in rows]
+
+
+def block_orders(scheme, n):
+    """The orders of n blocks a counterbalancing scheme cycles through, as index lists."""
+    if scheme == "latin":
+        return williams(n)
+    if scheme == "full":
+        return [list(p) for p in itertools.permutations(range(n))]
+    return [list(range(n))]
+
+
+def plan(protocol, seed, participant_index=0):
+    """The participant's order: magnitude blocks in the protocol's order, or, where the
+    protocol counterbalances, in the order its scheme gives the participant_index-th
+    participant (a Williams square's rows or every permutation, in turn); the conditions
     shuffled within each block from `seed` (or in table order for order = "paper"); the
     revision phase's quadrant positions shuffled from the same seed."""
     rng = random.Random(seed)
     trials = []
-    for magnitude in protocol.magnitudes:
+    orders = block_orders(protocol.counterbalance, len(protocol.magnitudes))
+    row = participant_index % len(orders)
+    blocks = [protocol.magnitudes[k] for k in orders[row]]
+    for magnitude in blocks:
         block = list(protocol.conditions)
         if protocol.order == "random":
             rng.shuffle(block)
@@ -136,4 +187,6 @@ def plan(protocol, seed):
     quad = list(protocol.conditions) if protocol.revision else []
     if protocol.order == "random":
         rng.shuffle(quad)
-    return Plan(tuple(trials), tuple(quad))
+    counterbalanced = None if protocol.counterbalance == "none" else \
+        (protocol.counterbalance, row)
+    return Plan(tuple(trials), tuple(quad), counterbalanced)

@@ -91,6 +91,10 @@ class _Reader:
             "SELECT 1 FROM sheets WHERE session_id = ? AND trial = ? AND phase = ?",
             (session_id, trial, phase)).fetchone() is not None
 
+    def has_column(self, table, column):
+        return column in {row[1] for row in self.connection.execute(
+            f"PRAGMA table_info({table})")}
+
     def has_record(self):
         """Whether the database has the participant record's table (schema 3 on)."""
         return self.connection.execute(
@@ -131,12 +135,19 @@ class _Reader:
                 "(SELECT COUNT(*) FROM presentations WHERE session_id = ? AND interrupted = 1),"
                 " (SELECT COALESCE(SUM(missed_refreshes), 0) FROM presentations WHERE "
                 "session_id = ?)", (session_id,) * 3).fetchone()
+            dropped = self.connection.execute(
+                "SELECT COALESCE(SUM(dropped_frames), 0) FROM presentations WHERE "
+                "session_id = ?", (session_id,)).fetchone()[0] if self.has_column(
+                    "presentations", "dropped_frames") else None
             out.append({"id": session_id, "participant": participant, "protocol": protocol,
                         "experiment": experiment, "simulated": bool(simulated),
                         "started_at": started, "finished": finished is not None,
                         "sheets_planned": len(plan.trials) + (1 if plan.quad else 0),
                         "sheets_completed": completed, "interrupted": interrupted,
-                        "missed_refreshes": missed, "record": self.record(session_id)})
+                        "missed_refreshes": missed, "dropped_frames": dropped,
+                        "record": self.record(session_id),
+                        "blocks": list(dict.fromkeys(t.magnitude for t in plan.trials)),
+                        "counterbalance": list(plan.blocks) if plan.blocks else None})
         return out
 
     def simulated_sessions(self):

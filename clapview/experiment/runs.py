@@ -65,8 +65,10 @@ def open_run(db, proto, options, record):
         else:
             seed = options.seed if options.seed is not None else \
                 random.SystemRandom().randrange(2**31)
+            simulated = options.simulate is not None
+            index = participant_index(connection, proto.name, options.participant, simulated)
             session_id = db.new_session(options.participant, proto, seed,
-                                        protocols.plan(proto, seed), options.simulate is not None)
+                                        protocols.plan(proto, seed, index), simulated)
         holders = connection.execute(
             "SELECT id, host, pid, process_started, started_at FROM runs WHERE session_id = ? "
             "AND ended_at IS NULL", (session_id,)).fetchall()
@@ -84,6 +86,17 @@ def open_run(db, proto, options, record):
 def trials_done(db, session_id):
     plan = db.session(session_id)["plan"]
     return sum(db.sheet_completed(session_id, t.index, "single") for t in plan.trials)
+
+
+def participant_index(connection, protocol_name, participant, simulated):
+    """The participant's place among this protocol's participants in the database, by
+    their first session (0 for the first; a returning participant keeps theirs), counted
+    apart for simulated ones, so that demos never shift a real participant's
+    counterbalancing."""
+    order = [p for (p,) in connection.execute(
+        "SELECT participant FROM sessions WHERE protocol = ? AND simulated = ? "
+        "GROUP BY participant ORDER BY MIN(id)", (protocol_name, int(simulated)))]
+    return order.index(participant) if participant in order else len(order)
 
 
 def bytes_needed(proto, done, speed, refresh_hz):

@@ -2,7 +2,7 @@
 there, run in the transaction that opens an older database (storage.Database)."""
 
 APPLICATION_ID = 0x436C6170  # "Clap"
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 SQLITE_MAGIC = b"SQLite format 3\x00"
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -73,6 +73,10 @@ MIGRATIONS = {2: (
     given_at TEXT NOT NULL,
     PRIMARY KEY (session_id, field)
 )""",
+), 4: (
+    # frames dropped by PsychoPy's rule (an interval over 1.2 x the frame's), beside the
+    # refresh grid's missed refreshes
+    "ALTER TABLE presentations ADD COLUMN dropped_frames INTEGER",
 )}
 
 

@@ -214,11 +214,12 @@ class Database(_Reader):
             db.execute("UPDATE presentations SET frame_log = ? WHERE id = ?",
                        (str(path), presentation_id))
 
-    def finish_presentation(self, presentation_id, frames, missed, interval_sd_ms):
+    def finish_presentation(self, presentation_id, frames, missed, interval_sd_ms, dropped=0):
         with self.transaction() as db:
             db.execute("UPDATE presentations SET finished_at = ?, frames = ?, "
-                       "missed_refreshes = ?, interval_sd_ms = ? WHERE id = ?",
-                       (now(), frames, missed, interval_sd_ms, presentation_id))
+                       "missed_refreshes = ?, interval_sd_ms = ?, dropped_frames = ? "
+                       "WHERE id = ?",
+                       (now(), frames, missed, interval_sd_ms, dropped, presentation_id))
 
     # answers and sheets
     def answer(self, session_id, trial, phase, item, score):
