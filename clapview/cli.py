@@ -164,6 +164,10 @@ def build_parser():
     p.add_argument("--participants", metavar="CSV",
                    help="the participant record as a tidy table (participant, experiment, "
                         "field, value); default: beside --out, NAME-participants.csv")
+    p.add_argument("--presentations", metavar="CSV",
+                   help="every presentation's frames, missed refreshes and dropped frames, "
+                        "flagged and excluded; default: beside --out, "
+                        "NAME-presentations.csv")
     types.add_flag(p, "--include-simulated",
                    "also simulated participants' sessions (left out by default)")
     p.set_defaults(run=commands.cmd_experiment_export)

@@ -242,19 +242,20 @@ def cmd_experiment_export(args):
     check_input(args.db, "database")
     inputs = database_files(args.db)
     _check_out(args.out, inputs=inputs)
-    participants = args.participants
-    if participants is None and args.out not in (None, "-"):
-        out = Path(args.out)
-        participants = str(out.with_name(f"{out.stem}-participants.csv"))
-    if participants is not None:
-        if args.out not in (None, "-") and \
-                Path(participants).resolve() == Path(args.out).resolve():
-            raise ClapviewError("--participants and --out name the same file")
-        check_output_file(participants, "--participants", inputs)
+    participants = _beside(args.out, args.participants, "participants")
+    presentations = _beside(args.out, args.presentations, "presentations")
+    named = [p for p in (args.out, participants, presentations) if p not in (None, "-")]
+    if len({Path(p).resolve() for p in named}) < len(named):
+        raise ClapviewError("--out, --participants and --presentations name the same file")
+    for path, option in ((participants, "--participants"),
+                         (presentations, "--presentations")):
+        if path is not None:
+            check_output_file(path, option, inputs)
     db = ReadOnlyDatabase(args.db)
     try:
         rows = db.tidy_rows(args.include_simulated)
         record = db.record_rows(args.include_simulated)
+        shown = db.presentation_rows(args.include_simulated)
         left_out = 0 if args.include_simulated else db.simulated_sessions()
     finally:
         db.close()
@@ -263,12 +264,28 @@ def cmd_experiment_export(args):
     if participants is not None:
         _write_output(participants, _csv_bytes(["participant", "experiment", "field",
                                                 "value"], record))
+    if presentations is not None:
+        _write_output(presentations, _csv_bytes(
+            ["session", "participant", "experiment", "trial", "magnitude", "condition",
+             "frames", "missed_refreshes", "dropped_frames", "flagged", "excluded"], shown))
     note = f"; {left_out} simulated session(s) left out (--include-simulated)" if left_out \
         else ""
     print(f"clapview: {args.out}: {len(rows)} rows{note}", file=sys.stderr)
     if participants is not None:
         print(f"clapview: {participants}: {len(record)} rows (the participant record)",
               file=sys.stderr)
+    if presentations is not None:
+        flagged, excluded = sum(r[-2] for r in shown), sum(r[-1] for r in shown)
+        print(f"clapview: {presentations}: {len(shown)} presentations, {flagged} with dropped "
+              f"frames, {excluded} excluded (their sheets left out: more dropped frames than "
+              "the protocol's exclude_dropped_above)", file=sys.stderr)
+
+
+def _beside(out, given, name):
+    """A second table's path: the one given, else NAME-<name>.csv beside --out."""
+    if given is not None or out in (None, "-"):
+        return given
+    return str(Path(out).with_name(f"{Path(out).stem}-{name}.csv"))
 
 
 def _csv_bytes(header, rows):

@@ -408,3 +408,31 @@ def test_participants_take_the_squares_rows_in_turn(tmp_path):
     bad = source.replace('counterbalance = "latin"', 'counterbalance = "greek"')
     with pytest.raises(ClapviewError, match="counterbalance is"):
         protocol.parse(bad, "cb.toml")
+
+
+def test_presentations_with_dropped_frames_are_flagged_and_over_the_limit_excluded(tmp_path):
+    import csv
+
+    source = protocol.load("exp2").source + "exclude_dropped_above = 2\n"
+    (tmp_path / "strict.toml").write_text(source)
+    db, steps, _ = open_session(tmp_path / "d.db", protocol_name=str(tmp_path / "strict.toml"))
+    participant = SimulatedParticipant(3)
+    for trial, dropped in zip(steps.plan.trials[:3], (0, 1, 5)):
+        presentation = db.start_presentation(steps.id, trial.index)
+        db.finish_presentation(presentation, 6750, 0, 0.1, dropped)
+        answer_all(steps, trial, participant)
+        steps.complete(trial.index)
+    db.close()
+    out = tmp_path / "r.csv"
+    result = run(without_display(), "export", str(tmp_path / "d.db"), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "3 presentations, 2 with dropped frames, 1 excluded" in result.stderr
+    shown = list(csv.DictReader(open(tmp_path / "r-presentations.csv")))
+    assert [(r["dropped_frames"], r["flagged"], r["excluded"]) for r in shown] == [
+        ("0", "0", "0"), ("1", "1", "0"), ("5", "1", "1")]
+    left_out = steps.plan.trials[2].condition
+    conditions = {r["condition"] for r in csv.DictReader(open(out))}
+    assert conditions == {t.condition for t in steps.plan.trials[:2]} and \
+        left_out not in conditions
+    with pytest.raises(ClapviewError, match="exclude_dropped_above"):
+        protocol.parse(source.replace("= 2", "= -1"), "strict.toml")

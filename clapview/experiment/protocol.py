@@ -20,7 +20,10 @@ FIELDS = {
 }
 OPTIONAL = {"record": list,  # the protocol's own participant-record fields ([[record]])
             "counterbalance": str,  # "latin" or "full": the blocks' order across participants
-            "drop_threshold": (int, float)}  # PsychoPy's rule for a dropped frame (x interval)
+            "drop_threshold": (int, float),  # PsychoPy's rule for a dropped frame (x interval)
+            # a presentation with more dropped frames than this: its sheet is left out of
+            # the export and the analysis (kept in the database, listed as excluded)
+            "exclude_dropped_above": int}
 COUNTERBALANCING = ("none", "latin", "full")
 
 
@@ -38,6 +41,7 @@ class Protocol:
     record: tuple = record_fields.STANDARD  # the participant record's questions, in order
     counterbalance: str = "none"  # the magnitude blocks' order across participants
     drop_threshold: float = 1.2  # an interval over this x the frame's is a dropped frame
+    exclude_dropped_above: int = None  # None: no presentation is excluded for its drops
 
 
 @dataclass(frozen=True)
@@ -119,13 +123,16 @@ def parse(text, origin="protocol"):
     if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or \
             not 1.0 < threshold <= 10.0:
         fail("drop_threshold", "drop_threshold is a number > 1 and <= 10 (frame intervals)")
+    exclude = data.get("exclude_dropped_above")
+    if exclude is not None and (isinstance(exclude, bool) or exclude < 0):
+        fail("exclude_dropped_above", "exclude_dropped_above is a whole number of frames >= 0")
     if len(set(data["magnitudes"])) != len(data["magnitudes"]):
         fail("magnitudes", "a magnitude is listed twice")
     return Protocol(data["name"], data["experiment"], float(data["presentation_s"]),
                     data["blind"], data["order"], tuple(data["magnitudes"]),
                     tuple(data["conditions"]), data["revision"], text,
                     record_fields.parse(data.get("record", []), fail),
-                    data.get("counterbalance", "none"), float(threshold))
+                    data.get("counterbalance", "none"), float(threshold), exclude)
 
 
 def load(name_or_path):

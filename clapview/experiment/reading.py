@@ -154,11 +154,51 @@ class _Reader:
         return self.connection.execute(
             "SELECT COUNT(*) FROM sessions WHERE simulated = 1").fetchone()[0]
 
+    def presentation_rows(self, include_simulated=False):
+        """Each session's finished presentations: (session, participant, experiment, trial,
+        magnitude, condition ("2x2" for the revision phase), frames, missed refreshes,
+        dropped frames, flagged (any drop), excluded (more drops than the protocol's
+        exclude_dropped_above))."""
+        from clapview.experiment import protocol as protocols
+
+        dropped_column = "dropped_frames" if self.has_column(
+            "presentations", "dropped_frames") else "NULL"
+        rows = []
+        for session_id, participant, experiment, plan, source in self.connection.execute(
+                "SELECT id, participant, experiment, plan, protocol_source FROM sessions "
+                "WHERE simulated = 0 OR ? ORDER BY id", (int(include_simulated),)).fetchall():
+            plan = Plan.from_json(json.loads(plan))
+            try:
+                limit = protocols.parse(source).exclude_dropped_above
+            except ClapviewError:
+                limit = None
+            where = {t.index: (t.magnitude, t.condition) for t in plan.trials}
+            if plan.quad:
+                where[REVISION_TRIAL] = (plan.trials[0].magnitude, "2x2")
+            for trial, frames, missed, dropped in self.connection.execute(
+                    f"SELECT trial, frames, missed_refreshes, {dropped_column} FROM "
+                    "presentations WHERE session_id = ? AND finished_at IS NOT NULL ORDER BY "
+                    "id", (session_id,)).fetchall():
+                if trial not in where:
+                    continue
+                flagged = bool(dropped)
+                excluded = limit is not None and dropped is not None and dropped > limit
+                rows.append((session_id, participant, experiment, trial, *where[trial], frames,
+                             missed, dropped, int(flagged), int(excluded)))
+        return rows
+
+    def excluded_trials(self, include_simulated=False):
+        """{(session, trial)} whose presentation the protocol excludes."""
+        return {(r[0], r[3]) for r in self.presentation_rows(include_simulated) if r[-1]}
+
     def tidy_rows(self, include_simulated=False):
         """SPEC section 11's tidy table: the final single sheets, and for experiment 2 the
         revised ones (an item not revised keeps its first answer). Simulated participants'
-        sessions are left out unless asked for: demos never mix with real data."""
+        sessions are left out unless asked for: demos never mix with real data. A sheet
+        whose presentation dropped more frames than its protocol's exclude_dropped_above
+        is left out (presentation_rows lists it)."""
         rows = []
+        excluded = self.excluded_trials(include_simulated)
         sessions = self.connection.execute(
             "SELECT id, participant, experiment, plan FROM sessions WHERE simulated = 0 OR ? "
             "ORDER BY id", (int(include_simulated),)).fetchall()
@@ -166,6 +206,8 @@ class _Reader:
             plan = Plan.from_json(json.loads(plan_text))
             for trial in plan.trials:
                 if not self.sheet_completed(session_id, trial.index, "single"):
+                    continue
+                if (session_id, trial.index) in excluded:
                     continue
                 first = self.answers(session_id, trial.index, "single")
                 rows += [(participant, experiment, trial.magnitude, trial.condition, "single",
