@@ -403,3 +403,26 @@ def test_a_read_only_database_is_refused(env, tmp_path):
         subprocess.run(["chattr", "-i", str(db), str(folder)])
     assert result.returncode == 2 and "cannot write the database" in result.stderr
     assert answers_of(db) == snapshot
+
+
+def test_a_simulated_session_with_practice_and_breaks_completes(env, tmp_path):
+    paced = tmp_path / "paced.toml"
+    paced.write_text('name = "paced"\nexperiment = 1\npresentation_s = 2\nblind = true\n'
+                     'order = "random"\nmagnitudes = ["medium"]\n'
+                     'conditions = ["i", "ii", "iii", "x"]\nrevision = false\n'
+                     'practice = "vi"\nbreak_every = 2\nbreak_s = 2\n')
+    db = tmp_path / "paced.db"
+    result = run(env, "run", str(paced), "--participant", "p", "--data", str(db),
+                 "--simulate", "4", "--speed", "4", "--lang", "en", "--size", SMALL_WINDOW)
+    assert result.returncode == 0, result.stderr
+    with sqlite3.connect(db) as connection:
+        shown = connection.execute("SELECT trial FROM presentations WHERE finished_at IS NOT "
+                                   "NULL ORDER BY id").fetchall()
+        breaks = connection.execute("SELECT trial FROM sheets WHERE phase = 'break'").fetchall()
+        practice = connection.execute("SELECT COUNT(*) FROM answers WHERE trial = -2").fetchone()
+    assert [t for (t,) in shown] == [-2, 0, 1, 2, 3] and breaks == [(2,)]
+    assert practice[0] >= 19
+    out = tmp_path / "p.csv"
+    assert run(env, "export", str(db), "--out", str(out), "--include-simulated").returncode == 0
+    rows = list(csv.DictReader(open(out)))
+    assert len(rows) == 4 * 19 and "vi" not in {r["condition"] for r in rows}

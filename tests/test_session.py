@@ -52,11 +52,8 @@ def answer_all(steps, trial, participant, phase="single"):
     return answers
 
 
-def test_a_session_goes_through_its_steps_in_the_plans_order(tmp_path):
-    db, steps, _ = open_session(tmp_path / "s.db")
-    plan = protocol.plan(protocol.load("exp2"), 3)
-    assert steps.plan == plan and steps.fresh
-    participant = SimulatedParticipant(1)
+def walk(db, steps, participant):
+    """Take every step a session names, as the window would: [(kind, trial index)]."""
     seen = []
     while (step := steps.next_step()).kind != "finished":
         seen.append((step.kind, step.trial.index if step.trial else None))
@@ -65,9 +62,20 @@ def test_a_session_goes_through_its_steps_in_the_plans_order(tmp_path):
         elif step.kind == "rate":
             answer_all(steps, step.trial, participant)
             steps.complete(step.trial.index)
+        elif step.kind == "break":
+            assert steps.fresh is False
+            steps.complete(step.trial.index, "break")
         else:
-            assert [t.condition for t in steps.quadrant_trials()] == list(plan.quad)
+            assert [t.condition for t in steps.quadrant_trials()] == list(steps.plan.quad)
             steps.complete(REVISION_TRIAL, "revised")
+    return seen
+
+
+def test_a_session_goes_through_its_steps_in_the_plans_order(tmp_path):
+    db, steps, _ = open_session(tmp_path / "s.db")
+    plan = protocol.plan(protocol.load("exp2"), 3)
+    assert steps.plan == plan and steps.fresh
+    seen = walk(db, steps, SimulatedParticipant(1))
     steps.finish()
     assert seen == [(k, t.index) for t in plan.trials for k in ("present", "rate")] + \
         [("revise", None)]
@@ -250,7 +258,7 @@ def test_the_record_comes_first_each_field_once_and_survives_a_restart(tmp_path)
     db, _, _ = open_session(path)
     proto = protocol.parse(protocol.load("exp2").source + EXTRA_RECORD)
     assert [f.name for f in proto.record] == ["age", "sex", "handedness", "vision_corrected"]
-    steps = SessionSteps(db, 1, proto.record)
+    steps = SessionSteps(db, 1, proto)
     age = steps.next_step()
     assert age.kind == "record" and age.field.name == "age"
     assert not steps.give_record(age.field, "7") and not steps.give_record(age.field, "abc")
@@ -258,7 +266,7 @@ def test_the_record_comes_first_each_field_once_and_survives_a_restart(tmp_path)
     assert steps.give_record(age.field, "22")
     db.close()
     db = Database(path)  # as a resumed run finds it
-    steps = SessionSteps(db, 1, proto.record)
+    steps = SessionSteps(db, 1, proto)
     sex = steps.next_step()
     assert sex.field.name == "sex"  # age is not asked again
     assert not steps.give_record(sex.field, "unknown")
@@ -294,7 +302,7 @@ def test_a_bad_record_field_is_named_with_its_line(table, words):
 def test_export_writes_the_participant_record_beside_the_ratings(tmp_path):
     db, steps, _ = open_session(tmp_path / "e.db", participant="P7")
     proto = protocol.load("exp2")
-    steps = SessionSteps(db, 1, proto.record)
+    steps = SessionSteps(db, 1, proto)
     steps.give_record(proto.record[0], "24")
     steps.give_record(proto.record[1], "male")
     db.close()
@@ -436,3 +444,47 @@ def test_presentations_with_dropped_frames_are_flagged_and_over_the_limit_exclud
         left_out not in conditions
     with pytest.raises(ClapviewError, match="exclude_dropped_above"):
         protocol.parse(source.replace("= 2", "= -1"), "strict.toml")
+
+
+PACED = '''
+practice = "x"
+break_every = 2
+break_s = 5
+instructions_en = "Watch each figure, then rate it."
+'''
+
+
+def test_practice_comes_first_breaks_between_and_neither_is_data(tmp_path):
+    from clapview.experiment.reading import PRACTICE_TRIAL
+
+    source = protocol.load("exp2").source + PACED
+    (tmp_path / "paced.toml").write_text(source)
+    proto = protocol.load(str(tmp_path / "paced.toml"))
+    assert (proto.practice, proto.break_every, proto.break_s) == ("x", 2, 5.0)
+    assert proto.instructions == {"en": "Watch each figure, then rate it."}
+    path = tmp_path / "p.db"
+    db, _, _ = open_session(path, protocol_name=str(tmp_path / "paced.toml"))
+    steps = SessionSteps(db, 1, proto)
+    participant = SimulatedParticipant(5)
+    for field, value in zip(proto.record, ("22", "female")):
+        steps.give_record(field, value)
+    seen = walk(db, steps, participant)
+    assert seen == [("present", PRACTICE_TRIAL), ("rate", PRACTICE_TRIAL),
+                    ("present", 0), ("rate", 0), ("present", 1), ("rate", 1),
+                    ("break", 2), ("present", 2), ("rate", 2), ("present", 3), ("rate", 3),
+                    ("revise", None)]
+    assert len(db.answers(1, PRACTICE_TRIAL, "single")) == 19  # stored
+    db.close()
+    import csv
+
+    out = tmp_path / "r.csv"
+    assert run(without_display(), "export", str(path), "--out", str(out)).returncode == 0
+    rows = list(csv.DictReader(open(out)))
+    assert len(rows) == 4 * 19 * 2  # the four sheets and their revisions: no practice
+    status = run(without_display(), "status", str(path))
+    assert "5 of 5 sheets, finished" not in status.stdout  # not finished: finish() not called
+    assert "5 of 5 sheets" in status.stdout  # practice and breaks are not counted as sheets
+    with pytest.raises(ClapviewError, match="practice is a condition"):
+        protocol.parse(source.replace('practice = "x"', 'practice = "xi"'), "p.toml")
+    with pytest.raises(ClapviewError, match="break_every"):
+        protocol.parse(source.replace("break_every = 2", "break_every = 0"), "p.toml")

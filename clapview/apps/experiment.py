@@ -22,7 +22,7 @@ from clapview.experiment import protocol as protocols
 from clapview.experiment import runs, sheet
 from clapview.experiment.record import simulated_value
 from clapview.experiment.session import SessionSteps, SimulatedParticipant
-from clapview.experiment.reading import REVISION_TRIAL
+from clapview.experiment.reading import PRACTICE_TRIAL, REVISION_TRIAL
 from clapview.experiment.storage import Database, check_writable
 from clapview.files import make_folder
 from clapview.scene import StimulusScenes
@@ -77,9 +77,12 @@ def run(options):
         runs.check_room(options.database, runs.bytes_needed(
             proto, runs.trials_done(db, session_id), options.speed, options.refresh_hz))
         info = db.session(session_id)
+        shown = list(info["plan"].trials)
+        if proto.practice:  # at the first block's magnitude (SessionSteps places it)
+            shown.append(protocols.Trial(PRACTICE_TRIAL, shown[0].magnitude, proto.practice))
         animations = {(t.magnitude, t.condition): StimulusScenes(stimuli.schedule_for(t.condition,
                                                                                t.magnitude))
-                 for t in info["plan"].trials}
+                 for t in shown}
         title = "clapview" if proto.blind else f"clapview - {proto.name} {options.participant}"
         with Window(title, options.size, options.fullscreen, options.monitor,
                     options.refresh_hz, options.force, command="experiment run") as window:
@@ -159,7 +162,7 @@ class _Session:
 
     def __init__(self, db, session_id, info, proto, options, window, ctx, renderer, ui, animations):
         self.db, self.id, self.info, self.proto = db, session_id, info, proto
-        self.steps = SessionSteps(db, session_id, proto.record)
+        self.steps = SessionSteps(db, session_id, proto)
         self.options, self.window, self.ctx, self.renderer, self.ui = (
             options, window, ctx, renderer, ui)
         self.animations = animations
@@ -202,19 +205,38 @@ class _Session:
             if not instructed:
                 self.instructions()
                 instructed = True
-            {"present": self.present, "rate": self.rate,
+            {"present": self.present, "rate": self.rate, "break": self.take_break,
              "revise": lambda _: self.revise()}[step.kind](step.trial)
         self.steps.finish()
         self.goodbye()
 
     def instructions(self):
+        text = (self.proto.instructions or {}).get(self.options.lang,
+                                                   self.ui.text["instructions"])
+        if self.proto.practice:
+            text += "\n\n" + self.ui.text["practice_first"]
         frames = 0
         while True:
             frames += 1
-            pressed = self.gui_frame(lambda: self.ui.message(self.ui.text["instructions"],
-                                                             self.ui.text["start"]))
+            pressed = self.gui_frame(lambda: self.ui.message(text, self.ui.text["start"]))
             if pressed or (self.participant and frames > 5):
                 return
+
+    def take_break(self, trial):
+        """A break before `trial`: break_s (shortened by --speed) counted down, then Next."""
+        length = self.proto.break_s / self.options.speed
+        end = time.monotonic() + length
+        while True:
+            left = end - time.monotonic()
+            text = self.ui.text["break"].format(seconds=max(0, int(left + 0.999)))
+            if left <= 0:
+                pressed = self.gui_frame(lambda: self.ui.message(self.ui.text["break_over"],
+                                                                 self.ui.text["next"]))
+                if pressed or self.participant:
+                    break
+            else:
+                self.gui_frame(lambda: self.ui.message(text, None))
+        self.steps.complete(trial.index, "break")
 
     def ask(self, field):
         """One question of the participant record, until a valid answer is stored."""
@@ -282,7 +304,8 @@ class _Session:
         todo = ([i for i in self.participant.order(trial.index) if i not in answers]
                 if self.participant else None)
         while True:
-            given = self.gui_frame(lambda: self.ui.rating_sheet(answers))
+            title = self.ui.text["practice"] if trial.index == PRACTICE_TRIAL else None
+            given = self.gui_frame(lambda: self.ui.rating_sheet(answers, title))
             if self.participant and self.participant.ready():
                 given = (todo.pop(0), None) if todo else "next"
                 if given != "next":

@@ -111,14 +111,18 @@ class SheetUI:
         imgui.begin(name, None, flags)
 
     def message(self, text, button):
-        """A screen of text and one button (or Enter); True when pressed."""
+        """A screen of text and one button (or Enter); True when pressed. `button` None:
+        the text alone (a break counting down: an idle screen is redrawn at least every
+        IDLE_WAIT_S, so its seconds move on)."""
         imgui = self.imgui
         self._full_window("message")
         imgui.dummy(imgui.ImVec2(0, 80))
         imgui.text_wrapped(text)
         imgui.dummy(imgui.ImVec2(0, 40))
-        pressed = imgui.button(button) or imgui.is_key_pressed(imgui.Key.enter)
-        self._place("button")
+        pressed = False
+        if button is not None:
+            pressed = imgui.button(button) or imgui.is_key_pressed(imgui.Key.enter)
+            self._place("button")
         imgui.end()
         self._write_layout()
         return pressed

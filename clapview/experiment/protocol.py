@@ -23,7 +23,11 @@ OPTIONAL = {"record": list,  # the protocol's own participant-record fields ([[r
             "drop_threshold": (int, float),  # PsychoPy's rule for a dropped frame (x interval)
             # a presentation with more dropped frames than this: its sheet is left out of
             # the export and the analysis (kept in the database, listed as excluded)
-            "exclude_dropped_above": int}
+            "exclude_dropped_above": int,
+            "instructions_ja": str, "instructions_en": str,  # the instruction screen's text
+            "practice": str,  # a practice presentation of this condition, its sheet not data
+            "break_every": int,  # a break screen before every this-many-th presentation
+            "break_s": (int, float)}  # the break's length before Next appears (0: at once)
 COUNTERBALANCING = ("none", "latin", "full")
 
 
@@ -42,6 +46,10 @@ class Protocol:
     counterbalance: str = "none"  # the magnitude blocks' order across participants
     drop_threshold: float = 1.2  # an interval over this x the frame's is a dropped frame
     exclude_dropped_above: int = None  # None: no presentation is excluded for its drops
+    instructions: dict = None  # lang -> the instruction screen's text (None: the built-in)
+    practice: str = None  # the practice presentation's condition (at the first magnitude)
+    break_every: int = None  # a break before presentations break_every, 2 x break_every, ...
+    break_s: float = 60.0
 
 
 @dataclass(frozen=True)
@@ -123,6 +131,14 @@ def parse(text, origin="protocol"):
     if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or \
             not 1.0 < threshold <= 10.0:
         fail("drop_threshold", "drop_threshold is a number > 1 and <= 10 (frame intervals)")
+    if data.get("practice") is not None and data["practice"] not in CONDITION_IDS:
+        fail("practice", f"practice is a condition id, not {data['practice']!r}")
+    if data.get("break_every") is not None and not 1 <= data["break_every"] <= 1000:
+        fail("break_every", "break_every is a whole number of presentations, 1-1000")
+    if not 0 <= data.get("break_s", 60) <= 3600:
+        fail("break_s", "break_s is a number of seconds, 0-3600")
+    instructions = {lang: data[f"instructions_{lang}"] for lang in ("ja", "en")
+                    if f"instructions_{lang}" in data}
     exclude = data.get("exclude_dropped_above")
     if exclude is not None and (isinstance(exclude, bool) or exclude < 0):
         fail("exclude_dropped_above", "exclude_dropped_above is a whole number of frames >= 0")
@@ -132,7 +148,9 @@ def parse(text, origin="protocol"):
                     data["blind"], data["order"], tuple(data["magnitudes"]),
                     tuple(data["conditions"]), data["revision"], text,
                     record_fields.parse(data.get("record", []), fail),
-                    data.get("counterbalance", "none"), float(threshold), exclude)
+                    data.get("counterbalance", "none"), float(threshold), exclude,
+                    instructions or None, data.get("practice"), data.get("break_every"),
+                    float(data.get("break_s", 60)))
 
 
 def load(name_or_path):

@@ -16,6 +16,7 @@ from clapview.experiment.protocol import Plan
 from clapview.experiment.schema import APPLICATION_ID, SCHEMA_VERSION, SQLITE_MAGIC
 
 REVISION_TRIAL = -1
+PRACTICE_TRIAL = -2  # a protocol's practice presentation and sheet: kept, never exported
 
 
 def now():
@@ -131,7 +132,8 @@ class _Reader:
                 finished in rows:
             plan = Plan.from_json(json.loads(plan_text))
             completed, interrupted, missed = self.connection.execute(
-                "SELECT (SELECT COUNT(*) FROM sheets WHERE session_id = ?), "
+                "SELECT (SELECT COUNT(*) FROM sheets WHERE session_id = ? AND ((trial >= 0 "
+                "AND phase = 'single') OR (trial = -1 AND phase = 'revised'))), "
                 "(SELECT COUNT(*) FROM presentations WHERE session_id = ? AND interrupted = 1),"
                 " (SELECT COALESCE(SUM(missed_refreshes), 0) FROM presentations WHERE "
                 "session_id = ?)", (session_id,) * 3).fetchone()

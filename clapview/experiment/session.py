@@ -13,37 +13,51 @@ import random
 from typing import NamedTuple
 
 from clapview.experiment import sheet
-from clapview.experiment.reading import REVISION_TRIAL
+from clapview.experiment.protocol import Trial
+from clapview.experiment.reading import PRACTICE_TRIAL, REVISION_TRIAL
 
 
 class Step(NamedTuple):
-    kind: str  # "record", "present", "rate", "revise" or "finished"
+    kind: str  # "record", "present", "rate", "break", "revise" or "finished"
     trial: object = None  # the Trial, for "present" and "rate"
     field: object = None  # the record.Field, for "record"
 
 
 class SessionSteps:
-    """The steps of session `session_id` of `db` (a storage.Database); `record`: the
-    participant record's fields (the protocol's)."""
+    """The steps of session `session_id` of `db` (a storage.Database), as `proto` (its
+    Protocol) lays them out: the record's fields, a practice presentation and sheet (trial
+    PRACTICE_TRIAL: stored, never exported or analysed), the plan's trials with a break
+    before every break_every-th, the revision phase."""
 
-    def __init__(self, db, session_id, record=()):
-        self.db, self.id, self.record = db, session_id, tuple(record)
+    def __init__(self, db, session_id, proto=None):
+        self.db, self.id = db, session_id
+        self.record = tuple(proto.record) if proto else ()
         self.plan = db.session(session_id)["plan"]
+        self.practice = None
+        if proto is not None and proto.practice:
+            self.practice = Trial(PRACTICE_TRIAL, self.plan.trials[0].magnitude, proto.practice)
+        self.break_every = proto.break_every if proto else None
 
     @property
     def fresh(self):
         """Nothing shown yet: the instructions come first."""
-        return not any(self.db.presented(self.id, t.index) for t in self.plan.trials)
+        shown = self.plan.trials + ((self.practice,) if self.practice else ())
+        return not any(self.db.presented(self.id, t.index) for t in shown)
 
     def next_step(self):
         given = self.db.record(self.id)
         for field in self.record:
             if field.name not in given:
                 return Step("record", field=field)
-        for trial in self.plan.trials:
+        trials = ((self.practice,) if self.practice else ()) + self.plan.trials
+        for trial in trials:
             if not self.db.sheet_completed(self.id, trial.index, "single"):
-                kind = "rate" if self.db.presented(self.id, trial.index) else "present"
-                return Step(kind, trial)
+                presented = self.db.presented(self.id, trial.index)
+                if self.break_every and trial.index > 0 and \
+                        trial.index % self.break_every == 0 and not presented and \
+                        not self.db.sheet_completed(self.id, trial.index, "break"):
+                    return Step("break", trial)
+                return Step("rate" if presented else "present", trial)
         if self.plan.quad and not self.db.sheet_completed(self.id, REVISION_TRIAL, "revised"):
             return Step("revise")
         return Step("finished")

@@ -46,6 +46,10 @@ TEXT = {
         "sheet": "評価票",
         "done": "ご協力ありがとうございました。",
         "record": "はじめに、あなたについて教えてください。",
+        "practice_first": "最初は練習です（その評価は分析に使いません）。",
+        "practice": "練習",
+        "break": "休憩です。あと {seconds} 秒で続けられます。",
+        "break_over": "準備ができたら続けてください。",
         "record_invalid": "{low} から {high} までの数で答えてください",
     },
     "en": {
@@ -60,6 +64,10 @@ TEXT = {
         "sheet": "Sheet",
         "done": "Thank you for taking part.",
         "record": "First, a little about you.",
+        "practice_first": "The first one is for practice (its ratings are not analysed).",
+        "practice": "Practice",
+        "break": "A break. You can go on in {seconds} s.",
+        "break_over": "Go on when you are ready.",
         "record_invalid": "Please give a whole number from {low} to {high}",
     },
 }
