@@ -273,6 +273,7 @@ def test_the_record_comes_first_each_field_once_and_survives_a_restart(tmp_path)
     assert steps.give_record(sex.field, DECLINED)
     hand = steps.next_step().field
     assert hand.shown("left", "ja") == "左" and hand.shown(DECLINED, "en") == "Prefer not to say"
+    assert hand.shown("ambidextrous", "ja") == "ambidextrous"  # typed-in data, not listed
     assert steps.give_record(hand, "left")
     assert steps.give_record(steps.next_step().field, "yes")
     assert steps.next_step().kind == "present" and steps.fresh  # then the instructions

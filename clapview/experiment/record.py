@@ -38,9 +38,9 @@ class Field:
         """A stored value as the participant saw it."""
         if value == DECLINED:
             return DECLINED_TEXT[lang]
-        if self.kind == "choice":
+        if self.kind == "choice" and value in self.choices:
             return self.choice_text[lang][self.choices.index(value)]
-        return value
+        return value  # a number, or a value this protocol does not list (typed-in data)
 
     def check(self, text):
         """The value to store for `text` typed or chosen, or None if it is not one."""
