@@ -445,6 +445,14 @@ def test_presentations_with_dropped_frames_are_flagged_and_over_the_limit_exclud
         left_out not in conditions
     with pytest.raises(ClapviewError, match="exclude_dropped_above"):
         protocol.parse(source.replace("= 2", "= -1"), "strict.toml")
+    from clapview.analysis import ratings, report
+
+    for source_file in (tmp_path / "d.db", tmp_path / "r-presentations.csv"):
+        listed = ratings.read_presentations([source_file])
+        assert [int(r["dropped_frames"]) for r in listed] == [0, 1, 5]
+    assert ratings.read([out]) and ratings._read_csv(tmp_path / "r-presentations.csv") == []
+    table = report.flagged_table([r for r in listed if str(r["flagged"]) == "1"], "en")
+    assert [row[-1] for row in table.rows] == ["", "excluded"] and not table.notes
 
 
 PACED = '''

@@ -14,6 +14,10 @@ from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 
 COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item", "score")
 RECORD_COLUMNS = ("participant", "experiment", "field", "value")  # experiment export's second
+PRESENTATION_COLUMNS = ("session", "participant", "experiment", "trial", "magnitude",
+                        "condition", "frames", "missed_refreshes", "dropped_frames", "flagged",
+                        "excluded")  # and its third
+TABLES = (COLUMNS, RECORD_COLUMNS, PRESENTATION_COLUMNS)
 
 
 @dataclass(frozen=True)
@@ -53,12 +57,12 @@ class Sheets:
 
 
 def _read_csv(path, columns=COLUMNS):
-    """The rows of a tidy CSV, or [] for the other kind of table (ratings or record)."""
+    """The rows of a tidy CSV, or [] for another of experiment export's tables."""
     try:
         with open(path, newline="", encoding="utf-8") as stream:
             reader = csv.DictReader(stream)
-            other = RECORD_COLUMNS if columns == COLUMNS else COLUMNS
-            if tuple(reader.fieldnames or ()) == other:
+            header = tuple(reader.fieldnames or ())
+            if header != columns and header in TABLES:
                 return []
             missing = [c for c in columns if c not in (reader.fieldnames or [])]
             if missing:
@@ -109,6 +113,25 @@ def read_record(paths, include_simulated=False):
                                     f"{experiment!r}") from None
             out[experiment].setdefault(participant, {})[field] = value
     return dict(out)
+
+
+def read_presentations(paths, include_simulated=False):
+    """Every presentation of the inputs with its frame counts (PRESENTATION_COLUMNS), from
+    databases and from presentations CSVs as `experiment export` writes them."""
+    from clapview.experiment.reading import ReadOnlyDatabase
+
+    rows = []
+    for path in paths:
+        if _is_database(path):
+            db = ReadOnlyDatabase(path)
+            try:
+                rows += [dict(zip(PRESENTATION_COLUMNS, r))
+                         for r in db.presentation_rows(include_simulated)]
+            finally:
+                db.close()
+        else:
+            rows += [row for _, row in _read_csv(path, PRESENTATION_COLUMNS)]
+    return rows
 
 
 def read(paths, include_simulated=False):

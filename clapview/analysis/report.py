@@ -91,6 +91,19 @@ def participants_table(results, first_of, lang):
                                       words["sex"], words["age"], words["no_record"]], rows)
 
 
+def flagged_table(flagged, lang):
+    """The presentations with dropped frames (PsychoPy's rule), those excluded marked."""
+    caption = ("フレーム落ちのあった提示 (PsychoPy の基準)" if lang == "ja" else
+               "Presentations with dropped frames (PsychoPy's rule)")
+    rows = [[r["participant"], r["experiment"], r["magnitude"], r["condition"], r["frames"],
+             r["dropped_frames"], r["missed_refreshes"],
+             "excluded" if str(r["excluded"]) == "1" else ""] for r in flagged]
+    notes = [] if rows else ["none" if lang == "en" else "なし"]
+    return Table("flagged_presentations", caption,
+                 ["participant", "experiment", "magnitude", "condition", "frames",
+                  "dropped_frames", "missed_refreshes", "excluded"], rows, notes)
+
+
 def communality_table(results, lang):
     """Every item's communality (h²) and sampling adequacy (KMO's MSA), per analysis."""
     caption = ("共通性 (h²) と KMO の項目別 MSA" if lang == "ja" else
@@ -241,7 +254,7 @@ class _Page:
                 + "\n".join(self.body) + "</body></html>\n")
 
 
-def write_report(results, out_dir, inputs=(), lang="ja", names=None):
+def write_report(results, out_dir, inputs=(), lang="ja", names=None, flagged=()):
     """Write every table, figure, report.md and report.html into out_dir, all or nothing:
     the report is assembled in a temporary folder and moved into place at the end. No
     file of the report replaces one of `inputs`."""
@@ -282,6 +295,7 @@ def write_report(results, out_dir, inputs=(), lang="ja", names=None):
             page.table(loadings_table(r, label(r), WORDS[lang]["pooled"], lang,
                                       (names or {}).get(label(r), ()), every_item=True))
         page.heading(2, words["diagnostics"])
+        page.table(flagged_table(flagged, lang))
         page.table(communality_table([dict(r, msa=r["kmo"]["items"]) for r in results], lang))
         for r in results:
             title = analysis_title(r, lang)
@@ -338,11 +352,17 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_si
 
     results = analyses(ratings.read(paths, include_simulated), n_factors, method, alpha, warn,
                        ratings.read_record(paths, include_simulated))
+    flagged = [r for r in ratings.read_presentations(paths, include_simulated)
+               if str(r["flagged"]) == "1"]
+    excluded = sum(str(r["excluded"]) == "1" for r in flagged)
+    if excluded:
+        warn(f"{excluded} presentation(s) dropped more frames than their protocol allows "
+             "(exclude_dropped_above): their sheets are left out")
     unknown = set(names) - {label(r) for r in results}
     if unknown:
         raise ClapviewError(f"--names {names_path}: no analysis named "
                             f"{', '.join(sorted(unknown))} (these are: "
                             f"{', '.join(label(r) for r in results)})")
-    write_report(results, out_dir, inputs, lang, names)
+    write_report(results, out_dir, inputs, lang, names, flagged)
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]
 
