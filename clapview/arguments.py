@@ -207,6 +207,13 @@ def add_stimulus(parser, condition=None):
     add_stimuli_folder(parser)
 
 
+def add_photodiode(parser):
+    parser.add_argument("--photodiode", metavar="CORNER",
+                        choices=("top-left", "top-right", "bottom-left", "bottom-right"),
+                        help="a 40 px square in this corner of each view, white on the first "
+                             "frame of each palm contact, black otherwise (for a light sensor)")
+
+
 def add_stimuli_folder(parser):
     parser.add_argument("--stimuli", metavar="DIR",
                         help="take the noise series from this folder (as `stimuli generate` "

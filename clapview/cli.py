@@ -73,6 +73,7 @@ def build_parser():
                         "(PsychoPy's refreshThreshold; default 1.2)")
     types.add_flag(p, "--blind", "no labels, no HUD (participants)")
     types.add_antialias(p)
+    types.add_photodiode(p)
     p.set_defaults(run=commands.cmd_play)
 
     p = subcommands.add_parser("snapshot", help="one frame as a PNG, headless")
@@ -88,6 +89,7 @@ def build_parser():
                    help="gl (default) or povray (the ray-traced reference)")
     types.add_quad(p)
     types.add_antialias(p)
+    types.add_photodiode(p)
     types.add_gl_backend(p)
     types.add_out(p, "PNG path")
     p.set_defaults(run=commands.cmd_snapshot)
@@ -109,6 +111,7 @@ def build_parser():
                                         "medium", "slow", "slower", "veryslow"),
                    help="x264's speed/size trade-off (default ultrafast)")
     types.add_antialias(p)
+    types.add_photodiode(p)
     types.add_gl_backend(p)
     types.add_flag(p, "--quiet", "no progress bar")
     types.add_out(p, "MP4 path")

@@ -149,8 +149,11 @@ def cmd_snapshot(args):
                             "traces with its own anti-aliasing")
     animations = _animations(args)
     time_s = offscreen.frame_time(args.frame, args.time, args.fps)
+    if args.backend == "povray" and args.photodiode:
+        raise ClapviewError("--photodiode is drawn by the GL renderer, not POV-Ray")
     offscreen.snapshot(animations, time_s, args.size, args.out, args.backend,
-                       samples=samples, antialias=args.antialias, gl_backend=args.gl_backend)
+                       samples=samples, antialias=args.antialias, gl_backend=args.gl_backend,
+                       photodiode_corner=args.photodiode, fps=args.fps)
 
 
 def cmd_export(args):
@@ -168,7 +171,7 @@ def cmd_export(args):
                               args.fps, args.png_dir, progress=not args.quiet,
                               samples=samples, antialias=args.antialias,
                               gl_backend=args.gl_backend, codec=args.codec, crf=args.crf,
-                              preset=args.preset)
+                              preset=args.preset, photodiode_corner=args.photodiode)
     print(f"{args.out}: {frames} frames at {args.fps:g} fps")
 
 
@@ -214,7 +217,8 @@ def cmd_play(args):
         start_in_quad=bool(args.quad), fullscreen=args.fullscreen, monitor=args.monitor,
         refresh_hz=args.refresh, duration_s=args.duration, frame_log=args.frame_log,
         blind=args.blind, force=args.force, size=args.size, samples=_samples(args),
-        antialias=args.antialias, drop_threshold=args.drop_threshold)
+        antialias=args.antialias, drop_threshold=args.drop_threshold,
+        photodiode=args.photodiode)
     if args.frame_log is not None:
         check_output_file(args.frame_log, "--frame-log")
     player.play(options)

@@ -1,5 +1,7 @@
 """Snapshots, export and bench through the command line, headless."""
 
+import csv
+import io
 import json
 import os
 import subprocess
@@ -259,3 +261,39 @@ def test_an_mp4_is_faststart_and_vp9_goes_in_webm(tmp_path):
     probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(webm)],
                            capture_output=True, text=True)
     assert "Video: vp9" in probe.stderr and "75 fps" in probe.stderr
+
+
+def contact_onset_frames(condition, frames):
+    """The first frame of each palm contact, from `trajectory` (W_L's z rests at 0.0125)."""
+    result = clapview("trajectory", "--condition", condition, "--frames", f"0:{frames}")
+    rows = list(csv.DictReader(io.StringIO(result.stdout)))
+    together = [abs(float(r["wl_z"]) - 0.0125) < 1e-12 for r in rows]
+    return [k for k in range(frames) if together[k] and (k == 0 or not together[k - 1])]
+
+
+def patch_levels(out, size, corner_box):
+    reader = imageio_ffmpeg.read_frames(str(out))
+    next(reader)
+    x0, y0, x1, y1 = corner_box
+    return [np.frombuffer(f, np.uint8).reshape(size[1], size[0], 3)[y0:y1, x0:x1].mean()
+            for f in reader]
+
+
+def test_the_photodiode_patch_lights_exactly_on_contact_frames(tmp_path):
+    out = tmp_path / "pd.mp4"
+    assert clapview("export", "--condition", "ii", "--duration", "1", "--size", "160x128",
+                    "--photodiode", "top-left", "--quiet", "--out", str(out)).returncode == 0
+    levels = patch_levels(out, (160, 128), (4, 4, 36, 36))  # inside the 40 px square
+    onsets = contact_onset_frames("ii", 75)
+    assert onsets[0] == 0 and len(onsets) >= 3
+    assert [k for k, level in enumerate(levels) if level > 128] == onsets
+    assert all(level < 40 or level > 215 for level in levels)  # black or white, nothing else
+    # 2x2: one patch per quadrant, each lit by its own condition's contacts
+    quad = tmp_path / "quad.mp4"
+    assert clapview("export", "--quad", "i,ii,iii,x", "--duration", "1", "--size", "320x256",
+                    "--photodiode", "bottom-right", "--quiet", "--out", str(quad)).returncode == 0
+    for (x, y), condition in zip(((160, 128), (320, 128), (160, 256), (320, 256)),
+                                 ("i", "ii", "iii", "x")):
+        levels = patch_levels(quad, (320, 256), (x - 36, y - 36, x - 4, y - 4))
+        assert [k for k, level in enumerate(levels) if level > 128] == \
+            contact_onset_frames(condition, 75), condition

@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from helpers import run_clapview as clapview
 
@@ -257,3 +258,25 @@ def test_mode_choice_for_a_requested_refresh():
     assert window_module.choose_mode(at60, modes, 85, True, True) is at60  # forced
     unknown = Mode(1280, 1024, 0)  # Xvfb reports no rate: judged by measured flips
     assert window_module.choose_mode(unknown, [unknown], 75, True, False) is unknown
+
+
+def test_the_players_photodiode_patch_is_logged_on_contact_frames(virtual_display, tmp_path,
+                                                                  spawn):
+    from clapview import stimuli
+    from clapview.model.motion import contact_onsets
+
+    log = tmp_path / "pd.csv"
+    player = start(spawn, virtual_display, log, "--duration", "2", "--photodiode", "top-right")
+    _, err = player.communicate(timeout=60)
+    assert player.returncode == 0, err
+    rows = frames_of(log)
+    # stimulus times lie on the refresh grid; the log keeps six decimals (0.013333 for one
+    # refresh, a hair under it: its frame before would fall before t = 0)
+    times = np.round(np.array([float(r["stimulus_time"]) for r in rows]) / IFI) * IFI
+    expected = contact_onsets(stimuli.schedule_for("ii", "medium"), times, IFI)
+    assert [r["photodiode"] for r in rows] == ["1" if on else "0" for on in expected]
+    assert expected.sum() >= 4  # 2 s of claps at ~0.28 s: several contacts
+    # and without the option the column is empty
+    plain = tmp_path / "plain.csv"
+    assert start(spawn, virtual_display, plain, "--duration", "0.3").wait(timeout=60) == 0
+    assert {r["photodiode"] for r in frames_of(plain)} == {""}

@@ -19,6 +19,7 @@ from clapview import defaults, stimuli
 from clapview.errors import ClapviewError
 from clapview.files import make_folder, remove_folder, temporary_beside, write_atomic, \
     write_failure
+from clapview.apps import photodiode
 from clapview.model import schedule
 from clapview.scene import StimulusScenes
 
@@ -137,13 +138,17 @@ def povray_frame(scenes, size, threads=None):
 
 
 def snapshot(animations, time_s, size, out, backend="gl", samples=defaults.SAMPLES,
-             antialias=defaults.ANTIALIAS, gl_backend=None):
-    """Render one frame with the GL renderer or POV-Ray; write it as a PNG (atomically)."""
+             antialias=defaults.ANTIALIAS, gl_backend=None, photodiode_corner=None,
+             fps=defaults.REFRESH_HZ):
+    """Render one frame with the GL renderer or POV-Ray; write it as a PNG (atomically).
+    `photodiode_corner`: draw the photodiode patch there (apps/photodiode.py)."""
     if backend == "povray":
         rgb = povray_frame(scenes_at(animations, time_s), size)
     else:
         renderer = open_renderer(size, samples, antialias, gl_backend)
         renderer.render(scenes_at(animations, time_s))
+        if photodiode_corner:
+            photodiode.draw(renderer, animations, time_s, 1 / fps, photodiode_corner)
         rgb = renderer.read_rgb()
     write_atomic(out, png_bytes(rgb))
 
@@ -193,7 +198,7 @@ def reference(animations, frames, out_dir, size=defaults.SIZE, fps=defaults.REFR
 def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.REFRESH_HZ,
            png_dir=None, progress=True, samples=defaults.SAMPLES,
            antialias=defaults.ANTIALIAS, gl_backend=None, codec="h264", crf=None,
-           preset=None):
+           preset=None, photodiode_corner=None):
     """Write a video (H.264 MP4 by default, or VP9 WebM) with one video frame per
     stimulus frame at exactly `fps`.
 
@@ -228,6 +233,8 @@ def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.RE
                   file=sys.stderr) as bar:
             for k in range(frames):
                 renderer.render(scenes_at(animations, k / fps))
+                if photodiode_corner:
+                    photodiode.draw(renderer, animations, k / fps, 1 / fps, photodiode_corner)
                 bottom_up = renderer.read_bottom_up(components=4)
                 feeder.put(bottom_up)  # ffmpeg's vflip turns it the right way up, copying nothing
                 if png_dir is not None:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from clapview import defaults, stimuli
-from clapview.apps import pacing
+from clapview.apps import pacing, photodiode
 from clapview.apps.presentation import FrameLog, FrameLoop, measure_refresh
 from clapview.errors import ClapviewError, error_line
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
@@ -35,6 +35,7 @@ class PlayOptions:
     samples: int = defaults.SAMPLES  # with antialias "msaa"
     antialias: str = defaults.ANTIALIAS
     drop_threshold: float = pacing.DROP_THRESHOLD  # PsychoPy's rule, x the frame interval
+    photodiode: str | None = None  # the photodiode patch's corner (apps/photodiode.py)
 
 
 @dataclass
@@ -169,6 +170,10 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
 
     def hud(stimulus_time):
         nonlocal hud_text
+        if options.photodiode:
+            lit = photodiode.draw(renderer, state.animations(), stimulus_time,
+                                  check.ifi_s, options.photodiode)
+            log.mark("photodiode", ",".join(str(int(on)) for on in lit))
         if state.hud and not state.blind:
             text = _hud_lines(state, stimulus_time, loop.missed, loop.pacing_name)
             if text != hud_text:

@@ -193,8 +193,10 @@ class FrameLog:
     # a late frame with a short draw_ms was held up by the machine, not by the frame
     # dropped: 1 where the interval since the previous flip is a dropped frame by
     # PsychoPy's rule (over 1.2 x the frame interval, pacing.dropped)
+    # photodiode: each view's patch on this frame (1 lit, 0 dark, views comma-separated),
+    # empty without --photodiode
     FRAME_COLUMNS = ["frame", "refresh", "flip_time", "condition", "magnitude", "missed",
-                     "stimulus_time", "paused", "pacing", "draw_ms", "dropped"]
+                     "stimulus_time", "paused", "pacing", "draw_ms", "dropped", "photodiode"]
     EVENT_COLUMNS = ["time", "key", "action", "effective_frame"]
 
     def __init__(self, path=None, events=True, numbered=False):
@@ -203,6 +205,7 @@ class FrameLog:
         next free one of NAME-2.csv, NAME-3.csv, ... instead of a refusal. `events`: also
         keep the key-event log beside it (the player's keys)."""
         self._files = []
+        self._marks = {}
         self.rows = 0
         base = Path(path) if path is not None else Path(default_log_path())
         for attempt in range(1, 1000) if (numbered or path is None) else (1,):
@@ -238,8 +241,13 @@ class FrameLog:
         """One frame's row (times in seconds from the grid's origin, draw_ms in ms)."""
         self._write(self._frames, (frame, refresh, f"{flip_time:.6f}", condition, magnitude,
                                    missed, f"{stimulus_time:.6f}", int(paused), pacing,
-                                   f"{draw_ms:.3f}", int(dropped)))
+                                   f"{draw_ms:.3f}", int(dropped),
+                                   self._marks.pop("photodiode", "")))
         self.rows += 1
+
+    def mark(self, column, value):
+        """A value for `column` in the next frame's row (what was drawn over it)."""
+        self._marks[column] = value
 
     def event(self, time_s, key, action, effective_frame):
         self._write(self._events, (f"{time_s:.6f}", key, action, effective_frame))

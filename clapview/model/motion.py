@@ -82,3 +82,20 @@ def trajectory_table(frames, motion):
             pose.elbows[:, 1],
         ]
     )
+
+
+def contact_onsets(clap_schedule, times, frame_s):
+    """Whether each time is the first frame of a palm contact: the palms together (the
+    hands' gap at or below half the palm thickness, where z_L(t) rests at 0.0125, paper
+    eq. 3-4) and apart one frame (frame_s) before; before t = 0 they count as apart, so
+    the first frame of the stimulus, palms together, is a contact."""
+    times = np.atleast_1d(np.asarray(times, dtype=np.float64))
+
+    def together(t):
+        claps, t_in_clap = sched.clap_at(t, clap_schedule.periods)
+        gap = sched.hand_gap(t_in_clap, clap_schedule.periods[claps],
+                             clap_schedule.amplitudes[claps])
+        return gap <= sched.PALM_HALF_THICKNESS
+
+    before = times - frame_s
+    return together(times) & ((before < 0) | ~together(np.maximum(before, 0.0)))
