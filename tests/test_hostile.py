@@ -61,6 +61,9 @@ def sandbox(tmp_path_factory):
     (folder / "nan.toml").write_text(
         'name = "nan"\nexperiment = 1\npresentation_s = nan\nblind = true\norder = "paper"\n'
         'magnitudes = ["medium"]\nconditions = ["ii"]\nrevision = false\n')
+    (folder / "breaks.toml").write_text(  # an optional field of the wrong type
+        'name = "b"\nexperiment = 1\npresentation_s = 9\nblind = true\norder = "paper"\n'
+        'magnitudes = ["medium"]\nconditions = ["ii"]\nrevision = false\nbreak_every = "x"\n')
     (folder / "ro").mkdir()
     (folder / "ro" / "old.md").write_text("an earlier report\n")
     locked = subprocess.run(["chattr", "+i", str(folder / "ro")], capture_output=True)
@@ -193,6 +196,8 @@ CASES = [
     (["experiment", "export", "link.db", "--out", "./good.db"], "replaces an input"),
     (["experiment", "export", "empty.csv", "--out", "x.csv"], "an empty file"),
     (["experiment", "check", "exp9"], "no protocol"),
+    (["experiment", "check", "breaks.toml"], "line 9: break_every has the wrong type"),
+    (["experiment", "check", "exp1", "--participant-index", "-1"], "--participant-index"),
     (["snapshot", "--condition", "ii", "--frame", "1", "--photodiode", "middle", "--out",
       "x.png"], "invalid choice"),
     (["snapshot", "--condition", "ii", "--frame", "1", "--backend", "povray", "--photodiode",

@@ -497,3 +497,13 @@ def test_practice_comes_first_breaks_between_and_neither_is_data(tmp_path):
         protocol.parse(source.replace('practice = "x"', 'practice = "xi"'), "p.toml")
     with pytest.raises(ClapviewError, match="break_every"):
         protocol.parse(source.replace("break_every = 2", "break_every = 0"), "p.toml")
+
+
+@pytest.mark.parametrize("line", ['break_every = "x"', 'break_s = "a"', "instructions_ja = 3",
+                                  "exclude_dropped_above = 1.5", "drop_threshold = true",
+                                  "practice = 2", "counterbalance = 1"])
+def test_an_optional_field_of_the_wrong_type_is_named_with_its_line(line):
+    source = protocol.load("exp2").source + line + "\n"
+    with pytest.raises(ClapviewError, match="has the wrong type") as raised:
+        protocol.parse(source, "p.toml")
+    assert f"p.toml line {source.count(chr(10))}:" in str(raised.value)

@@ -103,10 +103,12 @@ def parse(text, origin="protocol"):
     for key in data:
         if key not in FIELDS and key not in OPTIONAL:
             fail(key, f"unknown field {key!r} (fields: {', '.join([*FIELDS, *OPTIONAL])})")
-    for key, kind in FIELDS.items():
+    for key in FIELDS:
         if key not in data:
             raise ClapviewError(f"{origin}: the field {key!r} is missing")
-        if not isinstance(data[key], kind) or isinstance(data[key], bool) != (kind is bool):
+    for key, kind in {**FIELDS, **OPTIONAL}.items():  # every field given, of its type
+        if key in data and (not isinstance(data[key], kind)
+                            or isinstance(data[key], bool) != (kind is bool)):
             fail(key, f"{key} has the wrong type ({type(data[key]).__name__})")
     if not 0 < data["presentation_s"] <= 3600:  # nan and inf fail this too
         fail("presentation_s", "presentation_s must be a number of seconds > 0 and <= 3600")
@@ -128,8 +130,7 @@ def parse(text, origin="protocol"):
         fail("counterbalance", f"counterbalance is \"latin\" or \"full\", not "
                                f"{data['counterbalance']!r}")
     threshold = data.get("drop_threshold", 1.2)
-    if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or \
-            not 1.0 < threshold <= 10.0:
+    if not 1.0 < threshold <= 10.0:
         fail("drop_threshold", "drop_threshold is a number > 1 and <= 10 (frame intervals)")
     if data.get("practice") is not None and data["practice"] not in CONDITION_IDS:
         fail("practice", f"practice is a condition id, not {data['practice']!r}")
@@ -140,7 +141,7 @@ def parse(text, origin="protocol"):
     instructions = {lang: data[f"instructions_{lang}"] for lang in ("ja", "en")
                     if f"instructions_{lang}" in data}
     exclude = data.get("exclude_dropped_above")
-    if exclude is not None and (isinstance(exclude, bool) or exclude < 0):
+    if exclude is not None and exclude < 0:
         fail("exclude_dropped_above", "exclude_dropped_above is a whole number of frames >= 0")
     if len(set(data["magnitudes"])) != len(data["magnitudes"]):
         fail("magnitudes", "a magnitude is listed twice")
