@@ -257,9 +257,9 @@ def cmd_experiment_export(args):
             check_output_file(path, option, inputs)
     db = ReadOnlyDatabase(args.db)
     try:
-        rows = db.tidy_rows(args.include_simulated)
-        record = db.record_rows(args.include_simulated)
         shown = db.presentation_rows(args.include_simulated)
+        rows = db.tidy_rows(args.include_simulated, shown)
+        record = db.record_rows(args.include_simulated)
         left_out = 0 if args.include_simulated else db.simulated_sessions()
     finally:
         db.close()

@@ -447,10 +447,13 @@ def test_presentations_with_dropped_frames_are_flagged_and_over_the_limit_exclud
         protocol.parse(source.replace("= 2", "= -1"), "strict.toml")
     from clapview.analysis import ratings, report
 
-    for source_file in (tmp_path / "d.db", tmp_path / "r-presentations.csv"):
-        listed = ratings.read_presentations([source_file])
+    for sources in ([tmp_path / "d.db"], [out, tmp_path / "r-presentations.csv"]):
+        listed = ratings.read_inputs(sources).presentations
         assert [int(r["dropped_frames"]) for r in listed] == [0, 1, 5]
-    assert ratings.read([out]) and ratings._read_csv(tmp_path / "r-presentations.csv") == []
+    both, alone = ratings.read([out, tmp_path / "r-presentations.csv"])[2], ratings.read([out])[2]
+    assert both.conditions == alone.conditions and (both.scores == alone.scores).all()
+    with pytest.raises(ClapviewError, match="no ratings"):  # it is not a ratings table
+        ratings.read([tmp_path / "r-presentations.csv"])
     table = report.flagged_table([r for r in listed if str(r["flagged"]) == "1"], "en")
     assert [row[-1] for row in table.rows] == ["", "excluded"] and not table.notes
 

@@ -3,6 +3,7 @@
 import csv
 from collections import defaultdict
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -56,32 +57,20 @@ class Sheets:
                                              for p in people], dtype=float)
 
 
-def _read_csv(path, columns=COLUMNS):
-    """The rows of a tidy CSV, or [] for another of experiment export's tables."""
+def _read_csv(path):
+    """(columns, rows) of a tidy CSV: one of experiment export's tables (TABLES), known by
+    its header; anything else is read as ratings, whose columns it must have."""
     try:
         with open(path, newline="", encoding="utf-8") as stream:
             reader = csv.DictReader(stream)
             header = tuple(reader.fieldnames or ())
-            if header != columns and header in TABLES:
-                return []
-            missing = [c for c in columns if c not in (reader.fieldnames or [])]
+            columns = header if header in TABLES else COLUMNS
+            missing = [c for c in columns if c not in header]
             if missing:
                 raise ClapviewError(f"{path}: missing columns: {', '.join(missing)}")
-            return [(f"{path} row {n}", row) for n, row in enumerate(reader, start=2)]
+            return columns, [(f"{path} row {n}", row) for n, row in enumerate(reader, start=2)]
     except (OSError, UnicodeDecodeError) as error:
         raise ClapviewError(f"cannot read {path}: {error}") from None
-
-
-def _read_database(path, include_simulated):
-    from clapview.experiment.reading import ReadOnlyDatabase
-
-    db = ReadOnlyDatabase(path)
-    try:
-        rows = db.tidy_rows(include_simulated)
-    finally:
-        db.close()
-    return [(f"{path} sheet row {n}", dict(zip(COLUMNS, map(str, row))))
-            for n, row in enumerate(rows, start=1)]
 
 
 def _is_database(path):
@@ -89,22 +78,27 @@ def _is_database(path):
         return stream.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
 
 
-def read_record(paths, include_simulated=False):
-    """The participant record of every input (databases, and participants CSVs as
-    `experiment export` writes them): {experiment: {participant: {field: value}}}."""
+def _read_database(path, include_simulated):
+    """A database's three tables, read in one opening: (ratings rows as _read_csv gives
+    them, record rows, presentation rows as dicts)."""
     from clapview.experiment.reading import ReadOnlyDatabase
 
+    db = ReadOnlyDatabase(path)
+    try:
+        presentations = db.presentation_rows(include_simulated)
+        ratings = db.tidy_rows(include_simulated, presentations)
+        record = db.record_rows(include_simulated)
+    finally:
+        db.close()
+    return ([(f"{path} sheet row {n}", dict(zip(COLUMNS, map(str, row))))
+             for n, row in enumerate(ratings, start=1)], record,
+            [dict(zip(PRESENTATION_COLUMNS, r)) for r in presentations])
+
+
+def _record_by_experiment(sources):
+    """{experiment: {participant: {field: value}}} from (path, rows) of record rows."""
     out = defaultdict(dict)
-    for path in paths:
-        if _is_database(path):
-            db = ReadOnlyDatabase(path)
-            try:
-                rows = db.record_rows(include_simulated)
-            finally:
-                db.close()
-        else:
-            rows = [(r["participant"], r["experiment"], r["field"], r["value"])
-                    for _, r in _read_csv(path, RECORD_COLUMNS)]
+    for path, rows in sources:
         for participant, experiment, field, value in rows:
             try:
                 experiment = int(experiment)
@@ -115,33 +109,40 @@ def read_record(paths, include_simulated=False):
     return dict(out)
 
 
-def read_presentations(paths, include_simulated=False):
-    """Every presentation of the inputs with its frame counts (PRESENTATION_COLUMNS), from
-    databases and from presentations CSVs as `experiment export` writes them."""
-    from clapview.experiment.reading import ReadOnlyDatabase
+class Inputs(NamedTuple):
+    sheets: dict  # {experiment: Sheets}
+    record: dict  # {experiment: {participant: {field: value}}}
+    presentations: list  # dicts of PRESENTATION_COLUMNS
 
-    rows = []
+
+def read_inputs(paths, include_simulated=False):
+    """Every input once: databases (their three tables) and the tidy CSVs `experiment
+    export` writes (ratings, participants, presentations, each known by its header)."""
+    ratings, records, presentations = [], [], []
     for path in paths:
+        check_input(path)
         if _is_database(path):
-            db = ReadOnlyDatabase(path)
-            try:
-                rows += [dict(zip(PRESENTATION_COLUMNS, r))
-                         for r in db.presentation_rows(include_simulated)]
-            finally:
-                db.close()
+            rows, record, shown = _read_database(path, include_simulated)
         else:
-            rows += [row for _, row in _read_csv(path, PRESENTATION_COLUMNS)]
-    return rows
+            columns, table = _read_csv(path)
+            rows = table if columns == COLUMNS else []
+            record = [(r["participant"], r["experiment"], r["field"], r["value"])
+                      for _, r in table] if columns == RECORD_COLUMNS else []
+            shown = [r for _, r in table] if columns == PRESENTATION_COLUMNS else []
+        ratings += rows
+        records.append((path, record))
+        presentations += shown
+    return Inputs(_sheets(ratings), _record_by_experiment(records), presentations)
 
 
 def read(paths, include_simulated=False):
     """Every row of every input, checked; returns {experiment: Sheets} of final sheets.
     Simulated participants' sessions in databases count only with include_simulated."""
-    rows = []
-    for path in paths:
-        check_input(path)
-        rows += _read_database(path, include_simulated) if _is_database(path) \
-            else _read_csv(path)
+    return read_inputs(paths, include_simulated).sheets
+
+
+def _sheets(rows):
+    """{experiment: Sheets} of the final sheets in (where, row) ratings rows, checked."""
     if not rows:
         raise ClapviewError("the inputs hold no ratings (simulated sessions count only with "
                             "--include-simulated)")

@@ -350,10 +350,9 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_si
     def warn(message):
         print(f"clapview: warning: {message}", file=sys.stderr)
 
-    results = analyses(ratings.read(paths, include_simulated), n_factors, method, alpha, warn,
-                       ratings.read_record(paths, include_simulated))
-    flagged = [r for r in ratings.read_presentations(paths, include_simulated)
-               if str(r["flagged"]) == "1"]
+    inputs_read = ratings.read_inputs(paths, include_simulated)
+    results = analyses(inputs_read.sheets, n_factors, method, alpha, warn, inputs_read.record)
+    flagged = [r for r in inputs_read.presentations if str(r["flagged"]) == "1"]
     excluded = sum(str(r["excluded"]) == "1" for r in flagged)
     if excluded:
         warn(f"{excluded} presentation(s) dropped more frames than their protocol allows "

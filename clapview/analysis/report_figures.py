@@ -48,10 +48,12 @@ def figures(result, title, lang="ja"):
         fig.tight_layout()
         out["scree"] = _png(fig)
 
-        rows = sorted(result["loadings"].items(),
-                      key=lambda kv: (int(np.argmax(np.abs(kv[1]))), -max(np.abs(kv[1]))))
+        from clapview.analysis.paper_tables import factor_groups
+
+        rows = [(item, result["loadings"][item])
+                for items in factor_groups(result).values() for item in items]
         matrix = np.array([values for _, values in rows])
-        fig, ax = plt.subplots(figsize=(2.5 + 1.2 * matrix.shape[1], 0.35 * len(rows) + 1.5))
+        fig, ax = plt.subplots(figsize=(3.3 + 1.2 * matrix.shape[1], 0.35 * len(rows) + 1.5))
         image = ax.imshow(matrix, cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
         ax.set_yticks(range(len(rows)), [f"{item}: {' / '.join(labels(int(item), lang))}"
                                          for item, _ in rows], fontsize=8)

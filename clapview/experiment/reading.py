@@ -189,18 +189,17 @@ class _Reader:
                              missed, dropped, int(flagged), int(excluded)))
         return rows
 
-    def excluded_trials(self, include_simulated=False):
-        """{(session, trial)} whose presentation the protocol excludes."""
-        return {(r[0], r[3]) for r in self.presentation_rows(include_simulated) if r[-1]}
-
-    def tidy_rows(self, include_simulated=False):
+    def tidy_rows(self, include_simulated=False, presentations=None):
         """SPEC section 11's tidy table: the final single sheets, and for experiment 2 the
         revised ones (an item not revised keeps its first answer). Simulated participants'
         sessions are left out unless asked for: demos never mix with real data. A sheet
         whose presentation dropped more frames than its protocol's exclude_dropped_above
-        is left out (presentation_rows lists it)."""
+        is left out (presentation_rows lists it; `presentations`: its rows, where the
+        caller has them already)."""
         rows = []
-        excluded = self.excluded_trials(include_simulated)
+        if presentations is None:
+            presentations = self.presentation_rows(include_simulated)
+        excluded = {(r[0], r[3]) for r in presentations if r[-1]}
         sessions = self.connection.execute(
             "SELECT id, participant, experiment, plan FROM sessions WHERE simulated = 0 OR ? "
             "ORDER BY id", (int(include_simulated),)).fetchall()
