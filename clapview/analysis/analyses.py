@@ -127,8 +127,7 @@ def analyse(sheets, magnitude, pooled, n_factors=None, method="wsd", alpha=0.01,
         "comparisons": comparisons,
         "method": method,
         "alpha": alpha,
-        "_matrices": matrices,
-        "_sheets": sheets,
+        "_matrices": matrices,  # (magnitude, item): (conditions, participants x conditions)
     }
 
 

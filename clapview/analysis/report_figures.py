@@ -73,11 +73,10 @@ def _means_figure(result, title, lang):
     from scipy import stats
 
     (magnitude, table), = result["means_by_magnitude"].items()
-    sheets = result["_sheets"]
     conditions = list(table)
     fig, axes = plt.subplots(4, 5, figsize=(15, 10), sharey=True)
-    for index, (ax, item) in enumerate(zip(axes.flat, ITEM_NUMBERS)):
-        _, _, matrix = sheets.matrix(magnitude, index)
+    for ax, item in zip(axes.flat, ITEM_NUMBERS):
+        _, matrix = result["_matrices"][(magnitude, item)]  # as the analysis built it
         means = matrix.mean(axis=0)
         half = (stats.t.ppf(0.975, len(matrix) - 1) * matrix.std(axis=0, ddof=1)
                 / np.sqrt(len(matrix))) if len(matrix) > 1 else np.zeros_like(means)
