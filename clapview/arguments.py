@@ -207,11 +207,45 @@ def add_stimulus(parser, condition=None):
     add_stimuli_folder(parser)
 
 
+def patch_size(text):
+    """'40' or '40px' (pixels) or '1.5deg' (degrees, with a monitor profile)."""
+    from clapview.viewing import parse_length
+
+    parsed = parse_length(text)
+    if parsed is None:
+        raise argparse.ArgumentTypeError(
+            f"wants a size in px (up to 1000: '40', '40px') or degrees (up to 30: '1.5deg'), "
+            f"got {text!r}")
+    return parsed
+
+
 def add_photodiode(parser):
-    parser.add_argument("--photodiode", metavar="CORNER",
-                        choices=("top-left", "top-right", "bottom-left", "bottom-right"),
-                        help="a 40 px square in this corner of each view, white on the first "
-                             "frame of each palm contact, black otherwise (for a light sensor)")
+    from clapview import photodiode
+
+    parser.add_argument("--photodiode", metavar="CORNER", choices=photodiode.CORNERS,
+                        help="a square in this corner (top-left, top-right, bottom-left, "
+                             "bottom-right), white on the first frame of each palm contact, "
+                             "black otherwise (for a light sensor)")
+    parser.add_argument("--photodiode-size", type=patch_size, metavar="SIZE",
+                        help=f"its side: pixels ('{photodiode.SIZE_PX}', the default) or "
+                             "degrees of visual angle ('1deg', with --monitor-profile)")
+    parser.add_argument("--photodiode-mode", choices=photodiode.MODES,
+                        help="contact (default): white on contact onsets; alternate: white "
+                             "and black on alternate frames (every flip visible)")
+    parser.add_argument("--photodiode-layout", choices=photodiode.LAYOUTS,
+                        help="in 2x2, a patch in each quadrant (views, default) or one for "
+                             "the frame, white where any view's contact begins")
+
+
+def add_viewing(parser):
+    """The monitor profile and the figure's size in degrees (clapview.viewing)."""
+    parser.add_argument("--monitor-profile", metavar="NAME",
+                        help="the monitor's profile (`clapview monitors`; 'paper' is the "
+                             "study's 20-inch display at 1.5 m): visual angles are computed "
+                             "for it")
+    parser.add_argument("--figure-deg", type=positive(60.0, " deg"), metavar="DEG",
+                        help="the figure's shoulder width in degrees of visual angle (needs "
+                             "--monitor-profile; default: the camera's own framing)")
 
 
 def add_stimuli_folder(parser):

@@ -6,7 +6,7 @@ import signal
 import sys
 
 from clapview import arguments as types
-from clapview import commands, defaults
+from clapview import commands, defaults, lab_commands
 from clapview.errors import ClapviewError, error_line
 
 
@@ -74,6 +74,7 @@ def build_parser():
     types.add_flag(p, "--blind", "no labels, no HUD (participants)")
     types.add_antialias(p)
     types.add_photodiode(p)
+    types.add_viewing(p)
     p.set_defaults(run=commands.cmd_play)
 
     p = subcommands.add_parser("snapshot", help="one frame as a PNG, headless")
@@ -90,6 +91,7 @@ def build_parser():
     types.add_quad(p)
     types.add_antialias(p)
     types.add_photodiode(p)
+    types.add_viewing(p)
     types.add_gl_backend(p)
     types.add_out(p, "PNG path")
     p.set_defaults(run=commands.cmd_snapshot)
@@ -112,6 +114,7 @@ def build_parser():
                    help="x264's speed/size trade-off (default ultrafast)")
     types.add_antialias(p)
     types.add_photodiode(p)
+    types.add_viewing(p)
     types.add_gl_backend(p)
     types.add_flag(p, "--quiet", "no progress bar")
     types.add_out(p, "MP4 path")
@@ -160,7 +163,9 @@ def build_parser():
     types.add_window(p)
     types.add_flag(p, "--take-over",
                    "run a session another host holds (only where that machine is down)")
-    p.set_defaults(run=commands.cmd_experiment_run)
+    types.add_viewing(p)
+    types.add_photodiode(p)
+    p.set_defaults(run=lab_commands.cmd_experiment_run)
     p = actions.add_parser("export", help="the tidy ratings table as CSV")
     p.add_argument("db", help="a clapview database")
     types.add_out(p, "CSV path")
@@ -173,7 +178,7 @@ def build_parser():
                         "NAME-presentations.csv")
     types.add_flag(p, "--include-simulated",
                    "also simulated participants' sessions (left out by default)")
-    p.set_defaults(run=commands.cmd_experiment_export)
+    p.set_defaults(run=lab_commands.cmd_experiment_export)
 
     p = actions.add_parser("check", help="validate a protocol and show a participant's plan, "
                                          "without a window")
@@ -184,11 +189,11 @@ def build_parser():
                    help="the participant's place in the database (0 = first), which picks "
                         "the block order where the protocol counterbalances (default 0)")
     types.add_flag(p, "--json", json_flag)
-    p.set_defaults(run=commands.cmd_experiment_check)
+    p.set_defaults(run=lab_commands.cmd_experiment_check)
     p = actions.add_parser("status", help="who is in a database, how far each session got")
     p.add_argument("db", help="a clapview database (read, never written)")
     types.add_flag(p, "--json", json_flag)
-    p.set_defaults(run=commands.cmd_experiment_status)
+    p.set_defaults(run=lab_commands.cmd_experiment_status)
 
     p = subcommands.add_parser("analyze", help="the paper's analysis of collected ratings")
     p.add_argument("inputs", nargs="+", help="clapview databases and/or tidy CSV files")
@@ -205,7 +210,28 @@ def build_parser():
     types.add_flag(p, "--json", "print the results as JSON")
     types.add_flag(p, "--include-simulated",
                    "count simulated participants' sessions in databases")
-    p.set_defaults(run=commands.cmd_analyze)
+    p.set_defaults(run=lab_commands.cmd_analyze)
+
+    monitors = subcommands.add_parser("monitors", help="monitor profiles (for visual angle) "
+                                                       "and the monitors connected")
+    types.add_flag(monitors, "--json", json_flag)
+    monitors.set_defaults(run=lab_commands.cmd_monitors)
+    actions = monitors.add_subparsers(dest="action", parser_class=_Parser)
+    p = actions.add_parser("save", help="save a monitor's profile (as PsychoPy's Monitor "
+                                        "Center does)")
+    p.add_argument("name", help="the profile's name (letters, digits, '_', '-', '.')")
+    p.add_argument("--width-cm", required=True, type=types.positive(1000.0, " cm"),
+                   help="the visible image's width, cm")
+    p.add_argument("--distance-cm", required=True, type=types.positive(10000.0, " cm"),
+                   help="from the participant's eyes to the screen, cm")
+    p.add_argument("--resolution", required=True, type=types.size, metavar="WxH",
+                   help="the monitor's resolution in pixels")
+    p.add_argument("--refresh", required=True, type=types.RATE, help="its refresh rate, Hz")
+    types.add_flag(p, "--replace", "change a profile saved under this name")
+    p.set_defaults(run=lab_commands.cmd_monitors_save)
+    p = actions.add_parser("remove", help="remove a saved profile")
+    p.add_argument("name")
+    p.set_defaults(run=lab_commands.cmd_monitors_remove)
 
     p = subcommands.add_parser("plot", help="the paper's figures 3-5 as PNG")
     p.add_argument("kind", choices=("waveform", "series", "spectrum"))

@@ -54,24 +54,44 @@ class Camera:
     # Half the width the figure needs in view (elbows swing out to |z| ~ 1.0 at the large
     # magnitude); a narrow image widens the vertical field of view to keep them in.
     half_width_needed: float = 1.12
+    # The figure's size on screen: the line between the shoulder joints this many pixels
+    # long in every view (clapview.viewing sets it from degrees of visual angle); None:
+    # the field of view is fov_y_deg whatever the view's size
+    shoulder_px: float | None = None
 
-    def fov_y_for(self, aspect):
-        """The vertical field of view at this aspect: fov_y_deg, widened for narrow images."""
+    def fov_y_for(self, width, height):
+        """The vertical field of view of a width x height view: fov_y_deg (or the one
+        that makes the shoulders shoulder_px long), widened where the figure would not
+        fit."""
+        return max(self.asked_fov_y(width, height), self.fitting_fov_y(width, height))
+
+    def asked_fov_y(self, width, height):
+        """The field of view asked for, before any widening to fit the figure."""
+        if self.shoulder_px is None:
+            return self.fov_y_deg
+        half_tan = height * _shoulder_span(self) / (2 * self.shoulder_px)
+        return 2 * np.degrees(np.arctan(half_tan))
+
+    def fitting_fov_y(self, width, height):
+        """The narrowest vertical field of view that holds the whole figure."""
         distance = np.linalg.norm(np.subtract(self.position, self.target))
-        needed = 2 * np.degrees(np.arctan(self.half_width_needed / distance / aspect))
-        return max(self.fov_y_deg, needed)
+        return 2 * np.degrees(np.arctan(self.half_width_needed / distance / (width / height)))
 
     def world_to_camera(self):
         return _world_to_camera_matrix(self).copy()
 
-    def projection(self, aspect):
+    def projection(self, width, height):
         return matrix44.create_perspective_projection(
-            self.fov_y_for(aspect), aspect, self.near, self.far, dtype=np.float64
-        )
+            self.fov_y_for(width, height), width / height, self.near, self.far,
+            dtype=np.float64)
 
-    def world_to_clip(self, aspect):
-        """Row-vector matrix: clip = [X, Y, Z, 1] @ M for right-handed points."""
-        return _world_to_clip_matrix(self, aspect).copy()
+    def world_to_clip(self, width, height):
+        """Row-vector matrix: clip = [X, Y, Z, 1] @ M for right-handed points, in a
+        width x height view."""
+        return _world_to_clip_matrix(self, width, height).copy()
+
+
+SHOULDER_JOINTS = ((0.0, 0.0, 0.5), (0.0, 0.0, -0.5))  # SPEC section 2: fixed, never moving
 
 
 # A frame asks for the same camera's matrices many times (per view, per primitive size,
@@ -87,8 +107,24 @@ def _world_to_camera_matrix(camera):
 
 
 @functools.lru_cache(maxsize=64)
-def _world_to_clip_matrix(camera, aspect):
-    return _world_to_camera_matrix(camera) @ camera.projection(aspect)
+def _world_to_clip_matrix(camera, width, height):
+    return _world_to_camera_matrix(camera) @ camera.projection(width, height)
+
+
+@functools.lru_cache(maxsize=64)
+def _shoulder_span(camera):
+    """The shoulder line's length on the image plane at unit focal length: a view's
+    shoulders are focal_pixels x this many pixels apart (the projection is linear in the
+    focal length)."""
+    joints = to_right_handed(np.array(SHOULDER_JOINTS))
+    in_camera = np.c_[joints, np.ones(2)] @ _world_to_camera_matrix(camera)
+    on_plane = in_camera[:, :2] / -in_camera[:, 2:3]
+    return float(np.linalg.norm(on_plane[0] - on_plane[1]))
+
+
+def shoulder_pixels(camera, width, height):
+    """How many pixels apart the shoulder joints appear in a width x height view."""
+    return focal_pixels(camera, width, height) * _shoulder_span(camera)
 
 
 def project(camera, points, width, height):
@@ -96,7 +132,7 @@ def project(camera, points, width, height):
     paper-frame points, as the GL renderer rasterises them."""
     points = to_right_handed(np.asarray(points, dtype=np.float64))
     homogeneous = np.concatenate([points, np.ones(points.shape[:-1] + (1,))], axis=-1)
-    clip = homogeneous @ camera.world_to_clip(width / height)
+    clip = homogeneous @ camera.world_to_clip(width, height)
     ndc = clip[..., :3] / clip[..., 3:4]
     pixel_x = (ndc[..., 0] + 1) / 2 * width
     pixel_y = (1 - ndc[..., 1]) / 2 * height
@@ -267,7 +303,7 @@ def crop_matrix(box, width, height):
 @functools.lru_cache(maxsize=64)  # asked per view of every frame, of a few cameras and sizes
 def focal_pixels(camera, width, height):
     """Pixels spanned by one shoulder width at unit depth in a width x height view."""
-    return height / (2 * np.tan(np.radians(camera.fov_y_for(width / height)) / 2))
+    return height / (2 * np.tan(np.radians(camera.fov_y_for(width, height)) / 2))
 
 
 def pixels_per_unit(camera, points, width, height):

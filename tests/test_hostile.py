@@ -64,6 +64,15 @@ def sandbox(tmp_path_factory):
     (folder / "breaks.toml").write_text(  # an optional field of the wrong type
         'name = "b"\nexperiment = 1\npresentation_s = 9\nblind = true\norder = "paper"\n'
         'magnitudes = ["medium"]\nconditions = ["ii"]\nrevision = false\nbreak_every = "x"\n')
+    base = ('name = "p"\nexperiment = 1\npresentation_s = 9\nblind = true\norder = "paper"\n'
+            'magnitudes = ["medium"]\nconditions = ["ii"]\nrevision = false\n')
+    (folder / "corner.toml").write_text(base + 'photodiode = "middle"\n')
+    (folder / "degrees.toml").write_text(base + 'figure_deg = 3\n')  # and no monitor
+    (folder / "unknown-monitor.toml").write_text(base + 'monitor = "crt"\n')
+    (folder / "config" / "clapview").mkdir(parents=True)  # $XDG_CONFIG_HOME: a lab's profile
+    (folder / "config" / "clapview" / "monitors.toml").write_text(
+        '# the lab\'s monitor\n[lab]\nwidth_cm = 53.1\ndistance_cm = 57\n'
+        'resolution = [1920, 1080]\nrefresh_hz = 120\n')
     (folder / "ro").mkdir()
     (folder / "ro" / "old.md").write_text("an earlier report\n")
     locked = subprocess.run(["chattr", "+i", str(folder / "ro")], capture_output=True)
@@ -89,6 +98,8 @@ EXPORT = ["export", "--condition", "ii", "--size", "64x48", "--quiet"]
 SNAPSHOT = ["snapshot", "--condition", "ii", "--size", "64x48"]
 REFERENCE = ["reference", "--condition", "ii", "--size", "64x48"]
 RUN = ["experiment", "run", "exp2", "--participant", "P2", "--lang", "en"]
+SAVE = ["monitors", "save", "--width-cm", "50", "--distance-cm", "57", "--resolution",
+        "1920x1080", "--refresh", "60"]
 
 # (arguments, words the one line must hold)
 CASES = [
@@ -283,6 +294,44 @@ CASES = [
     (["analyze", "ratings.csv", "--out", "rep", "--names", "notes.txt"], "--names notes.txt"),
     (["analyze", "ratings.csv", "--out", "rep", "--names", "dir"], "is a folder"),
     (["analyze", "ratings.csv", "--out", "rep", "--lang", "fr"], "invalid choice"),
+    # monitor profiles, visual angle, the photodiode patch's options
+    (SAVE + ["paper"], "built-in profile"),
+    (SAVE + ["lab"], "already saved"),
+    (SAVE + ["bad name!"], "not a monitor name"),
+    (["monitors", "save", "x", "--width-cm", "nan", "--distance-cm", "57", "--resolution",
+      "1920x1080", "--refresh", "60"], "--width-cm"),
+    (["monitors", "save", "x", "--width-cm", "50", "--distance-cm", "57", "--resolution",
+      "0x0", "--refresh", "60"], "--resolution"),
+    (["monitors", "save", "x", "--width-cm", "50"], "required"),
+    (["monitors", "remove", "paper"], "built in"),
+    (["monitors", "remove", "crt"], "no saved monitor profile"),
+    (["monitors", "--jsn"], "unrecognized arguments"),
+    (SNAPSHOT + ["--frame", "1", "--monitor-profile", "crt", "--out", "x.png"],
+     "no monitor profile 'crt'"),
+    (SNAPSHOT + ["--frame", "1", "--figure-deg", "3", "--out", "x.png"],
+     "needs a monitor profile"),
+    (SNAPSHOT + ["--frame", "1", "--figure-deg", "nan", "--out", "x.png"], "--figure-deg"),
+    (SNAPSHOT + ["--frame", "1", "--monitor-profile", "paper", "--figure-deg", "3", "--out",
+                 "x.png"], "does not fit a view of 64x48"),
+    (SNAPSHOT + ["--size", "640x480", "--frame", "1", "--monitor-profile", "paper",
+                 "--figure-deg", "0.05", "--out", "x.png"], "too small"),
+    (EXPORT + ["--quad", "--monitor-profile", "lab", "--figure-deg", "10", "--out", "x.mp4"],
+     "does not fit a quadrant of 2x2"),
+    (SNAPSHOT + ["--frame", "1", "--photodiode-size", "5", "--out", "x.png"],
+     "--photodiode-size needs --photodiode"),
+    (SNAPSHOT + ["--frame", "1", "--photodiode-layout", "frame", "--out", "x.png"],
+     "--photodiode-layout needs --photodiode"),
+    (SNAPSHOT + ["--frame", "1", "--photodiode", "top-left", "--photodiode-size", "1deg",
+                 "--out", "x.png"], "needs a monitor profile"),
+    (SNAPSHOT + ["--frame", "1", "--photodiode", "top-left", "--photodiode-size", "2000",
+                 "--out", "x.png"], "--photodiode-size"),
+    (SNAPSHOT + ["--frame", "1", "--photodiode", "top-left", "--photodiode-mode", "blink",
+                 "--out", "x.png"], "invalid choice"),
+    (["play", "--monitor-profile", "crt", "--duration", "1"], "no monitor profile"),
+    (RUN + ["--data", "new.db", "--figure-deg", "3"], "needs a monitor profile"),
+    (["experiment", "check", "corner.toml"], "line 9: photodiode is one of"),
+    (["experiment", "check", "degrees.toml"], "line 9: figure_deg needs a monitor"),
+    (["experiment", "check", "unknown-monitor.toml"], "no monitor profile 'crt'"),
     # the rest
     (["conditions", "--jsn"], "unrecognized arguments"),
     (["nonsense"], "invalid choice"),
@@ -298,7 +347,11 @@ def test_hostile_input_is_one_line_exit_2_and_changes_nothing(sandbox, args, wor
             pytest.skip("chattr +i is not allowed here (needs root and a file system "
                         "with attributes)")
     before = state(folder)
-    result = clapview(*args, cwd=folder, env=without_display())
+    # the lab's monitor profiles in the sandbox (matplotlib's cache, also under the config
+    # folder by default, kept outside it)
+    result = clapview(*args, cwd=folder, env=without_display() |
+                      {"XDG_CONFIG_HOME": str(folder / "config"),
+                       "MPLCONFIGDIR": str(folder.parent / "matplotlib")})
     assert result.returncode == 2, (result.returncode, result.stderr)
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and result.stderr.endswith("\n"), result.stderr
@@ -311,13 +364,15 @@ def test_hostile_input_is_one_line_exit_2_and_changes_nothing(sandbox, args, wor
 def test_the_table_covers_every_command():
     from clapview.cli import build_parser
 
-    commands = {a[0] if a[0] not in ("stimuli", "experiment") else " ".join(a[:2])
-                for a, _ in CASES if a}
+    commands = {" ".join(a[:2]) if a[0] in ("stimuli", "experiment", "monitors") and
+                len(a) > 1 and not a[1].startswith("-") else a[0] for a, _ in CASES if a}
     parser = build_parser()
     subparsers = parser._subparsers._group_actions[0].choices
     expected = set()
     for name, sub in subparsers.items():
         nested = sub._subparsers._group_actions[0].choices if sub._subparsers else None
         expected |= {f"{name} {n}" for n in nested} if nested else {name}
+        if nested and not sub._subparsers._group_actions[0].required:
+            expected.add(name)  # a command that also runs without an action
     assert expected <= commands, expected - commands
     assert len(CASES) >= 60

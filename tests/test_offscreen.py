@@ -11,6 +11,8 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 from helpers import run_clapview as clapview
+
+from clapview import viewing
 from PIL import Image
 
 
@@ -297,3 +299,33 @@ def test_the_photodiode_patch_lights_exactly_on_contact_frames(tmp_path):
         levels = patch_levels(quad, (320, 256), (x - 36, y - 36, x - 4, y - 4))
         assert [k for k, level in enumerate(levels) if level > 128] == \
             contact_onset_frames(condition, 75), condition
+
+
+def test_the_patch_alternates_every_frame_and_one_patch_can_serve_the_2x2(tmp_path):
+    out = tmp_path / "alternate.mp4"
+    assert clapview("export", "--condition", "ii", "--duration", "0.5", "--size", "160x128",
+                    "--photodiode", "top-right", "--photodiode-mode", "alternate",
+                    "--photodiode-size", "20", "--quiet", "--out", str(out)).returncode == 0
+    levels = patch_levels(out, (160, 128), (142, 2, 158, 18))  # inside the 20 px square
+    assert [level > 128 for level in levels] == [k % 2 == 0 for k in range(len(levels))]
+    beside = patch_levels(out, (160, 128), (112, 2, 136, 18))  # where a 40 px one would be
+    assert all(40 < level < 215 for level in beside)
+    # one patch for the 2x2 frame: white where any quadrant's contact begins, and the
+    # quadrants' own corners left to the figure's background
+    quad = tmp_path / "frame.mp4"
+    assert clapview("export", "--quad", "i,ii,iii,x", "--duration", "1", "--size", "320x256",
+                    "--photodiode", "bottom-left", "--photodiode-layout", "frame",
+                    "--quiet", "--out", str(quad)).returncode == 0
+    levels = patch_levels(quad, (320, 256), (4, 220, 36, 252))
+    onsets = set().union(*(contact_onset_frames(c, 75) for c in ("i", "ii", "iii", "x")))
+    assert {k for k, level in enumerate(levels) if level > 128} == onsets
+    quadrant_corner = patch_levels(quad, (320, 256), (164, 220, 196, 252))
+    assert all(40 < level < 215 for level in quadrant_corner)  # no patch there
+    # in degrees on a profile: 1 deg on the paper's monitor is 84.5 px
+    big = tmp_path / "deg.png"
+    assert clapview("snapshot", "--condition", "ii", "--frame", "0", "--size", "320x256",
+                    "--monitor-profile", "paper", "--photodiode", "top-left",
+                    "--photodiode-size", "1deg", "--out", str(big)).returncode == 0
+    rgb = np.asarray(Image.open(big).convert("RGB"))
+    white = np.flatnonzero((rgb[0] == 255).all(axis=1))
+    assert len(white) == round(viewing.PAPER.pixels(1.0)) == 84

@@ -61,7 +61,7 @@ def test_screen_box_holds_the_figure_and_the_crop_keeps_the_pixel_grid():
     assert x0 <= pixels[:, 0].min() and pixels[:, 0].max() <= x1
     assert y0 <= pixels[:, 1].min() and pixels[:, 1].max() <= y1
     points = scene.to_right_handed(s.hull_points())
-    clip = np.c_[points, np.ones(len(points))] @ s.camera.world_to_clip(width / height) \
+    clip = np.c_[points, np.ones(len(points))] @ s.camera.world_to_clip(width, height) \
         @ scene.crop_matrix((x0, y0, x1, y1), width, height)
     ndc = clip[:, :2] / clip[:, 3:]
     in_box_x = (ndc[:, 0] + 1) / 2 * (x1 - x0)

@@ -16,9 +16,12 @@ from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item", "score")
 RECORD_COLUMNS = ("participant", "experiment", "field", "value")  # experiment export's second
 PRESENTATION_COLUMNS = ("session", "participant", "experiment", "trial", "magnitude",
-                        "condition", "frames", "missed_refreshes", "dropped_frames", "flagged",
-                        "excluded")  # and its third
-TABLES = (COLUMNS, RECORD_COLUMNS, PRESENTATION_COLUMNS)
+                        "condition", "frames", "missed_refreshes", "dropped_frames",
+                        "figure_deg", "flagged", "excluded")  # and its third
+# the third as clapview 0.1's first exports wrote it, before visual angles were recorded
+PRESENTATION_COLUMNS_WITHOUT_ANGLE = tuple(c for c in PRESENTATION_COLUMNS
+                                           if c != "figure_deg")
+TABLES = (COLUMNS, RECORD_COLUMNS, PRESENTATION_COLUMNS, PRESENTATION_COLUMNS_WITHOUT_ANGLE)
 
 
 @dataclass(frozen=True)
@@ -128,7 +131,7 @@ def read_inputs(paths, include_simulated=False):
             rows = table if columns == COLUMNS else []
             record = [(r["participant"], r["experiment"], r["field"], r["value"])
                       for _, r in table] if columns == RECORD_COLUMNS else []
-            shown = [r for _, r in table] if columns == PRESENTATION_COLUMNS else []
+            shown = [r for _, r in table] if columns in TABLES[2:] else []
         ratings += rows
         records.append((path, record))
         presentations += shown

@@ -9,13 +9,15 @@ ImGui over the same glfw window and GL context as the renderer.
 """
 
 import os
+import sys
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from clapview import defaults, stimuli
+from clapview import defaults, photodiode, stimuli
 from clapview.apps import pacing
-from clapview.apps.presentation import FrameLog, FrameLoop, fit_to_window, measure_refresh
+from clapview.apps.presentation import (FrameLog, FrameLoop, check_viewing, fit_to_window,
+                                        measure_refresh)
 from clapview.apps.sheet_view import SheetUI, japanese_font
 from clapview.errors import ClapviewError, FileSystemError, error_line
 from clapview.experiment import protocol as protocols
@@ -26,6 +28,7 @@ from clapview.experiment.reading import PRACTICE_TRIAL, REVISION_TRIAL
 from clapview.experiment.storage import Database, check_writable
 from clapview.files import make_folder
 from clapview.scene import StimulusScenes
+from clapview.viewing import Viewing
 
 
 @dataclass
@@ -44,6 +47,22 @@ class SessionOptions:
     refresh_hz: float = defaults.REFRESH_HZ
     force: bool = False
     take_over: bool = False  # a session held by a run on another host (that machine down)
+    # the monitor profile and the figure's size (each None: the protocol's)
+    monitor_profile: str | None = None
+    figure_deg: float | None = None
+    # the photodiode patch: (corner, size, mode, layout) as the protocol's; None: its
+    photodiode: tuple | None = None
+
+
+def display_of(options, proto):
+    """The session's Viewing and photodiode Patch: the run's options where given, else
+    the protocol's."""
+    viewing = Viewing.named(options.monitor_profile or proto.monitor,
+                            proto.figure_deg if options.figure_deg is None
+                            else options.figure_deg)
+    patch = photodiode.patch_from(*(options.photodiode or proto.photodiode or
+                                    (None, None, None, None)), viewing)
+    return viewing, patch
 
 
 def run(options):
@@ -59,6 +78,7 @@ def run(options):
     if options.lang not in sheet.TEXT:
         raise ClapviewError(f"--lang is ja or en, not {options.lang!r}")
     proto = protocols.load(options.protocol)
+    viewing, patch = display_of(options, proto)
     if Path(options.protocol).exists() and Path(options.database).exists() and \
             os.path.samefile(options.protocol, options.database):
         raise ClapviewError(f"--data {options.database} is the protocol file: the ratings "
@@ -73,26 +93,29 @@ def run(options):
     db = Database(options.database)
     run_id, how = None, "stopped"
     try:
-        session_id, run_id = runs.open_run(db, proto, options, run_record(options, proto))
+        session_id, run_id = runs.open_run(db, proto, options,
+                                           run_record(options, proto, viewing, patch))
         runs.check_room(options.database, runs.bytes_needed(
             proto, runs.trials_done(db, session_id), options.speed, options.refresh_hz))
         info = db.session(session_id)
         shown = list(info["plan"].trials)
         if proto.practice:  # at the first block's magnitude (SessionSteps places it)
             shown.append(protocols.Trial(PRACTICE_TRIAL, shown[0].magnitude, proto.practice))
-        animations = {(t.magnitude, t.condition): StimulusScenes(stimuli.schedule_for(t.condition,
-                                                                               t.magnitude))
-                 for t in shown}
+        camera = viewing.camera()
+        animations = {(t.magnitude, t.condition): StimulusScenes(
+            stimuli.schedule_for(t.condition, t.magnitude), camera=camera) for t in shown}
         title = "clapview" if proto.blind else f"clapview - {proto.name} {options.participant}"
         with Window(title, options.size, options.fullscreen, options.monitor,
                     options.refresh_hz, options.force, command="experiment run") as window:
             window.on_display_lost(lambda: _display_lost(db, session_id, run_id))
             ctx = create_context(window=True)
             renderer = gl.GLRenderer(ctx, window.framebuffer_size, frame=ctx.screen)
+            check_viewing(viewing, camera, window, renderer, [1, 4] if proto.revision else [1],
+                          sys.stderr)
             ui = SheetUI(window, options.lang)
             try:
                 session = _Session(db, session_id, info, proto, options, window, ctx,
-                                   renderer, ui, animations)
+                                   renderer, ui, animations, viewing, patch)
                 session.run(run_id)
             finally:
                 ui.close()
@@ -124,8 +147,6 @@ def _saved(db, session_id):
 def _display_lost(db, session_id, run_id):
     """The X server went away mid-session (the process ends after this): the cut
     presentation marked interrupted, the run ended, one line of clapview's own."""
-    import sys
-
     try:
         db.interrupt_presentations(session_id)
         db.end_run(run_id, "display lost")
@@ -137,7 +158,7 @@ def _display_lost(db, session_id, run_id):
           file=sys.stderr, flush=True)
 
 
-def run_record(options, proto):
+def run_record(options, proto, viewing, patch):
     """Every option that shaped what a run showed, for the runs table."""
     from clapview import __version__
     from clapview.render import antialiasing
@@ -151,7 +172,8 @@ def run_record(options, proto):
             "size": list(options.size), "fullscreen": options.fullscreen,
             "monitor": options.monitor, "refresh_hz": options.refresh_hz,
             "force": options.force, "antialias": antialiasing.DEFAULT,
-            "drop_threshold": proto.drop_threshold,
+            "drop_threshold": proto.drop_threshold, **viewing.record(),
+            "photodiode": asdict(patch) if patch else None,
             "stimuli": None if stimulus_folder == stimuli.shipped_dir() else
             str(stimulus_folder)}
 
@@ -160,12 +182,13 @@ class _Session:
     """The window's side of a session: it shows what SessionSteps names next and hands
     the participant's answers back."""
 
-    def __init__(self, db, session_id, info, proto, options, window, ctx, renderer, ui, animations):
+    def __init__(self, db, session_id, info, proto, options, window, ctx, renderer, ui,
+                 animations, viewing, patch):
         self.db, self.id, self.info, self.proto = db, session_id, info, proto
         self.steps = SessionSteps(db, session_id, proto)
         self.options, self.window, self.ctx, self.renderer, self.ui = (
             options, window, ctx, renderer, ui)
-        self.animations = animations
+        self.animations, self.viewing, self.patch = animations, viewing, patch
         self.participant = (SimulatedParticipant(options.simulate, options.speed)
                             if options.simulate is not None else None)
         self.background = next(iter(animations.values())).at([0.0])[0].background
@@ -268,7 +291,15 @@ class _Session:
         finally:
             log.close()
         sd = pacing.interval_summary(shown.flips)[1]
-        self.db.finish_presentation(presentation, shown.frame, shown.missed, sd, shown.dropped)
+        self.db.finish_presentation(presentation, shown.frame, shown.missed, sd, shown.dropped,
+                                    self.figure_deg(animation, 1))
+
+    def figure_deg(self, animation, views):
+        """The figure's visual angle in the window's views as they are now (None without
+        a monitor profile)."""
+        width, height = self.renderer.view_rects(views)[0][2:]
+        angle = self.viewing.figure_deg_in(animation.camera, width, height)
+        return None if angle is None else round(angle, 4)
 
     def frame_log(self, presentation, trial):
         """The presentation's frame log (as `play` writes), in a folder beside the database:
@@ -288,7 +319,7 @@ class _Session:
         the FrameLoop (its frame count, missed refreshes and flips). Each frame goes to
         `log` (a FrameLog), if given."""
         loop = loop or FrameLoop(self.window, self.ctx, self.renderer, self.check, log,
-                                 drop_threshold=self.proto.drop_threshold)
+                                 drop_threshold=self.proto.drop_threshold, patch=self.patch)
         loop.run(lambda: animations, duration_s, label=lambda: label,
                  over=(lambda _: self.ui.frame(draw_gui)) if draw_gui else None,
                  after=None if draw_gui else self._poll, stop=self.closed)
@@ -361,5 +392,6 @@ class _Session:
             trial = quadrant_trials[quadrant].index
             self.steps.give(revised[trial], trial, "revised", item, score)
         self.db.finish_presentation(presentation, loop.frame, loop.missed,
-                                    pacing.interval_summary(loop.flips)[1], loop.dropped)
+                                    pacing.interval_summary(loop.flips)[1], loop.dropped,
+                                    self.figure_deg(animations[0], 4))
         self.steps.complete(REVISION_TRIAL, "revised")

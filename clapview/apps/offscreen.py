@@ -19,9 +19,8 @@ from clapview import defaults, stimuli
 from clapview.errors import ClapviewError
 from clapview.files import make_folder, remove_folder, temporary_beside, write_atomic, \
     write_failure
-from clapview.apps import photodiode
 from clapview.model import schedule
-from clapview.scene import StimulusScenes
+from clapview.scene import Camera, StimulusScenes
 
 # x264's fastest preset: at CRF 18 the quality is the same and the file about four times
 # larger than "veryfast", but on two cores encoding then leaves room to draw in real time
@@ -69,11 +68,12 @@ def encoder_settings(out, codec="h264", crf=None, preset=None):
     return encoder, ["-vf", "vflip", *params, "-threads", str(ENCODER_THREADS)], suffix
 
 
-def stimulus_animations(condition_ids, magnitude="medium", c_f=None, beta=None):
+def stimulus_animations(condition_ids, magnitude="medium", c_f=None, beta=None,
+                        camera=Camera()):
     """One StimulusScenes per condition: one for a single view, four for 2x2."""
     if len(condition_ids) not in (1, 4):
         raise ClapviewError(f"--quad takes four conditions (ID,ID,ID,ID), got {len(condition_ids)}")
-    return [StimulusScenes(stimuli.schedule_for(cid, magnitude, c_f, beta))
+    return [StimulusScenes(stimuli.schedule_for(cid, magnitude, c_f, beta), camera=camera)
             for cid in condition_ids]
 
 
@@ -138,17 +138,17 @@ def povray_frame(scenes, size, threads=None):
 
 
 def snapshot(animations, time_s, size, out, backend="gl", samples=defaults.SAMPLES,
-             antialias=defaults.ANTIALIAS, gl_backend=None, photodiode_corner=None,
+             antialias=defaults.ANTIALIAS, gl_backend=None, patch=None,
              fps=defaults.REFRESH_HZ):
     """Render one frame with the GL renderer or POV-Ray; write it as a PNG (atomically).
-    `photodiode_corner`: draw the photodiode patch there (apps/photodiode.py)."""
+    `patch`: a photodiode.Patch drawn over it (as on frame round(time_s x fps))."""
     if backend == "povray":
         rgb = povray_frame(scenes_at(animations, time_s), size)
     else:
         renderer = open_renderer(size, samples, antialias, gl_backend)
         renderer.render(scenes_at(animations, time_s))
-        if photodiode_corner:
-            photodiode.draw(renderer, animations, time_s, 1 / fps, photodiode_corner)
+        if patch:
+            patch.draw(renderer, animations, time_s, 1 / fps, round(time_s * fps))
         rgb = renderer.read_rgb()
     write_atomic(out, png_bytes(rgb))
 
@@ -198,7 +198,7 @@ def reference(animations, frames, out_dir, size=defaults.SIZE, fps=defaults.REFR
 def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.REFRESH_HZ,
            png_dir=None, progress=True, samples=defaults.SAMPLES,
            antialias=defaults.ANTIALIAS, gl_backend=None, codec="h264", crf=None,
-           preset=None, photodiode_corner=None):
+           preset=None, patch=None):
     """Write a video (H.264 MP4 by default, or VP9 WebM) with one video frame per
     stimulus frame at exactly `fps`.
 
@@ -233,8 +233,8 @@ def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.RE
                   file=sys.stderr) as bar:
             for k in range(frames):
                 renderer.render(scenes_at(animations, k / fps))
-                if photodiode_corner:
-                    photodiode.draw(renderer, animations, k / fps, 1 / fps, photodiode_corner)
+                if patch:
+                    patch.draw(renderer, animations, k / fps, 1 / fps, k)
                 bottom_up = renderer.read_bottom_up(components=4)
                 feeder.put(bottom_up)  # ffmpeg's vflip turns it the right way up, copying nothing
                 if png_dir is not None:

@@ -8,11 +8,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from clapview import defaults, stimuli
-from clapview.apps import pacing, photodiode
-from clapview.apps.presentation import FrameLog, FrameLoop, measure_refresh
+from clapview.apps import pacing
+from clapview.apps.presentation import FrameLog, FrameLoop, check_viewing, measure_refresh
 from clapview.errors import ClapviewError, error_line
+from clapview.viewing import Viewing
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
-from clapview.scene import StimulusScenes
+from clapview.scene import Camera, StimulusScenes
 
 DIGIT_CONDITIONS = {str((i + 1) % 10): cid for i, cid in enumerate(CONDITION_IDS)}  # 0 -> x
 MAGNITUDE_NAMES = tuple(MAGNITUDES)
@@ -35,7 +36,8 @@ class PlayOptions:
     samples: int = defaults.SAMPLES  # with antialias "msaa"
     antialias: str = defaults.ANTIALIAS
     drop_threshold: float = pacing.DROP_THRESHOLD  # PsychoPy's rule, x the frame interval
-    photodiode: str | None = None  # the photodiode patch's corner (apps/photodiode.py)
+    photodiode: object = None  # a photodiode.Patch over every frame, or None
+    viewing: object = None  # a viewing.Viewing: the monitor profile and the figure's size
 
 
 @dataclass
@@ -48,6 +50,7 @@ class Presentation:
     quad_mode: bool = False
     hud: bool = False
     blind: bool = False
+    camera: Camera = Camera()  # sized for the figure's visual angle, where one is asked
     _animations: dict = field(default_factory=dict)
 
     def animations(self):
@@ -58,7 +61,8 @@ class Presentation:
     def _view(self, cid):
         key = (cid, self.magnitude)
         if key not in self._animations:
-            self._animations[key] = StimulusScenes(stimuli.schedule_for(cid, self.magnitude))
+            self._animations[key] = StimulusScenes(stimuli.schedule_for(cid, self.magnitude),
+                                                   camera=self.camera)
         return self._animations[key]
 
     def load_animations(self):
@@ -124,8 +128,10 @@ def play(options, out=sys.stdout, err=sys.stderr):
     from clapview.render.overlay import Overlay
 
     launched = time.perf_counter()
+    viewing = options.viewing or Viewing()
     state = Presentation(options.condition, options.magnitude, tuple(options.quad),
-                         quad_mode=options.start_in_quad, blind=options.blind)
+                         quad_mode=options.start_in_quad, blind=options.blind,
+                         camera=viewing.camera())
     if len(state.quad) != 4:
         raise ClapviewError(f"--quad takes four conditions, got {len(state.quad)}")
     state.load_animations()  # refuse bad conditions and magnitudes before anything opens
@@ -145,6 +151,8 @@ def play(options, out=sys.stdout, err=sys.stderr):
             ctx = create_context(window=True)
             renderer = gl.GLRenderer(ctx, window.framebuffer_size, options.samples,
                                      frame=ctx.screen, antialias=options.antialias)
+            figure_deg = check_viewing(viewing, state.camera, window, renderer,
+                                       [len(state.animations())], err)
             summary = _present(window, ctx, renderer, Overlay(ctx), state, log, options,
                                launched, err)
     except BaseException:
@@ -154,6 +162,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
             log.discard()  # a presentation that never began leaves no file
         raise
     log.close()
+    summary["figure_deg"] = figure_deg
     print(summary_text(summary, log.path), file=out)
     return summary
 
@@ -165,21 +174,19 @@ def _present(window, ctx, renderer, overlay, state, log, options, launched, err)
                                        options.refresh_hz, options.force)
     print(f"clapview: {check.describe()}", file=err)
     loop = FrameLoop(window, ctx, renderer, check, log, origin=last_flip,
-                     drop_threshold=options.drop_threshold)
+                     drop_threshold=options.drop_threshold, patch=options.photodiode)
     hud_text = None
 
     def hud(stimulus_time):
         nonlocal hud_text
-        if options.photodiode:
-            lit = photodiode.draw(renderer, state.animations(), stimulus_time,
-                                  check.ifi_s, options.photodiode)
-            log.mark("photodiode", ",".join(str(int(on)) for on in lit))
         if state.hud and not state.blind:
             text = _hud_lines(state, stimulus_time, loop.missed, loop.pacing_name)
             if text != hud_text:
                 overlay.set_image(hud_image(text))
                 hud_text = text
-            overlay.draw(renderer.frame, renderer.size, 12, 12)
+            patch = options.photodiode  # drawn after the HUD: keep the HUD out of its way
+            below = round(patch.size_px) if patch and patch.corner == "top-left" else 0
+            overlay.draw(renderer.frame, renderer.size, 12, 12 + below)
 
     def keys():
         for event_time, key in window.poll():
@@ -242,4 +249,6 @@ def summary_text(summary, log_path):
             f"{summary['drop_threshold']:g} x the frame's), "
             f"interval mean {summary['interval_ms_mean']:.3f} ms, "
             f"SD {summary['interval_ms_sd']:.3f} ms, max {summary['interval_ms_max']:.3f} ms; "
-            f"{summary['pacing']}; frame log {log_path}")
+            f"{summary['pacing']}; "
+            + (f"figure {summary['figure_deg']:.2f} deg; " if summary.get("figure_deg") else "")
+            + f"frame log {log_path}")

@@ -23,9 +23,10 @@ class FrameLoop:
     several in a row (the experiment's revision phase)."""
 
     def __init__(self, window, ctx, renderer, check, log=None, origin=None,
-                 drop_threshold=pacing.DROP_THRESHOLD):
+                 drop_threshold=pacing.DROP_THRESHOLD, patch=None):
         self.window, self.ctx, self.renderer, self.check, self.log = (
             window, ctx, renderer, check, log)
+        self.patch = patch  # a photodiode.Patch over every frame, or None
         self.drop_threshold = drop_threshold
         self.pacer = pacing.Pacer(check.ifi_s, time.perf_counter, time.sleep,
                                   not check.vsync, check.swap_s)
@@ -54,6 +55,11 @@ class FrameLoop:
             stimulus_time = self.clock.time_at(refresh)
             self.frames_ahead.render(animations(), self.clock, refresh)
             done = bool(over(stimulus_time)) if over else False
+            if self.patch:  # over everything: nothing may cover the sensor's square
+                lit = self.patch.draw(self.renderer, animations(), stimulus_time,
+                                      self.check.ifi_s, self.frame)
+                if self.log:
+                    self.log.mark("photodiode", ",".join(str(int(on)) for on in lit))
             flip, shown, lost, drawn = flip_on_grid(
                 self.window, self.ctx, self.pacer, refresh,
                 meanwhile=lambda: self.frames_ahead.plan_next(animations(), self.clock,
@@ -100,6 +106,30 @@ def _busy_wait(seconds):
     end = time.perf_counter() + seconds
     while time.perf_counter() < end:
         pass
+
+
+def check_viewing(viewing, camera, window, renderer, view_counts, err):
+    """Refuse a figure that the window's views (in each layout of `view_counts`: 1 view,
+    4 for 2x2) cannot hold whole; say on `err` the figure's visual angle, and where the
+    monitor's mode is not the profile's resolution. Returns the visual angle in the first
+    layout (None without a monitor profile)."""
+    if viewing.profile is None:
+        return None
+    profile, mode = viewing.profile, window.mode.size
+    if (mode.width, mode.height) != tuple(profile.resolution):
+        print(f"clapview: warning: monitor profile {profile.name} is for "
+              f"{profile.resolution[0]}x{profile.resolution[1]}, the monitor shows "
+              f"{mode.width}x{mode.height}: visual angles take the profile's pixel size",
+              file=err)
+    angles = []
+    for count in view_counts:
+        width, height = renderer.view_rects(count)[0][2:]
+        viewing.check_fits(camera, width, height, "a view" if count == 1 else
+                           "a quadrant of 2x2")
+        angles.append(viewing.figure_deg_in(camera, width, height))
+    print(f"clapview: the figure's shoulder width is {angles[0]:.2f} deg on monitor "
+          f"{profile.name} ({profile.distance_cm:g} cm away)", file=err)
+    return angles[0]
 
 
 def fit_to_window(window, ctx, renderer):

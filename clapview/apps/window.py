@@ -205,3 +205,33 @@ class Window:
                                     self.mode.size.height, round(self.refresh_hz))
         self.fullscreen = not self.fullscreen
         glfw.swap_interval(1)
+
+
+def connected_monitors():
+    """Each monitor glfw sees: index, name, physical size (mm, as the monitor reports it),
+    current mode and every mode (width, height, refresh Hz). Refused without a display."""
+    import warnings
+
+    require_display("monitors")
+    glfw = _glfw("monitors")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # glfw's own warning: the line below says it
+        started = glfw.init()
+    if not started:
+        raise ClapviewError(no_display("monitors"))
+    try:
+        found = []
+        for index, monitor in enumerate(glfw.get_monitors()):
+            def as_mode(mode):
+                return [mode.size.width, mode.size.height, mode.refresh_rate]
+
+            modes = sorted({tuple(as_mode(m)) for m in glfw.get_video_modes(monitor)},
+                           reverse=True)
+            found.append({"index": index,
+                          "name": glfw.get_monitor_name(monitor).decode(errors="replace"),
+                          "physical_mm": list(glfw.get_monitor_physical_size(monitor)),
+                          "mode": as_mode(glfw.get_video_mode(monitor)),
+                          "modes": [list(m) for m in modes]})
+        return found
+    finally:
+        glfw.terminate()

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from clapview import photodiode, viewing
 from clapview.errors import ClapviewError
 from clapview.experiment import record as record_fields
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
@@ -27,7 +28,13 @@ OPTIONAL = {"record": list,  # the protocol's own participant-record fields ([[r
             "instructions_ja": str, "instructions_en": str,  # the instruction screen's text
             "practice": str,  # a practice presentation of this condition, its sheet not data
             "break_every": int,  # a break screen before every this-many-th presentation
-            "break_s": (int, float)}  # the break's length before Next appears (0: at once)
+            "break_s": (int, float),  # the break's length before Next appears (0: at once)
+            "monitor": str,  # a monitor profile's name (clapview.viewing)
+            "figure_deg": (int, float),  # the figure's shoulder width, degrees (with monitor)
+            # the photodiode patch over every presentation (clapview.photodiode): its corner,
+            # size (px, or "1deg"), mode (contact, alternate) and layout (views, frame)
+            "photodiode": str, "photodiode_size": (int, float, str), "photodiode_mode": str,
+            "photodiode_layout": str}
 COUNTERBALANCING = ("none", "latin", "full")
 
 
@@ -50,6 +57,10 @@ class Protocol:
     practice: str = None  # the practice presentation's condition (at the first magnitude)
     break_every: int = None  # a break before presentations break_every, 2 x break_every, ...
     break_s: float = 60.0
+    monitor: str = None  # a monitor profile's name (the run's --monitor-profile wins)
+    figure_deg: float = None  # the figure's shoulder width in degrees (needs a monitor)
+    # the photodiode patch: corner, (size, "px" or "deg"), mode, layout; None: no patch
+    photodiode: tuple = None
 
 
 @dataclass(frozen=True)
@@ -145,13 +156,46 @@ def parse(text, origin="protocol"):
         fail("exclude_dropped_above", "exclude_dropped_above is a whole number of frames >= 0")
     if len(set(data["magnitudes"])) != len(data["magnitudes"]):
         fail("magnitudes", "a magnitude is listed twice")
+    if "monitor" in data and not viewing.NAME.fullmatch(data["monitor"]):
+        fail("monitor", f"monitor names a monitor profile, not {data['monitor']!r}")
+    if "figure_deg" in data and not 0 < data["figure_deg"] <= 60:
+        fail("figure_deg", "figure_deg is the figure's shoulder width, degrees > 0 and <= 60")
+    if "figure_deg" in data and "monitor" not in data:
+        fail("figure_deg", "figure_deg needs a monitor (a profile's name) to become pixels")
+    patch = _photodiode(data, fail)
     return Protocol(data["name"], data["experiment"], float(data["presentation_s"]),
                     data["blind"], data["order"], tuple(data["magnitudes"]),
                     tuple(data["conditions"]), data["revision"], text,
                     record_fields.parse(data.get("record", []), fail),
                     data.get("counterbalance", "none"), float(threshold), exclude,
                     instructions or None, data.get("practice"), data.get("break_every"),
-                    float(data.get("break_s", 60)))
+                    float(data.get("break_s", 60)), data.get("monitor"),
+                    data.get("figure_deg"), patch)
+
+
+def _photodiode(data, fail):
+    """The protocol's photodiode fields, checked: (corner, size, mode, layout) or None."""
+    keys = ("photodiode_size", "photodiode_mode", "photodiode_layout")
+    if "photodiode" not in data:
+        for key in keys:
+            if key in data:
+                fail(key, f"{key} needs photodiode = CORNER")
+        return None
+    for key, allowed in (("photodiode", photodiode.CORNERS),
+                         ("photodiode_mode", photodiode.MODES),
+                         ("photodiode_layout", photodiode.LAYOUTS)):
+        if data.get(key, allowed[0]) not in allowed:
+            fail(key, f"{key} is one of {', '.join(allowed)}, not {data[key]!r}")
+    size = None
+    if "photodiode_size" in data:
+        size = viewing.parse_length(data["photodiode_size"])
+        if size is None:
+            fail("photodiode_size", "photodiode_size is pixels (up to 1000) or degrees as "
+                                    "\"1.5deg\" (up to 30)")
+        if size[1] == "deg" and "monitor" not in data:
+            fail("photodiode_size", "a photodiode_size in degrees needs a monitor")
+    return (data["photodiode"], size, data.get("photodiode_mode"),
+            data.get("photodiode_layout"))
 
 
 def load(name_or_path):

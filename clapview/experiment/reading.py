@@ -159,12 +159,14 @@ class _Reader:
     def presentation_rows(self, include_simulated=False):
         """Each session's finished presentations: (session, participant, experiment, trial,
         magnitude, condition ("2x2" for the revision phase), frames, missed refreshes,
-        dropped frames, flagged (any drop), excluded (more drops than the protocol's
+        dropped frames, the figure's visual angle (degrees, None without a monitor
+        profile), flagged (any drop), excluded (more drops than the protocol's
         exclude_dropped_above))."""
         from clapview.experiment import protocol as protocols
 
-        dropped_column = "dropped_frames" if self.has_column(
-            "presentations", "dropped_frames") else "NULL"
+        dropped_column, angle_column = (name if self.has_column("presentations", name)
+                                        else "NULL" for name in ("dropped_frames",
+                                                                 "figure_deg"))
         rows = []
         for session_id, participant, experiment, plan, source in self.connection.execute(
                 "SELECT id, participant, experiment, plan, protocol_source FROM sessions "
@@ -177,8 +179,9 @@ class _Reader:
             where = {t.index: (t.magnitude, t.condition) for t in plan.trials}
             if plan.quad:
                 where[REVISION_TRIAL] = (plan.trials[0].magnitude, "2x2")
-            for trial, frames, missed, dropped in self.connection.execute(
-                    f"SELECT trial, frames, missed_refreshes, {dropped_column} FROM "
+            for trial, frames, missed, dropped, angle in self.connection.execute(
+                    f"SELECT trial, frames, missed_refreshes, {dropped_column}, "
+                    f"{angle_column} FROM "
                     "presentations WHERE session_id = ? AND finished_at IS NOT NULL ORDER BY "
                     "id", (session_id,)).fetchall():
                 if trial not in where:
@@ -186,7 +189,7 @@ class _Reader:
                 flagged = bool(dropped)
                 excluded = limit is not None and dropped is not None and dropped > limit
                 rows.append((session_id, participant, experiment, trial, *where[trial], frames,
-                             missed, dropped, int(flagged), int(excluded)))
+                             missed, dropped, angle, int(flagged), int(excluded)))
         return rows
 
     def tidy_rows(self, include_simulated=False, presentations=None):

@@ -2,7 +2,7 @@
 there, run in the transaction that opens an older database (storage.Database)."""
 
 APPLICATION_ID = 0x436C6170  # "Clap"
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 SQLITE_MAGIC = b"SQLite format 3\x00"
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -77,6 +77,10 @@ MIGRATIONS = {2: (
     # frames dropped by PsychoPy's rule (an interval over 1.2 x the frame's), beside the
     # refresh grid's missed refreshes
     "ALTER TABLE presentations ADD COLUMN dropped_frames INTEGER",
+), 5: (
+    # the figure's shoulder width in degrees of visual angle as shown, on the run's
+    # monitor profile (NULL without one)
+    "ALTER TABLE presentations ADD COLUMN figure_deg REAL",
 )}
 
 

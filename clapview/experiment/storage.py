@@ -214,12 +214,14 @@ class Database(_Reader):
             db.execute("UPDATE presentations SET frame_log = ? WHERE id = ?",
                        (str(path), presentation_id))
 
-    def finish_presentation(self, presentation_id, frames, missed, interval_sd_ms, dropped=0):
+    def finish_presentation(self, presentation_id, frames, missed, interval_sd_ms, dropped=0,
+                            figure_deg=None):
         with self.transaction() as db:
             db.execute("UPDATE presentations SET finished_at = ?, frames = ?, "
-                       "missed_refreshes = ?, interval_sd_ms = ?, dropped_frames = ? "
-                       "WHERE id = ?",
-                       (now(), frames, missed, interval_sd_ms, dropped, presentation_id))
+                       "missed_refreshes = ?, interval_sd_ms = ?, dropped_frames = ?, "
+                       "figure_deg = ? WHERE id = ?",
+                       (now(), frames, missed, interval_sd_ms, dropped, figure_deg,
+                        presentation_id))
 
     # answers and sheets
     def answer(self, session_id, trial, phase, item, score):

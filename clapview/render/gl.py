@@ -271,7 +271,7 @@ class GLRenderer:
         for scene, (x, y, w, h) in zip(scenes, rects):
             if self.in_place:  # drawn over the whole view: only the figure's pixels cost anything
                 view = _View(scene, (x, y, w, h), (0, 0), (w, h),
-                             scene.camera.world_to_clip(w / h), None, None)
+                             scene.camera.world_to_clip(w, h), None, None)
             else:
                 pieces = piece_boxes(scene, w, h)
                 box = enclosing_box(pieces, w, h)
@@ -279,7 +279,7 @@ class GLRenderer:
                     continue
                 x0, top, x1, bottom = box  # top-left origin; GL counts rows from the bottom
                 view = _View(scene, (x, y, w, h), (x0, h - bottom), (x1 - x0, bottom - top),
-                             scene.camera.world_to_clip(w / h) @ crop_matrix(box, w, h),
+                             scene.camera.world_to_clip(w, h) @ crop_matrix(box, w, h),
                              pieces, box)
             views.append((view, self._figure_draws(view)))
         return FramePlan(self.size, tuple(scenes), tuple(rects), tuple(views))
@@ -369,7 +369,7 @@ class GLRenderer:
         target = self.frame if self.in_place else self._box_target(0, (64, 64))[0]
         target.use()
         target.viewport = (0, 0, 64, 64)
-        self._set_uniforms(scene, scene.camera.world_to_clip(1.0), (64, 64), (64, 64), (0, 0))
+        self._set_uniforms(scene, scene.camera.world_to_clip(64, 64), (64, 64), (64, 64), (0, 0))
         for program in self._passes():
             for mesh in self.capsule_meshes[program].values():
                 mesh.draw(capsules[:1])

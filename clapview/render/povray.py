@@ -27,7 +27,7 @@ def _colour(values):
 
 def horizontal_angle_deg(camera, width, height):
     """POV-Ray's `angle`: the horizontal field of view matching the GL camera's vertical one."""
-    vertical = np.radians(camera.fov_y_for(width / height))
+    vertical = np.radians(camera.fov_y_for(width, height))
     return float(np.degrees(2 * np.arctan(np.tan(vertical / 2) * width / height)))
 
 

@@ -1,0 +1,243 @@
+"""What the lab's commands do, once their arguments are parsed: experiment run, export,
+check and status, analyze, and the monitor profiles (SPEC section 11); the rendering
+and model commands are clapview.commands'."""
+
+import io
+import json
+import sys
+from pathlib import Path
+
+from clapview.commands import check_out, write_output
+from clapview.errors import ClapviewError
+from clapview.files import check_input, check_output_file
+
+
+def cmd_experiment_run(args):
+    from clapview.apps import experiment
+
+    if args.simulate is None and args.speed is not None:
+        raise ClapviewError("--speed shortens the presentations of a simulated participant "
+                            "only: give --simulate SEED, or leave --speed out")
+    options = experiment.SessionOptions(
+        protocol=args.protocol, participant=args.participant, database=args.data,
+        simulate=args.simulate, speed=1.0 if args.speed is None else args.speed,
+        lang=args.lang, force_new_session=args.force_new_session, seed=args.seed,
+        size=args.size, fullscreen=args.fullscreen, monitor=args.monitor,
+        refresh_hz=args.refresh, force=args.force, take_over=args.take_over,
+        monitor_profile=args.monitor_profile, figure_deg=args.figure_deg,
+        photodiode=(args.photodiode, args.photodiode_size, args.photodiode_mode,
+                    args.photodiode_layout)
+        if any(value is not None for value in (args.photodiode, args.photodiode_size,
+                                               args.photodiode_mode, args.photodiode_layout))
+        else None)
+    answers = experiment.run(options)
+    print(f"{args.participant}: session complete, {answers} answers in {args.data}")
+
+
+def cmd_experiment_export(args):
+    from clapview.experiment.reading import ReadOnlyDatabase, database_files
+
+    check_input(args.db, "database")
+    inputs = database_files(args.db)
+    check_out(args.out, inputs=inputs)
+    participants = _beside(args.out, args.participants, "participants")
+    presentations = _beside(args.out, args.presentations, "presentations")
+    named = [p for p in (args.out, participants, presentations) if p not in (None, "-")]
+    if len({Path(p).resolve() for p in named}) < len(named):
+        raise ClapviewError("--out, --participants and --presentations name the same file")
+    for path, option in ((participants, "--participants"),
+                         (presentations, "--presentations")):
+        if path is not None:
+            check_output_file(path, option, inputs)
+    db = ReadOnlyDatabase(args.db)
+    try:
+        shown = db.presentation_rows(args.include_simulated)
+        rows = db.tidy_rows(args.include_simulated, shown)
+        record = db.record_rows(args.include_simulated)
+        left_out = 0 if args.include_simulated else db.simulated_sessions()
+    finally:
+        db.close()
+    write_output(args.out, _csv_bytes(["participant", "experiment", "magnitude", "condition",
+                                        "phase", "item", "score"], rows))
+    if participants is not None:
+        write_output(participants, _csv_bytes(["participant", "experiment", "field",
+                                                "value"], record))
+    if presentations is not None:
+        write_output(presentations, _csv_bytes(
+            ["session", "participant", "experiment", "trial", "magnitude", "condition",
+             "frames", "missed_refreshes", "dropped_frames", "figure_deg", "flagged",
+             "excluded"], shown))
+    note = f"; {left_out} simulated session(s) left out (--include-simulated)" if left_out \
+        else ""
+    print(f"clapview: {args.out}: {len(rows)} rows{note}", file=sys.stderr)
+    if participants is not None:
+        print(f"clapview: {participants}: {len(record)} rows (the participant record)",
+              file=sys.stderr)
+    if presentations is not None:
+        flagged, excluded = sum(r[-2] for r in shown), sum(r[-1] for r in shown)
+        print(f"clapview: {presentations}: {len(shown)} presentations, {flagged} with dropped "
+              f"frames, {excluded} excluded (their sheets left out: more dropped frames than "
+              "the protocol's exclude_dropped_above)", file=sys.stderr)
+
+
+def _beside(out, given, name):
+    """A second table's path: the one given, else NAME-<name>.csv beside --out."""
+    if given is not None or out in (None, "-"):
+        return given
+    return str(Path(out).with_name(f"{Path(out).stem}-{name}.csv"))
+
+
+def _csv_bytes(header, rows):
+    import csv
+
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    return buffer.getvalue().encode()
+
+
+def cmd_experiment_check(args):
+    from clapview.experiment import protocol
+    from clapview.experiment.runs import REVISION_SECONDS
+
+    from dataclasses import asdict
+
+    from clapview.apps.experiment import SessionOptions, display_of
+
+    proto = protocol.load(args.protocol)
+    viewing, patch = display_of(SessionOptions(args.protocol, "", ""), proto)  # names known
+    plan = protocol.plan(proto, args.seed, args.participant_index)
+    seconds = len(plan.trials) * proto.presentation_s
+    report = {"protocol": proto.name, "experiment": proto.experiment,
+              "presentation_s": proto.presentation_s, "blind": proto.blind,
+              "order": proto.order, "seed": args.seed,
+              "trials": [{"index": t.index, "magnitude": t.magnitude,
+                          "condition": t.condition} for t in plan.trials],
+              "quad": list(plan.quad), "record": [f.name for f in proto.record],
+              "counterbalance": list(plan.blocks) if plan.blocks else None,
+              "presentation_total_s": seconds,
+              "revision_allowance_s": REVISION_SECONDS if proto.revision else 0,
+              **viewing.record(), "photodiode": asdict(patch) if patch else None}
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return
+    print(f"{proto.name}: experiment {proto.experiment}, {len(plan.trials)} presentations of "
+          f"{proto.presentation_s:g} s, {'blind' if proto.blind else 'labelled'}, "
+          f"order {proto.order} (seed {args.seed})")
+    print(f"participant record: {', '.join(report['record'])}")
+    if viewing.profile:
+        print(f"monitor profile {viewing.profile.describe()}"
+              + (f"; the figure {viewing.figure_deg:g} deg wide at the shoulders"
+                 if viewing.figure_deg else ""))
+    if patch:
+        print(patch.describe())
+    if plan.blocks:
+        scheme, row = plan.blocks
+        count = len(protocol.block_orders(scheme, len(proto.magnitudes)))
+        print(f"blocks counterbalanced ({scheme}): participant {args.participant_index} takes "
+              f"row {row} of {count}")
+    for block in dict.fromkeys(t.magnitude for t in plan.trials):
+        ids = [t.condition for t in plan.trials if t.magnitude == block]
+        print(f"  {block}: {' '.join(ids)}")
+    if plan.quad:
+        print(f"  then all four in 2x2 (reading order): {' '.join(plan.quad)}, the sheets "
+              "open to revise")
+    total = seconds + report["revision_allowance_s"]
+    print(f"presentations {seconds / 60:.1f} min"
+          + (f", with the revision phase up to {total / 60:.1f} min" if plan.quad else "")
+          + ", plus the sheets")
+
+
+def cmd_experiment_status(args):
+    from clapview.experiment.reading import ReadOnlyDatabase
+
+    check_input(args.db, "database")
+    db = ReadOnlyDatabase(args.db)
+    try:
+        sessions = db.status()
+    finally:
+        db.close()
+    if args.json:
+        print(json.dumps(sessions, indent=1))
+        return
+    if not sessions:
+        print(f"{args.db}: no sessions")
+    for s in sessions:
+        state = "finished" if s["finished"] else "not finished"
+        print(f"session {s['id']}: {s['participant']} ({s['protocol']}, experiment "
+              f"{s['experiment']}{', simulated' if s['simulated'] else ''}): "
+              f"{s['sheets_completed']} of {s['sheets_planned']} sheets, {state}; "
+              f"{s['interrupted']} presentation(s) interrupted, {s['missed_refreshes']} "
+              f"missed refreshes, {s['dropped_frames'] or 0} dropped frames; blocks {' '.join(s['blocks'])}"
+              + (f" ({s['counterbalance'][0]} row {s['counterbalance'][1]})"
+                 if s["counterbalance"] else "") + "; record: "
+              + (", ".join(f"{k} {v}" for k, v in s["record"].items()) or "none"))
+
+
+def cmd_analyze(args):
+    from clapview.analysis import report
+
+    results = report.analyze(args.inputs, args.out, args.factors, args.method, args.alpha,
+                             args.include_simulated, args.lang, args.names)
+    if args.json:
+        print(json.dumps(results, indent=1))
+    else:
+        for r in results:
+            significant = sum(c["significant"] for c in r["comparisons"])
+            which = "pooled" if r["pooled"] else r["magnitude"] or ""
+            print(f"experiment {r['experiment']} {which}".rstrip() + f": {r['n_sheets']} "
+                  f"sheets, {r['n_factors']} factors, key pairs "
+                  f"{', '.join(map(str, r['key_items']))}, {significant} of "
+                  f"{len(r['comparisons'])} pairs significant")
+        print(f"report: {args.out}/report.html")
+
+
+def cmd_monitors(args):
+    """The saved monitor profiles, and the monitors glfw sees where there is a display."""
+    from clapview import viewing
+    from clapview.apps.window import connected_monitors
+
+    profiles = viewing.profiles()
+    try:
+        monitors, why = connected_monitors(), None
+    except ClapviewError as error:
+        monitors, why = [], str(error)
+    if args.json:
+        print(json.dumps({"profiles": [dict(vars(p), resolution=list(p.resolution),
+                                            builtin=p is viewing.PAPER)
+                                       for p in profiles.values()],
+                          "profiles_file": str(viewing.config_file()),
+                          "monitors": monitors, "monitors_unknown": why}, indent=1))
+        return
+    print(f"monitor profiles ({viewing.config_file()}):")
+    for p in profiles.values():
+        print(f"  {p.describe()}" + ("  [built in: the paper's setup]"
+                                     if p is viewing.PAPER else ""))
+    if why:
+        print(f"connected monitors: unknown ({why})")
+        return
+    print("connected monitors:")
+    for m in monitors:
+        width, height, hz = m["mode"]
+        rates = sorted({mode[2] for mode in m["modes"]}, reverse=True)
+        print(f"  {m['index']}: {m['name']}, {m['physical_mm'][0]}x{m['physical_mm'][1]} mm "
+              f"(as it reports), now {width}x{height}" + (f" at {hz} Hz" if hz else "")
+              + f"; {len(m['modes'])} mode{'s' if len(m['modes']) != 1 else ''}"
+              + (f", rates {', '.join(f'{r} Hz' for r in rates)}" if any(rates) else ""))
+
+
+def cmd_monitors_save(args):
+    from clapview import viewing
+
+    new = viewing.Profile(args.name, args.width_cm, args.distance_cm, tuple(args.resolution),
+                          args.refresh)
+    path = viewing.save_profile(new, args.replace)
+    print(f"{new.describe()}; saved in {path}")
+
+
+def cmd_monitors_remove(args):
+    from clapview import viewing
+
+    path = viewing.remove_profile(args.name)
+    print(f"{args.name}: removed from {path}")
