@@ -321,6 +321,15 @@ def test_the_patch_alternates_every_frame_and_one_patch_can_serve_the_2x2(tmp_pa
     assert {k for k, level in enumerate(levels) if level > 128} == onsets
     quadrant_corner = patch_levels(quad, (320, 256), (164, 220, 196, 252))
     assert all(40 < level < 215 for level in quadrant_corner)  # no patch there
+    # snapshots light it on exactly the frames the video does
+    onset = contact_onset_frames("ii", 75)[1]
+    for frame, level in ((onset, 255), (onset + 1, 0), (onset - 1, 0)):
+        still = tmp_path / f"still{frame}.png"
+        assert clapview("snapshot", "--condition", "ii", "--frame", str(frame), "--size",
+                        "160x128", "--photodiode", "bottom-right", "--out",
+                        str(still)).returncode == 0
+        rgb = np.asarray(Image.open(still).convert("RGB"))
+        assert (rgb[-40:, -40:] == level).all() and (rgb[-41, -41] != level).any(), frame
     # in degrees on a profile: 1 deg on the paper's monitor is 84.5 px
     big = tmp_path / "deg.png"
     assert clapview("snapshot", "--condition", "ii", "--frame", "0", "--size", "320x256",
