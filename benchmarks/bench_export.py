@@ -13,17 +13,18 @@ import subprocess
 import sys
 import time
 
-# (name, LP_NUM_THREADS, x264 threads: "auto" for ffmpeg's choice, None for clapview's)
+# (name, LP_NUM_THREADS, x264 threads: "auto" for ffmpeg's choice, None for clapview's;
+# incremental: only what moved drawn anew each frame, as GLRenderer.render can)
 CONFIGURATIONS = {
-    "before: 8 rasterizer threads, x264 auto": ("8", "auto"),
-    "now: clapview's defaults": (None, None),
-    "rasterizer 2, x264 1": ("2", "1"),
-    "rasterizer 2, x264 auto": ("2", "auto"),
+    "before: every frame drawn whole (clapview's threads)": (None, None, False),
+    "now: clapview's defaults (incremental)": (None, None, True),
+    "incremental, rasterizer 1, x264 1": ("1", "1", True),
+    "incremental, rasterizer 2, x264 auto": ("2", "auto", True),
 }
 
 CHILD = r"""
 import json, os, resource, sys, time
-seconds, width, height, quad, threads = json.loads(sys.argv[1])
+seconds, width, height, quad, threads, incremental = json.loads(sys.argv[1])
 import imageio_ffmpeg
 original = imageio_ffmpeg.write_frames
 def with_threads(*args, **kwargs):
@@ -37,6 +38,7 @@ def with_threads(*args, **kwargs):
     return original(*args, **kwargs)
 imageio_ffmpeg.write_frames = with_threads
 from clapview.apps import offscreen
+offscreen.INCREMENTAL = incremental
 ids = ["i", "ii", "iii", "x"] if quad else ["ii"]
 animations = offscreen.stimulus_animations(ids)
 peak_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -79,6 +81,10 @@ def read(k):
     renderer.render(offscreen.scenes_at(animations, k / 75))
     renderer.read_bottom_up(components=4)
 out["+ read back RGBA"] = timed(read)
+def drawn_anew(k):
+    renderer.render(offscreen.scenes_at(animations, k / 75), incremental=True)
+    renderer.ctx.finish()
+out["draw and rasterize, only what moved"] = timed(drawn_anew)
 print(json.dumps(out))
 """
 
@@ -94,12 +100,13 @@ def main():
     out = "/tmp/clapview-bench-export.mp4"
     results = {name: [] for name in CONFIGURATIONS}
     for run in range(args.runs):
-        for name, (lp, threads) in CONFIGURATIONS.items():
+        for name, (lp, threads, incremental) in CONFIGURATIONS.items():
             env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
             if lp is not None:
                 env["LP_NUM_THREADS"] = lp
             done = subprocess.run([sys.executable, "-c", CHILD,
-                                   json.dumps([args.seconds, width, height, args.quad, threads]),
+                                   json.dumps([args.seconds, width, height, args.quad, threads,
+                                               incremental]),
                                    out], env=env, capture_output=True, text=True, check=True)
             results[name].append(json.loads(done.stdout))
     print(f"export of {args.seconds:g} s at {width}x{height}{' 2x2' if args.quad else ''}, "

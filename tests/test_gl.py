@@ -595,3 +595,32 @@ def test_a_prepared_frame_draws_what_render_would_and_only_for_its_own_scenes(gl
     expected_quad = quad.read_rgb().copy()
     quad.render([first, later, first, later], quad.plan([first, later, first, later]))
     assert np.array_equal(quad.read_rgb(), expected_quad)
+
+
+@pytest.mark.parametrize("antialias", ["analytic", "none"])
+def test_frames_drawn_only_where_something_moved_equal_whole_frames(gl_context, antialias):
+    """render(incremental=True), as export draws: every frame byte-identical to one drawn
+    whole, single view and 2x2, over claps of every size (the frames a clap apart cover
+    the hands opening, meeting and the rest between)."""
+    times = [k / 75 for k in range(0, 150, 3)]
+    for ids, size in ((["ii"], (320, 256)), (["i", "ii", "iii", "x"], (480, 384))):
+        animations = [scene.StimulusScenes(stimuli.schedule_for(c, "large")) for c in ids]
+        whole = gl.GLRenderer(gl_context, size, antialias=antialias)
+        anew = gl.GLRenderer(gl_context, size, antialias=antialias)
+        redrawn = 0
+        for t in times:
+            scenes = [a.at([t])[0] for a in animations]
+            plan = anew.plan(scenes)
+            changed = gl.changed_rects(anew.held, plan)
+            redrawn += changed is not None and all(
+                r is None or r[2] * r[3] < size[0] * size[1] / len(ids) for r in changed)
+            whole.render(scenes)
+            anew.render(scenes, plan, incremental=True)
+            assert anew.read_bottom_up(4) == whole.read_bottom_up(4), (ids, t)
+        assert redrawn == len(times) - 1  # all but the first drew less than a view
+    assert gl_context.error == "GL_NO_ERROR"
+    # a box-target mode draws every frame whole, and says nothing moved nowhere
+    msaa = gl.GLRenderer(gl_context, (64, 64), antialias="msaa")
+    scenes = figure_scenes()
+    msaa.render(scenes)
+    assert gl.changed_rects(msaa.held, msaa.plan(scenes)) is None

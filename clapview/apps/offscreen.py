@@ -68,6 +68,11 @@ def encoder_settings(out, codec="h264", crf=None, preset=None):
     return encoder, ["-vf", "vflip", *params, "-threads", str(ENCODER_THREADS)], suffix
 
 
+# export draws anew only what moved since the frame before (GLRenderer.render's
+# incremental; every frame byte-identical to a whole one): False draws every frame whole
+INCREMENTAL = True
+
+
 def stimulus_animations(condition_ids, magnitude="medium", c_f=None, beta=None,
                         camera=Camera()):
     """One StimulusScenes per condition: one for a single view, four for 2x2."""
@@ -232,7 +237,7 @@ def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.RE
         with tqdm(total=frames, unit="frame", desc=Path(out).name, disable=not progress,
                   file=sys.stderr) as bar:
             for k in range(frames):
-                renderer.render(scenes_at(animations, k / fps))
+                renderer.render(scenes_at(animations, k / fps), incremental=INCREMENTAL)
                 if patch:
                     patch.draw(renderer, animations, k / fps, 1 / fps, k)
                 bottom_up = renderer.read_bottom_up(components=4)

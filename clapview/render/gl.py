@@ -19,13 +19,12 @@ from clapview import defaults
 from clapview.errors import ClapviewError
 from clapview.render import antialiasing
 from clapview.render.mesh import InstancedMesh, load_shader
-from clapview.render.plan import (RESOLVE_TILE, FramePlan, _View, _view_depths, covered_tiles,
-                                  instance_rows, top_row_first)
+from clapview.render.plan import (RESOLVE_TILE, FramePlan, _View, changed_rects,
+                                  covered_tiles, instance_rows, template_draws, top_row_first)
 from clapview.render.templates import (CAPSULE_SEGMENTS, SLAB_STEPS, capsule_band_template,
-                                       capsule_segments, capsule_template,
-                                       slab_band_template, slab_steps, slab_template)
+                                       capsule_template, slab_band_template, slab_template)
 from clapview.scene import (crop_matrix, enclosing_box, focal_pixels, piece_boxes,
-                            pixels_per_unit, to_right_handed, view_layout)
+                            to_right_handed, view_layout)
 
 BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
 FRAME_BINDING = 0  # the Frame uniform block's binding point (shaders/frame.glsl)
@@ -104,6 +103,7 @@ class GLRenderer:
         self._uniform_key = None  # what the Frame block was last written from
         self._origins_held = {}
         self.frame = self.resolve_vertices = self.resolve_vao = None
+        self.held = None  # the FramePlan the frame holds (render's incremental)
         self.resize(size, frame)
 
     # what the mode states, asked of it (one program per pass of mode.passes)
@@ -130,6 +130,7 @@ class GLRenderer:
             self.frame.release()
         self.size = tuple(size)
         self._owns_frame = frame is None
+        self.held = None
         self.frame = frame if frame is not None else self.ctx.framebuffer(
             color_attachments=[self.ctx.renderbuffer(self.size, 4)],
             depth_attachment=(self.ctx.depth_renderbuffer(self.size)
@@ -177,7 +178,9 @@ class GLRenderer:
         """The uniforms of a view. The Frame block (shaders/frame.glsl) follows from the
         camera, the light, the sizes and the projection, which a 2x2's four views and every
         frame after the first share: it is written only when one of them changes. Each
-        program's viewport origin is written where it changed."""
+        program's viewport origin is written where it changed. The block is bound here, not
+        once: another renderer on the same context binds its own to the same point."""
+        self.frame_block.bind_to_uniform_block(FRAME_BINDING)
         matrix = world_to_clip.astype("f4").tobytes()
         key = (scene.camera, scene.light, tuple(viewport_size), tuple(view_size), matrix)
         if key != self._uniform_key:
@@ -224,35 +227,14 @@ class GLRenderer:
 
     def _figure_draws(self, view):
         """A view's draws, per pass: (mesh, instance rows as float32 bytes, count), each
-        primitive with the template its size on screen needs. No GL: FramePlan.
-
-        Primitives go farthest first (within each template's draw): where two outlines
-        cross, the nearer edge blends over the farther one's, as it lies."""
-        scene = view.scene
-        order = np.argsort(-_view_depths(scene))
-        capsule_order = order[order < len(scene.capsules)]
-        slab_order = order[order >= len(scene.capsules)] - len(scene.capsules)
-        capsules, slabs = instance_rows(scene, self.MAX_CAPSULES, self.MAX_SLABS)
-        capsules, slabs = capsules[capsule_order], slabs[slab_order]
-        count = len(scene.capsules)
-        points = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7],
-                                 scene.slab_centres])
-        scale = pixels_per_unit(scene.camera, points, *view.view_size)
-        capsule_px = (np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
-                      * np.maximum(scale[:count], scale[count:2 * count]))
-        slab_px = scene.slab_corner_radii * scale[2 * count:]
-        # each pass's template per primitive (a row a pass), in drawing order
-        capsule_lods = capsule_segments(capsule_px, self._capsule_tolerances)[:, capsule_order]
-        slab_lods = slab_steps(slab_px, self._slab_tolerances)[:, slab_order]
-        draws = []
-        for pass_index in range(len(self.mode.passes)):
-            draws.append([])
-            for meshes, lods, rows in ((self.capsule_meshes, capsule_lods[pass_index], capsules),
-                                       (self.slab_meshes, slab_lods[pass_index], slabs)):
-                for lod in sorted(set(lods.tolist())):
-                    chosen = rows[lods == lod]
-                    draws[-1].append((meshes[pass_index][lod], chosen.tobytes(), len(chosen)))
-        return draws
+        primitive with the template its size on screen needs (plan.template_draws). No
+        GL: FramePlan."""
+        meshes = {"capsule": self.capsule_meshes, "slab": self.slab_meshes}
+        return [[(meshes[kind][pass_index][lod], data, count)
+                 for kind, lod, data, count in draws]
+                for pass_index, draws in enumerate(template_draws(
+                    view, self._capsule_tolerances, self._slab_tolerances,
+                    self.MAX_CAPSULES, self.MAX_SLABS))]
 
     def _draw_figure(self, view, box_in_target, draws):
         """Draw a view's primitives (its `draws`) into the current target's viewport.
@@ -284,9 +266,13 @@ class GLRenderer:
             views.append((view, self._figure_draws(view)))
         return FramePlan(self.size, tuple(scenes), tuple(rects), tuple(views))
 
-    def render(self, scenes, plan=None):
+    def render(self, scenes, plan=None, incremental=False):
         """Draw 1 or 4 Scenes (2x2 in reading order) into the frame; returns the frame.
         `plan`: what plan() made of these same Scenes at this size, if at hand.
+        `incremental`: the frame still holds the last render() (and over it at most what
+        is drawn alike every frame, such as the photodiode patch): only the rects where a
+        primitive moved are drawn anew, scissored, every pixel as a whole frame's
+        (analytic and no anti-aliasing; an offscreen frame, as export's).
 
         The single-sample modes draw each view straight into the frame (only the figure's
         own pixels cost anything there). Coverage is computed from the pixel's place in
@@ -301,6 +287,10 @@ class GLRenderer:
         """
         if plan is None or not plan.holds(scenes, self.size):
             plan = self.plan(scenes)
+        held, self.held = self.held, plan
+        changed = changed_rects(held, plan) if incremental and self.in_place else None
+        if changed is not None:
+            return self._redraw(plan, changed)
         self.ctx.enable_only(moderngl.NOTHING)
         self.frame.use()
         self.frame.scissor = None
@@ -329,6 +319,21 @@ class GLRenderer:
                 colours.append(colour)
             if plan.views:
                 self._resolve([view for view, _ in plan.views], colours)
+        self.frame.viewport = (0, 0, *self.size)
+        return self.frame
+
+    def _redraw(self, plan, rects):
+        """Draw anew only each view's rect of `rects` (changed_rects), the rest of the frame
+        held from the last one."""
+        self.ctx.enable_only(moderngl.NOTHING)
+        self.frame.use()
+        for (view, draws), rect in zip(plan.views, rects):
+            if rect is not None:
+                self.frame.scissor = rect
+                self.frame.clear(*view.scene.background, 1.0, depth=1.0, viewport=rect)
+                self.frame.viewport = view.rect
+                self._draw_figure(view, view.origin, draws)
+        self.frame.scissor = None
         self.frame.viewport = (0, 0, *self.size)
         return self.frame
 
@@ -365,6 +370,7 @@ class GLRenderer:
         template, single and 2x2, the resolve), so a presentation's first frames are on
         time. Leaves the frame holding `scene`."""
         self.render([scene] * 4)
+        self.held = None  # what follows draws outside any plan
         capsules, slabs = instance_rows(scene, self.MAX_CAPSULES, self.MAX_SLABS)
         target = self.frame if self.in_place else self._box_target(0, (64, 64))[0]
         target.use()

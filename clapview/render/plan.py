@@ -6,7 +6,8 @@ from typing import NamedTuple
 import numpy as np
 
 from clapview.errors import ClapviewError
-from clapview.scene import to_right_handed
+from clapview.render.templates import capsule_segments, slab_steps
+from clapview.scene import enclosing_box, piece_boxes, pixels_per_unit, to_right_handed
 
 RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
 
@@ -114,3 +115,81 @@ def top_row_first(bottom_up, size):
     uint8 array, top row first (a view: no copy)."""
     pixels = np.frombuffer(bottom_up, dtype=np.uint8).reshape(size[1], size[0], -1)
     return pixels[::-1, :, :3]
+
+
+def _moving_pieces(before, after, pieces_per_capsule=4):
+    """Which of a Scene's hull pieces (Scene.hull_pieces: each capsule's pieces, then each
+    slab) belong to a primitive that differs between two Scenes of the same figure."""
+    capsules = ~(before.capsules == after.capsules).all(axis=1)
+    slabs = ~((before.slab_centres == after.slab_centres).all(axis=1)
+              & (before.slab_axes == after.slab_axes).all(axis=(1, 2)))
+    return np.concatenate([np.repeat(capsules, pieces_per_capsule), slabs])
+
+
+def changed_rects(held, plan):
+    """Frame-pixel rects (x, y, w, h; GL's lower-left origin; None where nothing
+    moved), one per view, that hold
+    every pixel in which the frame `plan` draws differs from the frame `held` drew: the
+    pieces of the primitives that moved, where they were and where they are (a piece's
+    box holds its anti-aliased edge). None where the two cannot be compared (another
+    size, other views, other cameras or colours, a box-target mode): draw it all."""
+    if held is None or held.size != plan.size or held.rects != plan.rects or \
+            len(held.views) != len(plan.views) or len(held.scenes) != len(plan.scenes):
+        return None
+    rects = []
+    for (before, _), (after, _) in zip(held.views, plan.views):
+        old, new = before.scene, after.scene
+        if before.pieces is not None or old.camera != new.camera or \
+                old.light != new.light or old.background != new.background or \
+                old.capsules.shape != new.capsules.shape or \
+                old.slab_centres.shape != new.slab_centres.shape or \
+                not (np.array_equal(old.capsule_colours, new.capsule_colours)
+                     and np.array_equal(old.slab_colours, new.slab_colours)
+                     and np.array_equal(old.slab_half_extents, new.slab_half_extents)
+                     and np.array_equal(old.slab_corner_radii, new.slab_corner_radii)):
+            return None
+        moving = _moving_pieces(old, new)
+        x, y, w, h = after.rect
+        boxes = np.concatenate([piece_boxes(old, w, h)[moving],
+                                piece_boxes(new, w, h)[moving]])
+        box = enclosing_box(boxes, w, h) if len(boxes) else None
+        if box is None:
+            rects.append(None)  # nothing in this view moved
+            continue
+        x0, top, x1, bottom = box
+        rects.append((x + x0, y + h - bottom, x1 - x0, bottom - top))
+    return rects
+
+
+def template_draws(view, capsule_tolerances, slab_tolerances, max_capsules, max_slabs):
+    """A view's draws, per pass (a row of tolerances each): ("capsule" or "slab", the
+    template's level of detail, instance rows as float32 bytes, count), each primitive
+    with the template its size on screen needs.
+
+    Primitives go farthest first (within each template's draw): where two outlines
+    cross, the nearer edge blends over the farther one's, as it lies."""
+    scene = view.scene
+    order = np.argsort(-_view_depths(scene))
+    capsule_order = order[order < len(scene.capsules)]
+    slab_order = order[order >= len(scene.capsules)] - len(scene.capsules)
+    capsules, slabs = instance_rows(scene, max_capsules, max_slabs)
+    capsules, slabs = capsules[capsule_order], slabs[slab_order]
+    count = len(scene.capsules)
+    points = np.concatenate([scene.capsules[:, 0:3], scene.capsules[:, 4:7],
+                             scene.slab_centres])
+    scale = pixels_per_unit(scene.camera, points, *view.view_size)
+    capsule_px = (np.maximum(scene.capsules[:, 3], scene.capsules[:, 7])
+                  * np.maximum(scale[:count], scale[count:2 * count]))
+    slab_px = scene.slab_corner_radii * scale[2 * count:]
+    # each pass's template per primitive (a row a pass), in drawing order
+    capsule_lods = capsule_segments(capsule_px, capsule_tolerances)[:, capsule_order]
+    slab_lods = slab_steps(slab_px, slab_tolerances)[:, slab_order]
+    draws = []
+    for capsule_pass, slab_pass in zip(capsule_lods, slab_lods):
+        draws.append([])
+        for kind, lods, rows in (("capsule", capsule_pass, capsules), ("slab", slab_pass, slabs)):
+            for lod in sorted(set(lods.tolist())):
+                chosen = rows[lods == lod]
+                draws[-1].append((kind, lod, chosen.tobytes(), len(chosen)))
+    return draws
+
