@@ -233,6 +233,15 @@ def build_parser():
     p.add_argument("name")
     p.set_defaults(run=lab_commands.cmd_monitors_remove)
 
+    web = subcommands.add_parser("web", help="the online edition: the stimuli in a browser")
+    actions = web.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    p = actions.add_parser("build", help="a protocol's self-contained static site (WebGL2)")
+    p.add_argument("protocol", help="exp1, exp2, or a protocol TOML file")
+    types.add_out(p, "the site's folder (new, or empty)")
+    p.add_argument("--lang", choices=("ja", "en"), default="ja", help="the page's language")
+    types.add_stimuli_folder(p)
+    p.set_defaults(run=lab_commands.cmd_web_build)
+
     p = subcommands.add_parser("plot", help="the paper's figures 3-5 as PNG")
     p.add_argument("kind", choices=("waveform", "series", "spectrum"))
     types.add_out(p, "PNG path")

@@ -241,3 +241,12 @@ def cmd_monitors_remove(args):
 
     path = viewing.remove_profile(args.name)
     print(f"{args.name}: removed from {path}")
+
+
+def cmd_web_build(args):
+    from clapview.web import build
+
+    files = build.build_site(args.protocol, args.out, args.lang)
+    print(f"{args.out}: the site of {args.protocol} ({', '.join(files)}); serve the folder "
+          "over HTTP and open index.html (index.html?preview=1&condition=ii&time=1 draws "
+          "one frame)")

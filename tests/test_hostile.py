@@ -332,6 +332,16 @@ CASES = [
     (["experiment", "check", "corner.toml"], "line 9: photodiode is one of"),
     (["experiment", "check", "degrees.toml"], "line 9: figure_deg needs a monitor"),
     (["experiment", "check", "unknown-monitor.toml"], "no monitor profile 'crt'"),
+    # the online edition's site
+    (["web", "build", "exp9", "--out", "site"], "no protocol"),
+    (["web", "build", "nan.toml", "--out", "site"], "presentation_s"),
+    (["web", "build", "exp2", "--out", "notes.txt"], "not a folder"),
+    (["web", "build", "exp2", "--out", "ro"], "cannot write"),
+    (["web", "build", "exp2", "--out", "config"], "is not empty"),
+    (["web", "build", "exp2", "--out", "/nonexistent/site"], "does not exist"),
+    (["web", "build", "exp2", "--out", ""], "--out is empty"),
+    (["web", "build", "exp2", "--out", "site", "--lang", "fr"], "invalid choice"),
+    (["web", "build", "exp2", "--out", "site", "--stimuli", "dir"], "no stimulus manifest"),
     # the rest
     (["conditions", "--jsn"], "unrecognized arguments"),
     (["nonsense"], "invalid choice"),
@@ -364,7 +374,7 @@ def test_hostile_input_is_one_line_exit_2_and_changes_nothing(sandbox, args, wor
 def test_the_table_covers_every_command():
     from clapview.cli import build_parser
 
-    commands = {" ".join(a[:2]) if a[0] in ("stimuli", "experiment", "monitors") and
+    commands = {" ".join(a[:2]) if a[0] in ("stimuli", "experiment", "monitors", "web") and
                 len(a) > 1 and not a[1].startswith("-") else a[0] for a, _ in CASES if a}
     parser = build_parser()
     subparsers = parser._subparsers._group_actions[0].choices

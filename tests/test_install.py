@@ -65,3 +65,11 @@ def test_the_installed_commands_work_from_another_folder(installed):
                               env=CLEAN_ENV)
     assert snapshot.returncode == 0, snapshot.stderr
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the online edition's site, from the installed package's own scripts and shaders
+    site = elsewhere / "site"
+    built = subprocess.run([str(python), "-m", "clapview", "web", "build", "exp1", "--out",
+                            str(site)], capture_output=True, text=True, cwd=elsewhere,
+                           timeout=300, env=CLEAN_ENV)
+    assert built.returncode == 0, built.stderr
+    assert {p.name for p in site.iterdir()} >= {"index.html", "model.js", "render.js",
+                                                "page.js", "clapview-data.js", "site.json"}

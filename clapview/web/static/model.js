@@ -1,0 +1,224 @@
+/* clapview's model in JavaScript: the clap schedule's wrists (paper eq. 1-4), the arms'
+ * two-bone IK, the figure's parts as primitives and the camera, exactly as the Python
+ * package computes them (clapview/model/, clapview/scene.py; tests/test_web_model.py holds
+ * the two together to 1e-9). T(n) and A(n) come from the build (clapview web build), from
+ * the shipped, checksummed series; nothing here draws or knows of a page.
+ *
+ * A plain script (no module system): in a page it sets window.clapviewModel, under Node
+ * it is module.exports. */
+(function (root) {
+  "use strict";
+
+  // clapview/model/schedule.py
+  const WRIST_X = 0.275, WRIST_Y = -0.686, PALM_HALF_THICKNESS = 0.0125;
+
+  // clapview/model/body.py: Body's defaults (SPEC section 2)
+  const BODY = {
+    upper_arm_length: 0.79, forearm_length: 0.63, hand_length: 0.48, hand_breadth: 0.21,
+    palm_thickness: 2 * PALM_HALF_THICKNESS, hand_corner_radius: 0.01,
+    upper_arm_radius: 0.10, forearm_radius_elbow: 0.09, forearm_radius_wrist: 0.06,
+    head_breadth: 0.41, head_length: 0.47, neck_base_height: 0.19, neck_radius: 0.085,
+    torso_center: [-0.14, -0.36, 0.0], torso_half_extents: [0.17, 0.50, 0.36],
+    torso_corner_radius: 0.14, elbow_pole: [-0.3, -1.0, 0.6], wrist_joint_clearance: 0.005,
+  };
+  const SHOULDERS = [[0.0, 0.0, 0.5], [0.0, 0.0, -0.5]];
+  const IK_EPSILON = 1e-9;
+
+  const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+  const add = (a, b) => [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
+  const scale = (a, s) => [a[0] * s, a[1] * s, a[2] * s];
+  const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+  const norm = (a) => Math.sqrt(dot(a, a));
+  const unit = (a) => scale(a, 1 / norm(a));
+  const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                           a[0] * b[1] - a[1] * b[0]];
+
+  /** A schedule from T(n), A(n): its clap starts S(n) summed in order, as numpy's cumsum. */
+  function schedule(periods, amplitudes) {
+    const starts = new Float64Array(periods.length + 1);
+    for (let n = 0; n < periods.length; n++) starts[n + 1] = starts[n] + periods[n];
+    return { periods, amplitudes, starts, duration: starts[periods.length] };
+  }
+
+  /** The clap n with S(n) <= t < S(n+1) and t - S(n); looped past the last clap. */
+  function clapAt(s, t) {
+    const looped = ((t % s.duration) + s.duration) % s.duration;
+    let low = 0, high = s.starts.length;  // searchsorted(starts, looped, side="right") - 1
+    while (low < high) {
+      const middle = (low + high) >> 1;
+      if (s.starts[middle] <= looped) low = middle + 1; else high = middle;
+    }
+    const n = Math.min(Math.max(low - 1, 0), s.periods.length - 1);
+    return [n, looped - s.starts[n]];
+  }
+
+  /** s(t_n) = A(n)/4 (sin(2 pi t_n / T(n) - pi/2) + 1), paper eq. 4. */
+  function handGap(tInClap, period, amplitude) {
+    return amplitude / 4 * (Math.sin(2 * Math.PI * tInClap / period - Math.PI / 2) + 1);
+  }
+
+  /** W_L, W_R at time t (paper eq. 1-3), with the clap and its phase. */
+  function wristsAt(s, t) {
+    const [n, tInClap] = clapAt(s, t);
+    const z = Math.max(handGap(tInClap, s.periods[n], s.amplitudes[n]), PALM_HALF_THICKNESS);
+    return { clap: n, tInClap, wrists: [[WRIST_X, WRIST_Y, z], [WRIST_X, WRIST_Y, -z]] };
+  }
+
+  /** Whether t is the first frame of a palm contact (motion.contact_onsets). */
+  function contactOnset(s, t, frameS) {
+    const together = (time) => {
+      const [n, tInClap] = clapAt(s, time);
+      return handGap(tInClap, s.periods[n], s.amplitudes[n]) <= PALM_HALF_THICKNESS;
+    };
+    const before = t - frameS;
+    return together(t) && (before < 0 || !together(Math.max(before, 0)));
+  }
+
+  /** Elbow by analytic two-bone IK (Tolani, Goswami, Badler 2000), as body.two_bone_ik. */
+  function twoBoneIk(shoulder, wrist, upper, lower, pole) {
+    const offset = sub(wrist, shoulder);
+    let distance = norm(offset);
+    const axis = scale(offset, 1 / distance);
+    distance = Math.min(Math.max(distance, Math.abs(upper - lower) + IK_EPSILON),
+                        upper + lower - IK_EPSILON);
+    const along = (upper * upper - lower * lower + distance * distance) / (2 * distance);
+    const radius = Math.sqrt(upper * upper - along * along);
+    const perpendicular = unit(sub(pole, scale(axis, dot(pole, axis))));
+    return add(add(shoulder, scale(axis, along)), scale(perpendicular, radius));
+  }
+
+  /** The joints for the wrists: wrist joints (the forearms' ends), elbows (body.py). */
+  function pose(wrists, body = BODY) {
+    const offset = body.forearm_radius_wrist - body.palm_thickness / 2 +
+      body.wrist_joint_clearance;
+    const joints = [[wrists[0][0], wrists[0][1], wrists[0][2] + offset],
+                    [wrists[1][0], wrists[1][1], wrists[1][2] - offset]];
+    const pole = body.elbow_pole;
+    const poles = [pole, [pole[0], pole[1], -pole[2]]];  // mirrored in z = 0
+    const elbows = [0, 1].map((i) => twoBoneIk(SHOULDERS[i], joints[i], body.upper_arm_length,
+                                               body.forearm_length, poles[i]));
+    return { wrists, wristJoints: joints, elbows };
+  }
+
+  /** The figure's parts (body.figure): capsules (neck, head, upper arms, forearms) as
+   * [start xyz, start radius, end xyz, end radius] and slabs (torso, hands) as centre,
+   * axes (rows), half extents, corner radius; paper frame. */
+  function figure(p, body = BODY) {
+    const neckBase = [-0.07, body.neck_base_height - 0.09, 0.0];
+    const neckTop = [-0.05, body.neck_base_height + 0.14, 0.0];
+    const headRadius = body.head_breadth / 2;
+    const headY = neckTop[1] + headRadius + 0.01;
+    const headBack = [-0.05 - (body.head_length / 2 - headRadius), headY, 0.0];
+    const headFront = [-0.05 + (body.head_length / 2 - headRadius), headY, 0.0];
+    const capsule = (a, ra, b, rb) => [a[0], a[1], a[2], ra, b[0], b[1], b[2], rb];
+    const capsules = [
+      capsule(neckBase, body.neck_radius, neckTop, body.neck_radius),
+      capsule(headBack, headRadius, headFront, headRadius),
+      capsule(SHOULDERS[0], body.upper_arm_radius, p.elbows[0], body.upper_arm_radius),
+      capsule(SHOULDERS[1], body.upper_arm_radius, p.elbows[1], body.upper_arm_radius),
+      capsule(p.elbows[0], body.forearm_radius_elbow, p.wristJoints[0],
+              body.forearm_radius_wrist),
+      capsule(p.elbows[1], body.forearm_radius_elbow, p.wristJoints[1],
+              body.forearm_radius_wrist),
+    ];
+    const hands = [0, 1].map((i) => {  // body.hand_frames
+      const forearm = sub(p.wristJoints[i], p.elbows[i]);
+      const length = unit([forearm[0], forearm[1], 0.0]);
+      const thickness = [0.0, 0.0, 1.0];
+      const breadth = cross(thickness, length);
+      return { centre: add(p.wrists[i], scale(length, body.hand_length / 2)),
+               axes: [length, breadth, thickness] };
+    });
+    const handHalf = [body.hand_length / 2, body.hand_breadth / 2, body.palm_thickness / 2];
+    const slabs = [
+      { centre: body.torso_center.slice(), axes: [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+        half: body.torso_half_extents.slice(), radius: body.torso_corner_radius },
+      { centre: hands[0].centre, axes: hands[0].axes, half: handHalf,
+        radius: body.hand_corner_radius },
+      { centre: hands[1].centre, axes: hands[1].axes, half: handHalf,
+        radius: body.hand_corner_radius },
+    ];
+    return { capsules, slabs };
+  }
+
+  /** Everything at time t of a schedule: wrists, joints, the figure. */
+  function at(s, t, body = BODY) {
+    const w = wristsAt(s, t);
+    const p = pose(w.wrists, body);
+    return { clap: w.clap, tInClap: w.tInClap, pose: p, figure: figure(p, body) };
+  }
+
+  // clapview/scene.py: colours, background, camera, light
+  const SKIN = [0.86, 0.68, 0.56], SHIRT = [0.22, 0.33, 0.52];
+  const BACKGROUND = [0.80, 0.82, 0.85];
+  const CAPSULE_COLOURS = [SKIN, SKIN, SHIRT, SHIRT, SHIRT, SHIRT];  // neck, head, arms
+  const SLAB_COLOURS = [SHIRT, SKIN, SKIN];  // torso, hands
+  const CAMERA = { position: [4.2032, 0.2509, 2.0430], target: [0.05, -0.15, 0.106],
+                   up: [0.0, 1.0, 0.0], fov_y_deg: 28.0, near: 1.0, far: 10.0,
+                   half_width_needed: 1.12 };
+  const LIGHT = { direction: [-0.55, -0.45, -0.70], diffuse: 0.75, ambient: 0.32 };
+
+  /** Paper frame (x anterior, y up, z left) to a right-handed one: (z, y, x). */
+  const toRightHanded = (p) => [p[2], p[1], p[0]];
+
+  /** The camera's vertical field of view in a width x height view (Camera.fov_y_for). */
+  function fovY(camera, width, height) {
+    const distance = norm(sub(camera.position, camera.target));
+    const fitting = 2 * Math.atan(camera.half_width_needed / distance / (width / height)) *
+      180 / Math.PI;
+    return Math.max(camera.fov_y_deg, fitting);
+  }
+
+  /** pyrr's create_look_at, row vectors (p_camera = [p, 1] M), as a row-major array. */
+  function lookAt(eye, target, up) {
+    const f = unit(sub(target, eye));
+    const s = unit(cross(f, up));
+    const u = unit(cross(s, f));
+    return [s[0], u[0], -f[0], 0, s[1], u[1], -f[1], 0, s[2], u[2], -f[2], 0,
+            -dot(s, eye), -dot(u, eye), dot(f, eye), 1];
+  }
+
+  /** pyrr's create_perspective_projection (row vectors), row-major. */
+  function perspective(fovYDeg, aspect, near, far) {
+    const ymax = near * Math.tan(fovYDeg * Math.PI / 360);
+    const xmax = ymax * aspect;
+    const e = 2 * near / (2 * xmax), f = 2 * near / (2 * ymax);
+    const c = -(far + near) / (far - near), d = -2 * far * near / (far - near);
+    return [e, 0, 0, 0, 0, f, 0, 0, 0, 0, c, -1, 0, 0, d, 0];
+  }
+
+  function multiply(a, b) {  // row-major 4x4
+    const out = new Array(16).fill(0);
+    for (let r = 0; r < 4; r++)
+      for (let c = 0; c < 4; c++)
+        for (let k = 0; k < 4; k++) out[4 * r + c] += a[4 * r + k] * b[4 * k + c];
+    return out;
+  }
+
+  /** The camera's matrices in a view: world to camera, and world to clip (row vectors,
+   * right-handed frame), as scene.Camera.world_to_camera and world_to_clip. */
+  function cameraMatrices(camera, width, height) {
+    const toCamera = lookAt(toRightHanded(camera.position), toRightHanded(camera.target),
+                            toRightHanded(camera.up));
+    const fov = fovY(camera, width, height);
+    const toClip = multiply(toCamera, perspective(fov, width / height, camera.near, camera.far));
+    const focalPx = height / (2 * Math.tan(fov * Math.PI / 180 / 2));
+    return { toCamera, toClip, fov, focalPx };
+  }
+
+  /** Paper-frame points to pixels (x right, y down) in a width x height view (scene.project). */
+  function project(matrices, point, width, height) {
+    const p = toRightHanded(point);
+    const m = matrices.toClip;
+    const clip = [0, 1, 2, 3].map((c) => p[0] * m[c] + p[1] * m[4 + c] + p[2] * m[8 + c] + m[12 + c]);
+    return [(clip[0] / clip[3] + 1) / 2 * width, (1 - clip[1] / clip[3]) / 2 * height];
+  }
+
+  const api = { WRIST_X, WRIST_Y, PALM_HALF_THICKNESS, BODY, SHOULDERS, schedule, clapAt,
+                handGap, wristsAt, contactOnset, twoBoneIk, pose, figure, at, SKIN, SHIRT,
+                BACKGROUND, CAPSULE_COLOURS, SLAB_COLOURS, CAMERA, LIGHT, toRightHanded,
+                fovY, lookAt, perspective, multiply, cameraMatrices, project, dot, norm,
+                sub, cross, unit };
+  if (typeof module !== "undefined" && module.exports) module.exports = api;
+  else root.clapviewModel = api;
+})(typeof window !== "undefined" ? window : this);

@@ -1,0 +1,32 @@
+// Node side of tests/test_web_model.py: the JavaScript model at the times Python sampled,
+// against Python's values; prints the largest absolute difference of each quantity.
+"use strict";
+const fs = require("fs");
+const path = require("path");
+const model = require(path.join(process.argv[2], "model.js"));
+const cases = JSON.parse(fs.readFileSync(process.argv[3], "utf8"));
+const worst = { wrists: 0, elbows: 0, wrist_joints: 0, hands: 0, claps: 0, onsets: 0,
+                matrices: 0, pixels: 0 };
+const gap = (a, b) => Math.max(...a.flat(Infinity).map((v, i) => Math.abs(v - b.flat(Infinity)[i])));
+for (const c of cases.schedules) {
+  const s = model.schedule(c.periods, c.amplitudes);
+  c.times.forEach((t, k) => {
+    const at = model.at(s, t);
+    worst.wrists = Math.max(worst.wrists, gap(at.pose.wrists, c.wrists[k]));
+    worst.elbows = Math.max(worst.elbows, gap(at.pose.elbows, c.elbows[k]));
+    worst.wrist_joints = Math.max(worst.wrist_joints, gap(at.pose.wristJoints, c.wrist_joints[k]));
+    const hands = at.figure.slabs.slice(1).map((h) => [h.centre, h.axes]);
+    worst.hands = Math.max(worst.hands, gap(hands, c.hands[k]));
+    worst.claps = Math.max(worst.claps, Math.abs(at.clap - c.claps[k]));
+    worst.onsets = Math.max(worst.onsets,
+                            Number(model.contactOnset(s, t, 1 / 75) !== c.onsets[k]));
+  });
+}
+for (const v of cases.views) {
+  const m = model.cameraMatrices(model.CAMERA, v.width, v.height);
+  worst.matrices = Math.max(worst.matrices, gap(m.toClip, v.to_clip), gap(m.toCamera, v.to_camera));
+  v.points.forEach((p, i) => {
+    worst.pixels = Math.max(worst.pixels, gap(model.project(m, p, v.width, v.height), v.pixels[i]));
+  });
+}
+console.log(JSON.stringify(worst));

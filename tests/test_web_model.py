@@ -1,0 +1,63 @@
+"""The online edition's JavaScript model (clapview/web/static/model.js) against the Python
+one, run by Node.js: every condition and magnitude, wrists, elbows and hands at 2,000
+sampled times, and the camera's matrices and projection (issue 18)."""
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clapview import stimuli
+from clapview.model import body, motion
+from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
+from clapview.scene import Camera, project
+
+STATIC = Path(__file__).parents[1] / "clapview" / "web" / "static"
+CHECK = Path(__file__).parent / "js" / "model_check.js"
+
+
+def test_the_javascript_model_equals_the_python_one(tmp_path):
+    node = shutil.which("node") or shutil.which("nodejs")
+    if node is None:
+        pytest.skip("Node.js is not installed (Debian: apt-get install nodejs)")
+    rng = np.random.default_rng(18)
+    schedules = []
+    for condition in CONDITION_IDS:
+        for magnitude in MAGNITUDES:
+            s = stimuli.schedule_for(condition, magnitude)
+            # 2,000 times over two loops of the stimulus, the first clap's start among them
+            times = np.sort(np.concatenate([[0.0, s.duration_s, 1 / 75],
+                                            rng.uniform(0, 2 * s.duration_s, 1997)]))
+            moved = motion.motion_at(s, times)
+            centres, axes = body.hand_frames(moved.pose)
+            schedules.append({
+                "periods": s.periods.tolist(), "amplitudes": s.amplitudes.tolist(),
+                "times": times.tolist(), "claps": moved.claps.tolist(),
+                "wrists": moved.pose.wrists.tolist(), "elbows": moved.pose.elbows.tolist(),
+                "wrist_joints": moved.pose.wrist_joints.tolist(),
+                "hands": [[[centres[k, i].tolist(), axes[k, i].tolist()] for i in (0, 1)]
+                          for k in range(len(times))],
+                "onsets": motion.contact_onsets(s, times, 1 / 75).tolist()})
+    views = []
+    points = [[0.0, 0.0, 0.5], [0.0, 0.0, -0.5], [0.275, -0.686, 0.2], [-0.14, 0.6, 0.0]]
+    for width, height in ((1280, 1024), (640, 512), (300, 900), (1920, 1080)):
+        camera = Camera()
+        pixels, _ = project(camera, np.array(points), width, height)
+        views.append({"width": width, "height": height, "points": points,
+                      "pixels": pixels.tolist(),
+                      "to_clip": camera.world_to_clip(width, height).tolist(),
+                      "to_camera": camera.world_to_camera().tolist()})
+    cases = tmp_path / "cases.json"
+    cases.write_text(json.dumps({"schedules": schedules, "views": views}))
+    done = subprocess.run([node, str(CHECK), str(STATIC), str(cases)], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    worst = json.loads(done.stdout)
+    print("largest differences, JavaScript against Python:", worst)
+    assert worst["claps"] == 0 and worst["onsets"] == 0, worst
+    for quantity in ("wrists", "elbows", "wrist_joints", "hands", "matrices"):
+        assert worst[quantity] <= 1e-9, (quantity, worst)
+    assert worst["pixels"] <= 1e-6, worst  # a millionth of a pixel

@@ -1,0 +1,133 @@
+"""The online edition's page in real headless Chromium (Debian's, software WebGL2 through
+SwiftShader), driven by Playwright and served from loopback (issue 18): preview frames
+against the GL renderer's snapshots, and the live page's frame timing."""
+
+import functools
+import io
+import http.server
+import shutil
+import threading
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from clapview import stimuli
+from clapview.scene import BACKGROUND, StimulusScenes, project
+from clapview.web import build
+
+CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"]
+SIZE = (640, 512)
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    """exp2's site, served over loopback for the module's tests; yields its base URL."""
+    folder = tmp_path_factory.mktemp("site") / "exp2"
+    build.build_site("exp2", folder, "en")
+    handler = functools.partial(_Quiet, directory=str(folder))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield f"http://127.0.0.1:{server.server_address[1]}"
+    server.shutdown()
+    server.server_close()
+
+
+class _Quiet(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+
+@pytest.fixture(scope="module")
+def browser():
+    playwright_api = pytest.importorskip("playwright.sync_api",
+                                         reason="Playwright is not installed (pip install "
+                                                "'clapview[test]')")
+    executable = shutil.which("chromium")
+    if executable is None:
+        pytest.skip("Chromium is not installed (Debian: apt-get install chromium)")
+    with playwright_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
+        yield browser
+        browser.close()
+
+
+def open_page(browser, url, width=SIZE[0], height=SIZE[1], until="ready"):
+    page = browser.new_page(viewport={"width": width, "height": height},
+                            device_scale_factor=1)
+    page.goto(url)
+    page.wait_for_function(f"document.title === {until!r} || "
+                           "document.title.startsWith('error')", timeout=120_000)
+    assert page.title() == until, page.title()
+    return page
+
+
+def figure_mask(rgb):
+    return np.abs(rgb.astype(int) - np.round(np.array(BACKGROUND) * 255)).sum(axis=2) > 30
+
+
+def gl_frame(gl_context, conditions, time_s):
+    from clapview.render import gl
+
+    renderer = gl.GLRenderer(gl_context, SIZE)
+    renderer.render([StimulusScenes(stimuli.schedule_for(c, "medium")).at([time_s])[0]
+                     for c in conditions])
+    return renderer.read_rgb().copy()
+
+
+@pytest.mark.parametrize("condition", ["i", "ii", "x"])
+def test_preview_frames_match_the_gl_renderers_snapshots(site, browser, gl_context, condition):
+    for time_s in (0.0, 1.1, 3.3):
+        page = open_page(browser, f"{site}/index.html?preview=1&condition={condition}"
+                                  f"&magnitude=medium&time={time_s}&size=640x512")
+        shot = np.asarray(Image.open(io.BytesIO(page.screenshot(
+            clip={"x": 0, "y": 0, "width": SIZE[0], "height": SIZE[1]}))).convert("RGB"))
+        wrists = page.evaluate("window.clapviewPreview.wrists_px")[0]
+        page.close()
+        snapshot = gl_frame(gl_context, [condition], time_s)
+        web, local = figure_mask(shot), figure_mask(snapshot)
+        iou = (web & local).sum() / (web | local).sum()
+        assert iou >= 0.98, (condition, time_s, iou)
+        # the wrists: where the page's model puts them, and what is drawn there
+        state = StimulusScenes(stimuli.schedule_for(condition, "medium"))
+        from clapview.model import motion
+
+        expected, _ = project(state.at([time_s])[0].camera,
+                              motion.motion_at(state.clap_schedule, [time_s]).pose.wrists[0],
+                              *SIZE)
+        assert np.abs(np.array(wrists) - expected).max() <= 1.0, (wrists, expected)
+        for x, y in np.round(expected).astype(int):
+            near = (slice(y - 1, y + 2), slice(x - 1, x + 2))
+            assert np.abs(shot[near].astype(int) - snapshot[near].astype(int)).max() <= 24
+
+
+def test_a_2x2_preview_draws_four_views(site, browser, gl_context):
+    page = open_page(browser, f"{site}/index.html?preview=1&quad=i,ii,iii,x&time=2.0"
+                              "&size=640x512")
+    shot = np.asarray(Image.open(io.BytesIO(page.screenshot(
+        clip={"x": 0, "y": 0, "width": SIZE[0], "height": SIZE[1]}))).convert("RGB"))
+    page.close()
+    snapshot = gl_frame(gl_context, ["i", "ii", "iii", "x"], 2.0)
+    web, local = figure_mask(shot), figure_mask(snapshot)
+    assert (web & local).sum() / (web | local).sum() >= 0.98
+    for rows in (slice(0, 256), slice(256, 512)):
+        for columns in (slice(0, 320), slice(320, 640)):
+            assert web[rows, columns].mean() > 0.05  # a figure in every quadrant
+
+
+def test_the_live_page_logs_every_frames_timing(site, browser):
+    page = open_page(browser, f"{site}/index.html?condition=ii&duration=1.5", until="done")
+    live = page.evaluate("window.clapviewLive")
+    page.close()
+    assert live["frames"] >= 20 and len(live["intervals_ms"]) == live["frames"] - 1
+    assert 10 <= live["refresh_hz"] <= 500 and live["interval_ms_sd"] >= 0
+    threshold = 1.2 * live["refresh_ms"]  # PsychoPy's rule, as the local player counts
+    assert live["dropped_frames"] == sum(g > threshold for g in live["intervals_ms"])
+    assert (live["width"], live["height"]) == SIZE and live["device_pixel_ratio"] == 1
+
+
+def test_a_bad_preview_says_so_in_the_title(site, browser):
+    page = open_page(browser, f"{site}/index.html?preview=1&condition=xi&time=1",
+                     until="error: no condition xi at magnitude medium")
+    page.close()
