@@ -241,6 +241,15 @@ def build_parser():
     p.add_argument("--lang", choices=("ja", "en"), default="ja", help="the page's language")
     types.add_stimuli_folder(p)
     p.set_defaults(run=lab_commands.cmd_web_build)
+    p = actions.add_parser("serve", help="serve a site and store each participant's trials "
+                                         "as they arrive")
+    p.add_argument("site", help="a folder `clapview web build` wrote")
+    p.add_argument("--data", required=True, help="the SQLite database (made if missing)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="the address to listen on (default 127.0.0.1: this machine only)")
+    p.add_argument("--port", type=types.whole(1, 65535), default=8000,
+                   help="the port (default 8000)")
+    p.set_defaults(run=lab_commands.cmd_web_serve)
 
     p = subcommands.add_parser("plot", help="the paper's figures 3-5 as PNG")
     p.add_argument("kind", choices=("waveform", "series", "spectrum"))

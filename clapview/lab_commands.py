@@ -58,7 +58,7 @@ def cmd_experiment_export(args):
     finally:
         db.close()
     write_output(args.out, _csv_bytes(["participant", "experiment", "magnitude", "condition",
-                                        "phase", "item", "score"], rows))
+                                        "phase", "item", "score", "mode"], rows))
     if participants is not None:
         write_output(participants, _csv_bytes(["participant", "experiment", "field",
                                                 "value"], record))
@@ -250,3 +250,19 @@ def cmd_web_build(args):
     print(f"{args.out}: the site of {args.protocol} ({', '.join(files)}); serve the folder "
           "over HTTP and open index.html (index.html?preview=1&condition=ii&time=1 draws "
           "one frame)")
+
+
+def cmd_web_serve(args):
+    from clapview.experiment.storage import check_writable
+    from clapview.files import check_input
+    from clapview.web import server
+
+    check_input(args.site, "site folder", folder=True)
+    if not (Path(args.site) / "site.json").is_file():
+        raise ClapviewError(f"{args.site} is not a site `clapview web build` made (no "
+                            "site.json)")
+    check_writable(args.data)
+    try:
+        server.serve(args.site, args.data, args.host, args.port)
+    except (ValueError, KeyError) as error:
+        raise ClapviewError(f"{args.site}/site.json is damaged ({error})") from None

@@ -147,6 +147,8 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
         connection.execute("DROP TABLE participant_fields")
         connection.execute("ALTER TABLE presentations DROP COLUMN dropped_frames")
         connection.execute("ALTER TABLE presentations DROP COLUMN figure_deg")
+        connection.execute("ALTER TABLE sessions DROP COLUMN mode")
+        connection.execute("DROP TABLE web_tokens")
         connection.execute("PRAGMA user_version = 1")
     rows = tidy(db)
     assert len(rows) == 4 * 19 * 2
@@ -156,6 +158,8 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
         connection.execute("SELECT id, options, host, pid FROM runs").fetchall()
         connection.execute("SELECT session_id, field, value FROM participant_fields")
         connection.execute("SELECT dropped_frames, figure_deg FROM presentations")
+        connection.execute("SELECT mode FROM sessions")
+        connection.execute("SELECT session_id, token_sha256 FROM web_tokens")
     assert tidy(db) == rows
     with sqlite3.connect(db) as connection:
         connection.execute(f"PRAGMA user_version = {schema.SCHEMA_VERSION + 1}")

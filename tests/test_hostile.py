@@ -73,6 +73,7 @@ def sandbox(tmp_path_factory):
     (folder / "config" / "clapview" / "monitors.toml").write_text(
         '# the lab\'s monitor\n[lab]\nwidth_cm = 53.1\ndistance_cm = 57\n'
         'resolution = [1920, 1080]\nrefresh_hz = 120\n')
+    assert clapview("web", "build", "exp2", "--out", "built-site", cwd=folder).returncode == 0
     (folder / "ro").mkdir()
     (folder / "ro" / "old.md").write_text("an earlier report\n")
     locked = subprocess.run(["chattr", "+i", str(folder / "ro")], capture_output=True)
@@ -342,6 +343,15 @@ CASES = [
     (["web", "build", "exp2", "--out", ""], "--out is empty"),
     (["web", "build", "exp2", "--out", "site", "--lang", "fr"], "invalid choice"),
     (["web", "build", "exp2", "--out", "site", "--stimuli", "dir"], "no stimulus manifest"),
+    (["web", "serve", "dir", "--data", "x.db"], "not a site"),
+    (["web", "serve", "notes.txt", "--data", "x.db"], "is not a folder"),
+    (["web", "serve", "/nonexistent", "--data", "x.db"], "no such"),
+    (["web", "serve", "built-site", "--data", "x.db", "--port", "0"], "--port"),
+    (["web", "serve", "built-site", "--data", "x.db", "--port", "http"], "--port"),
+    (["web", "serve", "built-site", "--data", "notes.txt"], "not a clapview database"),
+    (["web", "serve", "built-site", "--data", "dir"], "is a folder"),
+    (["web", "serve", "built-site", "--data", "ro/x.db"], "cannot write"),
+    (["web", "serve", "built-site"], "required"),
     # the rest
     (["conditions", "--jsn"], "unrecognized arguments"),
     (["nonsense"], "invalid choice"),

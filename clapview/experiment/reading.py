@@ -193,8 +193,9 @@ class _Reader:
         return rows
 
     def tidy_rows(self, include_simulated=False, presentations=None):
-        """SPEC section 11's tidy table: the final single sheets, and for experiment 2 the
-        revised ones (an item not revised keeps its first answer). Simulated participants'
+        """SPEC section 11's tidy table, and where each session ran ('lab' or 'web', last):
+        the final single sheets, and for experiment 2 the revised ones (an item not
+        revised keeps its first answer). Simulated participants'
         sessions are left out unless asked for: demos never mix with real data. A sheet
         whose presentation dropped more frames than its protocol's exclude_dropped_above
         is left out (presentation_rows lists it; `presentations`: its rows, where the
@@ -203,10 +204,11 @@ class _Reader:
         if presentations is None:
             presentations = self.presentation_rows(include_simulated)
         excluded = {(r[0], r[3]) for r in presentations if r[-1]}
+        mode = "mode" if self.has_column("sessions", "mode") else "'lab'"
         sessions = self.connection.execute(
-            "SELECT id, participant, experiment, plan FROM sessions WHERE simulated = 0 OR ? "
-            "ORDER BY id", (int(include_simulated),)).fetchall()
-        for session_id, participant, experiment, plan_text in sessions:
+            f"SELECT id, participant, experiment, plan, {mode} FROM sessions WHERE "
+            "simulated = 0 OR ? ORDER BY id", (int(include_simulated),)).fetchall()
+        for session_id, participant, experiment, plan_text, where in sessions:
             plan = Plan.from_json(json.loads(plan_text))
             for trial in plan.trials:
                 if not self.sheet_completed(session_id, trial.index, "single"):
@@ -215,11 +217,11 @@ class _Reader:
                     continue
                 first = self.answers(session_id, trial.index, "single")
                 rows += [(participant, experiment, trial.magnitude, trial.condition, "single",
-                          item, first[item]) for item in sheet.ITEM_NUMBERS]
+                          item, first[item], where) for item in sheet.ITEM_NUMBERS]
                 if plan.quad and self.sheet_completed(session_id, REVISION_TRIAL, "revised"):
                     revised = self.answers(session_id, trial.index, "revised")
                     rows += [(participant, experiment, trial.magnitude, trial.condition,
-                              "revised", item, revised.get(item, first[item]))
+                              "revised", item, revised.get(item, first[item]), where)
                              for item in sheet.ITEM_NUMBERS]
         return rows
 

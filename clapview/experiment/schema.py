@@ -2,7 +2,7 @@
 there, run in the transaction that opens an older database (storage.Database)."""
 
 APPLICATION_ID = 0x436C6170  # "Clap"
-SCHEMA_VERSION = 5
+SCHEMA_VERSION = 6
 SQLITE_MAGIC = b"SQLite format 3\x00"
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -81,6 +81,15 @@ MIGRATIONS = {2: (
     # the figure's shoulder width in degrees of visual angle as shown, on the run's
     # monitor profile (NULL without one)
     "ALTER TABLE presentations ADD COLUMN figure_deg REAL",
+), 6: (
+    # where a session ran: 'lab' (experiment run) or 'web' (clapview web serve)
+    "ALTER TABLE sessions ADD COLUMN mode TEXT NOT NULL DEFAULT 'lab'",
+    # a web session's token, by its SHA-256 (the token itself is the participant page's)
+    """CREATE TABLE web_tokens (
+    session_id INTEGER PRIMARY KEY REFERENCES sessions(id),
+    token_sha256 TEXT NOT NULL UNIQUE,
+    issued_at REAL NOT NULL
+)""",
 )}
 
 

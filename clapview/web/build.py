@@ -133,6 +133,7 @@ def build_site(protocol_name, out_dir, lang="ja"):
     files = {"clapview-data.js": data_script(data),
              **{name: static_text(name) for name in STATIC_FILES},
              "site.json": json.dumps({"clapview": __version__, "protocol": proto.name,
+                                      "protocol_source": proto.source,
                                       "lang": lang, "antialias": data["render"]["antialias"],
                                       "series": data["manifest"]}, indent=1) + "\n"}
     staging = staging_folder(out)

@@ -1,0 +1,412 @@
+"""`clapview web serve SITE --data DB`: a built site served, and each participant's trials
+stored the moment they arrive, in the local runner's database (its schema, its steps, its
+durability: a request returns once what it carried is committed and synced).
+
+Starlette on uvicorn. What a request meets before anything is stored:
+- a participant's session is reached only with the unguessable token issued when it
+  began (its SHA-256 is stored, not the token); another participant's token reaches only
+  that participant's session, and a second page for the same participant id without the
+  token is refused;
+- every body is JSON of a known shape, within a size limit, read within a time limit; its
+  fields are exactly the ones expected (none unknown, none missing), checked against the
+  protocol and the session's steps (a trial of its plan, the step it is at, items 1-19,
+  scores -2..2);
+- a trial sent twice is the same trial: a sheet or a presentation already stored is not
+  stored again, and the answer says so (a page that retries after a lost reply is safe);
+- files are served from the site folder only (Starlette's StaticFiles: no path outside
+  it, encoded or not), with no CORS headers at all (the page is same-origin);
+- the experimenter's status page needs the secret printed at start;
+- every refusal is logged, one line with its reason.
+"""
+
+import asyncio
+import csv
+import hashlib
+import hmac
+import io
+import json
+import math
+import secrets
+import sys
+import time
+from pathlib import Path
+
+from clapview.errors import ClapviewError
+from clapview.experiment import protocol as protocols
+from clapview.experiment import sheet
+from clapview.experiment.reading import REVISION_TRIAL
+from clapview.experiment.session import SessionSteps
+from clapview.experiment.storage import Database
+
+BODY_TIMEOUT_S = 10.0  # a body not read whole by then is refused (408)
+LIMITS = {"start": 4 * 1024, "record": 4 * 1024, "sheet": 16 * 1024, "break": 1024,
+          "revision": 64 * 1024, "finish": 1024,
+          "presentation": 4 * 1024 * 1024}  # 90 s at 240 Hz of intervals, with room
+MAX_FRAMES = 3600 * 500  # a presentation's frames, at most
+
+
+class Refused(Exception):
+    """A request refused: its HTTP status and the reason (logged, and sent back)."""
+
+    def __init__(self, status, reason):
+        super().__init__(reason)
+        self.status, self.reason = status, reason
+
+
+def _hash(token):
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+def _fields(body, required, optional=()):
+    """`body` as a dict with exactly these fields (the optional ones may be absent)."""
+    if not isinstance(body, dict):
+        raise Refused(422, "the body must be a JSON object")
+    missing = [name for name in required if name not in body]
+    unknown = sorted(set(body) - set(required) - set(optional))
+    if missing or unknown:
+        raise Refused(422, f"missing fields {missing}" if missing else
+                      f"unknown fields {unknown}")
+    return body
+
+
+def _whole(value, low, high, what):
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise Refused(422, f"{what} must be a whole number {low}..{high}, not {value!r}")
+    return value
+
+
+def _number(value, low, high, what):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+            not math.isfinite(value) or not low <= value <= high:
+        raise Refused(422, f"{what} must be a number {low:g}..{high:g}, not {value!r}")
+    return float(value)
+
+
+def _participant(value):
+    if not isinstance(value, str) or not value.strip() or len(value) > 200 or \
+            any(ord(c) < 32 for c in value):
+        raise Refused(422, "participant must be a printable id of 1-200 characters")
+    return value
+
+
+def _answers(value):
+    """A whole sheet: {"1": score, ..., "19": score}, every item once."""
+    if not isinstance(value, dict) or set(value) != {str(i) for i in sheet.ITEM_NUMBERS}:
+        raise Refused(422, "answers must give every item 1-19 once, keyed by its number")
+    return {int(item): _whole(score, -2, 2, f"item {item}'s score")
+            for item, score in value.items()}
+
+
+class Study:
+    """The site's protocol and the database its participants' trials go to."""
+
+    def __init__(self, site, database, log=sys.stderr):
+        self.site = Path(site)
+        built = json.loads((self.site / "site.json").read_text(encoding="utf-8"))
+        self.protocol = protocols.parse(built["protocol_source"], built["protocol"])
+        self.database = database
+        self.log = log
+        Database(database).close()  # made (or brought up to date) now, refused now
+
+    def refuse(self, request, error):
+        print(f"clapview web: refused {request.method} {request.url.path} from "
+              f"{request.client.host if request.client else '?'}: {error.status} "
+              f"{error.reason}", file=self.log, flush=True)
+
+    # each request opens the database, does its work in one transaction, and closes it
+    def start(self, body):
+        body = _fields(body, ("participant",), ("token",))
+        participant = _participant(body["participant"])
+        token = body.get("token")
+        db = Database(self.database)
+        try:
+            with db.transaction() as connection:
+                existing = db.sessions_of(participant, self.protocol.name)
+                if existing:
+                    session_id, finished = existing[-1]
+                    held = connection.execute(
+                        "SELECT token_sha256 FROM web_tokens WHERE session_id = ?",
+                        (session_id,)).fetchone()
+                    if held is None or not isinstance(token, str) or \
+                            not hmac.compare_digest(held[0], _hash(token)):
+                        raise Refused(409, f"participant {participant!r} has a session "
+                                           "already; it resumes only on the page it began on")
+                    if finished:
+                        raise Refused(409, f"participant {participant!r} has finished")
+                else:
+                    seed = secrets.randbelow(2**31)
+                    from clapview.experiment.runs import participant_index
+
+                    index = participant_index(connection, self.protocol.name, participant,
+                                              False)
+                    session_id = db.new_session(participant, self.protocol, seed,
+                                                protocols.plan(self.protocol, seed, index),
+                                                False)
+                    token = secrets.token_urlsafe(32)
+                    connection.execute("INSERT INTO web_tokens VALUES (?, ?, ?)",
+                                       (session_id, _hash(token), time.time()))
+                    connection.execute("UPDATE sessions SET mode = 'web' WHERE id = ?",
+                                       (session_id,))
+            return {"token": token, **self._state(db, session_id)}
+        finally:
+            db.close()
+
+    def _session(self, db, token):
+        if not isinstance(token, str):
+            raise Refused(401, "no session token")
+        row = db.connection.execute("SELECT session_id FROM web_tokens WHERE token_sha256 = ?",
+                                    (_hash(token),)).fetchone()
+        if row is None:
+            raise Refused(403, "the session token is not one this server issued")
+        return row[0]
+
+    def _state(self, db, session_id):
+        steps = SessionSteps(db, session_id, self.protocol)
+        step = steps.next_step()
+        plan = steps.plan
+        return {"session": session_id,
+                "plan": {"trials": [[t.index, t.magnitude, t.condition] for t in plan.trials],
+                         "quad": list(plan.quad)},
+                "presentation_s": self.protocol.presentation_s,
+                "step": {"kind": step.kind,
+                         "trial": step.trial.index if step.trial else None,
+                         "field": step.field.name if step.field else None},
+                "sheets": {t.index: steps.sheet(t.index) for t in plan.trials
+                           if db.sheet_completed(session_id, t.index, "single")}}
+
+    def act(self, kind, token, body):
+        """One trial's data of the session `token` names; returns its state after."""
+        db = Database(self.database)
+        try:
+            with db.transaction():
+                session_id = self._session(db, token)
+                steps = SessionSteps(db, session_id, self.protocol)
+                step = steps.next_step()
+                repeated = getattr(self, f"_{kind}")(db, session_id, steps, step, body)
+            return {**self._state(db, session_id), "repeated": repeated}
+        finally:
+            db.close()
+
+    def _record(self, db, session_id, steps, step, body):
+        body = _fields(body, ("field", "value"))
+        if step.kind != "record" or step.field.name != body["field"]:
+            if body["field"] in db.record(session_id):
+                return True  # given already
+            raise Refused(409, f"the session is not asking for {body['field']!r} now")
+        if not isinstance(body["value"], str) or not steps.give_record(step.field,
+                                                                       body["value"]):
+            raise Refused(422, f"{body['value']!r} is not an answer to {body['field']!r}")
+        return False
+
+    def _trial(self, steps, index):
+        for trial in steps.plan.trials:
+            if trial.index == index:
+                return trial
+        raise Refused(422, f"trial {index!r} is not in this session's plan")
+
+    def _presentation(self, db, session_id, steps, step, body):
+        body = _fields(body, ("trial", "frames", "intervals_ms", "refresh_hz",
+                              "dropped_frames", "width", "height", "device_pixel_ratio",
+                              "hidden"))
+        trial = self._trial(steps, _whole(body["trial"], 0, 10**6, "trial")).index
+        frames = _whole(body["frames"], 1, MAX_FRAMES, "frames")
+        intervals = body["intervals_ms"]
+        if not isinstance(intervals, list) or len(intervals) != frames - 1:
+            raise Refused(422, "intervals_ms must hold frames - 1 intervals")
+        intervals = [_number(v, 0, 60_000, "an interval") for v in intervals]
+        refresh_hz = _number(body["refresh_hz"], 1, 1000, "refresh_hz")
+        dropped = _whole(body["dropped_frames"], 0, frames, "dropped_frames")
+        for name in ("width", "height"):
+            _whole(body[name], 1, 100_000, name)
+        _number(body["device_pixel_ratio"], 0.1, 16, "device_pixel_ratio")
+        if not isinstance(body["hidden"], bool):
+            raise Refused(422, "hidden must be true or false")
+        if db.presented(session_id, trial):
+            return True
+        if step.kind != "present" or step.trial.index != trial:
+            raise Refused(409, f"trial {trial} is not the one to present now")
+        presentation = db.start_presentation(session_id, trial)
+        log = self._frame_log(session_id, trial, presentation, intervals, refresh_hz)
+        db.name_frame_log(presentation, log)
+        if body["hidden"]:  # the tab lost sight of it: shown again, this one kept as cut
+            db.connection.execute("UPDATE presentations SET interrupted = 1 WHERE id = ?",
+                                  (presentation,))
+            return False
+        mean = sum(intervals) / len(intervals) if intervals else 0.0
+        sd = math.sqrt(sum((v - mean) ** 2 for v in intervals) / len(intervals)) \
+            if intervals else 0.0
+        db.finish_presentation(presentation, frames, None, sd, dropped)
+        return False
+
+    def _frame_log(self, session_id, trial, presentation, intervals, refresh_hz):
+        """The presentation's intervals as a CSV beside the database, as the local runner
+        keeps its frame logs."""
+        from clapview.files import make_folder, write_atomic
+
+        folder = Path(self.database)
+        folder = folder.with_name(folder.stem + "-frames")
+        make_folder(folder)
+        path = folder / f"session{session_id}-trial{trial}-presentation{presentation}-web.csv"
+        out = io.StringIO()
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow(["frame", "interval_ms", "dropped"])
+        writer.writerow([0, "", 0])
+        for k, interval in enumerate(intervals, start=1):
+            writer.writerow([k, f"{interval:.3f}",
+                             int(interval > 1.2 * 1000 / refresh_hz)])
+        write_atomic(path, out.getvalue().encode())
+        return path
+
+    def _sheet(self, db, session_id, steps, step, body):
+        body = _fields(body, ("trial", "answers"))
+        trial = self._trial(steps, _whole(body["trial"], 0, 10**6, "trial")).index
+        answers = _answers(body["answers"])
+        if db.sheet_completed(session_id, trial, "single"):
+            return True
+        if step.kind != "rate" or step.trial.index != trial:
+            raise Refused(409, f"trial {trial}'s sheet is not the one to fill in now")
+        sheet_now = steps.sheet(trial)
+        for item, score in sorted(answers.items()):
+            steps.give(sheet_now, trial, "single", item, score)
+        steps.complete(trial)
+        return False
+
+    def _break(self, db, session_id, steps, step, body):
+        body = _fields(body, ("trial",))
+        trial = _whole(body["trial"], 0, 10**6, "trial")
+        if db.sheet_completed(session_id, trial, "break"):
+            return True
+        if step.kind != "break" or step.trial.index != trial:
+            raise Refused(409, f"no break is due before trial {trial}")
+        steps.complete(trial, "break")
+        return False
+
+    def _revision(self, db, session_id, steps, step, body):
+        body = _fields(body, ("sheets",))
+        if db.sheet_completed(session_id, REVISION_TRIAL, "revised"):
+            return True
+        if step.kind != "revise":
+            raise Refused(409, "the revision phase is not now")
+        trials = {t.index for t in steps.quadrant_trials()}
+        sheets = body["sheets"]
+        if not isinstance(sheets, dict) or set(sheets) != {str(t) for t in trials}:
+            raise Refused(422, f"sheets must give the four revised sheets, trials "
+                               f"{sorted(trials)}")
+        for trial, answers in sorted(sheets.items()):
+            revised = steps.sheet(int(trial), "revised")
+            for item, score in sorted(_answers(answers).items()):
+                steps.give(revised, int(trial), "revised", item, score)
+        steps.complete(REVISION_TRIAL, "revised")
+        return False
+
+    def _finish(self, db, session_id, steps, step, body):
+        _fields(body, ())
+        if db.session(session_id)["finished"]:
+            return True
+        if step.kind != "finished":
+            raise Refused(409, f"the session is not done: next is {step.kind}")
+        steps.finish()
+        return False
+
+    def status(self):
+        """Every web session: participant, sheets done of planned, finished."""
+        from clapview.experiment.reading import ReadOnlyDatabase
+
+        db = ReadOnlyDatabase(self.database)
+        try:
+            return db.status()
+        finally:
+            db.close()
+
+
+def create_app(site, database, secret, log=sys.stderr, body_timeout_s=BODY_TIMEOUT_S):
+    """The Starlette application of `clapview web serve`."""
+    from starlette.applications import Starlette
+    from starlette.responses import HTMLResponse, JSONResponse
+    from starlette.routing import Mount, Route
+    from starlette.staticfiles import StaticFiles
+
+    study = Study(site, database, log)
+
+    async def read_json(request, limit):
+        if request.headers.get("content-type", "").split(";")[0].strip() != "application/json":
+            raise Refused(415, "the body must be application/json")
+        declared = request.headers.get("content-length")
+        if declared is not None and (not declared.isdigit() or int(declared) > limit):
+            raise Refused(413, f"the body is over the limit of {limit} bytes")
+        chunks, size = [], 0
+
+        async def read():
+            nonlocal size
+            async for chunk in request.stream():
+                size += len(chunk)
+                if size > limit:
+                    raise Refused(413, f"the body is over the limit of {limit} bytes")
+                chunks.append(chunk)
+
+        try:
+            await asyncio.wait_for(read(), body_timeout_s)
+        except asyncio.TimeoutError:
+            raise Refused(408, f"the body did not arrive within {body_timeout_s:g} s") from None
+        try:
+            return json.loads(b"".join(chunks), parse_constant=lambda c: float("nan"))
+        except (ValueError, UnicodeDecodeError):
+            raise Refused(400, "the body is not valid JSON") from None
+
+    def endpoint(kind):
+        async def handle(request):
+            try:
+                body = await read_json(request, LIMITS[kind])
+                if kind == "start":
+                    result = await asyncio.to_thread(study.start, body)
+                else:
+                    header = request.headers.get("authorization", "")
+                    token = header[7:] if header.startswith("Bearer ") else None
+                    result = await asyncio.to_thread(study.act, kind, token, body)
+                return JSONResponse(result)
+            except Refused as error:
+                study.refuse(request, error)
+                return JSONResponse({"error": error.reason}, status_code=error.status)
+            except ClapviewError as error:  # the database refused (a full disk, say)
+                refused = Refused(503, str(error))
+                study.refuse(request, refused)
+                return JSONResponse({"error": refused.reason}, status_code=503)
+        return handle
+
+    async def status_page(request):
+        given = request.query_params.get("secret", "")
+        if not hmac.compare_digest(given.encode(), secret.encode()):
+            study.refuse(request, Refused(403, "the status page's secret is wrong"))
+            return JSONResponse({"error": "forbidden"}, status_code=403)
+        rows = await asyncio.to_thread(study.status)
+        lines = "".join(
+            f"<tr><td>{_escape(r['participant'])}</td><td>{r['sheets_completed']} of "
+            f"{r['sheets_planned']}</td><td>{'finished' if r['finished'] else ''}</td></tr>"
+            for r in rows)
+        return HTMLResponse(f"<!DOCTYPE html><meta charset='utf-8'><title>clapview: "
+                            f"{_escape(study.protocol.name)}</title><table><tr><th>participant"
+                            f"</th><th>sheets</th><th></th></tr>{lines}</table>")
+
+    api = [Route(f"/{kind}", endpoint(kind), methods=["POST"]) for kind in LIMITS]
+    routes = [Mount("/api", routes=api),  # its own mount: a wrong method is 405, not a file
+              Route("/status", status_page, methods=["GET"]),
+              Mount("/", StaticFiles(directory=str(site), html=True))]
+    return Starlette(routes=routes)
+
+
+def _escape(text):
+    import html
+
+    return html.escape(str(text))
+
+
+def serve(site, database, host="127.0.0.1", port=8000, log=sys.stderr):
+    """Run the server until interrupted; prints where, and the status page's secret."""
+    import uvicorn
+
+    secret = secrets.token_urlsafe(16)
+    app = create_app(site, database, secret, log)
+    print(f"clapview web: serving {site} on http://{host}:{port}/ (trials into {database}); "
+          f"status: http://{host}:{port}/status?secret={secret}", file=log, flush=True)
+    uvicorn.run(app, host=host, port=port, log_level="warning", timeout_keep_alive=5,
+                limit_concurrency=200)

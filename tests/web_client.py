@@ -1,0 +1,119 @@
+"""A `clapview web serve` server on a thread of the test process (real uvicorn, real
+sockets, on a port of its own), and a participant that completes a session through its
+API as the page does: shared by tests/test_web_server.py and benchmarks/bench_web.py."""
+
+import http.client
+import io
+import json
+import random
+import socket
+import threading
+import time
+
+
+class Server:
+    """create_app's application on uvicorn, on a loopback socket bound here (port 0: no
+    other process can take it between choosing and binding)."""
+
+    def __init__(self, site, database, secret="s3cret", body_timeout_s=1.0):
+        import uvicorn
+
+        from clapview.web import server
+
+        self.log = io.StringIO()
+        app = server.create_app(site, database, secret, self.log, body_timeout_s)
+        self.socket = socket.socket()
+        self.socket.bind(("127.0.0.1", 0))
+        self.port = self.socket.getsockname()[1]
+        config = uvicorn.Config(app, log_level="warning", timeout_keep_alive=5,
+                                limit_concurrency=200)
+        self.uvicorn = uvicorn.Server(config)
+        self.thread = threading.Thread(target=self.uvicorn.run,
+                                       kwargs={"sockets": [self.socket]}, daemon=True)
+        self.thread.start()
+        deadline = time.monotonic() + 30
+        while not self.uvicorn.started:
+            if time.monotonic() > deadline:
+                raise RuntimeError("the server did not start")
+            time.sleep(0.02)
+
+    def stop(self):
+        self.uvicorn.should_exit = True
+        self.thread.join(timeout=30)
+        self.socket.close()
+
+    def request(self, method, path, body=None, token=None, headers=None, raw=None):
+        """(status, parsed JSON or text, headers) of one request on its own connection."""
+        connection = http.client.HTTPConnection("127.0.0.1", self.port, timeout=60)
+        try:
+            sent = {"Content-Type": "application/json"}
+            if token is not None:
+                sent["Authorization"] = f"Bearer {token}"
+            sent.update(headers or {})
+            data = raw if raw is not None else (None if body is None else
+                                                json.dumps(body).encode())
+            connection.request(method, path, body=data, headers=sent)
+            response = connection.getresponse()
+            text = response.read().decode("utf-8", errors="replace")
+            try:
+                parsed = json.loads(text)
+            except ValueError:
+                parsed = text
+            return response.status, parsed, dict(response.getheaders())
+        finally:
+            connection.close()
+
+    def post(self, kind, body, token=None, **more):
+        return self.request("POST", f"/api/{kind}", body, token, **more)
+
+
+def presentation(trial, frames=12, hidden=False, refresh_hz=60.0):
+    intervals = [1000 / refresh_hz] * (frames - 1)
+    if frames > 3:
+        intervals[2] = 2.5 * 1000 / refresh_hz  # one frame dropped, by PsychoPy's rule
+    return {"trial": trial, "frames": frames, "intervals_ms": intervals,
+            "refresh_hz": refresh_hz, "dropped_frames": 1 if frames > 3 else 0,
+            "width": 640, "height": 512, "device_pixel_ratio": 1.0, "hidden": hidden}
+
+
+def sheet_of(seed, trial):
+    rng = random.Random(seed * 1000 + trial)
+    return {str(item): rng.choice([-2, -1, 0, 1, 2]) for item in range(1, 20)}
+
+
+def complete(server, participant, seed, latencies=None, stop_after_sheets=None, token=None):
+    """Go through a session as the page does, step by step; returns (token, last state).
+    `stop_after_sheets`: leave after that many sheets (the page closed)."""
+    def timed(kind, body, token=None):
+        start = time.perf_counter()
+        status, reply, _ = server.post(kind, body, token)
+        if latencies is not None:
+            latencies.append(time.perf_counter() - start)
+        assert status == 200, (kind, status, reply)
+        return reply
+
+    state = timed("start", {"participant": participant} | ({"token": token} if token else {}))
+    token = state["token"]
+    sheets = 0
+    while True:
+        step = state["step"]
+        if step["kind"] == "record":
+            value = {"age": "22", "sex": "other"}[step["field"]]
+            state = timed("record", {"field": step["field"], "value": value}, token)
+        elif step["kind"] == "present":
+            state = timed("presentation", presentation(step["trial"]), token)
+        elif step["kind"] == "rate":
+            if stop_after_sheets is not None and sheets == stop_after_sheets:
+                return token, state
+            state = timed("sheet", {"trial": step["trial"],
+                                    "answers": sheet_of(seed, step["trial"])}, token)
+            sheets += 1
+        elif step["kind"] == "break":
+            state = timed("break", {"trial": step["trial"]}, token)
+        elif step["kind"] == "revise":
+            trials = [t[0] for t in state["plan"]["trials"]]
+            revised = {str(t): sheet_of(seed + 7, t) for t in trials}
+            state = timed("revision", {"sheets": revised}, token)
+        else:
+            state = timed("finish", {}, token)
+            return token, state
