@@ -21,7 +21,6 @@ Starlette on uvicorn. What a request meets before anything is stored:
 
 import asyncio
 import csv
-import hashlib
 import hmac
 import io
 import json
@@ -33,68 +32,17 @@ from pathlib import Path
 
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
-from clapview.experiment import sheet
 from clapview.experiment.reading import REVISION_TRIAL
 from clapview.experiment.session import SessionSteps
 from clapview.experiment.storage import Database
+from clapview.web import checks
+from clapview.web.checks import Refused
 
 BODY_TIMEOUT_S = 10.0  # a body not read whole by then is refused (408)
 LIMITS = {"start": 4 * 1024, "record": 4 * 1024, "sheet": 16 * 1024, "break": 1024,
           "revision": 64 * 1024, "finish": 1024,
           "presentation": 4 * 1024 * 1024}  # 90 s at 240 Hz of intervals, with room
 MAX_FRAMES = 3600 * 500  # a presentation's frames, at most
-
-
-class Refused(Exception):
-    """A request refused: its HTTP status and the reason (logged, and sent back)."""
-
-    def __init__(self, status, reason):
-        super().__init__(reason)
-        self.status, self.reason = status, reason
-
-
-def _hash(token):
-    return hashlib.sha256(token.encode()).hexdigest()
-
-
-def _fields(body, required, optional=()):
-    """`body` as a dict with exactly these fields (the optional ones may be absent)."""
-    if not isinstance(body, dict):
-        raise Refused(422, "the body must be a JSON object")
-    missing = [name for name in required if name not in body]
-    unknown = sorted(set(body) - set(required) - set(optional))
-    if missing or unknown:
-        raise Refused(422, f"missing fields {missing}" if missing else
-                      f"unknown fields {unknown}")
-    return body
-
-
-def _whole(value, low, high, what):
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise Refused(422, f"{what} must be a whole number {low}..{high}, not {value!r}")
-    return value
-
-
-def _number(value, low, high, what):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-            not math.isfinite(value) or not low <= value <= high:
-        raise Refused(422, f"{what} must be a number {low:g}..{high:g}, not {value!r}")
-    return float(value)
-
-
-def _participant(value):
-    if not isinstance(value, str) or not value.strip() or len(value) > 200 or \
-            any(ord(c) < 32 for c in value):
-        raise Refused(422, "participant must be a printable id of 1-200 characters")
-    return value
-
-
-def _answers(value):
-    """A whole sheet: {"1": score, ..., "19": score}, every item once."""
-    if not isinstance(value, dict) or set(value) != {str(i) for i in sheet.ITEM_NUMBERS}:
-        raise Refused(422, "answers must give every item 1-19 once, keyed by its number")
-    return {int(item): _whole(score, -2, 2, f"item {item}'s score")
-            for item, score in value.items()}
 
 
 class Study:
@@ -115,8 +63,8 @@ class Study:
 
     # each request opens the database, does its work in one transaction, and closes it
     def start(self, body):
-        body = _fields(body, ("participant",), ("token",))
-        participant = _participant(body["participant"])
+        body = checks.fields(body, ("participant",), ("token",))
+        participant = checks.participant(body["participant"])
         token = body.get("token")
         db = Database(self.database)
         try:
@@ -128,7 +76,7 @@ class Study:
                         "SELECT token_sha256 FROM web_tokens WHERE session_id = ?",
                         (session_id,)).fetchone()
                     if held is None or not isinstance(token, str) or \
-                            not hmac.compare_digest(held[0], _hash(token)):
+                            not hmac.compare_digest(held[0], checks.token_hash(token)):
                         raise Refused(409, f"participant {participant!r} has a session "
                                            "already; it resumes only on the page it began on")
                     if finished:
@@ -144,7 +92,7 @@ class Study:
                                                 False)
                     token = secrets.token_urlsafe(32)
                     connection.execute("INSERT INTO web_tokens VALUES (?, ?, ?)",
-                                       (session_id, _hash(token), time.time()))
+                                       (session_id, checks.token_hash(token), time.time()))
                     connection.execute("UPDATE sessions SET mode = 'web' WHERE id = ?",
                                        (session_id,))
             return {"token": token, **self._state(db, session_id)}
@@ -155,7 +103,7 @@ class Study:
         if not isinstance(token, str):
             raise Refused(401, "no session token")
         row = db.connection.execute("SELECT session_id FROM web_tokens WHERE token_sha256 = ?",
-                                    (_hash(token),)).fetchone()
+                                    (checks.token_hash(token),)).fetchone()
         if row is None:
             raise Refused(403, "the session token is not one this server issued")
         return row[0]
@@ -188,7 +136,7 @@ class Study:
             db.close()
 
     def _record(self, db, session_id, steps, step, body):
-        body = _fields(body, ("field", "value"))
+        body = checks.fields(body, ("field", "value"))
         if step.kind != "record" or step.field.name != body["field"]:
             if body["field"] in db.record(session_id):
                 return True  # given already
@@ -205,20 +153,20 @@ class Study:
         raise Refused(422, f"trial {index!r} is not in this session's plan")
 
     def _presentation(self, db, session_id, steps, step, body):
-        body = _fields(body, ("trial", "frames", "intervals_ms", "refresh_hz",
+        body = checks.fields(body, ("trial", "frames", "intervals_ms", "refresh_hz",
                               "dropped_frames", "width", "height", "device_pixel_ratio",
                               "hidden"))
-        trial = self._trial(steps, _whole(body["trial"], 0, 10**6, "trial")).index
-        frames = _whole(body["frames"], 1, MAX_FRAMES, "frames")
+        trial = self._trial(steps, checks.whole(body["trial"], 0, 10**6, "trial")).index
+        frames = checks.whole(body["frames"], 1, MAX_FRAMES, "frames")
         intervals = body["intervals_ms"]
         if not isinstance(intervals, list) or len(intervals) != frames - 1:
             raise Refused(422, "intervals_ms must hold frames - 1 intervals")
-        intervals = [_number(v, 0, 60_000, "an interval") for v in intervals]
-        refresh_hz = _number(body["refresh_hz"], 1, 1000, "refresh_hz")
-        dropped = _whole(body["dropped_frames"], 0, frames, "dropped_frames")
+        intervals = [checks.number(v, 0, 60_000, "an interval") for v in intervals]
+        refresh_hz = checks.number(body["refresh_hz"], 1, 1000, "refresh_hz")
+        dropped = checks.whole(body["dropped_frames"], 0, frames, "dropped_frames")
         for name in ("width", "height"):
-            _whole(body[name], 1, 100_000, name)
-        _number(body["device_pixel_ratio"], 0.1, 16, "device_pixel_ratio")
+            checks.whole(body[name], 1, 100_000, name)
+        checks.number(body["device_pixel_ratio"], 0.1, 16, "device_pixel_ratio")
         if not isinstance(body["hidden"], bool):
             raise Refused(422, "hidden must be true or false")
         if db.presented(session_id, trial):
@@ -258,9 +206,9 @@ class Study:
         return path
 
     def _sheet(self, db, session_id, steps, step, body):
-        body = _fields(body, ("trial", "answers"))
-        trial = self._trial(steps, _whole(body["trial"], 0, 10**6, "trial")).index
-        answers = _answers(body["answers"])
+        body = checks.fields(body, ("trial", "answers"))
+        trial = self._trial(steps, checks.whole(body["trial"], 0, 10**6, "trial")).index
+        answers = checks.answers(body["answers"])
         if db.sheet_completed(session_id, trial, "single"):
             return True
         if step.kind != "rate" or step.trial.index != trial:
@@ -272,8 +220,8 @@ class Study:
         return False
 
     def _break(self, db, session_id, steps, step, body):
-        body = _fields(body, ("trial",))
-        trial = _whole(body["trial"], 0, 10**6, "trial")
+        body = checks.fields(body, ("trial",))
+        trial = checks.whole(body["trial"], 0, 10**6, "trial")
         if db.sheet_completed(session_id, trial, "break"):
             return True
         if step.kind != "break" or step.trial.index != trial:
@@ -282,7 +230,7 @@ class Study:
         return False
 
     def _revision(self, db, session_id, steps, step, body):
-        body = _fields(body, ("sheets",))
+        body = checks.fields(body, ("sheets",))
         if db.sheet_completed(session_id, REVISION_TRIAL, "revised"):
             return True
         if step.kind != "revise":
@@ -294,13 +242,13 @@ class Study:
                                f"{sorted(trials)}")
         for trial, answers in sorted(sheets.items()):
             revised = steps.sheet(int(trial), "revised")
-            for item, score in sorted(_answers(answers).items()):
+            for item, score in sorted(checks.answers(answers).items()):
                 steps.give(revised, int(trial), "revised", item, score)
         steps.complete(REVISION_TRIAL, "revised")
         return False
 
     def _finish(self, db, session_id, steps, step, body):
-        _fields(body, ())
+        checks.fields(body, ())
         if db.session(session_id)["finished"]:
             return True
         if step.kind != "finished":
