@@ -33,7 +33,7 @@ def main(out):
                                                   "--enable-unsafe-swiftshader", "--no-sandbox"])
             page = browser.new_page(viewport={"width": 800, "height": 600})
             page.goto(f"http://127.0.0.1:{server.server_address[1]}/index.html"
-                      "?quad=i,ii,iii,x&duration=2.5")
+                      "?live=1&quad=i,ii,iii,x&duration=2.5")
             page.wait_for_timeout(2200)
             page.screenshot(path=out)
             browser.close()

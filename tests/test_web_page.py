@@ -2,7 +2,9 @@
 SwiftShader), driven by Playwright and served from loopback (issue 18): preview frames
 against the GL renderer's snapshots, and the live page's frame timing."""
 
+import csv
 import functools
+import json
 import io
 import http.server
 import shutil
@@ -117,7 +119,8 @@ def test_a_2x2_preview_draws_four_views(site, browser, gl_context):
 
 
 def test_the_live_page_logs_every_frames_timing(site, browser):
-    page = open_page(browser, f"{site}/index.html?condition=ii&duration=1.5", until="done")
+    page = open_page(browser, f"{site}/index.html?live=1&condition=ii&duration=1.5",
+                     until="done")
     live = page.evaluate("window.clapviewLive")
     page.close()
     assert live["frames"] >= 20 and len(live["intervals_ms"]) == live["frames"] - 1
@@ -131,3 +134,82 @@ def test_a_bad_preview_says_so_in_the_title(site, browser):
     page = open_page(browser, f"{site}/index.html?preview=1&condition=xi&time=1",
                      until="error: no condition xi at magnitude medium")
     page.close()
+
+
+@pytest.fixture
+def served_site(tmp_path):
+    """exp2's site behind `clapview web serve` (a real uvicorn on loopback), and its
+    database."""
+    from web_client import Server
+
+    folder = tmp_path / "site"
+    build.build_site("exp2", folder, "en")
+    server = Server(folder, tmp_path / "web.db")
+    yield f"http://127.0.0.1:{server.port}", tmp_path / "web.db", server
+    server.stop()
+
+
+def _sheets(page, count):
+    """Answer `count` sheets by keyboard as they come (every row, then Enter)."""
+    for _ in range(count):
+        page.wait_for_selector(".clapview-sheet", timeout=120_000)
+        for i in range(19):
+            page.keyboard.press("12345"[i % 5])
+        page.keyboard.press("Enter")
+        page.wait_for_selector(".clapview-sheet", state="detached", timeout=120_000)
+
+
+def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser,
+                                                                       served_site):
+    import sqlite3
+    import subprocess
+    import sys
+
+    from web_client import complete
+
+    base, database, server = served_site
+    context = browser.new_context(viewport={"width": 800, "height": 640})
+    page = context.new_page()
+    page.goto(f"{base}/index.html?participant=B1&speed=45")  # 2 s presentations
+    page.get_by_role("button", name="Start").click()
+    page.locator("input.clapview-number").fill("23")
+    page.keyboard.press("Enter")
+    page.get_by_role("button", name="Female").click()
+    _sheets(page, 2)
+    page.close()  # the page closed after the second sheet
+    with sqlite3.connect(database) as connection:
+        assert connection.execute("SELECT COUNT(*) FROM sheets").fetchone()[0] == 2
+    page = context.new_page()  # and opened again: its token is in the browser's storage
+    page.goto(f"{base}/index.html?participant=B1&speed=45")
+    page.get_by_role("button", name="Start").click()
+    _sheets(page, 2)
+    page.wait_for_selector(".clapview-finish", timeout=120_000)
+    page.get_by_role("button", name="Sheet 2").click()
+    page.keyboard.press("2")  # the first row of the second sheet revised
+    page.get_by_role("button", name="Next").click()
+    page.get_by_role("button", name="Finish").click()
+    page.wait_for_function("document.title === 'finished'", timeout=120_000)
+    context.close()
+    with sqlite3.connect(database) as connection:
+        sheets = connection.execute("SELECT trial, phase FROM sheets ORDER BY trial").fetchall()
+        singles = connection.execute("SELECT trial, item, COUNT(*) FROM answers WHERE "
+                                     "phase = 'single' GROUP BY trial, item").fetchall()
+        shown = connection.execute("SELECT trial, frames, frame_log FROM presentations WHERE "
+                                   "finished_at IS NOT NULL ORDER BY trial").fetchall()
+        finished = connection.execute("SELECT finished_at, mode FROM sessions").fetchone()
+    assert sorted(sheets) == [(-1, "revised"), (0, "single"), (1, "single"), (2, "single"),
+                              (3, "single")]
+    assert len(singles) == 4 * 19 and {n for *_, n in singles} == {1}  # each answer once
+    assert [t for t, _, _ in shown] == [0, 1, 2, 3]
+    for _, frames, log in shown:  # every presentation's frame intervals, kept
+        rows = list(csv.DictReader(open(log)))
+        assert frames >= 20 and len(rows) == frames
+    assert finished[0] is not None and finished[1] == "web"
+    # nine more (through the API, as fast) and the paper's analysis runs on all ten
+    for k in range(9):
+        complete(server, f"A{k}", seed=k)
+    done = subprocess.run([sys.executable, "-m", "clapview", "analyze", str(database),
+                           "--out", str(database.parent / "report"), "--json", "--lang",
+                           "en"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)[0]["n_sheets"] == 40

@@ -15,12 +15,9 @@ from pathlib import Path
 
 VENDOR = Path(__file__).parents[1] / "clapview" / "web" / "vendor"
 # package -> (version, files taken from its tarball's package/ folder)
+# (the experiment's screens are clapview's own plugins: clapview/web/static/experiment.js)
 PACKAGES = {
     "jspsych": ("8.3.0", ("dist/index.browser.min.js", "css/jspsych.css")),
-    "@jspsych/plugin-browser-check": ("2.1.0", ("dist/index.browser.min.js",)),
-    "@jspsych/plugin-fullscreen": ("2.1.0", ("dist/index.browser.min.js",)),
-    "@jspsych/plugin-html-button-response": ("2.1.0", ("dist/index.browser.min.js",)),
-    "@jspsych/plugin-call-function": ("2.1.0", ("dist/index.browser.min.js",)),
 }
 # jsPsych's packages are MIT-licensed (each package.json says so) but their tarballs carry
 # no licence file: this is the licence text of the jsPsych repository (license.txt).

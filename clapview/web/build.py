@@ -30,7 +30,11 @@ TEMPLATES = {
 CAPSULE_INSTANCE = (("start_radius", 4), ("end_radius", 4), ("colour", 3))
 SLAB_INSTANCE = (("centre", 3), ("axis0", 3), ("axis1", 3), ("axis2", 3), ("half_extent", 3),
                  ("corner_radius", 1), ("colour", 3))
-STATIC_FILES = ("index.html", "model.js", "render.js", "page.js")
+STATIC_FILES = ("index.html", "model.js", "render.js", "page.js", "experiment.js",
+                "experiment.css")
+# the vendored libraries the pages load (clapview/web/vendor/, from tools/vendor_web.py)
+VENDORED = ("jspsych/index.browser.min.js", "jspsych/jspsych.css", "jspsych/LICENSE",
+            "versions.json")
 
 
 def glsl_es(name):
@@ -94,11 +98,26 @@ def schedules():
             for condition in CONDITION_IDS}
 
 
-def site_data(protocol=None, lang="ja"):
+def page_text(lang, record_fields=()):
+    """What the experiment's pages say: the sheet's pairs and the screens' texts in `lang`
+    (clapview.experiment.sheet, as the local sheet), and the participant record's
+    questions."""
+    from clapview.experiment import record, sheet
+
+    return {"items": [list(sheet.labels(item, lang)) for item in sheet.ITEM_NUMBERS],
+            "scores": list(sheet.SCORES), "text": sheet.TEXT[lang],
+            "declined": {"value": record.DECLINED, "text": record.DECLINED_TEXT[lang]},
+            "record": [{"name": f.name, "question": f.question[lang], "kind": f.kind,
+                        "choices": list(f.choices),
+                        "choice_text": list(f.choice_text[lang]) if f.choice_text else [],
+                        "low": f.low, "high": f.high} for f in record_fields]}
+
+
+def site_data(protocol=None, lang="ja", record_fields=()):
     """The page's data, as the script clapview-data.js sets it."""
     return {"render": render_spec(), "schedules": schedules(),
             "manifest": stimuli.read_manifest(stimuli.series_dir()),
-            "protocol": protocol, "lang": lang}
+            "protocol": protocol, "lang": lang, "page": page_text(lang, record_fields)}
 
 
 def static_text(name):
@@ -129,17 +148,23 @@ def build_site(protocol_name, out_dir, lang="ja"):
                  "order": proto.order, "magnitudes": list(proto.magnitudes),
                  "conditions": list(proto.conditions), "revision": proto.revision,
                  "source": proto.source}
-    data = site_data(described, lang)
+    data = site_data(described, lang, proto.record)
     files = {"clapview-data.js": data_script(data),
              **{name: static_text(name) for name in STATIC_FILES},
              "site.json": json.dumps({"clapview": __version__, "protocol": proto.name,
                                       "protocol_source": proto.source,
                                       "lang": lang, "antialias": data["render"]["antialias"],
                                       "series": data["manifest"]}, indent=1) + "\n"}
+    vendor = resources.files("clapview.web") / "vendor"
+    files.update({f"vendor/{name}": (vendor / name).read_bytes() for name in VENDORED})
     staging = staging_folder(out)
     try:
-        for name, text in files.items():
-            (staging / name).write_text(text, encoding="utf-8")
+        for name, content in files.items():
+            (staging / name).parent.mkdir(exist_ok=True, parents=True)
+            if isinstance(content, bytes):
+                (staging / name).write_bytes(content)
+            else:
+                (staging / name).write_text(content, encoding="utf-8")
         if out.exists():
             out.rmdir()  # empty, as checked
         staging.rename(out)

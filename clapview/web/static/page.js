@@ -85,7 +85,7 @@
     }
   }
 
-  /** The stimuli live: a condition (or ?quad) at a magnitude, for ?duration seconds or
+  /** ?live=1: the stimuli live: a condition (or ?quad) at a magnitude, for ?duration seconds or
    * until the page closes; keys 1-9, 0 switch conditions, Q toggles 2x2, as `play`. */
   function live(data, query) {
     document.body.className = "live";
@@ -139,8 +139,13 @@
       if (query.get("preview") === "1") {
         preview(data, query);
         document.title = "ready";
-      } else {
+      } else if (query.get("live") === "1") {
         live(data, query);
+      } else {
+        root.clapviewExperiment.run(data, query).catch((error) => {
+          document.title = `error: ${error.message}`;
+          document.body.textContent = `clapview: ${error.message}`;
+        });
       }
     } catch (error) {
       document.title = `error: ${error.message}`;

@@ -1,0 +1,458 @@
+/* The experiment in the browser: jsPsych 8 with clapview's own plugins (a presentation
+ * drawn live, the rating sheet, the participant record, messages, experiment 2's 2x2
+ * revision), driven step by step by `clapview web serve` (clapview/web/server.py), which
+ * stores each step's data before the page goes on. The token the server gives a session
+ * is kept in the browser (localStorage), so a page closed and opened again resumes where
+ * it stopped. */
+(function (root) {
+  "use strict";
+  const M = root.clapviewModel, R = root.clapviewRender;
+  const PT = root.jsPsychModule.ParameterType;
+  const DROP_THRESHOLD = root.clapviewPage.DROP_THRESHOLD;
+
+  /** The server's API: one JSON POST a step, retried where the network failed (a step
+   * sent twice is stored once), refused ones thrown with the server's reason. */
+  class Api {
+    constructor() { this.token = null; }
+    async post(kind, body) {
+      let wait = 250;
+      for (let attempt = 0; ; attempt++) {
+        let response;
+        try {
+          response = await fetch(`api/${kind}`, {
+            method: "POST", body: JSON.stringify(body),
+            headers: { "Content-Type": "application/json",
+                       ...(this.token ? { Authorization: `Bearer ${this.token}` } : {}) } });
+        } catch (error) {
+          if (attempt >= 8) throw new Error(`the server cannot be reached (${error.message})`);
+          await new Promise((done) => setTimeout(done, wait));
+          wait = Math.min(wait * 2, 4000);
+          continue;
+        }
+        const reply = await response.json().catch(() => ({ error: response.statusText }));
+        if (!response.ok) throw new Error(reply.error || `HTTP ${response.status}`);
+        return reply;
+      }
+    }
+  }
+
+  /** Run a step's save; where the server refuses it or cannot be reached, say so on the
+   * page (with the reason) and stop there: nothing is lost, the page can be reloaded. */
+  async function saving(save, body) {
+    if (!save) return;
+    try {
+      await save(body);
+    } catch (error) {
+      const display = document.getElementById("clapview-experiment");
+      display.innerHTML = `<div class="clapview-panel"><p class="clapview-message"></p></div>`;
+      display.querySelector("p").textContent =
+        `The answer could not be saved (${error.message}). Reload this page to go on.`;
+      document.title = `error: ${error.message}`;
+      throw error;
+    }
+  }
+
+  // one canvas and renderer for every presentation (shaders compiled once)
+  let shared = null;
+  function stage(width, height) {
+    if (!shared) {
+      const canvas = document.createElement("canvas");
+      const gl = canvas.getContext("webgl2", { antialias: false, depth: true, alpha: false });
+      if (!gl) throw new Error("this browser has no WebGL2");
+      shared = { canvas, gl, renderer: new R.Renderer(gl, root.CLAPVIEW_DATA.render) };
+    }
+    shared.canvas.width = width;
+    shared.canvas.height = height;
+    shared.canvas.style.width = `${width / devicePixelRatio}px`;
+    shared.canvas.style.height = `${height / devicePixelRatio}px`;
+    return shared;
+  }
+
+  const schedules = new Map();
+  function figures(ids, magnitude, seconds) {
+    return ids.map((id) => {
+      const key = `${id}/${magnitude}`;
+      if (!schedules.has(key)) {
+        const s = root.CLAPVIEW_DATA.schedules[id][magnitude];
+        schedules.set(key, M.schedule(s.periods, s.amplitudes));
+      }
+      return M.at(schedules.get(key), seconds).figure;
+    });
+  }
+
+  /** Draw `ids` live into `display` until `done()` says stop or `duration_ms` passes; every
+   * frame at its own rAF timestamp. Resolves with the frame timing. */
+  function animate(display, ids, magnitude, durationMs, done = () => false, size = null) {
+    const width = size ? size[0] : Math.round(innerWidth * devicePixelRatio);
+    const height = size ? size[1] : Math.round(innerHeight * devicePixelRatio);
+    const { canvas, gl, renderer } = stage(width, height);
+    canvas.className = "clapview-stimulus";
+    display.appendChild(canvas);
+    const stamps = [];
+    let hidden = document.hidden;
+    const onVisibility = () => { if (document.hidden) hidden = true; };
+    document.addEventListener("visibilitychange", onVisibility);
+    return new Promise((resolve) => {
+      let start = null;
+      function frame(stamp) {
+        if (start === null) start = stamp;
+        const elapsed = stamp - start;
+        if (elapsed >= durationMs || done()) {
+          document.removeEventListener("visibilitychange", onVisibility);
+          gl.finish();
+          const intervals = stamps.slice(1).map((t, i) => t - stamps[i]);
+          const sorted = [...intervals].sort((a, b) => a - b);
+          const refresh = sorted.length ? sorted[Math.floor(sorted.length / 2)] : 1000 / 60;
+          resolve({ frames: stamps.length, intervals_ms: intervals,
+                    refresh_hz: 1000 / refresh,
+                    dropped_frames: intervals.filter((g) => g > DROP_THRESHOLD * refresh).length,
+                    width, height, device_pixel_ratio: devicePixelRatio, hidden });
+          return;
+        }
+        stamps.push(stamp);
+        renderer.render(figures(ids, magnitude, elapsed / 1000), width, height);
+        requestAnimationFrame(frame);
+      }
+      requestAnimationFrame(frame);
+    });
+  }
+
+  /** A presentation: one animation for duration_s, then its timing saved. */
+  class PresentationPlugin {
+    static info = { name: "clapview-presentation", version: "1.0.0",
+                    parameters: { conditions: { type: PT.STRING, array: true, default: ["ii"] },
+                                  magnitude: { type: PT.STRING, default: "medium" },
+                                  duration_s: { type: PT.FLOAT, default: 90 },
+                                  save: { type: PT.FUNCTION, default: null } },
+                    data: { frames: { type: PT.INT }, dropped_frames: { type: PT.INT },
+                            refresh_hz: { type: PT.FLOAT }, hidden: { type: PT.BOOL } } };
+    constructor(jsPsych) { this.jsPsych = jsPsych; }
+    async trial(display, trial) {
+      display.innerHTML = "";
+      document.body.classList.add("clapview-presenting");
+      const shown = await animate(display, trial.conditions, trial.magnitude,
+                                  trial.duration_s * 1000);
+      document.body.classList.remove("clapview-presenting");
+      display.innerHTML = "";
+      await saving(trial.save, shown);
+      this.jsPsych.finishTrial({ ...shown, intervals_ms: undefined });
+    }
+  }
+
+  /** The sheet's 19 rows in `box`: radio points, keys 1-5 and arrows; returns a reader. */
+  function sheetRows(box, page, answers, onChange) {
+    const table = document.createElement("div");
+    table.className = "clapview-sheet";
+    let focused = 0;
+    const rows = page.items.map(([left, right], index) => {
+      const item = index + 1;
+      const row = document.createElement("div");
+      row.className = "clapview-row";
+      row.innerHTML = `<span class="left">${left}</span><span class="points"></span>` +
+        `<span class="right">${right}</span>`;
+      page.scores.forEach((score) => {
+        const input = document.createElement("input");
+        input.type = "radio";
+        input.name = `item${item}`;
+        input.value = String(score);
+        input.setAttribute("aria-label", `${left} ${score} ${right}`);
+        input.checked = answers[item] === score;
+        input.addEventListener("change", () => { answers[item] = score; focused = index; onChange(); });
+        row.querySelector(".points").appendChild(input);
+      });
+      table.appendChild(row);
+      return row;
+    });
+    const mark = () => rows.forEach((row, i) => row.classList.toggle("focused", i === focused));
+    mark();
+    box.appendChild(table);
+    return {
+      key(event) {
+        if (event.key === "ArrowDown") focused = Math.min(focused + 1, rows.length - 1);
+        else if (event.key === "ArrowUp") focused = Math.max(focused - 1, 0);
+        else if ("12345".includes(event.key) && event.key.length === 1) {
+          const score = page.scores[Number(event.key) - 1];
+          answers[focused + 1] = score;
+          rows[focused].querySelectorAll("input")[Number(event.key) - 1].checked = true;
+          focused = Math.min(focused + 1, rows.length - 1);
+          onChange();
+        } else return false;
+        mark();
+        return true;
+      },
+    };
+  }
+
+  const complete = (answers) => Object.keys(answers).length === 19;
+  const asBody = (answers) => Object.fromEntries(Object.entries(answers).map(([k, v]) => [String(k), v]));
+
+  /** The rating sheet of the paper's figure 6: every row required. */
+  class SheetPlugin {
+    static info = { name: "clapview-sheet", version: "1.0.0",
+                    parameters: { title: { type: PT.STRING, default: "" },
+                                  answers: { type: PT.OBJECT, default: {} },
+                                  save: { type: PT.FUNCTION, default: null } },
+                    data: { answers: { type: PT.OBJECT } } };
+    constructor(jsPsych) { this.jsPsych = jsPsych; }
+    trial(display, trial) {
+      const page = root.CLAPVIEW_DATA.page;
+      const answers = { ...trial.answers };
+      display.innerHTML = `<div class="clapview-panel"><h2>${trial.title}</h2></div>`;
+      const panel = display.querySelector(".clapview-panel");
+      const next = document.createElement("button");
+      next.className = "clapview-next";
+      next.textContent = page.text.next;
+      const note = document.createElement("p");
+      note.className = "clapview-note";
+      const update = () => {
+        next.disabled = !complete(answers);
+        note.textContent = complete(answers) ? "" : page.text.unanswered;
+      };
+      const rows = sheetRows(panel, page, answers, update);
+      panel.append(note, next);
+      update();
+      return new Promise((resolve) => {
+        const go = async () => {
+          if (!complete(answers)) return;
+          document.removeEventListener("keydown", onKey);
+          next.disabled = true;
+          await saving(trial.save, asBody(answers));
+          display.innerHTML = "";
+          this.jsPsych.finishTrial({ answers: asBody(answers) });
+          resolve();
+        };
+        const onKey = (event) => {
+          if (event.key === "Enter") go();
+          else if (rows.key(event)) event.preventDefault();
+        };
+        document.addEventListener("keydown", onKey);
+        next.addEventListener("click", go);
+      });
+    }
+  }
+
+  /** A message (instructions, a break, thanks): an optional countdown, then a button. */
+  class MessagePlugin {
+    static info = { name: "clapview-message", version: "1.0.0",
+                    parameters: { text: { type: PT.HTML_STRING, default: "" },
+                                  button: { type: PT.STRING, default: null },
+                                  wait_s: { type: PT.FLOAT, default: 0 },
+                                  waiting: { type: PT.STRING, default: "" },
+                                  save: { type: PT.FUNCTION, default: null } },
+                    data: {} };
+    constructor(jsPsych) { this.jsPsych = jsPsych; }
+    trial(display, trial) {
+      display.innerHTML = `<div class="clapview-panel"><p class="clapview-message"></p></div>`;
+      const text = display.querySelector(".clapview-message");
+      if (trial.button === null) {  // the last screen: saved at once, and it stays
+        text.innerHTML = trial.text;
+        return saving(trial.save, {});
+      }
+      return new Promise((resolve) => {
+        const end = performance.now() + trial.wait_s * 1000;
+        const finish = async () => {
+          await saving(trial.save, {});
+          display.innerHTML = "";
+          this.jsPsych.finishTrial({});
+          resolve();
+        };
+        const show = () => {
+          const left = (end - performance.now()) / 1000;
+          if (left > 0) {
+            text.textContent = trial.waiting.replace("{seconds}", String(Math.ceil(left)));
+            setTimeout(show, 250);
+            return;
+          }
+          text.innerHTML = trial.text;
+          const button = document.createElement("button");
+          button.className = "clapview-next";
+          button.textContent = trial.button;
+          button.addEventListener("click", finish, { once: true });
+          text.parentElement.appendChild(button);
+        };
+        show();
+      });
+    }
+  }
+
+  /** One question of the participant record: a number typed, or a choice. */
+  class RecordPlugin {
+    static info = { name: "clapview-record", version: "1.0.0",
+                    parameters: { field: { type: PT.OBJECT, default: null },
+                                  save: { type: PT.FUNCTION, default: null } },
+                    data: { field: { type: PT.STRING }, value: { type: PT.STRING } } };
+    constructor(jsPsych) { this.jsPsych = jsPsych; }
+    trial(display, trial) {
+      const page = root.CLAPVIEW_DATA.page;
+      const field = trial.field;
+      display.innerHTML = `<div class="clapview-panel"><p>${page.text.record}</p>` +
+        `<h2>${field.question}</h2><div class="clapview-choices"></div>` +
+        `<p class="clapview-note"></p></div>`;
+      const choices = display.querySelector(".clapview-choices");
+      const note = display.querySelector(".clapview-note");
+      return new Promise((resolve) => {
+        const give = async (value) => {
+          try {
+            if (trial.save) await trial.save({ field: field.name, value });
+          } catch (error) {
+            note.textContent = page.text.record_invalid.replace("{low}", field.low)
+              .replace("{high}", field.high);
+            return;
+          }
+          display.innerHTML = "";
+          this.jsPsych.finishTrial({ field: field.name, value });
+          resolve();
+        };
+        const button = (label, value) => {
+          const b = document.createElement("button");
+          b.textContent = label;
+          b.addEventListener("click", () => give(value));
+          choices.appendChild(b);
+        };
+        if (field.kind === "number") {
+          const input = document.createElement("input");
+          input.type = "number";
+          input.min = field.low;
+          input.max = field.high;
+          input.className = "clapview-number";
+          input.addEventListener("keydown", (e) => { if (e.key === "Enter") give(input.value); });
+          choices.appendChild(input);
+          button(page.text.next, null);
+          choices.lastChild.onclick = () => give(input.value);
+          input.focus();
+        } else {
+          field.choices.forEach((choice, i) => button(field.choice_text[i] || choice, choice));
+        }
+        button(page.declined.text, page.declined.value);
+      });
+    }
+  }
+
+  /** Experiment 2's revision: the four animations in 2x2 while any sheet may be opened
+   * (filled in as it was) and changed; Finish saves the four. */
+  class RevisionPlugin {
+    static info = { name: "clapview-revision", version: "1.0.0",
+                    parameters: { quad: { type: PT.STRING, array: true, default: [] },
+                                  trials: { type: PT.INT, array: true, default: [] },
+                                  magnitude: { type: PT.STRING, default: "medium" },
+                                  sheets: { type: PT.OBJECT, default: {} },
+                                  save: { type: PT.FUNCTION, default: null } },
+                    data: {} };
+    constructor(jsPsych) { this.jsPsych = jsPsych; }
+    async trial(display, trial) {
+      const page = root.CLAPVIEW_DATA.page;
+      const sheets = Object.fromEntries(trial.trials.map((t) => [t, { ...trial.sheets[t] }]));
+      display.innerHTML = `<div class="clapview-revision"><div class="stimulus"></div>` +
+        `<div class="bar"><span>${page.text.revise}</span></div><div class="open"></div></div>`;
+      const bar = display.querySelector(".bar"), open = display.querySelector(".open");
+      let finished = false;
+      trial.trials.forEach((t, i) => {
+        const b = document.createElement("button");
+        b.textContent = `${page.text.sheet} ${i + 1}`;
+        b.addEventListener("click", () => {
+          open.innerHTML = `<div class="clapview-panel"><h2>${page.text.sheet} ${i + 1}</h2></div>`;
+          const panel = open.firstChild;
+          sheetRows(panel, page, sheets[t], () => {});
+          const close = document.createElement("button");
+          close.className = "clapview-next";
+          close.textContent = page.text.next;
+          close.addEventListener("click", () => { open.innerHTML = ""; });
+          panel.appendChild(close);
+        });
+        bar.appendChild(b);
+      });
+      const finish = document.createElement("button");
+      finish.className = "clapview-finish";
+      finish.textContent = page.text.finish;
+      finish.addEventListener("click", () => { finished = true; });
+      bar.appendChild(finish);
+      const stimulus = display.querySelector(".stimulus");
+      await animate(stimulus, trial.quad, trial.magnitude, Infinity, () => finished);
+      await saving(trial.save, Object.fromEntries(
+        Object.entries(sheets).map(([t, a]) => [t, asBody(a)])));
+      display.innerHTML = "";
+      this.jsPsych.finishTrial({});
+    }
+  }
+
+  /** The session, from the server's first answer to the last: each step as the server
+   * names it, saved before the next. */
+  async function run(data, query) {
+    const page = data.page;
+    document.documentElement.lang = data.lang;
+    const display = document.getElementById("clapview-experiment");
+    const api = new Api();
+    const participant = query.get("participant") || query.get("PROLIFIC_PID");
+    if (!participant) {
+      display.innerHTML = `<div class="clapview-panel"><p>Open this page with ` +
+        `?participant=ID (or from the study's link).</p></div>`;
+      document.title = "error: no participant id";
+      return;
+    }
+    const key = `clapview:${data.protocol.name}:${participant}`;
+    const speed = Number(query.get("speed") || "1");  // checks only: shorter presentations
+    let state;
+    try {
+      state = await api.post("start", { participant, ...(localStorage.getItem(key) ?
+        { token: localStorage.getItem(key) } : {}) });
+    } catch (error) {
+      display.innerHTML = `<div class="clapview-panel"><p class="clapview-message"></p></div>`;
+      display.querySelector("p").textContent = error.message;
+      document.title = `error: ${error.message}`;
+      return;
+    }
+    localStorage.setItem(key, state.token);
+    api.token = state.token;
+    const save = (kind) => async (body) => { state = await api.post(kind, body); };
+    const trialOf = () => state.plan.trials.find((t) => t[0] === state.step.trial);
+    const is = (kind) => () => state.step.kind === kind;
+    const jsPsych = root.initJsPsych({ display_element: display });
+    const fields = Object.fromEntries(page.record.map((f) => [f.name, f]));
+    const steps = {
+      timeline: [
+        { timeline: [{ type: RecordPlugin, field: () => fields[state.step.field],
+                       save: save("record") }], conditional_function: is("record") },
+        { timeline: [{ type: PresentationPlugin, conditions: () => [trialOf()[2]],
+                       magnitude: () => trialOf()[1],
+                       duration_s: () => state.presentation_s / speed,
+                       save: async (shown) => {
+                         state = await api.post("presentation", { trial: state.step.trial,
+                                                                  ...shown });
+                       } }], conditional_function: is("present") },
+        { timeline: [{ type: SheetPlugin, title: page.text.sheet,
+                       save: async (answers) => {
+                         state = await api.post("sheet", { trial: state.step.trial, answers });
+                       } }], conditional_function: is("rate") },
+        { timeline: [{ type: MessagePlugin, text: page.text.break_over, button: page.text.next,
+                       wait_s: () => (data.protocol.break_s || 0) / speed,
+                       waiting: page.text.break,
+                       save: async () => {
+                         state = await api.post("break", { trial: state.step.trial });
+                       } }], conditional_function: is("break") },
+        { timeline: [{ type: RevisionPlugin, quad: () => state.plan.quad,
+                       trials: () => state.plan.quad.map((c) =>
+                         state.plan.trials.find((t) => t[2] === c)[0]),
+                       magnitude: () => state.plan.trials[0][1],
+                       sheets: () => state.sheets,
+                       save: async (sheets) => {
+                         state = await api.post("revision", { sheets });
+                       } }], conditional_function: is("revise") },
+      ],
+      loop_function: () => state.step.kind !== "finished",
+    };
+    const timeline = [
+      { type: MessagePlugin, text: page.text.instructions, button: page.text.start },
+      { timeline: [steps], conditional_function: () => state.step.kind !== "finished" },
+      { type: MessagePlugin, text: page.text.done, button: null,
+        save: async () => {
+          state = await api.post("finish", {});
+          document.title = "finished";
+        } },
+    ];
+    document.title = "clapview";
+    await jsPsych.run(timeline);
+  }
+
+  root.clapviewExperiment = { run, Api, PresentationPlugin, SheetPlugin, MessagePlugin,
+                              RecordPlugin, RevisionPlugin };
+})(window);
