@@ -175,6 +175,12 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     page.locator("input.clapview-number").fill("23")
     page.keyboard.press("Enter")
     page.get_by_role("button", name="Female").click()
+    page.wait_for_selector(".clapview-sheet", timeout=120_000)
+    page.set_viewport_size({"width": 360, "height": 740})  # a phone's width: no sideways scroll
+    assert page.evaluate("document.documentElement.scrollWidth") <= 360
+    assert page.locator(".clapview-row input").count() == 19 * 5
+    page.screenshot(path=str(database.parent / "phone.png"))
+    page.set_viewport_size({"width": 800, "height": 640})
     _sheets(page, 2)
     page.close()  # the page closed after the second sheet
     with sqlite3.connect(database) as connection:
@@ -189,6 +195,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     page.get_by_role("button", name="Next").click()
     page.get_by_role("button", name="Finish").click()
     page.wait_for_function("document.title === 'finished'", timeout=120_000)
+    assert "Thank you for taking part." in page.inner_text("body")  # and it stays
     context.close()
     with sqlite3.connect(database) as connection:
         sheets = connection.execute("SELECT trial, phase FROM sheets ORDER BY trial").fetchall()

@@ -246,7 +246,7 @@
       const text = display.querySelector(".clapview-message");
       if (trial.button === null) {  // the last screen: saved at once, and it stays
         text.innerHTML = trial.text;
-        return saving(trial.save, {});
+        return saving(trial.save, {}).then(() => new Promise(() => {}));
       }
       return new Promise((resolve) => {
         const end = performance.now() + trial.wait_s * 1000;
