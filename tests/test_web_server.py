@@ -280,7 +280,9 @@ def test_many_participants_at_once_are_each_stored_once(site, tmp_path):
                            "--lang", "en", "--json"], capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout)[0]["n_sheets"] == 20 * 4
+    result = json.loads(done.stdout)[0]
+    assert result["n_sheets"] == 20 * 4 and result["participant_record"]["modes"] == {"web": 20}
+    assert "| web 20 |" in (tmp_path / "report" / "report.md").read_text()
 
 
 def test_the_command_serves_the_site_and_stops_on_sigterm(site, tmp_path):

@@ -17,9 +17,11 @@ KEY_MAGNITUDES = ("medium", "large")
 TARGETS = {t: tuple(c.id for c in CONDITIONS if c.target == t) for t in "ABCD"}
 
 
-def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None, record=None):
+def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None, record=None,
+             modes=None):
     """Every analysis of every experiment ({experiment: Sheets}), in the report's order;
-    `record`: the participant record ({experiment: {participant: {field: value}}})."""
+    `record`: the participant record ({experiment: {participant: {field: value}}});
+    `modes`: where each participant's sessions ran ({experiment: {participant: mode}})."""
     out = []
     for sheets in experiments.values():
         magnitudes = [m for m in MAGNITUDES if m in set(sheets.magnitudes)]
@@ -31,17 +33,19 @@ def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None, r
                      for m in magnitudes]
             group.append(analyse(sheets, None, True, n_factors, method, alpha, warn))
         choose_key_items(group)
-        summary = record_summary(sheets, (record or {}).get(sheets.experiment, {}))
+        summary = record_summary(sheets, (record or {}).get(sheets.experiment, {}),
+                                 (modes or {}).get(sheets.experiment, {}))
         for result in group:
             result["participant_record"] = summary
         out += group
     return out
 
 
-def record_summary(sheets, record):
+def record_summary(sheets, record, modes=None):
     """Who took part, from the participant record ({participant: {field: value}}) of the
     participants whose sheets are analysed: n, sex counts, age range, the other fields'
-    counts; participants without a record are counted as such."""
+    counts, and how many took part in the lab and on the web (`modes`: {participant:
+    mode}; 'lab' where not given); participants without a record are counted as such."""
     from collections import Counter
 
     people = sorted(set(sheets.participants))
@@ -51,7 +55,8 @@ def record_summary(sheets, record):
     return {"n": len(people), "recorded": sum(1 for g in given if g),
             "sex": dict(Counter(g["sex"] for g in given if "sex" in g)),
             "age": {"min": min(ages), "max": max(ages), "n": len(ages)} if ages else None,
-            "fields": {f: dict(Counter(g[f] for g in given if f in g)) for f in fields}}
+            "fields": {f: dict(Counter(g[f] for g in given if f in g)) for f in fields},
+            "modes": dict(Counter((modes or {}).get(p, "lab") for p in people))}
 
 
 def label(result):

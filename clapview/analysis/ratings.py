@@ -93,7 +93,7 @@ def _read_database(path, include_simulated):
         record = db.record_rows(include_simulated)
     finally:
         db.close()
-    return ([(f"{path} sheet row {n}", dict(zip(COLUMNS, map(str, row))))
+    return ([(f"{path} sheet row {n}", dict(zip(COLUMNS + ("mode",), map(str, row))))
              for n, row in enumerate(ratings, start=1)], record,
             [dict(zip(PRESENTATION_COLUMNS, r)) for r in presentations])
 
@@ -116,6 +116,22 @@ class Inputs(NamedTuple):
     sheets: dict  # {experiment: Sheets}
     record: dict  # {experiment: {participant: {field: value}}}
     presentations: list  # dicts of PRESENTATION_COLUMNS
+    modes: dict = {}  # {experiment: {participant: "lab" or "web"}}
+
+
+MODES = ("lab", "web")
+
+
+def _modes(rows):
+    """Where each participant's sessions ran, from the ratings rows' `mode` (a table
+    without the column, as exports before it: 'lab')."""
+    modes = defaultdict(dict)
+    for where, row in rows:
+        mode = row.get("mode") or "lab"
+        if mode not in MODES:
+            raise ClapviewError(f"{where}: mode is lab or web, not {mode!r}")
+        modes[int(row["experiment"])][row["participant"]] = mode
+    return dict(modes)
 
 
 def read_inputs(paths, include_simulated=False):
@@ -135,7 +151,8 @@ def read_inputs(paths, include_simulated=False):
         ratings += rows
         records.append((path, record))
         presentations += shown
-    return Inputs(_sheets(ratings), _record_by_experiment(records), presentations)
+    sheets = _sheets(ratings)  # checks every row first (experiment a whole number, ...)
+    return Inputs(sheets, _record_by_experiment(records), presentations, _modes(ratings))
 
 
 def read(paths, include_simulated=False):

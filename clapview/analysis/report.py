@@ -39,6 +39,9 @@ _PHRASES = {
     "sex": ("性別", "sex"),
     "age": ("年齢", "age"),
     "no_record": ("記録なし", "no record"),
+    "mode": ("実施", "where"),
+    "lab": ("実験室", "lab"),
+    "web": ("オンライン", "web"),
 }
 TEXT = {lang: {key: pair[k] for key, pair in _PHRASES.items()}
         for k, lang in enumerate(("ja", "en"))}
@@ -84,11 +87,14 @@ def participants_table(results, first_of, lang):
         age = summary["age"]
         ages = f"{age['min']}-{age['max']} (n = {age['n']})" if age else "-"
         missing = summary["n"] - summary["recorded"]
+        modes = ", ".join(f"{words[mode]} {count}" for mode, count in
+                          sorted(summary["modes"].items()))
         rows.append([e, summary["n"], sum(x["n_sheets"] for x in results
                                           if x["experiment"] == e and not x["pooled"]),
-                     counts or "-", ages, missing])
+                     counts or "-", ages, missing, modes])
     return Table("participants", "", [words["experiment"], words["n"], words["sheets"],
-                                      words["sex"], words["age"], words["no_record"]], rows)
+                                      words["sex"], words["age"], words["no_record"],
+                                      words["mode"]], rows)
 
 
 def flagged_table(flagged, lang):
@@ -351,7 +357,8 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_si
         print(f"clapview: warning: {message}", file=sys.stderr)
 
     inputs_read = ratings.read_inputs(paths, include_simulated)
-    results = analyses(inputs_read.sheets, n_factors, method, alpha, warn, inputs_read.record)
+    results = analyses(inputs_read.sheets, n_factors, method, alpha, warn, inputs_read.record,
+                       inputs_read.modes)
     flagged = [r for r in inputs_read.presentations if str(r["flagged"]) == "1"]
     excluded = sum(str(r["excluded"]) == "1" for r in flagged)
     if excluded:
