@@ -426,3 +426,17 @@ def test_a_simulated_session_with_practice_and_breaks_completes(env, tmp_path):
     assert run(env, "export", str(db), "--out", str(out), "--include-simulated").returncode == 0
     rows = list(csv.DictReader(open(out)))
     assert len(rows) == 4 * 19 and "vi" not in {r["condition"] for r in rows}
+
+
+def test_a_display_slower_than_the_protocol_needs_shows_nothing(env, tmp_path):
+    fast = tmp_path / "fast.toml"
+    fast.write_text('name = "fast"\nexperiment = 1\npresentation_s = 2\nblind = true\n'
+                    'order = "paper"\nmagnitudes = ["medium"]\nconditions = ["ii"]\n'
+                    'revision = false\nmin_refresh_hz = 144\n')
+    db = tmp_path / "fast.db"
+    result = run(env, "run", str(fast), "--participant", "p", "--data", str(db),
+                 "--simulate", "1", "--speed", "2", "--lang", "en", "--size", SMALL_WINDOW)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "needs at least 144 Hz" in result.stderr and "nothing was shown" in result.stderr
+    with sqlite3.connect(db) as connection:
+        assert connection.execute("SELECT COUNT(*) FROM presentations").fetchone()[0] == 0

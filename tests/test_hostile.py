@@ -67,6 +67,8 @@ def sandbox(tmp_path_factory):
     base = ('name = "p"\nexperiment = 1\npresentation_s = 9\nblind = true\norder = "paper"\n'
             'magnitudes = ["medium"]\nconditions = ["ii"]\nrevision = false\n')
     (folder / "corner.toml").write_text(base + 'photodiode = "middle"\n')
+    (folder / "fullscreen.toml").write_text(base + 'fullscreen = true\n')
+    (folder / "refresh.toml").write_text(base + 'min_refresh_hz = 5000\n')
     (folder / "degrees.toml").write_text(base + 'figure_deg = 3\n')  # and no monitor
     (folder / "unknown-monitor.toml").write_text(base + 'monitor = "crt"\n')
     (folder / "config" / "clapview").mkdir(parents=True)  # $XDG_CONFIG_HOME: a lab's profile
@@ -331,6 +333,9 @@ CASES = [
     (["play", "--monitor-profile", "crt", "--duration", "1"], "no monitor profile"),
     (RUN + ["--data", "new.db", "--figure-deg", "3"], "needs a monitor profile"),
     (["experiment", "check", "corner.toml"], "line 9: photodiode is one of"),
+    (["experiment", "check", "refresh.toml"], "line 9: min_refresh_hz is a refresh rate"),
+    (["experiment", "run", "fullscreen.toml", "--participant", "P", "--data", "new.db"],
+     "fullscreen window only: add --fullscreen"),
     (["experiment", "check", "degrees.toml"], "line 9: figure_deg needs a monitor"),
     (["experiment", "check", "unknown-monitor.toml"], "no monitor profile 'crt'"),
     # the online edition's site

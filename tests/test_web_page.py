@@ -220,3 +220,60 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
                            "en"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)[0]["n_sheets"] == 40
+
+
+def _protocol_site(tmp_path, extra):
+    """A one-condition protocol's site with `extra` TOML lines, behind web serve."""
+    from web_client import Server
+
+    toml = tmp_path / "screen.toml"
+    toml.write_text('name = "screen"\nexperiment = 1\npresentation_s = 90\nblind = true\n'
+                    'order = "paper"\nmagnitudes = ["medium"]\nconditions = ["ii"]\n'
+                    'revision = false\n' + extra)
+    build.build_site(str(toml), tmp_path / "site", "en")
+    return Server(tmp_path / "site", tmp_path / "web.db")
+
+
+def test_a_screen_slower_than_the_protocol_needs_is_refused_before_anything_is_shown(
+        browser, tmp_path):
+    import sqlite3
+
+    server = _protocol_site(tmp_path, "min_refresh_hz = 500\n")
+    try:
+        page = browser.new_page(viewport={"width": 800, "height": 640})
+        page.goto(f"http://127.0.0.1:{server.port}/index.html?participant=S1")
+        page.get_by_role("button", name="Start").click()
+        page.wait_for_function("document.title.startsWith('error')", timeout=60_000)
+        assert "needs a screen refreshing at 500 Hz or faster" in page.inner_text("body")
+        page.close()
+    finally:
+        server.stop()
+    with sqlite3.connect(tmp_path / "web.db") as connection:
+        assert connection.execute("SELECT COUNT(*) FROM presentations").fetchone()[0] == 0
+        assert connection.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 0
+
+
+def test_a_fullscreen_protocol_is_presented_full_screen_and_its_screen_kept(browser, tmp_path):
+    import sqlite3
+
+    server = _protocol_site(tmp_path, "fullscreen = true\n")
+    try:
+        page = browser.new_page(viewport={"width": 800, "height": 640})
+        page.goto(f"http://127.0.0.1:{server.port}/index.html?participant=F1&speed=45")
+        page.get_by_role("button", name="Start").click()
+        page.locator("input.clapview-number").fill("30")
+        page.keyboard.press("Enter")
+        page.get_by_role("button", name="Male", exact=True).click()
+        page.wait_for_selector(".clapview-sheet", timeout=120_000)
+        assert page.evaluate("Boolean(document.fullscreenElement)")
+        page.close()
+    finally:
+        server.stop()
+    with sqlite3.connect(tmp_path / "web.db") as connection:
+        (options,) = connection.execute("SELECT options FROM runs").fetchone()
+        shown = connection.execute("SELECT interrupted, finished_at IS NOT NULL FROM "
+                                   "presentations").fetchall()
+    screen = json.loads(options)
+    assert screen["mode"] == "web" and screen["fullscreen"] is True
+    assert 10 <= screen["refresh_hz"] <= 500 and screen["user_agent"]
+    assert shown == [(0, 1)]  # seen whole, in full screen

@@ -40,7 +40,7 @@ def stored(database):
     with sqlite3.connect(f"file:{database}?mode=ro", uri=True) as connection:
         return {table: connection.execute(f"SELECT * FROM {table} ORDER BY rowid").fetchall()
                 for table in ("sessions", "presentations", "answers", "sheets",
-                              "participant_fields", "web_tokens")}
+                              "participant_fields", "web_tokens", "runs")}
 
 
 def test_a_participant_completes_experiment_2_and_the_data_read_as_a_labs(served, tmp_path):
@@ -176,6 +176,15 @@ HOSTILE = [
     ("POST", "/api/revision", {"sheets": {}}, TOKEN, None, 409, "not now"),
     ("POST", "/api/break", {"trial": 0}, TOKEN, None, 409, "no break is due"),
     ("POST", "/api/finish", {}, TOKEN, None, 409, "not done"),
+    ("POST", "/api/screen", {"refresh_hz": "fast", "width": 800, "height": 600,
+                             "device_pixel_ratio": 1, "fullscreen": False, "user_agent": "x"},
+     TOKEN, None, 422, "refresh_hz must be"),
+    ("POST", "/api/screen", {"refresh_hz": 60, "width": 800, "height": 600,
+                             "device_pixel_ratio": 1, "fullscreen": "no", "user_agent": "x"},
+     TOKEN, None, 422, "fullscreen must be"),
+    ("POST", "/api/screen", {"refresh_hz": 60, "width": 800, "height": 600,
+                             "device_pixel_ratio": 1, "fullscreen": False,
+                             "user_agent": "x" * 1001}, TOKEN, None, 422, "user_agent"),
     ("POST", "/api/start", {"participant": ""}, None, None, 422, "printable id"),
     ("POST", "/api/start", {"participant": "a\nb"}, None, None, 422, "printable id"),
     ("POST", "/api/start", {"participant": "x" * 201}, None, None, 422, "printable id"),

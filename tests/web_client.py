@@ -94,6 +94,9 @@ def complete(server, participant, seed, latencies=None, stop_after_sheets=None, 
 
     state = timed("start", {"participant": participant} | ({"token": token} if token else {}))
     token = state["token"]
+    state = timed("screen", {"refresh_hz": 60.0, "width": 1280, "height": 1024,
+                             "device_pixel_ratio": 1.0, "fullscreen": False,
+                             "user_agent": "clapview tests"}, token)
     sheets = 0
     while True:
         step = state["step"]

@@ -79,6 +79,9 @@ def run(options):
         raise ClapviewError(f"--lang is ja or en, not {options.lang!r}")
     proto = protocols.load(options.protocol)
     viewing, patch = display_of(options, proto)
+    if proto.fullscreen and not options.fullscreen:
+        raise ClapviewError(f"the protocol {proto.name} presents in a fullscreen window only: "
+                            "add --fullscreen")
     if Path(options.protocol).exists() and Path(options.database).exists() and \
             os.path.samefile(options.protocol, options.database):
         raise ClapviewError(f"--data {options.database} is the protocol file: the ratings "
@@ -216,6 +219,11 @@ class _Session:
         self.renderer.warm_up(next(iter(self.animations.values())).at([0.0])[0])
         self.check, _ = measure_refresh(self.window, self.renderer, self.background,
                                         self.options.refresh_hz, self.options.force)
+        measured_hz = 1 / self.check.ifi_s
+        if self.proto.min_refresh_hz and measured_hz < self.proto.min_refresh_hz:
+            raise ClapviewError(f"the display refreshes at {measured_hz:.1f} Hz and the "
+                                f"protocol needs at least {self.proto.min_refresh_hz:g} Hz: "
+                                "nothing was shown; the session resumes on a faster display")
         self.db.add_to_run(run_id, framebuffer_size=list(self.window.framebuffer_size),
                            renderer=self.renderer.renderer_name,
                            pacing=self.check.describe(), vsync=self.check.vsync,

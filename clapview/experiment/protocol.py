@@ -34,7 +34,9 @@ OPTIONAL = {"record": list,  # the protocol's own participant-record fields ([[r
             # the photodiode patch over every presentation (clapview.photodiode): its corner,
             # size (px, or "1deg"), mode (contact, alternate) and layout (views, frame)
             "photodiode": str, "photodiode_size": (int, float, str), "photodiode_mode": str,
-            "photodiode_layout": str}
+            "photodiode_layout": str,
+            "min_refresh_hz": (int, float),  # a display refreshing slower is refused
+            "fullscreen": bool}  # the presentations in a fullscreen window only
 COUNTERBALANCING = ("none", "latin", "full")
 
 
@@ -61,6 +63,8 @@ class Protocol:
     figure_deg: float = None  # the figure's shoulder width in degrees (needs a monitor)
     # the photodiode patch: corner, (size, "px" or "deg"), mode, layout; None: no patch
     photodiode: tuple = None
+    min_refresh_hz: float = None  # a display refreshing slower is refused (lab and web)
+    fullscreen: bool = False  # presentations only in a fullscreen window
 
 
 @dataclass(frozen=True)
@@ -163,6 +167,8 @@ def parse(text, origin="protocol"):
     if "figure_deg" in data and "monitor" not in data:
         fail("figure_deg", "figure_deg needs a monitor (a profile's name) to become pixels")
     patch = _photodiode(data, fail)
+    if "min_refresh_hz" in data and not 1 <= data["min_refresh_hz"] <= 1000:
+        fail("min_refresh_hz", "min_refresh_hz is a refresh rate in Hz, 1-1000")
     return Protocol(data["name"], data["experiment"], float(data["presentation_s"]),
                     data["blind"], data["order"], tuple(data["magnitudes"]),
                     tuple(data["conditions"]), data["revision"], text,
@@ -170,7 +176,8 @@ def parse(text, origin="protocol"):
                     data.get("counterbalance", "none"), float(threshold), exclude,
                     instructions or None, data.get("practice"), data.get("break_every"),
                     float(data.get("break_s", 60)), data.get("monitor"),
-                    data.get("figure_deg"), patch)
+                    data.get("figure_deg"), patch, data.get("min_refresh_hz"),
+                    data.get("fullscreen", False))
 
 
 def _photodiode(data, fail):

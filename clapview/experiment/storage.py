@@ -180,6 +180,15 @@ class Database(_Reader):
                 (session_id, now(), json.dumps(options, sort_keys=True), socket.gethostname(),
                  os.getpid(), process_started)).lastrowid
 
+    def web_run(self, session_id, options):
+        """A browser's showing of a session (clapview web serve): its screen as the page
+        measured it, as a run that held nothing (ended as it began)."""
+        with self.transaction() as db:
+            stamp = now()
+            db.execute("INSERT INTO runs (session_id, started_at, ended_at, options, ended_how, "
+                       "host, pid) VALUES (?, ?, ?, ?, 'web', 'web', 0)",
+                       (session_id, stamp, stamp, json.dumps(options, sort_keys=True)))
+
     def add_to_run(self, run_id, **more):
         """Facts learnt once the window is open (its size, the measured refresh)."""
         with self.transaction() as db:

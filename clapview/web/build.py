@@ -27,6 +27,8 @@ TEMPLATES = {
     "slab_band.vert": (templates.slab_band_template, (("template_band", 4),),
                        templates.SLAB_STEPS),
 }
+FULLSCREEN_TEXT = {"ja": "この実験は全画面で表示します。「次へ」で全画面に戻ってください。",
+                   "en": "This study is shown full screen: press Next to go back to it."}
 CAPSULE_INSTANCE = (("start_radius", 4), ("end_radius", 4), ("colour", 3))
 SLAB_INSTANCE = (("centre", 3), ("axis0", 3), ("axis1", 3), ("axis2", 3), ("half_extent", 3),
                  ("corner_radius", 1), ("colour", 3))
@@ -105,7 +107,8 @@ def page_text(lang, record_fields=()):
     from clapview.experiment import record, sheet
 
     return {"items": [list(sheet.labels(item, lang)) for item in sheet.ITEM_NUMBERS],
-            "scores": list(sheet.SCORES), "text": sheet.TEXT[lang],
+            "scores": list(sheet.SCORES),
+            "text": {**sheet.TEXT[lang], "fullscreen": FULLSCREEN_TEXT[lang]},
             "declined": {"value": record.DECLINED, "text": record.DECLINED_TEXT[lang]},
             "record": [{"name": f.name, "question": f.question[lang], "kind": f.kind,
                         "choices": list(f.choices),
@@ -147,6 +150,8 @@ def build_site(protocol_name, out_dir, lang="ja"):
                  "presentation_s": proto.presentation_s, "blind": proto.blind,
                  "order": proto.order, "magnitudes": list(proto.magnitudes),
                  "conditions": list(proto.conditions), "revision": proto.revision,
+                 "break_s": proto.break_s, "min_refresh_hz": proto.min_refresh_hz,
+                 "fullscreen": proto.fullscreen,
                  "source": proto.source}
     data = site_data(described, lang, proto.record)
     files = {"clapview-data.js": data_script(data),

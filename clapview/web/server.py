@@ -39,7 +39,8 @@ from clapview.web import checks
 from clapview.web.checks import Refused
 
 BODY_TIMEOUT_S = 10.0  # a body not read whole by then is refused (408)
-LIMITS = {"start": 4 * 1024, "record": 4 * 1024, "sheet": 16 * 1024, "break": 1024,
+LIMITS = {"start": 4 * 1024, "screen": 4 * 1024, "record": 4 * 1024, "sheet": 16 * 1024,
+          "break": 1024,
           "revision": 64 * 1024, "finish": 1024,
           "presentation": 4 * 1024 * 1024}  # 90 s at 240 Hz of intervals, with room
 MAX_FRAMES = 3600 * 500  # a presentation's frames, at most
@@ -134,6 +135,29 @@ class Study:
             return {**self._state(db, session_id), "repeated": repeated}
         finally:
             db.close()
+
+    def _screen(self, db, session_id, steps, step, body):
+        """The browser's screen as the page measured it before the first presentation:
+        kept with the session (its runs table, as a run's options), refused where the
+        protocol needs a faster refresh or a fullscreen window."""
+        body = checks.fields(body, ("refresh_hz", "width", "height", "device_pixel_ratio",
+                                    "fullscreen", "user_agent"))
+        refresh_hz = checks.number(body["refresh_hz"], 1, 1000, "refresh_hz")
+        for name in ("width", "height"):
+            checks.whole(body[name], 1, 100_000, name)
+        checks.number(body["device_pixel_ratio"], 0.1, 16, "device_pixel_ratio")
+        if not isinstance(body["fullscreen"], bool):
+            raise Refused(422, "fullscreen must be true or false")
+        if not isinstance(body["user_agent"], str) or len(body["user_agent"]) > 1000:
+            raise Refused(422, "user_agent must be text of at most 1000 characters")
+        needed = self.protocol.min_refresh_hz
+        if needed and refresh_hz < needed:
+            raise Refused(409, f"this study needs a screen refreshing at {needed:g} Hz or "
+                               f"faster; this one refreshes at {refresh_hz:.1f} Hz")
+        if self.protocol.fullscreen and not body["fullscreen"]:
+            raise Refused(409, "this study is shown in a fullscreen window only")
+        db.web_run(session_id, {"mode": "web", **body})
+        return False
 
     def _record(self, db, session_id, steps, step, body):
         body = checks.fields(body, ("field", "value"))

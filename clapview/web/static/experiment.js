@@ -110,6 +110,7 @@
           return;
         }
         stamps.push(stamp);
+        if (root.CLAPVIEW_DATA.protocol.fullscreen && !document.fullscreenElement) hidden = true;
         renderer.render(figures(ids, magnitude, elapsed / 1000), width, height);
         requestAnimationFrame(frame);
       }
@@ -238,6 +239,7 @@
                                   button: { type: PT.STRING, default: null },
                                   wait_s: { type: PT.FLOAT, default: 0 },
                                   waiting: { type: PT.STRING, default: "" },
+                                  fullscreen: { type: PT.BOOL, default: false },
                                   save: { type: PT.FUNCTION, default: null } },
                     data: {} };
     constructor(jsPsych) { this.jsPsych = jsPsych; }
@@ -251,6 +253,9 @@
       return new Promise((resolve) => {
         const end = performance.now() + trial.wait_s * 1000;
         const finish = async () => {
+          if (trial.fullscreen && !document.fullscreenElement) {
+            await document.documentElement.requestFullscreen().catch(() => {});
+          }
           await saving(trial.save, {});
           display.innerHTML = "";
           this.jsPsych.finishTrial({});
@@ -272,6 +277,42 @@
         };
         show();
       });
+    }
+  }
+
+  /** The screen, before the first presentation: its refresh from a second of frames
+   * (their median interval), size, pixel ratio and fullscreen state, saved; where the
+   * study refuses it, the page says why and stops there. */
+  class ScreenPlugin {
+    static info = { name: "clapview-screen", version: "1.0.0",
+                    parameters: { save: { type: PT.FUNCTION, default: null } }, data: {} };
+    constructor(jsPsych) { this.jsPsych = jsPsych; }
+    async trial(display, trial) {
+      display.innerHTML = "";
+      const stamps = await new Promise((resolve) => {
+        const seen = [];
+        const frame = (stamp) => {
+          seen.push(stamp);
+          if (seen.length < 61) requestAnimationFrame(frame); else resolve(seen);
+        };
+        requestAnimationFrame(frame);
+      });
+      const intervals = stamps.slice(1).map((t, i) => t - stamps[i]).sort((a, b) => a - b);
+      const screen = { refresh_hz: 1000 / intervals[Math.floor(intervals.length / 2)],
+                       width: Math.round(innerWidth * devicePixelRatio),
+                       height: Math.round(innerHeight * devicePixelRatio),
+                       device_pixel_ratio: devicePixelRatio,
+                       fullscreen: Boolean(document.fullscreenElement),
+                       user_agent: navigator.userAgent.slice(0, 1000) };
+      try {
+        await trial.save(screen);
+      } catch (error) {
+        display.innerHTML = `<div class="clapview-panel"><p class="clapview-message"></p></div>`;
+        display.querySelector("p").textContent = error.message;
+        document.title = `error: ${error.message}`;
+        return new Promise(() => {});  // the study cannot go on on this screen
+      }
+      this.jsPsych.finishTrial({});
     }
   }
 
@@ -412,6 +453,10 @@
       timeline: [
         { timeline: [{ type: RecordPlugin, field: () => fields[state.step.field],
                        save: save("record") }], conditional_function: is("record") },
+        { timeline: [{ type: MessagePlugin, text: page.text.fullscreen, button: page.text.next,
+                       fullscreen: true }],
+          conditional_function: () => is("present")() && Boolean(data.protocol.fullscreen) &&
+            !document.fullscreenElement },
         { timeline: [{ type: PresentationPlugin, conditions: () => [trialOf()[2]],
                        magnitude: () => trialOf()[1],
                        duration_s: () => state.presentation_s / speed,
@@ -441,7 +486,11 @@
       loop_function: () => state.step.kind !== "finished",
     };
     const timeline = [
-      { type: MessagePlugin, text: page.text.instructions, button: page.text.start },
+      { type: MessagePlugin, text: page.text.instructions, button: page.text.start,
+        fullscreen: Boolean(data.protocol.fullscreen) },
+      { timeline: [{ type: ScreenPlugin, save: async (screen) => {
+          state = await api.post("screen", screen); } }],
+        conditional_function: () => state.step.kind !== "finished" },
       { timeline: [steps], conditional_function: () => state.step.kind !== "finished" },
       { type: MessagePlugin, text: page.text.done, button: null,
         save: async () => {
@@ -454,5 +503,5 @@
   }
 
   root.clapviewExperiment = { run, Api, PresentationPlugin, SheetPlugin, MessagePlugin,
-                              RecordPlugin, RevisionPlugin };
+                              RecordPlugin, RevisionPlugin, ScreenPlugin };
 })(window);
