@@ -391,13 +391,19 @@
         const b = document.createElement("button");
         b.textContent = `${page.text.sheet} ${i + 1}`;
         b.addEventListener("click", () => {
+          // beside the animation it rates, on the other half (as the local runner does)
+          display.firstChild.classList.add("sheet-open");
+          display.firstChild.classList.toggle("sheet-left", i % 2 === 1);
           open.innerHTML = `<div class="clapview-panel"><h2>${page.text.sheet} ${i + 1}</h2></div>`;
           const panel = open.firstChild;
           sheetRows(panel, page, sheets[t], () => {});
           const close = document.createElement("button");
           close.className = "clapview-next";
           close.textContent = page.text.next;
-          close.addEventListener("click", () => { open.innerHTML = ""; });
+          close.addEventListener("click", () => {
+            open.innerHTML = "";
+            display.firstChild.classList.remove("sheet-open", "sheet-left");
+          });
           panel.appendChild(close);
         });
         bar.appendChild(b);
@@ -408,7 +414,10 @@
       finish.addEventListener("click", () => { finished = true; });
       bar.appendChild(finish);
       const stimulus = display.querySelector(".stimulus");
-      await animate(stimulus, trial.quad, trial.magnitude, Infinity, () => finished);
+      const above = Math.max(innerHeight - bar.offsetHeight, 100);  // the 2x2 clear of the bar
+      await animate(stimulus, trial.quad, trial.magnitude, Infinity, () => finished,
+                    [Math.round(innerWidth * devicePixelRatio),
+                     Math.round(above * devicePixelRatio)]);
       await saving(trial.save, Object.fromEntries(
         Object.entries(sheets).map(([t, a]) => [t, asBody(a)])));
       display.innerHTML = "";
