@@ -103,9 +103,10 @@ class Study:
     def _session(self, db, token):
         if not isinstance(token, str):
             raise Refused(401, "no session token")
-        row = db.connection.execute("SELECT session_id FROM web_tokens WHERE token_sha256 = ?",
-                                    (checks.token_hash(token),)).fetchone()
-        if row is None:
+        row = db.connection.execute(
+            "SELECT session_id, protocol FROM web_tokens JOIN sessions ON sessions.id = "
+            "session_id WHERE token_sha256 = ?", (checks.token_hash(token),)).fetchone()
+        if row is None or row[1] != self.protocol.name:  # another site's, on a shared database
             raise Refused(403, "the session token is not one this server issued")
         return row[0]
 
