@@ -261,6 +261,10 @@ def cmd_web_serve(args):
     if not (Path(args.site) / "site.json").is_file():
         raise ClapviewError(f"{args.site} is not a site `clapview web build` made (no "
                             "site.json)")
+    site, data = Path(args.site).resolve(), Path(args.data).resolve()
+    if site == data.parent or site in data.parents:
+        raise ClapviewError(f"--data {args.data} lies inside the site folder, which is served "
+                            "to anyone who asks: keep the database outside it")
     check_writable(args.data)
     try:
         server.serve(args.site, args.data, args.host, args.port)

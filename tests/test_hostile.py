@@ -357,6 +357,9 @@ CASES = [
     (["web", "serve", "built-site", "--data", "dir"], "is a folder"),
     (["web", "serve", "built-site", "--data", "ro/x.db"], "cannot write"),
     (["web", "serve", "built-site"], "required"),
+    (["web", "serve", "built-site", "--data", "built-site/web.db"], "inside the site folder"),
+    (["web", "serve", "built-site", "--data", "built-site/../built-site/x/../w.db"],
+     "inside the site folder"),
     # the rest
     (["conditions", "--jsn"], "unrecognized arguments"),
     (["nonsense"], "invalid choice"),
