@@ -172,8 +172,11 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     page = context.new_page()
     page.goto(f"{base}/index.html?participant=B1&speed=45")  # 2 s presentations
     page.get_by_role("button", name="Start").click()
+    page.locator("input.clapview-number").fill("230")  # out of range: asked again
+    page.get_by_role("button", name="Next").click()
+    page.wait_for_selector("text=Please give a whole number from 16 to 120")
     page.locator("input.clapview-number").fill("23")
-    page.keyboard.press("Enter")
+    page.get_by_role("button", name="Next").click()
     page.get_by_role("button", name="Female").click()
     page.wait_for_selector(".clapview-sheet", timeout=120_000)
     page.set_viewport_size({"width": 360, "height": 740})  # a phone's width: no sideways scroll
@@ -204,6 +207,8 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
         shown = connection.execute("SELECT trial, frames, frame_log FROM presentations WHERE "
                                    "finished_at IS NOT NULL ORDER BY trial").fetchall()
         finished = connection.execute("SELECT finished_at, mode FROM sessions").fetchone()
+        record = connection.execute("SELECT field, value FROM participant_fields ORDER BY "
+                                    "field").fetchall()
     assert sorted(sheets) == [(-1, "revised"), (0, "single"), (1, "single"), (2, "single"),
                               (3, "single")]
     assert len(singles) == 4 * 19 and {n for *_, n in singles} == {1}  # each answer once
@@ -212,6 +217,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
         rows = list(csv.DictReader(open(log)))
         assert frames >= 20 and len(rows) == frames
     assert finished[0] is not None and finished[1] == "web"
+    assert record == [("age", "23"), ("sex", "female")]
     # nine more (through the API, as fast) and the paper's analysis runs on all ten
     for k in range(9):
         complete(server, f"A{k}", seed=k)

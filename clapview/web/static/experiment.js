@@ -344,10 +344,10 @@
           this.jsPsych.finishTrial({ field: field.name, value });
           resolve();
         };
-        const button = (label, value) => {
+        const button = (label, value) => {  // value: a function giving it, or the value
           const b = document.createElement("button");
           b.textContent = label;
-          b.addEventListener("click", () => give(value));
+          b.addEventListener("click", () => give(typeof value === "function" ? value() : value));
           choices.appendChild(b);
         };
         if (field.kind === "number") {
@@ -358,8 +358,7 @@
           input.className = "clapview-number";
           input.addEventListener("keydown", (e) => { if (e.key === "Enter") give(input.value); });
           choices.appendChild(input);
-          button(page.text.next, null);
-          choices.lastChild.onclick = () => give(input.value);
+          button(page.text.next, () => input.value);
           input.focus();
         } else {
           field.choices.forEach((choice, i) => button(field.choice_text[i] || choice, choice));
