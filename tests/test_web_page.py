@@ -194,7 +194,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     _sheets(page, 2)
     page.wait_for_selector(".clapview-finish", timeout=120_000)
     page.get_by_role("button", name="Sheet 2").click()
-    page.keyboard.press("2")  # the first row of the second sheet revised
+    page.keyboard.press("2")  # the first row of the second sheet revised: +2 to +1
     page.get_by_role("button", name="Next").click()
     page.get_by_role("button", name="Finish").click()
     page.wait_for_function("document.title === 'finished'", timeout=120_000)
@@ -209,6 +209,9 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
         finished = connection.execute("SELECT finished_at, mode FROM sessions").fetchone()
         record = connection.execute("SELECT field, value FROM participant_fields ORDER BY "
                                     "field").fetchall()
+        plan = json.loads(connection.execute("SELECT plan FROM sessions").fetchone()[0])
+        revised = connection.execute("SELECT trial, item, score FROM answers WHERE phase = "
+                                     "'revised'").fetchall()
     assert sorted(sheets) == [(-1, "revised"), (0, "single"), (1, "single"), (2, "single"),
                               (3, "single")]
     assert len(singles) == 4 * 19 and {n for *_, n in singles} == {1}  # each answer once
@@ -218,6 +221,8 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
         assert frames >= 20 and len(rows) == frames
     assert finished[0] is not None and finished[1] == "web"
     assert record == [("age", "23"), ("sex", "female")]
+    second = [k for k, (_, c) in enumerate(plan["trials"]) if c == plan["quad"][1]][0]
+    assert revised == [(second, 1, 1)]  # only what changed is stored as revised
     # nine more (through the API, as fast) and the paper's analysis runs on all ten
     for k in range(9):
         complete(server, f"A{k}", seed=k)

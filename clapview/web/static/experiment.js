@@ -158,7 +158,12 @@
         input.value = String(score);
         input.setAttribute("aria-label", `${left} ${score} ${right}`);
         input.checked = answers[item] === score;
-        input.addEventListener("change", () => { answers[item] = score; focused = index; onChange(); });
+        input.addEventListener("change", () => {
+          answers[item] = score;
+          focused = index;
+          mark();
+          onChange();
+        });
         row.querySelector(".points").appendChild(input);
       });
       table.appendChild(row);
@@ -386,6 +391,7 @@
         `<div class="bar"><span>${page.text.revise}</span></div><div class="open"></div></div>`;
       const bar = display.querySelector(".bar"), open = display.querySelector(".open");
       let finished = false;
+      let openKeys = null;  // the open sheet's keys (one sheet open at a time)
       trial.trials.forEach((t, i) => {
         const b = document.createElement("button");
         b.textContent = `${page.text.sheet} ${i + 1}`;
@@ -395,14 +401,23 @@
           display.firstChild.classList.toggle("sheet-left", i % 2 === 1);
           open.innerHTML = `<div class="clapview-panel"><h2>${page.text.sheet} ${i + 1}</h2></div>`;
           const panel = open.firstChild;
-          sheetRows(panel, page, sheets[t], () => {});
+          const rows = sheetRows(panel, page, sheets[t], () => {});
           const close = document.createElement("button");
           close.className = "clapview-next";
           close.textContent = page.text.next;
-          close.addEventListener("click", () => {
+          const shut = () => {
+            document.removeEventListener("keydown", keys);
             open.innerHTML = "";
             display.firstChild.classList.remove("sheet-open", "sheet-left");
-          });
+          };
+          const keys = (event) => {  // as on a sheet of its own: 1-5, arrows, Enter closes
+            if (event.key === "Enter") shut();
+            else if (rows.key(event)) event.preventDefault();
+          };
+          if (openKeys) document.removeEventListener("keydown", openKeys);
+          openKeys = keys;
+          document.addEventListener("keydown", keys);
+          close.addEventListener("click", shut);
           panel.appendChild(close);
         });
         bar.appendChild(b);
