@@ -103,10 +103,10 @@ def cmd_experiment_check(args):
 
     from dataclasses import asdict
 
-    from clapview.apps.experiment import SessionOptions, display_of
+    from clapview.viewing import session_display
 
     proto = protocol.load(args.protocol)
-    viewing, patch = display_of(SessionOptions(args.protocol, "", ""), proto)  # names known
+    viewing, patch = session_display(proto)  # its profile known, its patch valid
     plan = protocol.plan(proto, args.seed, args.participant_index)
     seconds = len(plan.trials) * proto.presentation_s
     report = {"protocol": proto.name, "experiment": proto.experiment,

@@ -269,3 +269,15 @@ class Viewing:
         """What a run or a log keeps of it."""
         return {"monitor_profile": asdict(self.profile) if self.profile else None,
                 "figure_deg": self.figure_deg}
+
+
+def session_display(proto, monitor_profile=None, figure_deg=None, patch_options=None):
+    """A session's Viewing and photodiode Patch: the run's own options where given (a
+    lab's monitor, say), else its protocol's. `patch_options`: (corner, size, mode,
+    layout) as photodiode.patch_from takes them."""
+    from clapview import photodiode
+
+    viewing = Viewing.named(monitor_profile or proto.monitor,
+                            proto.figure_deg if figure_deg is None else figure_deg)
+    patch = photodiode.patch_from(*(patch_options or proto.photodiode or (None,) * 4), viewing)
+    return viewing, patch

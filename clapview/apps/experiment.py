@@ -14,7 +14,7 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from clapview import defaults, photodiode, stimuli
+from clapview import defaults, stimuli
 from clapview.apps import pacing
 from clapview.apps.presentation import (FrameLog, FrameLoop, check_viewing, fit_to_window,
                                         measure_refresh)
@@ -28,7 +28,7 @@ from clapview.experiment.reading import PRACTICE_TRIAL, REVISION_TRIAL
 from clapview.experiment.storage import Database, check_writable
 from clapview.files import make_folder
 from clapview.scene import StimulusScenes
-from clapview.viewing import Viewing
+from clapview.viewing import session_display
 
 
 @dataclass
@@ -54,17 +54,6 @@ class SessionOptions:
     photodiode: tuple | None = None
 
 
-def display_of(options, proto):
-    """The session's Viewing and photodiode Patch: the run's options where given, else
-    the protocol's."""
-    viewing = Viewing.named(options.monitor_profile or proto.monitor,
-                            proto.figure_deg if options.figure_deg is None
-                            else options.figure_deg)
-    patch = photodiode.patch_from(*(options.photodiode or proto.photodiode or
-                                    (None, None, None, None)), viewing)
-    return viewing, patch
-
-
 def run(options):
     """Run (or resume) one session; returns the number of answers stored in it."""
     from clapview.apps.window import Window, require_display
@@ -78,7 +67,8 @@ def run(options):
     if options.lang not in sheet.TEXT:
         raise ClapviewError(f"--lang is ja or en, not {options.lang!r}")
     proto = protocols.load(options.protocol)
-    viewing, patch = display_of(options, proto)
+    viewing, patch = session_display(proto, options.monitor_profile, options.figure_deg,
+                                     options.photodiode)
     if proto.fullscreen and not options.fullscreen:
         raise ClapviewError(f"the protocol {proto.name} presents in a fullscreen window only: "
                             "add --fullscreen")
