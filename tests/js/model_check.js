@@ -7,7 +7,13 @@ const model = require(path.join(process.argv[2], "model.js"));
 const cases = JSON.parse(fs.readFileSync(process.argv[3], "utf8"));
 const worst = { wrists: 0, elbows: 0, wrist_joints: 0, hands: 0, claps: 0, onsets: 0,
                 matrices: 0, pixels: 0 };
-const gap = (a, b) => Math.max(...a.flat(Infinity).map((v, i) => Math.abs(v - b.flat(Infinity)[i])));
+function gap(a, b) {  // the largest absolute difference of two nested arrays of one shape
+  const x = [a].flat(Infinity), y = [b].flat(Infinity);
+  if (x.length !== y.length) throw new Error(`shapes differ: ${x.length} and ${y.length}`);
+  let worst = 0;
+  for (let i = 0; i < x.length; i++) worst = Math.max(worst, Math.abs(x[i] - y[i]));
+  return worst;
+}
 for (const c of cases.schedules) {
   const s = model.schedule(c.periods, c.amplitudes);
   c.times.forEach((t, k) => {
