@@ -166,7 +166,8 @@ def cmd_experiment_status(args):
     for s in sessions:
         state = "finished" if s["finished"] else "not finished"
         print(f"session {s['id']}: {s['participant']} ({s['protocol']}, experiment "
-              f"{s['experiment']}{', simulated' if s['simulated'] else ''}): "
+              f"{s['experiment']}{', simulated' if s['simulated'] else ''}"
+              f"{', web' if s['mode'] == 'web' else ''}): "
               f"{s['sheets_completed']} of {s['sheets_planned']} sheets, {state}; "
               f"{s['interrupted']} presentation(s) interrupted, {s['missed_refreshes']} "
               f"missed refreshes, {s['dropped_frames'] or 0} dropped frames; blocks {' '.join(s['blocks'])}"

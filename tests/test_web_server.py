@@ -73,6 +73,13 @@ def test_a_participant_completes_experiment_2_and_the_data_read_as_a_labs(served
     presented = sqlite3.connect(database).execute(
         "SELECT frames, dropped_frames, interrupted FROM presentations").fetchall()
     assert presented == [(12, 1, 0)] * 4
+    status = subprocess.run([sys.executable, "-m", "clapview", "experiment", "status",
+                             str(database), "--json"], capture_output=True, text=True)
+    (session,) = json.loads(status.stdout)
+    assert session["mode"] == "web" and session["finished"] and session["sheets_completed"] == 5
+    text = subprocess.run([sys.executable, "-m", "clapview", "experiment", "status",
+                           str(database)], capture_output=True, text=True).stdout
+    assert "W1 (exp2, experiment 2, web): 5 of 5 sheets, finished" in text
 
 
 def test_closing_the_page_resumes_at_the_next_sheet_with_nothing_stored_twice(served):

@@ -121,15 +121,17 @@ class _Reader:
             "ORDER BY s.id, f.rowid", (int(include_simulated),)).fetchall()
 
     def status(self):
-        """Every session: who, which protocol, how far (sheets completed of those planned,
+        """Every session: who, which protocol, where (lab or web), how far (sheets completed
+        of those planned,
         the revision counted where there is one), interrupted presentations, the missed
         refreshes of all its presentations, its record."""
         out = []
+        mode = "mode" if self.has_column("sessions", "mode") else "'lab'"
         rows = self.connection.execute(
             "SELECT id, participant, protocol, experiment, plan, simulated, started_at, "
-            "finished_at FROM sessions ORDER BY id").fetchall()
+            f"finished_at, {mode} FROM sessions ORDER BY id").fetchall()
         for session_id, participant, protocol, experiment, plan_text, simulated, started, \
-                finished in rows:
+                finished, where in rows:
             plan = Plan.from_json(json.loads(plan_text))
             completed, interrupted, missed = self.connection.execute(
                 "SELECT (SELECT COUNT(*) FROM sheets WHERE session_id = ? AND ((trial >= 0 "
@@ -142,7 +144,7 @@ class _Reader:
                 "session_id = ?", (session_id,)).fetchone()[0] if self.has_column(
                     "presentations", "dropped_frames") else None
             out.append({"id": session_id, "participant": participant, "protocol": protocol,
-                        "experiment": experiment, "simulated": bool(simulated),
+                        "experiment": experiment, "simulated": bool(simulated), "mode": where,
                         "started_at": started, "finished": finished is not None,
                         "sheets_planned": len(plan.trials) + (1 if plan.quad else 0),
                         "sheets_completed": completed, "interrupted": interrupted,
