@@ -352,6 +352,7 @@ CASES = [
     (["web", "serve", "notes.txt", "--data", "x.db"], "is not a folder"),
     (["web", "serve", "/nonexistent", "--data", "x.db"], "no such"),
     (["web", "serve", "built-site", "--data", "x.db", "--port", "0"], "--port"),
+    (["web", "serve", "built-site", "--data", "x.db", "--host", "999.1.1.1"], "cannot listen"),
     (["web", "serve", "built-site", "--data", "x.db", "--port", "http"], "--port"),
     (["web", "serve", "built-site", "--data", "notes.txt"], "not a clapview database"),
     (["web", "serve", "built-site", "--data", "dir"], "is a folder"),

@@ -331,3 +331,16 @@ def test_the_command_serves_the_site_and_stops_on_sigterm(site, tmp_path):
         process.send_signal(signal.SIGTERM)
         assert process.wait(timeout=30) == 0
     assert (tmp_path / "served.db").exists()
+
+
+def test_a_port_in_use_is_refused_before_the_database_is_made(site, tmp_path):
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        done = subprocess.run([sys.executable, "-m", "clapview", "web", "serve", str(site),
+                               "--data", str(tmp_path / "never.db"), "--port", str(port)],
+                              capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and len(done.stderr.splitlines()) == 1, done.stderr
+    assert f"cannot listen on 127.0.0.1:{port}" in done.stderr and "in use" in done.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -374,12 +374,33 @@ def _escape(text):
 
 
 def serve(site, database, host="127.0.0.1", port=8000, log=sys.stderr):
-    """Run the server until interrupted; prints where, and the status page's secret."""
+    """Run the server until interrupted; prints where, and the status page's secret. The
+    address is taken before anything is made: one that cannot be had (a name that does not
+    resolve, a port in use) is refused and leaves no database behind."""
+    import socket
+
     import uvicorn
 
-    secret = secrets.token_urlsafe(16)
-    app = create_app(site, database, secret, log)
-    print(f"clapview web: serving {site} on http://{host}:{port}/ (trials into {database}); "
-          f"status: http://{host}:{port}/status?secret={secret}", file=log, flush=True)
-    uvicorn.run(app, host=host, port=port, log_level="warning", timeout_keep_alive=5,
-                limit_concurrency=200)
+    try:
+        family = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0][0]
+        listener = socket.socket(family, socket.SOCK_STREAM)
+        listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        listener.bind((host, port))
+    except OSError as error:
+        raise ClapviewError(f"cannot listen on {host}:{port}: "
+                            f"{error.strerror or error}") from None
+    try:
+        secret = secrets.token_urlsafe(16)
+        app = create_app(site, database, secret, log)
+        print(f"clapview web: serving {site} on http://{host}:{port}/ (trials into "
+              f"{database}); status: http://{host}:{port}/status?secret={secret}",
+              file=log, flush=True)
+        config = uvicorn.Config(app, log_level="warning", timeout_keep_alive=5,
+                                limit_concurrency=200)
+        uvicorn.Server(config).run(sockets=[listener])
+    except KeyboardInterrupt:
+        # uvicorn shuts down on SIGINT or SIGTERM, then raises the signal again for the
+        # process's own handler: for a server that is its normal end, not an interruption
+        print("clapview web: stopped", file=log, flush=True)
+    finally:
+        listener.close()
