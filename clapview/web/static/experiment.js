@@ -6,9 +6,8 @@
  * it stopped. */
 (function (root) {
   "use strict";
-  const M = root.clapviewModel, R = root.clapviewRender;
+  const R = root.clapviewRender, P = root.clapviewPage;
   const PT = root.jsPsychModule.ParameterType;
-  const DROP_THRESHOLD = root.clapviewPage.DROP_THRESHOLD;
 
   /** The server's API: one JSON POST a step, retried where the network failed (a step
    * sent twice is stored once), refused ones thrown with the server's reason. */
@@ -56,28 +55,11 @@
   let shared = null;
   function stage(width, height) {
     if (!shared) {
-      const canvas = document.createElement("canvas");
-      const gl = canvas.getContext("webgl2", { antialias: false, depth: true, alpha: false });
-      if (!gl) throw new Error("this browser has no WebGL2");
+      const { canvas, gl } = P.canvasOf(width, height, false);
       shared = { canvas, gl, renderer: new R.Renderer(gl, root.CLAPVIEW_DATA.render) };
     }
-    shared.canvas.width = width;
-    shared.canvas.height = height;
-    shared.canvas.style.width = `${width / devicePixelRatio}px`;
-    shared.canvas.style.height = `${height / devicePixelRatio}px`;
+    P.sized(shared.canvas, width, height);
     return shared;
-  }
-
-  const schedules = new Map();
-  function figures(ids, magnitude, seconds) {
-    return ids.map((id) => {
-      const key = `${id}/${magnitude}`;
-      if (!schedules.has(key)) {
-        const s = root.CLAPVIEW_DATA.schedules[id][magnitude];
-        schedules.set(key, M.schedule(s.periods, s.amplitudes));
-      }
-      return M.at(schedules.get(key), seconds).figure;
-    });
   }
 
   /** Draw `ids` live into `display` until `done()` says stop or `duration_ms` passes; every
@@ -88,9 +70,9 @@
     const { canvas, gl, renderer } = stage(width, height);
     canvas.className = "clapview-stimulus";
     display.appendChild(canvas);
-    const stamps = [];
-    let hidden = document.hidden;
-    const onVisibility = () => { if (document.hidden) hidden = true; };
+    const times = new P.FrameTimes();
+    times.hidden = document.hidden;
+    const onVisibility = () => { if (document.hidden) times.hidden = true; };
     document.addEventListener("visibilitychange", onVisibility);
     return new Promise((resolve) => {
       let start = null;
@@ -100,18 +82,20 @@
         if (elapsed >= durationMs || done()) {
           document.removeEventListener("visibilitychange", onVisibility);
           gl.finish();
-          const intervals = stamps.slice(1).map((t, i) => t - stamps[i]);
-          const sorted = [...intervals].sort((a, b) => a - b);
-          const refresh = sorted.length ? sorted[Math.floor(sorted.length / 2)] : 1000 / 60;
-          resolve({ frames: stamps.length, intervals_ms: intervals,
-                    refresh_hz: 1000 / refresh,
-                    dropped_frames: intervals.filter((g) => g > DROP_THRESHOLD * refresh).length,
-                    width, height, device_pixel_ratio: devicePixelRatio, hidden });
+          const timing = times.summary();
+          resolve({ frames: timing.frames, intervals_ms: times.intervals(),
+                    // a presentation of one frame has no interval: the common refresh
+                    refresh_hz: Number.isFinite(timing.refresh_hz) ? timing.refresh_hz : 60,
+                    dropped_frames: timing.dropped_frames, width, height,
+                    device_pixel_ratio: devicePixelRatio, hidden: times.hidden });
           return;
         }
-        stamps.push(stamp);
-        if (root.CLAPVIEW_DATA.protocol.fullscreen && !document.fullscreenElement) hidden = true;
-        renderer.render(figures(ids, magnitude, elapsed / 1000), width, height);
+        times.add(stamp);
+        if (root.CLAPVIEW_DATA.protocol.fullscreen && !document.fullscreenElement) {
+          times.hidden = true;
+        }
+        renderer.render(P.figuresAt(root.CLAPVIEW_DATA, ids, magnitude, elapsed / 1000),
+                        width, height);
         requestAnimationFrame(frame);
       }
       requestAnimationFrame(frame);
@@ -294,16 +278,15 @@
     constructor(jsPsych) { this.jsPsych = jsPsych; }
     async trial(display, trial) {
       display.innerHTML = "";
-      const stamps = await new Promise((resolve) => {
-        const seen = [];
+      const times = new P.FrameTimes();
+      await new Promise((resolve) => {
         const frame = (stamp) => {
-          seen.push(stamp);
-          if (seen.length < 61) requestAnimationFrame(frame); else resolve(seen);
+          times.add(stamp);
+          if (times.stamps.length < 61) requestAnimationFrame(frame); else resolve();
         };
         requestAnimationFrame(frame);
       });
-      const intervals = stamps.slice(1).map((t, i) => t - stamps[i]).sort((a, b) => a - b);
-      const screen = { refresh_hz: 1000 / intervals[Math.floor(intervals.length / 2)],
+      const screen = { refresh_hz: times.summary().refresh_hz,
                        width: Math.round(innerWidth * devicePixelRatio),
                        height: Math.round(innerHeight * devicePixelRatio),
                        device_pixel_ratio: devicePixelRatio,

@@ -20,16 +20,21 @@
     return schedules.get(s);
   }
 
-  function canvasOf(width, height) {
+  /** A WebGL2 canvas of width x height device pixels (kept: its frame stays readable,
+   * for screenshots of a preview). */
+  function canvasOf(width, height, keep = true) {
     const canvas = document.createElement("canvas");
+    sized(canvas, width, height);
+    const gl = canvas.getContext("webgl2", { antialias: false, depth: true, alpha: false,
+                                             preserveDrawingBuffer: keep });
+    if (!gl) throw new Error("this browser has no WebGL2");
+    return { canvas, gl };
+  }
+  function sized(canvas, width, height) {
     canvas.width = width;
     canvas.height = height;
     canvas.style.width = `${width / devicePixelRatio}px`;
     canvas.style.height = `${height / devicePixelRatio}px`;
-    const gl = canvas.getContext("webgl2", { antialias: false, depth: true, alpha: false,
-                                             preserveDrawingBuffer: true });
-    if (!gl) throw new Error("this browser has no WebGL2");
-    return { canvas, gl };
   }
 
   function ids(query) {
@@ -69,8 +74,9 @@
   class FrameTimes {
     constructor() { this.stamps = []; this.hidden = false; }
     add(stamp) { this.stamps.push(stamp); }
+    intervals() { return this.stamps.slice(1).map((t, i) => t - this.stamps[i]); }
     summary() {
-      const gaps = this.stamps.slice(1).map((t, i) => t - this.stamps[i]);
+      const gaps = this.intervals();
       const sorted = [...gaps].sort((a, b) => a - b);
       const refresh = sorted.length ? sorted[Math.floor(sorted.length / 2)] : NaN;
       const mean = gaps.reduce((s, g) => s + g, 0) / Math.max(gaps.length, 1);
@@ -116,7 +122,7 @@
         root.clapviewLive = times.summary();
         root.clapviewLive.width = width;
         root.clapviewLive.height = height;
-        root.clapviewLive.intervals_ms = times.stamps.slice(1).map((t, i) => t - times.stamps[i]);
+        root.clapviewLive.intervals_ms = times.intervals();
         document.title = "done";
         return;
       }
@@ -152,5 +158,5 @@
       document.body.textContent = `clapview: ${error.message}`;
     }
   }
-  root.clapviewPage = { main, FrameTimes, DROP_THRESHOLD };
+  root.clapviewPage = { main, FrameTimes, DROP_THRESHOLD, figuresAt, canvasOf, sized };
 })(window);
