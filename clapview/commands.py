@@ -143,14 +143,11 @@ def _animations(args, viewing=None):
     figure's visual angle where --figure-deg asks, refused where the frame's views
     cannot hold it."""
     from clapview.apps import offscreen
-    from clapview.scene import view_layout
 
     ids = offscreen.parse_quad(args.quad) if args.quad else [args.condition]
     camera = viewing.camera() if viewing else offscreen.Camera()
     if viewing and hasattr(args, "size"):
-        width, height = view_layout(len(ids), *args.size)[0][2:]
-        viewing.check_fits(camera, width, height, "a view" if len(ids) == 1 else
-                           "a quadrant of 2x2")
+        viewing.check_frame(camera, args.size, len(ids))
     return offscreen.stimulus_animations(ids, args.magnitude, args.cf, args.beta, camera)
 
 

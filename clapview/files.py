@@ -234,3 +234,15 @@ def staging_folder(destination):
 
 def remove_folder(folder):
     shutil.rmtree(folder, ignore_errors=True)
+
+
+def csv_bytes(header, rows):
+    """A CSV table (a header, then rows) as UTF-8 bytes, one line a row."""
+    import csv
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    return buffer.getvalue().encode()

@@ -2,14 +2,13 @@
 check and status, analyze, and the monitor profiles (SPEC section 11); the rendering
 and model commands are clapview.commands'."""
 
-import io
 import json
 import sys
 from pathlib import Path
 
 from clapview.commands import check_out, write_output
 from clapview.errors import ClapviewError
-from clapview.files import check_input, check_output_file
+from clapview.files import check_input, check_output_file, csv_bytes
 
 
 def cmd_experiment_run(args):
@@ -57,13 +56,13 @@ def cmd_experiment_export(args):
         left_out = 0 if args.include_simulated else db.simulated_sessions()
     finally:
         db.close()
-    write_output(args.out, _csv_bytes(["participant", "experiment", "magnitude", "condition",
+    write_output(args.out, csv_bytes(["participant", "experiment", "magnitude", "condition",
                                         "phase", "item", "score", "mode"], rows))
     if participants is not None:
-        write_output(participants, _csv_bytes(["participant", "experiment", "field",
+        write_output(participants, csv_bytes(["participant", "experiment", "field",
                                                 "value"], record))
     if presentations is not None:
-        write_output(presentations, _csv_bytes(
+        write_output(presentations, csv_bytes(
             ["session", "participant", "experiment", "trial", "magnitude", "condition",
              "frames", "missed_refreshes", "dropped_frames", "figure_deg", "flagged",
              "excluded"], shown))
@@ -85,16 +84,6 @@ def _beside(out, given, name):
     if given is not None or out in (None, "-"):
         return given
     return str(Path(out).with_name(f"{Path(out).stem}-{name}.csv"))
-
-
-def _csv_bytes(header, rows):
-    import csv
-
-    buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(header)
-    writer.writerows(rows)
-    return buffer.getvalue().encode()
 
 
 def cmd_experiment_check(args):

@@ -265,6 +265,15 @@ class Viewing:
                                 f"{self.profile.name}: too small to draw in {where} of "
                                 f"{size} px")
 
+    def check_frame(self, camera, frame_size, views):
+        """check_fits for each view of a frame of `frame_size` in 1 view or 4 (2x2); returns
+        the figure's visual angle there (None without a profile)."""
+        from clapview.scene import view_layout
+
+        width, height = view_layout(views, *frame_size)[0][2:]
+        self.check_fits(camera, width, height, "a view" if views == 1 else "a quadrant of 2x2")
+        return self.figure_deg_in(camera, width, height)
+
     def record(self):
         """What a run or a log keeps of it."""
         return {"monitor_profile": asdict(self.profile) if self.profile else None,

@@ -25,8 +25,8 @@ from clapview.experiment import runs, sheet
 from clapview.experiment.record import simulated_value
 from clapview.experiment.session import SessionSteps, SimulatedParticipant
 from clapview.experiment.reading import PRACTICE_TRIAL, REVISION_TRIAL
-from clapview.experiment.storage import Database, check_writable
-from clapview.files import make_folder
+from clapview.experiment.storage import Database, check_writable, frame_log_folder
+
 from clapview.scene import StimulusScenes
 from clapview.viewing import session_display
 
@@ -304,9 +304,7 @@ class _Session:
         <database>-frames/session<S>-trial<T>-presentation<P>.csv, numbered on (-2, -3)
         where an older database's log has that name; its name is stored with the
         presentation."""
-        folder = Path(self.options.database)
-        folder = folder.with_name(folder.stem + "-frames")
-        make_folder(folder)
+        folder = frame_log_folder(self.options.database)
         return FrameLog(folder / f"session{self.id}-trial{trial}-presentation{presentation}.csv",
                         events=False, numbered=True)
 

@@ -121,12 +121,7 @@ def check_viewing(viewing, camera, window, renderer, view_counts, err):
               f"{profile.resolution[0]}x{profile.resolution[1]}, the monitor shows "
               f"{mode.width}x{mode.height}: visual angles take the profile's pixel size",
               file=err)
-    angles = []
-    for count in view_counts:
-        width, height = renderer.view_rects(count)[0][2:]
-        viewing.check_fits(camera, width, height, "a view" if count == 1 else
-                           "a quadrant of 2x2")
-        angles.append(viewing.figure_deg_in(camera, width, height))
+    angles = [viewing.check_frame(camera, renderer.size, count) for count in view_counts]
     print(f"clapview: the figure's shoulder width is {angles[0]:.2f} deg on monitor "
           f"{profile.name} ({profile.distance_cm:g} cm away)", file=err)
     return angles[0]

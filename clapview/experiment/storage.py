@@ -20,6 +20,15 @@ from clapview.experiment import sheet
 from clapview.experiment.reading import ReadOnlyDatabase, _Reader, now
 from clapview.experiment.schema import APPLICATION_ID, SCHEMA, SCHEMA_VERSION, migrations
 
+def frame_log_folder(database):
+    """Where a database's presentations keep their frame logs: <database>-frames/ beside
+    it (made when missing)."""
+    folder = Path(database)
+    folder = folder.with_name(folder.stem + "-frames")
+    files.make_folder(folder)
+    return folder
+
+
 def check_writable(path):
     """Refuse, before anything is made, a database path a session cannot write: no name,
     a folder, another kind of file, or a folder that is missing or cannot be written

@@ -20,12 +20,10 @@ Starlette on uvicorn. What a request meets before anything is stored:
 """
 
 import asyncio
-import csv
 import hmac
-import io
 import json
-import math
 import secrets
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -205,29 +203,23 @@ class Study:
             db.connection.execute("UPDATE presentations SET interrupted = 1 WHERE id = ?",
                                   (presentation,))
             return False
-        mean = sum(intervals) / len(intervals) if intervals else 0.0
-        sd = math.sqrt(sum((v - mean) ** 2 for v in intervals) / len(intervals)) \
-            if intervals else 0.0
+        sd = statistics.pstdev(intervals) if intervals else 0.0
         db.finish_presentation(presentation, frames, None, sd, dropped)
         return False
 
     def _frame_log(self, session_id, trial, presentation, intervals, refresh_hz):
         """The presentation's intervals as a CSV beside the database, as the local runner
         keeps its frame logs."""
-        from clapview.files import make_folder, write_atomic
+        from clapview.apps.pacing import dropped
+        from clapview.experiment.storage import frame_log_folder
+        from clapview.files import csv_bytes, write_atomic
 
-        folder = Path(self.database)
-        folder = folder.with_name(folder.stem + "-frames")
-        make_folder(folder)
-        path = folder / f"session{session_id}-trial{trial}-presentation{presentation}-web.csv"
-        out = io.StringIO()
-        writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(["frame", "interval_ms", "dropped"])
-        writer.writerow([0, "", 0])
-        for k, interval in enumerate(intervals, start=1):
-            writer.writerow([k, f"{interval:.3f}",
-                             int(interval > 1.2 * 1000 / refresh_hz)])
-        write_atomic(path, out.getvalue().encode())
+        path = frame_log_folder(self.database) / \
+            f"session{session_id}-trial{trial}-presentation{presentation}-web.csv"
+        rows = [(0, "", 0)] + [(k, f"{interval:.3f}",
+                                int(dropped(interval / 1000, 1 / refresh_hz)))
+                               for k, interval in enumerate(intervals, start=1)]
+        write_atomic(path, csv_bytes(["frame", "interval_ms", "dropped"], rows))
         return path
 
     def _sheet(self, db, session_id, steps, step, body):
