@@ -26,7 +26,6 @@ from clapview.experiment.record import simulated_value
 from clapview.experiment.session import SessionSteps, SimulatedParticipant
 from clapview.experiment.reading import PRACTICE_TRIAL, REVISION_TRIAL
 from clapview.experiment.storage import Database, check_writable, frame_log_folder
-
 from clapview.scene import StimulusScenes
 from clapview.viewing import session_display
 
