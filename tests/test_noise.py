@@ -1,3 +1,6 @@
+import math
+from fractions import Fraction
+
 import numpy as np
 import pytest
 
@@ -22,6 +25,22 @@ def test_series_is_the_full_convolution_sum_of_eq_8():
                        for k in range(n)])
     expected = (direct - direct.mean()) / direct.std()
     assert np.allclose(noise.noise_series(beta, seed, n, length), expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("beta", [0.0, 1.0, 2.0])
+def test_every_sum_is_correctly_rounded_so_every_machine_gets_the_same_bits(beta):
+    """The exact (rational) sums of the rounded products, rounded once: what any IEEE machine
+    computes, whatever its BLAS or SIMD width, and what the shipped files are checked against."""
+    n, length, seed = 40, noise.FILTER_LENGTH, 7
+    white = np.random.default_rng(seed).standard_normal(n + length)
+    taps = noise.kasdin_impulse_response(beta, length)[::-1]
+    filtered = [float(sum(Fraction(float(w) * float(t)) for w, t in
+                          zip(white[k:k + length + 1], taps))) for k in range(n)]
+    mean = float(sum(map(Fraction, filtered))) / n
+    deviations = [f - mean for f in filtered]
+    sd = math.sqrt(float(sum(Fraction(d * d) for d in deviations)) / n)
+    expected = np.array(deviations) / sd
+    assert np.array_equal(noise.noise_series(beta, seed, n=n), expected)
 
 
 @pytest.mark.parametrize("beta", [0.0, 0.5, 1.0, 2.0, 3.7])

@@ -5,6 +5,8 @@ Paper (Yamada, Sato, Asoh), eq. 7 and 8; the filter is Kasdin's (Proc. IEEE 83(5
 noise generation"). SPEC section 3 fixes the length, the white noise and the scaling.
 """
 
+import math
+
 import numpy as np
 
 from clapview.errors import ClapviewError
@@ -38,13 +40,25 @@ def noise_series(beta, seed, n=CLAP_COUNT, length=FILTER_LENGTH):
 
     White noise I = default_rng(seed).standard_normal(n + length); the first `length`
     samples are the filter's history, so every output sample is a full convolution sum.
+
+    Every sum is math.fsum's correctly rounded one, so a seed gives the same bits on every
+    machine: np.convolve sums through the BLAS's dot, whose order follows the CPU (an AVX2
+    and an AVX-512 machine differed in the last bit), and the shipped files are checked
+    bit for bit against their seeds.
     """
     check_beta(beta)
-    white = np.random.default_rng(seed).standard_normal(n + length)
-    filtered = np.convolve(white, kasdin_impulse_response(beta, length), mode="valid")
-    if filtered.std() == 0:
+    if n < 2:
         raise ClapviewError("a noise series needs at least two samples")
-    return (filtered - filtered.mean()) / filtered.std()
+    white = np.random.default_rng(seed).standard_normal(n + length)
+    taps = kasdin_impulse_response(beta, length)[::-1]
+    windows = np.lib.stride_tricks.sliding_window_view(white, length + 1)
+    filtered = np.array([math.fsum(row) for row in windows * taps])
+    mean = math.fsum(filtered) / n
+    deviations = filtered - mean
+    sd = math.sqrt(math.fsum(deviations * deviations) / n)
+    if sd == 0:
+        raise ClapviewError("a noise series with no variance cannot be scaled")
+    return deviations / sd
 
 
 def periodogram_bins(series):
