@@ -1,6 +1,4 @@
 import math
-from fractions import Fraction
-
 import numpy as np
 import pytest
 
@@ -28,18 +26,28 @@ def test_series_is_the_full_convolution_sum_of_eq_8():
 
 
 @pytest.mark.parametrize("beta", [0.0, 1.0, 2.0])
-def test_every_sum_is_correctly_rounded_so_every_machine_gets_the_same_bits(beta):
-    """The exact (rational) sums of the rounded products, rounded once: what any IEEE machine
-    computes, whatever its BLAS or SIMD width, and what the shipped files are checked against."""
+def test_every_sum_runs_left_to_right_so_every_machine_gets_the_same_bits(beta):
+    """Plain Python loops, one float operation at a time: what any IEEE machine computes,
+    whatever its BLAS or SIMD width, and what the shipped files are checked against."""
     n, length, seed = 40, noise.FILTER_LENGTH, 7
-    white = np.random.default_rng(seed).standard_normal(n + length)
-    taps = noise.kasdin_impulse_response(beta, length)[::-1]
-    filtered = [float(sum(Fraction(float(w) * float(t)) for w, t in
-                          zip(white[k:k + length + 1], taps))) for k in range(n)]
-    mean = float(sum(map(Fraction, filtered))) / n
-    deviations = [f - mean for f in filtered]
-    sd = math.sqrt(float(sum(Fraction(d * d) for d in deviations)) / n)
-    expected = np.array(deviations) / sd
+    white = np.random.default_rng(seed).standard_normal(n + length).tolist()
+    h = noise.kasdin_impulse_response(beta, length).tolist()
+    filtered = []
+    for k in range(n):
+        total = 0.0
+        for lag in range(length + 1):
+            total += h[lag] * white[k + length - lag]
+        filtered.append(total)
+    mean = 0.0
+    for value in filtered:
+        mean += value
+    mean /= n
+    deviations = [value - mean for value in filtered]
+    variance = 0.0
+    for d in deviations:
+        variance += d * d
+    sd = math.sqrt(variance / n)
+    expected = np.array([d / sd for d in deviations])
     assert np.array_equal(noise.noise_series(beta, seed, n=n), expected)
 
 

@@ -41,24 +41,31 @@ def noise_series(beta, seed, n=CLAP_COUNT, length=FILTER_LENGTH):
     White noise I = default_rng(seed).standard_normal(n + length); the first `length`
     samples are the filter's history, so every output sample is a full convolution sum.
 
-    Every sum is math.fsum's correctly rounded one, so a seed gives the same bits on every
-    machine: np.convolve sums through the BLAS's dot, whose order follows the CPU (an AVX2
-    and an AVX-512 machine differed in the last bit), and the shipped files are checked
-    bit for bit against their seeds.
+    Every sum runs left to right (the convolution over l = 0..N, the mean and the variance
+    over n), so a seed gives the same bits on every machine and in any language with a
+    plain loop: np.convolve and np.sum reassociate (np.convolve through the BLAS's dot,
+    whose order follows the CPU: an AVX2 and an AVX-512 machine differed in the last bit),
+    and the shipped files are checked bit for bit against their seeds.
     """
     check_beta(beta)
     if n < 2:
         raise ClapviewError("a noise series needs at least two samples")
     white = np.random.default_rng(seed).standard_normal(n + length)
-    taps = kasdin_impulse_response(beta, length)[::-1]
-    windows = np.lib.stride_tricks.sliding_window_view(white, length + 1)
-    filtered = np.array([math.fsum(row) for row in windows * taps])
-    mean = math.fsum(filtered) / n
+    h = kasdin_impulse_response(beta, length)
+    filtered = np.zeros(n)
+    for lag, coefficient in enumerate(h):
+        filtered += coefficient * white[length - lag:length - lag + n]
+    mean = _sum_in_order(filtered) / n
     deviations = filtered - mean
-    sd = math.sqrt(math.fsum(deviations * deviations) / n)
+    sd = math.sqrt(_sum_in_order(deviations * deviations) / n)
     if sd == 0:
         raise ClapviewError("a noise series with no variance cannot be scaled")
     return deviations / sd
+
+
+def _sum_in_order(values):
+    """values[0] + values[1] + ... left to right (np.add.accumulate is sequential)."""
+    return float(np.add.accumulate(values)[-1])
 
 
 def periodogram_bins(series):
