@@ -1,13 +1,68 @@
 """What several test modules share."""
 
+import multiprocessing
+import os
 import subprocess
 import sys
+import tempfile
+
+# What a command imports before it reads its arguments, loaded once in a fork server so that
+# each run_clapview skips ~0.4 s of imports. Nothing here reads the environment at import
+# (matplotlib does, MPLCONFIGDIR: it stays out), so a run's own env still applies.
+_PRELOAD = ["numpy", "scipy.signal", "scipy.stats", "sqlite3", "tomlkit", "moderngl",
+            "clapview.cli", "clapview.commands", "clapview.lab_commands",
+            "clapview.experiment.storage", "clapview.analysis", "clapview.stimuli"]
+_forks = None
 
 
-def run_clapview(*args, env=None, cwd=None, timeout=600):
-    """`python -m clapview ARGS` as a user runs it: exit code, stdout and stderr."""
-    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
-                          text=True, env=env, cwd=cwd, timeout=timeout)
+def run_clapview(*args, env=None, cwd=None, timeout=600, fresh=False, umask=None):
+    """`python -m clapview ARGS` as a user runs it: exit code, stdout and stderr.
+
+    The command runs in a child forked from a server that has already imported clapview
+    (multiprocessing's forkserver): its own process, working folder, environment, stdout and
+    stderr, exit code, and traceback if one escapes, without paying the interpreter's start
+    and imports each time. `fresh=True` starts a new interpreter instead, for what needs one
+    (signals sent to it, a process tree, an interpreter's own start). `umask` is the run's."""
+    if fresh:
+        return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
+                              text=True, env=env, cwd=cwd, timeout=timeout,
+                              preexec_fn=None if umask is None else lambda: os.umask(umask))
+    global _forks
+    if _forks is None:
+        _forks = multiprocessing.get_context("forkserver")
+        _forks.set_forkserver_preload(_PRELOAD)
+    with tempfile.TemporaryDirectory(prefix="clapview-run-") as folder:
+        out, err = os.path.join(folder, "stdout"), os.path.join(folder, "stderr")
+        child = _forks.Process(target=_clapview_main, args=(
+            list(args), os.fspath(cwd or os.getcwd()), dict(os.environ if env is None else env),
+            umask, out, err))
+        child.start()
+        child.join(timeout)
+        if child.exitcode is None:
+            child.kill()
+            child.join()
+            raise subprocess.TimeoutExpired(["clapview", *args], timeout)
+        with open(out, encoding="utf-8", errors="replace") as o, \
+                open(err, encoding="utf-8", errors="replace") as e:
+            return subprocess.CompletedProcess(["clapview", *args], child.exitcode, o.read(),
+                                               e.read())
+
+
+def _clapview_main(args, cwd, env, umask, out, err):
+    """In the forked child: become `python -m clapview ARGS` and run."""
+    import runpy
+
+    if umask is not None:
+        os.umask(umask)
+    for number, path in ((1, out), (2, err)):
+        descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        os.dup2(descriptor, number)
+        os.close(descriptor)
+    os.chdir(cwd)
+    os.environ.clear()
+    os.environ.update(env)
+    sys.argv = ["clapview", *args]
+    runpy.run_module("clapview", run_name="__main__", alter_sys=True)
 
 
 def screenshot(display):

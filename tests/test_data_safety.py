@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import run_clapview
 from test_hostile import make_database
 
 from clapview.experiment import schema
@@ -21,9 +22,7 @@ from clapview.experiment.storage import Database
 
 
 def clapview(*args, cwd=None, umask=None):
-    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
-                          text=True, cwd=cwd, timeout=300,
-                          preexec_fn=(lambda: os.umask(umask)) if umask is not None else None)
+    return run_clapview(*args, cwd=cwd, timeout=300, umask=umask)
 
 
 def digest(path):

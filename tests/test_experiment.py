@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_clapview
 
 from clapview.experiment.session import SimulatedParticipant
 from clapview.experiment import protocol, sheet
@@ -217,8 +218,8 @@ def test_two_sessions_write_one_database_at_once(env, tmp_path, spawn):
     database.close()
     check_session(db, 21, ids["a"])
     check_session(db, 22, ids["b"])
-    analysed = subprocess.run([sys.executable, "-m", "clapview", "analyze", str(db), "--out",
-                               str(tmp_path / "report")], capture_output=True, text=True)
+    analysed = run_clapview("analyze", str(db), "--out",
+                               str(tmp_path / "report"))
     assert analysed.returncode == 2 and "--include-simulated" in analysed.stderr
 
 

@@ -8,11 +8,11 @@ import shutil
 import signal
 import sqlite3
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from helpers import run_clapview
 from helpers import start_xvfb
 from test_experiment import answers_of, check_session, command, integrity, state_of
 
@@ -149,9 +149,9 @@ def test_a_session_too_large_for_the_disk_is_refused_before_it_starts(env, small
 def test_an_export_to_a_full_disk_leaves_no_partial_file(small_disk):
     disk = small_disk(300_000)
     out = disk / "clip.mp4"
-    result = subprocess.run([sys.executable, "-m", "clapview", "export", "--condition", "ii",
+    result = run_clapview("export", "--condition", "ii",
                              "--duration", "6", "--size", "320x256", "--quiet", "--out",
-                             str(out)], capture_output=True, text=True, timeout=300)
+                             str(out), timeout=300)
     assert result.returncode == 2, result.stderr
     line = one_error_line(result.stderr)
     assert "is full" in line and str(disk) in line, line
@@ -163,9 +163,8 @@ def test_a_report_or_reference_batch_on_a_full_disk_is_one_line(small_disk, tmp_
 
     data = write_csv(tmp_path / "r.csv", synthetic_rows())
     disk = small_disk(120_000)
-    result = subprocess.run([sys.executable, "-m", "clapview", "analyze", str(data), "--out",
-                             str(disk / "report")], capture_output=True, text=True,
-                            timeout=300)
+    result = run_clapview("analyze", str(data), "--out",
+                             str(disk / "report"), timeout=300)
     assert result.returncode == 2, result.stderr
     line = one_error_line(result.stderr)
     assert "cannot write the report" in line and "is full" in line, line
@@ -173,9 +172,9 @@ def test_a_report_or_reference_batch_on_a_full_disk_is_one_line(small_disk, tmp_
     if not shutil.which("povray"):
         pytest.skip("povray is not on PATH (Debian: apt-get install povray)")
     frames = small_disk(16_384) / "frames"  # four pages: four frames at the most
-    result = subprocess.run([sys.executable, "-m", "clapview", "reference", "--condition",
+    result = run_clapview("reference", "--condition",
                              "ii", "--frames", "0:12", "--size", "64x48", "--quiet", "--out",
-                             str(frames)], capture_output=True, text=True, timeout=300)
+                             str(frames), timeout=300)
     assert result.returncode == 2, result.stderr
     line = one_error_line(result.stderr)
     assert "is full" in line and str(frames.parent) in line, line

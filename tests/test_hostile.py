@@ -5,10 +5,10 @@ before is byte-identical afterwards and no file or folder is left behind."""
 import hashlib
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from helpers import run_clapview
 
 from clapview.experiment import protocol, sheet
 from clapview.experiment.storage import Database
@@ -37,8 +37,7 @@ def make_database(path, participants=1, simulated=False):
 
 
 def clapview(*args, cwd, env=None):
-    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
-                          text=True, cwd=cwd, env=env, timeout=120)
+    return run_clapview(*args, cwd=cwd, env=env, timeout=120)
 
 
 def without_display():

@@ -98,9 +98,12 @@ def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_
     rows = frames_of(log)
     missed = check_log(rows)
     assert int(rows[-1]["refresh"]) - int(rows[0]["refresh"]) + 1 == pytest.approx(225, abs=2)
-    intervals = sorted(float(b["flip_time"]) - float(a["flip_time"])
-                       for a, b in zip(rows, rows[1:]) if b["missed"] == "0")
-    assert intervals[len(intervals) // 2] == pytest.approx(IFI, abs=0.0002)
+    # the flips keep the 75 Hz clock's rate: over the whole presentation, time per refresh
+    # (a median of single intervals drifts when a busy host delays some flips within their
+    # refresh: 13.125 ms seen under four test workers on two cores)
+    span = float(rows[-1]["flip_time"]) - float(rows[0]["flip_time"])
+    assert span / (int(rows[-1]["refresh"]) - int(rows[0]["refresh"])) == pytest.approx(
+        IFI, rel=0.005)
     # a player too slow for 75 Hz is late on nearly every frame; a host stall makes one
     # frame late by several refreshes (seen here: 3 late frames, 26 refreshes, in 3 s)
     late = sum(1 for r in rows if r["missed"] != "0")

@@ -3,10 +3,9 @@ the steps of a session and their resume, storage. The window's side is test_expe
 
 import os
 import sqlite3
-import subprocess
-import sys
 
 import pytest
+from helpers import run_clapview
 
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol, runs, sheet
@@ -20,8 +19,7 @@ def without_display():
 
 
 def run(env, *args):
-    return subprocess.run([sys.executable, "-m", "clapview", "experiment", *args], env=env,
-                          capture_output=True, text=True, timeout=120)
+    return run_clapview("experiment", *args, env=env, timeout=120)
 
 
 class Options:

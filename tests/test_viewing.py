@@ -6,11 +6,10 @@ import json
 import math
 import os
 import sqlite3
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from helpers import run_clapview
 from PIL import Image
 
 from clapview import viewing
@@ -19,8 +18,7 @@ from clapview.scene import BACKGROUND, SHOULDER_JOINTS, Camera, project, shoulde
 
 
 def clapview(*args, env=None, cwd=None):
-    return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
-                          text=True, env=env, cwd=cwd, timeout=300)
+    return run_clapview(*args, env=env, cwd=cwd, timeout=300)
 
 
 @pytest.fixture

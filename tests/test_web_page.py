@@ -12,6 +12,7 @@ import threading
 
 import numpy as np
 import pytest
+from helpers import run_clapview
 from PIL import Image
 
 from clapview import stimuli
@@ -226,9 +227,9 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     # nine more (through the API, as fast) and the paper's analysis runs on all ten
     for k in range(9):
         complete(server, f"A{k}", seed=k)
-    done = subprocess.run([sys.executable, "-m", "clapview", "analyze", str(database),
+    done = run_clapview("analyze", str(database),
                            "--out", str(database.parent / "report"), "--json", "--lang",
-                           "en"], capture_output=True, text=True, timeout=300)
+                           "en", timeout=300)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)[0]["n_sheets"] == 40
 

@@ -13,6 +13,7 @@ import threading
 import time
 
 import pytest
+from helpers import run_clapview
 from web_client import Server, complete, presentation, sheet_of
 
 from clapview.web import build
@@ -54,8 +55,8 @@ def test_a_participant_completes_experiment_2_and_the_data_read_as_a_labs(served
     plan = json.loads(session[6])
     # every single sheet as sent, and the revision where it changed the sheet
     out = tmp_path / "ratings.csv"
-    done = subprocess.run([sys.executable, "-m", "clapview", "experiment", "export",
-                           str(database), "--out", str(out)], capture_output=True, text=True)
+    done = run_clapview("experiment", "export",
+                           str(database), "--out", str(out))
     assert done.returncode == 0, done.stderr
     rows = list(csv.DictReader(open(out)))
     single = {(int(r["item"]), r["condition"]): int(r["score"]) for r in rows
@@ -73,12 +74,12 @@ def test_a_participant_completes_experiment_2_and_the_data_read_as_a_labs(served
     presented = sqlite3.connect(database).execute(
         "SELECT frames, dropped_frames, interrupted FROM presentations").fetchall()
     assert presented == [(12, 1, 0)] * 4
-    status = subprocess.run([sys.executable, "-m", "clapview", "experiment", "status",
-                             str(database), "--json"], capture_output=True, text=True)
+    status = run_clapview("experiment", "status",
+                             str(database), "--json")
     (session,) = json.loads(status.stdout)
     assert session["mode"] == "web" and session["finished"] and session["sheets_completed"] == 5
-    text = subprocess.run([sys.executable, "-m", "clapview", "experiment", "status",
-                           str(database)], capture_output=True, text=True).stdout
+    text = run_clapview("experiment", "status",
+                           str(database)).stdout
     assert "W1 (exp2, experiment 2, web): 5 of 5 sheets, finished" in text
 
 
@@ -291,10 +292,9 @@ def test_many_participants_at_once_are_each_stored_once(site, tmp_path):
     singles = [a for a in tables["answers"] if a[3] == "single"]
     assert len(singles) == 20 * 4 * 19  # each item of each sheet once: nothing lost, none twice
     # and the paper's analysis runs on them as on a lab's
-    done = subprocess.run([sys.executable, "-m", "clapview", "analyze",
+    done = run_clapview("analyze",
                            str(tmp_path / "many.db"), "--out", str(tmp_path / "report"),
-                           "--lang", "en", "--json"], capture_output=True, text=True,
-                          timeout=300)
+                           "--lang", "en", "--json", timeout=300)
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout)[0]
     assert result["n_sheets"] == 20 * 4 and result["participant_record"]["modes"] == {"web": 20}
@@ -338,9 +338,8 @@ def test_a_port_in_use_is_refused_before_the_database_is_made(site, tmp_path):
         held.bind(("127.0.0.1", 0))
         held.listen()
         port = held.getsockname()[1]
-        done = subprocess.run([sys.executable, "-m", "clapview", "web", "serve", str(site),
-                               "--data", str(tmp_path / "never.db"), "--port", str(port)],
-                              capture_output=True, text=True, timeout=60)
+        done = run_clapview("web", "serve", str(site),
+                               "--data", str(tmp_path / "never.db"), "--port", str(port), timeout=60)
     assert done.returncode == 2 and len(done.stderr.splitlines()) == 1, done.stderr
     assert f"cannot listen on 127.0.0.1:{port}" in done.stderr and "in use" in done.stderr
     assert list(tmp_path.iterdir()) == []
