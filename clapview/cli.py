@@ -239,6 +239,7 @@ def build_parser():
     p.add_argument("protocol", help="exp1, exp2, or a protocol TOML file")
     types.add_out(p, "the site's folder (new, or empty)")
     p.add_argument("--lang", choices=("ja", "en"), default="ja", help="the page's language")
+    types.add_flag(p, "--jatos", "also jatos.html and PROTOCOL.jzip, a JATOS study archive")
     types.add_stimuli_folder(p)
     p.set_defaults(run=lab_commands.cmd_web_build)
     p = actions.add_parser("serve", help="serve a site and store each participant's trials "
@@ -250,6 +251,12 @@ def build_parser():
     p.add_argument("--port", type=types.whole(1, 65535), default=8000,
                    help="the port (default 8000)")
     p.set_defaults(run=lab_commands.cmd_web_serve)
+    p = actions.add_parser("import", help="store a JATOS results export in a database (all "
+                                          "or nothing)")
+    p.add_argument("results", help="JATOS's results archive (.jrzip or .zip), the folder "
+                                   "it unpacks to, or its data-only text file")
+    p.add_argument("--data", required=True, help="the SQLite database (made if missing)")
+    p.set_defaults(run=lab_commands.cmd_web_import)
 
     p = subcommands.add_parser("plot", help="the paper's figures 3-5 as PNG")
     p.add_argument("kind", choices=("waveform", "series", "spectrum"))

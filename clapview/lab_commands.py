@@ -236,10 +236,24 @@ def cmd_monitors_remove(args):
 def cmd_web_build(args):
     from clapview.web import build
 
-    files = build.build_site(args.protocol, args.out, args.lang)
+    files = build.build_site(args.protocol, args.out, args.lang, args.jatos)
     print(f"{args.out}: the site of {args.protocol} ({', '.join(files)}); serve the folder "
           "over HTTP and open index.html (index.html?preview=1&condition=ii&time=1 draws "
-          "one frame)")
+          "one frame)" + ("; import the .jzip into JATOS (Import study)" if args.jatos else
+                          ""))
+
+
+def cmd_web_import(args):
+    from clapview.experiment.storage import check_writable
+    from clapview.files import check_input
+    from clapview.web import jatos
+
+    check_input(args.results, "results export", folder=Path(args.results).is_dir())
+    check_writable(args.data)
+    counts = jatos.import_results(args.results, args.data)
+    print(f"{args.data}: {counts['participants']} participants from {args.results} "
+          f"({counts['finished']} finished): {counts['stored']} steps stored, "
+          f"{counts['repeated']} held already")
 
 
 def cmd_web_serve(args):

@@ -3,6 +3,7 @@
 before is byte-identical afterwards and no file or folder is left behind."""
 
 import hashlib
+import json
 import os
 import subprocess
 from pathlib import Path
@@ -77,6 +78,12 @@ def sandbox(tmp_path_factory):
     assert clapview("web", "build", "exp2", "--out", "built-site", cwd=folder).returncode == 0
     (folder / "ro").mkdir()
     (folder / "ro" / "old.md").write_text("an earlier report\n")
+    # a JATOS results export whose participant's plan is not one of exp2's
+    start = {"clapview": "clapview-jatos/1", "protocol": "exp2", "participant": "J1",
+             "kind": "start", "body": {"protocol_source": protocol.load("exp2").source,
+                                       "seed": 1, "row": 0, "study_result": 1,
+                                       "plan": {"trials": [[0, "medium", "i"]], "quad": []}}}
+    (folder / "jatos-bad.txt").write_text(json.dumps(start) + "\n")
     locked = subprocess.run(["chattr", "+i", str(folder / "ro")], capture_output=True)
     yield folder, locked.returncode == 0
     subprocess.run(["chattr", "-i", str(folder / "ro")], capture_output=True)
@@ -360,6 +367,16 @@ CASES = [
     (["web", "serve", "built-site", "--data", "built-site/web.db"], "inside the site folder"),
     (["web", "serve", "built-site", "--data", "built-site/../built-site/x/../w.db"],
      "inside the site folder"),
+    (["web", "import", "notes.txt", "--data", "new.db"], "holds no clapview lines"),
+    (["web", "import", "good.db", "--data", "new.db"], "holds no clapview lines"),
+    (["web", "import", "dir", "--data", "new.db"], "holds no clapview lines"),
+    (["web", "import", "/nonexistent/r.jrzip", "--data", "new.db"], "no such results export"),
+    (["web", "import", "jatos-bad.txt", "--data", "new.db"], "nothing was imported"),
+    (["web", "import", "jatos-bad.txt", "--data", "notes.txt"], "not a clapview database"),
+    (["web", "import", "jatos-bad.txt", "--data", "dir"], "is a folder"),
+    (["web", "import", "jatos-bad.txt", "--data", "ro/new.db"], "cannot be written"),
+    (["web", "import", "jatos-bad.txt"], "required"),
+    (["web", "build", "exp2", "--out", "built-site", "--jatos"], "not empty"),
     # the rest
     (["conditions", "--jsn"], "unrecognized arguments"),
     (["nonsense"], "invalid choice"),

@@ -160,6 +160,17 @@ def _sheets(page, count):
         page.wait_for_selector(".clapview-sheet", state="detached", timeout=120_000)
 
 
+def answer_record(page, age, sex):
+    """Start, then the record: an age out of range first (asked again), then `age`, `sex`."""
+    page.get_by_role("button", name="Start").click()
+    page.locator("input.clapview-number").fill("230")
+    page.get_by_role("button", name="Next").click()
+    page.wait_for_selector("text=Please give a whole number from 16 to 120")
+    page.locator("input.clapview-number").fill(age)
+    page.get_by_role("button", name="Next").click()
+    page.get_by_role("button", name=sex, exact=True).click()
+
+
 def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser,
                                                                        served_site):
     import sqlite3
@@ -172,13 +183,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     context = browser.new_context(viewport={"width": 800, "height": 640})
     page = context.new_page()
     page.goto(f"{base}/index.html?participant=B1&speed=45")  # 2 s presentations
-    page.get_by_role("button", name="Start").click()
-    page.locator("input.clapview-number").fill("230")  # out of range: asked again
-    page.get_by_role("button", name="Next").click()
-    page.wait_for_selector("text=Please give a whole number from 16 to 120")
-    page.locator("input.clapview-number").fill("23")
-    page.get_by_role("button", name="Next").click()
-    page.get_by_role("button", name="Female").click()
+    answer_record(page, "23", "Female")
     page.wait_for_selector(".clapview-sheet", timeout=120_000)
     page.set_viewport_size({"width": 360, "height": 740})  # a phone's width: no sideways scroll
     assert page.evaluate("document.documentElement.scrollWidth") <= 360

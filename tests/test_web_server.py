@@ -124,6 +124,24 @@ def test_a_presentation_in_a_hidden_tab_is_marked_and_shown_again(served):
     assert rows == [(trial, 1, 0), (trial, 0, 1)]
 
 
+def test_a_protocols_practice_and_breaks_are_steps_on_the_web_too(tmp_path):
+    toml = tmp_path / "p.toml"
+    toml.write_text('name = "p"\nexperiment = 1\npresentation_s = 9\nblind = true\n'
+                    'order = "random"\nmagnitudes = ["medium"]\nconditions = ["i", "ii", '
+                    '"iii"]\nrevision = false\npractice = "x"\nbreak_every = 2\n')
+    build.build_site(str(toml), tmp_path / "site", "en")
+    server = Server(tmp_path / "site", tmp_path / "web.db")
+    try:
+        _, state = complete(server, "Q1", seed=3)
+    finally:
+        server.stop()
+    assert state["practice"][0] == -2 and state["practice"][2] == "x"
+    tables = stored(tmp_path / "web.db")
+    assert sorted((t, p) for _, t, p, _ in tables["sheets"]) == [
+        (-2, "single"), (0, "single"), (1, "single"), (2, "break"), (2, "single")]
+    assert sorted(row[2] for row in tables["presentations"]) == [-2, 0, 1, 2]
+
+
 def _slow_request(port, declared, sent):
     """Headers promising `declared` body bytes, then only `sent`: the server must give up."""
     with socket.create_connection(("127.0.0.1", port), timeout=30) as connection:

@@ -267,3 +267,43 @@ def plan(protocol, seed, participant_index=0):
     counterbalanced = None if protocol.counterbalance == "none" else \
         (protocol.counterbalance, row)
     return Plan(tuple(trials), tuple(quad), counterbalanced)
+
+
+def plan_from(protocol, trials, quad, row):
+    """A plan made elsewhere (by the page under JATOS, which draws its own shuffles) as a
+    Plan, where it is one `plan` could have made for the protocol: its blocks in the order
+    of row `row` of the counterbalancing scheme, each block every condition once (in table
+    order for order = "paper"), the 2x2's places a permutation of the conditions (table
+    order for "paper"; none without a revision phase). Raises ValueError naming what is
+    wrong."""
+    orders = block_orders(protocol.counterbalance, len(protocol.magnitudes))
+    if isinstance(row, bool) or not isinstance(row, int) or not 0 <= row < len(orders):
+        raise ValueError(f"the counterbalancing row must be 0..{len(orders) - 1}, not {row!r}")
+    size = len(protocol.conditions)
+    if not isinstance(trials, list) or len(trials) != size * len(protocol.magnitudes) or \
+            not all(isinstance(t, list) and len(t) == 3 for t in trials):
+        raise ValueError(f"the plan must list {size * len(protocol.magnitudes)} trials as "
+                         "[index, magnitude, condition]")
+    made = []
+    for number, magnitude_index in enumerate(orders[row]):
+        block = trials[number * size:(number + 1) * size]
+        magnitude = protocol.magnitudes[magnitude_index]
+        if [t[1] for t in block] != [magnitude] * size:
+            raise ValueError(f"block {number + 1} of the plan must be the {magnitude} "
+                             "magnitude's, as its counterbalancing row orders them")
+        conditions = [t[2] for t in block]
+        if sorted(conditions) != sorted(protocol.conditions) or (
+                protocol.order == "paper" and conditions != list(protocol.conditions)):
+            raise ValueError(f"block {number + 1} of the plan must hold each condition once"
+                             + (" in table order" if protocol.order == "paper" else ""))
+        made += [Trial(len(made) + i, magnitude, c) for i, c in enumerate(conditions)]
+    if [t[0] for t in trials] != list(range(len(trials))):
+        raise ValueError("the plan's trials must be numbered 0, 1, 2, ... in order")
+    expected = list(protocol.conditions) if protocol.revision else []
+    if not isinstance(quad, list) or sorted(quad) != sorted(expected) or (
+            protocol.order == "paper" and quad != expected):
+        raise ValueError("the 2x2's places must hold each condition once" if expected else
+                         "a protocol without a revision phase has no 2x2")
+    counterbalanced = None if protocol.counterbalance == "none" else \
+        (protocol.counterbalance, row)
+    return Plan(tuple(made), tuple(quad), counterbalanced)

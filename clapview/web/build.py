@@ -33,7 +33,7 @@ CAPSULE_INSTANCE = (("start_radius", 4), ("end_radius", 4), ("colour", 3))
 SLAB_INSTANCE = (("centre", 3), ("axis0", 3), ("axis1", 3), ("axis2", 3), ("half_extent", 3),
                  ("corner_radius", 1), ("colour", 3))
 STATIC_FILES = ("index.html", "model.js", "render.js", "page.js", "experiment.js",
-                "experiment.css")
+                "study.js", "experiment.css")
 # the vendored libraries the pages load (clapview/web/vendor/, from tools/vendor_web.py)
 VENDORED = ("jspsych/index.browser.min.js", "jspsych/jspsych.css", "jspsych/LICENSE",
             "versions.json")
@@ -131,10 +131,25 @@ def data_script(data):
     return "window.CLAPVIEW_DATA = " + json.dumps(data, separators=(",", ":")) + ";\n"
 
 
-def build_site(protocol_name, out_dir, lang="ja"):
+def archive_name(protocol_name):
+    """A protocol's name as a file's (letters, digits, - and _)."""
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in protocol_name)
+
+
+def jatos_page(index):
+    """index.html as a JATOS component: JATOS's own jatos.js (served by JATOS) loaded
+    first, which sends the page down study.js's way."""
+    marker = '<link rel="icon" href="data:,">\n'
+    if marker not in index:
+        raise ValueError("index.html lost its icon line, where jatos.js goes")
+    return index.replace(marker, marker + '<script src="jatos.js"></script>\n', 1)
+
+
+def build_site(protocol_name, out_dir, lang="ja", jatos=False):
     """Write the site of a protocol into `out_dir` (new, or an empty folder), whole: it is
-    assembled beside it and moved into place, so a failure leaves nothing. Returns the
-    files written."""
+    assembled beside it and moved into place, so a failure leaves nothing. With `jatos`,
+    also jatos.html (the JATOS component) and PROTOCOL.jzip, the JATOS study archive of
+    the site. Returns the files written."""
     from clapview import __version__
     from clapview.errors import ClapviewError
     from clapview.experiment import protocol as protocols
@@ -151,7 +166,10 @@ def build_site(protocol_name, out_dir, lang="ja"):
                  "order": proto.order, "magnitudes": list(proto.magnitudes),
                  "conditions": list(proto.conditions), "revision": proto.revision,
                  "break_s": proto.break_s, "min_refresh_hz": proto.min_refresh_hz,
-                 "fullscreen": proto.fullscreen,
+                 "fullscreen": proto.fullscreen, "practice": proto.practice,
+                 "break_every": proto.break_every, "counterbalance": proto.counterbalance,
+                 "block_orders": protocols.block_orders(proto.counterbalance,
+                                                        len(proto.magnitudes)),
                  "source": proto.source}
     data = site_data(described, lang, proto.record)
     files = {"clapview-data.js": data_script(data),
@@ -162,6 +180,13 @@ def build_site(protocol_name, out_dir, lang="ja"):
                                       "series": data["manifest"]}, indent=1) + "\n"}
     vendor = resources.files("clapview.web") / "vendor"
     files.update({f"vendor/{name}": (vendor / name).read_bytes() for name in VENDORED})
+    if jatos:
+        from clapview.web.jatos import study_archive
+
+        files["jatos.html"] = jatos_page(files["index.html"])
+        files[f"{archive_name(proto.name)}.jzip"] = study_archive(
+            dict(files), proto.name, f"clapview {__version__}: protocol {proto.name} "
+            f"(experiment {proto.experiment}), {lang}")
     staging = staging_folder(out)
     try:
         for name, content in files.items():

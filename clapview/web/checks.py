@@ -1,7 +1,9 @@
 """What `clapview web serve` checks of a request's body before anything is stored: exactly
 the fields expected, each of its kind and range; a refusal carries its HTTP status."""
 
+import asyncio
 import hashlib
+import json
 import math
 
 from clapview.experiment import sheet
@@ -58,3 +60,32 @@ def answers(value):
         raise Refused(422, "answers must give every item 1-19 once, keyed by its number")
     return {int(item): whole(score, -2, 2, f"item {item}'s score")
             for item, score in value.items()}
+
+
+async def read_json(request, limit, timeout_s):
+    """A request's body as JSON: application/json, within `limit` bytes (declared or
+    counted), read whole within `timeout_s` seconds; NaN and infinities parsed (and then
+    refused by the checks), never an error of their own."""
+    if request.headers.get("content-type", "").split(";")[0].strip() != "application/json":
+        raise Refused(415, "the body must be application/json")
+    declared = request.headers.get("content-length")
+    if declared is not None and (not declared.isdigit() or int(declared) > limit):
+        raise Refused(413, f"the body is over the limit of {limit} bytes")
+    chunks, size = [], 0
+
+    async def read():
+        nonlocal size
+        async for chunk in request.stream():
+            size += len(chunk)
+            if size > limit:
+                raise Refused(413, f"the body is over the limit of {limit} bytes")
+            chunks.append(chunk)
+
+    try:
+        await asyncio.wait_for(read(), timeout_s)
+    except asyncio.TimeoutError:
+        raise Refused(408, f"the body did not arrive within {timeout_s:g} s") from None
+    try:
+        return json.loads(b"".join(chunks), parse_constant=lambda c: float("nan"))
+    except (ValueError, UnicodeDecodeError):
+        raise Refused(400, "the body is not valid JSON") from None

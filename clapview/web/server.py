@@ -30,7 +30,7 @@ from pathlib import Path
 
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
-from clapview.experiment.reading import REVISION_TRIAL
+from clapview.experiment.reading import PRACTICE_TRIAL, REVISION_TRIAL
 from clapview.experiment.session import SessionSteps
 from clapview.experiment.storage import Database
 from clapview.web import checks
@@ -47,13 +47,17 @@ MAX_FRAMES = 3600 * 500  # a presentation's frames, at most
 class Study:
     """The site's protocol and the database its participants' trials go to."""
 
-    def __init__(self, site, database, log=sys.stderr):
-        self.site = Path(site)
-        built = json.loads((self.site / "site.json").read_text(encoding="utf-8"))
-        self.protocol = protocols.parse(built["protocol_source"], built["protocol"])
+    def __init__(self, protocol, database, log=sys.stderr):
+        self.protocol = protocol
         self.database = database
         self.log = log
         Database(database).close()  # made (or brought up to date) now, refused now
+
+    @classmethod
+    def of_site(cls, site, database, log=sys.stderr):
+        """The study of a built site (its site.json names the protocol and holds its text)."""
+        built = json.loads((Path(site) / "site.json").read_text(encoding="utf-8"))
+        return cls(protocols.parse(built["protocol_source"], built["protocol"]), database, log)
 
     def refuse(self, request, error):
         print(f"clapview web: refused {request.method} {request.url.path} from "
@@ -112,9 +116,12 @@ class Study:
         steps = SessionSteps(db, session_id, self.protocol)
         step = steps.next_step()
         plan = steps.plan
+        practice = steps.practice
         return {"session": session_id,
                 "plan": {"trials": [[t.index, t.magnitude, t.condition] for t in plan.trials],
                          "quad": list(plan.quad)},
+                "practice": [practice.index, practice.magnitude, practice.condition]
+                if practice else None,
                 "presentation_s": self.protocol.presentation_s,
                 "step": {"kind": step.kind,
                          "trial": step.trial.index if step.trial else None,
@@ -128,12 +135,16 @@ class Study:
         try:
             with db.transaction():
                 session_id = self._session(db, token)
-                steps = SessionSteps(db, session_id, self.protocol)
-                step = steps.next_step()
-                repeated = getattr(self, f"_{kind}")(db, session_id, steps, step, body)
+                repeated = self.apply(db, session_id, kind, body)
             return {**self._state(db, session_id), "repeated": repeated}
         finally:
             db.close()
+
+    def apply(self, db, session_id, kind, body):
+        """One step's data checked against the session's next step and stored; True where
+        it had been stored already (the same trial sent again)."""
+        steps = SessionSteps(db, session_id, self.protocol)
+        return getattr(self, f"_{kind}")(db, session_id, steps, steps.next_step(), body)
 
     def _screen(self, db, session_id, steps, step, body):
         """The browser's screen as the page measured it before the first presentation:
@@ -155,6 +166,10 @@ class Study:
                                f"faster; this one refreshes at {refresh_hz:.1f} Hz")
         if self.protocol.fullscreen and not body["fullscreen"]:
             raise Refused(409, "this study is shown in a fullscreen window only")
+        options = json.dumps({"mode": "web", **body}, sort_keys=True)
+        if db.connection.execute("SELECT 1 FROM runs WHERE session_id = ? AND options = ?",
+                                 (session_id, options)).fetchone():
+            return True  # this screen, sent again (or imported again)
         db.web_run(session_id, {"mode": "web", **body})
         return False
 
@@ -170,7 +185,9 @@ class Study:
         return False
 
     def _trial(self, steps, index):
-        for trial in steps.plan.trials:
+        """The trial of the session's plan (or its practice) that `index` names."""
+        index = checks.whole(index, PRACTICE_TRIAL, 10**6, "trial")
+        for trial in steps.plan.trials + ((steps.practice,) if steps.practice else ()):
             if trial.index == index:
                 return trial
         raise Refused(422, f"trial {index!r} is not in this session's plan")
@@ -179,7 +196,7 @@ class Study:
         body = checks.fields(body, ("trial", "frames", "intervals_ms", "refresh_hz",
                               "dropped_frames", "width", "height", "device_pixel_ratio",
                               "hidden"))
-        trial = self._trial(steps, checks.whole(body["trial"], 0, 10**6, "trial")).index
+        trial = self._trial(steps, body["trial"]).index
         frames = checks.whole(body["frames"], 1, MAX_FRAMES, "frames")
         intervals = body["intervals_ms"]
         if not isinstance(intervals, list) or len(intervals) != frames - 1:
@@ -224,7 +241,7 @@ class Study:
 
     def _sheet(self, db, session_id, steps, step, body):
         body = checks.fields(body, ("trial", "answers"))
-        trial = self._trial(steps, checks.whole(body["trial"], 0, 10**6, "trial")).index
+        trial = self._trial(steps, body["trial"]).index
         answers = checks.answers(body["answers"])
         if db.sheet_completed(session_id, trial, "single"):
             return True
@@ -291,37 +308,12 @@ def create_app(site, database, secret, log=sys.stderr, body_timeout_s=BODY_TIMEO
     from starlette.routing import Mount, Route
     from starlette.staticfiles import StaticFiles
 
-    study = Study(site, database, log)
-
-    async def read_json(request, limit):
-        if request.headers.get("content-type", "").split(";")[0].strip() != "application/json":
-            raise Refused(415, "the body must be application/json")
-        declared = request.headers.get("content-length")
-        if declared is not None and (not declared.isdigit() or int(declared) > limit):
-            raise Refused(413, f"the body is over the limit of {limit} bytes")
-        chunks, size = [], 0
-
-        async def read():
-            nonlocal size
-            async for chunk in request.stream():
-                size += len(chunk)
-                if size > limit:
-                    raise Refused(413, f"the body is over the limit of {limit} bytes")
-                chunks.append(chunk)
-
-        try:
-            await asyncio.wait_for(read(), body_timeout_s)
-        except asyncio.TimeoutError:
-            raise Refused(408, f"the body did not arrive within {body_timeout_s:g} s") from None
-        try:
-            return json.loads(b"".join(chunks), parse_constant=lambda c: float("nan"))
-        except (ValueError, UnicodeDecodeError):
-            raise Refused(400, "the body is not valid JSON") from None
+    study = Study.of_site(site, database, log)
 
     def endpoint(kind):
         async def handle(request):
             try:
-                body = await read_json(request, LIMITS[kind])
+                body = await checks.read_json(request, LIMITS[kind], body_timeout_s)
                 if kind == "start":
                     result = await asyncio.to_thread(study.start, body)
                 else:

@@ -423,13 +423,14 @@
   }
 
   /** The session, from the server's first answer to the last: each step as the server
-   * names it, saved before the next. */
-  async function run(data, query) {
+   * names it, saved before the next. `api` is `web serve`'s (Api), or under JATOS the
+   * page's own steps (study.js's JatosStudy), which answer the same way. */
+  async function run(data, query, api = new Api()) {
     const page = data.page;
     document.documentElement.lang = data.lang;
     const display = document.getElementById("clapview-experiment");
-    const api = new Api();
-    const participant = query.get("participant") || query.get("PROLIFIC_PID");
+    const participant = api.participantOf ? api.participantOf(query) :
+      query.get("participant") || query.get("PROLIFIC_PID");
     if (!participant) {
       display.innerHTML = `<div class="clapview-panel"><p>Open this page with ` +
         `?participant=ID (or from the study's link).</p></div>`;
@@ -448,10 +449,13 @@
       document.title = `error: ${error.message}`;
       return;
     }
-    localStorage.setItem(key, state.token);
-    api.token = state.token;
+    if (state.token) {
+      localStorage.setItem(key, state.token);
+      api.token = state.token;
+    }
     const save = (kind) => async (body) => { state = await api.post(kind, body); };
-    const trialOf = () => state.plan.trials.find((t) => t[0] === state.step.trial);
+    const trialOf = () => state.plan.trials.concat(state.practice ? [state.practice] : [])
+      .find((t) => t[0] === state.step.trial);
     const is = (kind) => () => state.step.kind === kind;
     const jsPsych = root.initJsPsych({ display_element: display });
     const fields = Object.fromEntries(page.record.map((f) => [f.name, f]));

@@ -148,10 +148,16 @@
       } else if (query.get("live") === "1") {
         live(data, query);
       } else {
-        root.clapviewExperiment.run(data, query).catch((error) => {
+        const failed = (error) => {
           document.title = `error: ${error.message}`;
           document.body.textContent = `clapview: ${error.message}`;
-        });
+        };
+        if (root.jatos) {  // jatos.html, on a JATOS server: the page keeps the steps
+          root.jatos.onLoad(() => root.clapviewExperiment.run(
+            data, query, new root.clapviewStudy.JatosStudy(data, root.jatos)).catch(failed));
+        } else {
+          root.clapviewExperiment.run(data, query).catch(failed);
+        }
       }
     } catch (error) {
       document.title = `error: ${error.message}`;

@@ -1,0 +1,221 @@
+"""The online edition on JATOS (jatos.org): the study archive `web build --jatos` writes, and
+`clapview web import`, which stores a JATOS results export in a ratings database.
+
+Under JATOS the page has no clapview server behind it: it draws its own plan (shuffles from
+the browser's crypto.getRandomValues, blocks in the counterbalancing row its JATOS study
+result id gives) and appends one line of JSON per step to its result data
+(jatos.appendResultData), the moment the step is done, so a tab closed loses nothing given.
+The import replays those lines through the same checks and storage as `web serve`
+(server.Study.apply): the same steps in the same order, a trial sent twice stored once. It
+is all or nothing: the whole export is replayed first into a scratch copy of the database,
+and only if every line is accepted there is it replayed into the database itself."""
+
+import io
+import json
+import sqlite3
+import sys
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+
+from clapview.errors import ClapviewError
+
+RECORD_FORMAT = "clapview-jatos/1"  # the "clapview" field of every line the page appends
+COMPONENT_HTML = "jatos.html"
+KINDS = ("screen", "record", "presentation", "sheet", "break", "revision", "finish")
+MAX_DATA_BYTES = 256 * 1024 * 1024  # one component result's data, at most
+# JATOS's own names for the links a study may be run through (MTurk's are left out)
+WORKER_TYPES = ("Jatos", "PersonalSingle", "PersonalMultiple", "GeneralSingle",
+                "GeneralMultiple")
+_NAMESPACE = uuid.UUID("5b0f3c1e-6a43-4d0e-9a59-1c1a2f7e0c11")  # clapview's, for uuid5
+
+
+def study_archive(files, protocol_name, description):
+    """A JATOS study archive (.jzip) of a built site: its files under one study-assets
+    folder, and the study's description (a .jas file, JATOS's format version 3) naming
+    one component, jatos.html, that may be reloaded (a participant who reloads resumes).
+    The ids are derived from the protocol's name, so a rebuilt study imported again
+    updates the study JATOS has (it matches by id) instead of making a second one."""
+    from clapview.web.build import archive_name
+
+    folder = f"clapview_{archive_name(protocol_name)}"
+    ids = {part: str(uuid.uuid5(_NAMESPACE, f"{protocol_name}/{part}"))
+           for part in ("study", "component", "batch")}
+    study = {"version": "3", "data": {
+        "uuid": ids["study"], "title": f"clapview: {protocol_name}",
+        "description": description, "active": True, "groupStudy": False,
+        "linearStudy": False, "dirName": folder, "comments": "", "jsonData": None,
+        "endRedirectUrl": None,
+        "componentList": [{"uuid": ids["component"], "title": protocol_name,
+                           "htmlFilePath": COMPONENT_HTML, "reloadable": True,
+                           "active": True, "comments": "", "jsonData": None}],
+        "batchList": [{"uuid": ids["batch"], "title": "Default", "active": True,
+                       "maxActiveMembers": None, "maxTotalMembers": None,
+                       "maxTotalWorkers": None, "allowedWorkerTypes": list(WORKER_TYPES),
+                       "comments": None, "jsonData": None}]}}
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name, content in sorted(files.items()):
+            # a fixed time: the same site gives the same archive, byte for byte
+            entry = zipfile.ZipInfo(f"{folder}/{name}", date_time=(2026, 1, 1, 0, 0, 0))
+            entry.compress_type = zipfile.ZIP_DEFLATED
+            archive.writestr(entry, content if isinstance(content, bytes) else
+                             content.encode("utf-8"))
+        entry = zipfile.ZipInfo(f"{folder}.jas", date_time=(2026, 1, 1, 0, 0, 0))
+        archive.writestr(entry, json.dumps(study, indent=2) + "\n")
+    return buffer.getvalue()
+
+
+def _data_texts(path):
+    """(where, text) of every component result's data in a JATOS results export: a results
+    archive (.jrzip or .zip: study_result_N/comp-result_M/data.txt), that archive unpacked
+    into a folder, or the text file of an export of the data only."""
+    path = Path(path)
+    if path.is_dir():
+        found = sorted(path.rglob("data.txt"))
+        return [(str(p.relative_to(path)), _read_capped(p.open("rb"), p)) for p in found]
+    if zipfile.is_zipfile(path):
+        try:
+            with zipfile.ZipFile(path) as archive:
+                return [(entry.filename, _read_capped(archive.open(entry), path))
+                        for entry in archive.infolist()
+                        if Path(entry.filename).name == "data.txt" and not entry.is_dir()]
+        except (zipfile.BadZipFile, OSError, EOFError) as error:
+            raise ClapviewError(f"{path} is a damaged ZIP archive ({error})") from None
+    return [(path.name, _read_capped(path.open("rb"), path))]
+
+
+def _read_capped(stream, path):
+    with stream:
+        data = stream.read(MAX_DATA_BYTES + 1)
+    if len(data) > MAX_DATA_BYTES:
+        raise ClapviewError(f"{path}: a result's data is over {MAX_DATA_BYTES >> 20} MB; "
+                            "not a clapview study's")
+    return data.decode("utf-8", errors="replace")
+
+
+def read_records(path):
+    """The clapview lines of a results export, grouped by participant (the order they
+    were appended kept): {(protocol name, participant): [line, ...]}. Lines of other
+    components (a consent form's, say) are passed over."""
+    groups = {}
+    for where, text in _data_texts(path):
+        for number, line in enumerate(text.splitlines(), start=1):
+            try:
+                record = json.loads(line)
+            except ValueError:
+                continue
+            if not isinstance(record, dict) or record.get("clapview") != RECORD_FORMAT:
+                continue
+            participant, protocol = record.get("participant"), record.get("protocol")
+            if not isinstance(participant, str) or not isinstance(protocol, str):
+                raise ClapviewError(f"{where} line {number}: a clapview line without its "
+                                    "participant and protocol")
+            groups.setdefault((protocol, participant), []).append((f"{where} line {number}",
+                                                                   record))
+    return groups
+
+
+def import_results(results, database, log=sys.stdout):
+    """Store a JATOS results export in `database` (made if missing), all or nothing.
+    Returns {"participants", "finished", "stored", "repeated"} (steps stored now, and
+    steps the database held already)."""
+    from clapview.experiment.reading import ReadOnlyDatabase
+
+    groups = read_records(results)
+    if not groups:
+        raise ClapviewError(f"{results} holds no clapview lines: not a JATOS results export "
+                            "of a study `clapview web build --jatos` made")
+    database = Path(database)
+    with tempfile.TemporaryDirectory(prefix="clapview-import-") as scratch:
+        trial = Path(scratch) / database.name
+        if database.exists() and database.stat().st_size > 0:  # an empty file: a new one
+            # read as the reading commands read (nothing written, nothing left beside it)
+            source = ReadOnlyDatabase(database)
+            copy = sqlite3.connect(trial)
+            try:
+                source.connection.backup(copy)
+            finally:
+                copy.close()
+                source.close()
+        _replay(groups, trial)  # refused here: the database was not touched
+    return _replay(groups, database)
+
+
+def _replay(groups, database):
+    from clapview.experiment import protocol as protocols
+    from clapview.experiment.storage import Database
+    from clapview.web.checks import Refused
+    from clapview.web.server import Study
+
+    counts = {"participants": 0, "finished": 0, "stored": 0, "repeated": 0}
+    studies = {}
+    for (name, participant), lines in groups.items():
+        where, start = lines[0]
+        try:
+            if start.get("kind") != "start":
+                raise Refused(422, "a participant's first line must be their start")
+            body = start.get("body")
+            if not isinstance(body, dict) or not isinstance(body.get("protocol_source"), str):
+                raise Refused(422, "the start line must carry the protocol's text")
+            if name not in studies:
+                try:
+                    studies[name] = Study(protocols.parse(body["protocol_source"], name),
+                                          database, log=io.StringIO())
+                except ClapviewError as error:
+                    raise Refused(422, f"its protocol is not one clapview reads ({error})") \
+                        from None
+            study = studies[name]
+            db = Database(database)
+            try:
+                session_id = _session(db, study, participant, body)
+                for where, record in lines[1:]:
+                    kind = record.get("kind")
+                    if kind == "start":
+                        _session(db, study, participant, record.get("body"))
+                        continue
+                    if kind not in KINDS:
+                        raise Refused(422, f"{kind!r} is not a step")
+                    with db.transaction():
+                        repeated = study.apply(db, session_id, kind, record.get("body"))
+                    counts["repeated" if repeated else "stored"] += 1
+                counts["finished"] += bool(db.session(session_id)["finished"])
+            finally:
+                db.close()
+        except Refused as error:
+            raise ClapviewError(f"{where}: participant {participant!r}: {error.reason}; "
+                                "nothing was imported") from None
+        counts["participants"] += 1
+    return counts
+
+
+def _session(db, study, participant, body):
+    """The participant's session: made from their start line's plan, or the one the
+    database holds already, which must be the same plan."""
+    from clapview.experiment import protocol as protocols
+    from clapview.web import checks
+    from clapview.web.checks import Refused
+
+    body = checks.fields(body, ("protocol_source", "seed", "row", "plan", "study_result"))
+    checks.participant(participant)
+    seed = checks.whole(body["seed"], 0, 2**53, "seed")
+    checks.whole(body["study_result"], 0, 2**63, "study_result")
+    plan = body["plan"]
+    if not isinstance(plan, dict) or set(plan) != {"trials", "quad"}:
+        raise Refused(422, "the plan must give its trials and its 2x2")
+    try:
+        plan = protocols.plan_from(study.protocol, plan["trials"], plan["quad"], body["row"])
+    except ValueError as error:
+        raise Refused(422, str(error)) from None
+    existing = db.sessions_of(participant, study.protocol.name)
+    if existing:
+        session_id = existing[-1][0]
+        if db.session(session_id)["plan"].to_json() != plan.to_json():
+            raise Refused(409, "the database holds another session of this participant's, "
+                               "with another plan")
+        return session_id
+    with db.transaction() as connection:
+        session_id = db.new_session(participant, study.protocol, seed, plan, False)
+        connection.execute("UPDATE sessions SET mode = 'web' WHERE id = ?", (session_id,))
+    return session_id
