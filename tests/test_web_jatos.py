@@ -144,9 +144,16 @@ def test_a_participant_on_jatos_completes_and_the_export_imports_once(jatos_site
         page.get_by_role("button", name="Next").click(timeout=60_000)  # the break's end
         _sheets(page, 2)
         page.wait_for_selector(".clapview-finish", timeout=120_000)
+        page.set_viewport_size({"width": 360, "height": 740})  # the 2x2 on a phone's width
         page.get_by_role("button", name="Sheet 3").click()
         page.keyboard.press("5")  # the third sheet's first row revised
-        page.get_by_role("button", name="Next").click()
+        close = page.get_by_role("button", name="Next")
+        close.scroll_into_view_if_needed()  # the open sheet scrolls to its Next
+        assert close.is_visible() and page.evaluate(
+            "document.documentElement.scrollWidth") <= 360
+        page.screenshot(path=str(tmp_path / "revision-phone.png"))
+        close.click()
+        assert page.get_by_role("button", name="Finish").is_visible()
         page.get_by_role("button", name="Finish").click()
         page.wait_for_function("document.title === 'finished'", timeout=120_000)
         data = page.evaluate("localStorage.getItem('jatos-data')")
