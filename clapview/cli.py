@@ -57,6 +57,24 @@ def build_parser():
     p.add_argument("--dir", help="folder to check (default: the shipped stimuli)")
     types.add_flag(p, "--json", json_flag)
     p.set_defaults(run=commands.cmd_stimuli_check)
+    p = stimuli_commands.add_parser("build-set", help="build a stimulus set (a parameter "
+                                                      "sweep) on Dask, with a manifest")
+    p.add_argument("set", help="a set's TOML file, or a shipped set: paper, paper-povray")
+    types.add_out(p, "the set's folder (made if missing; finished work in it is kept)")
+    p.add_argument("--duration", type=types.positive(600.0, " s"), metavar="S",
+                   help="every item shortened to its first S seconds")
+    p.add_argument("--size", type=types.size, metavar="WxH", help="every item at this size")
+    p.add_argument("--workers", type=types.whole(1, 1024), metavar="N",
+                   help="the LocalCluster's worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="a running Dask scheduler (tcp://HOST:PORT) instead of a LocalCluster")
+    types.add_flag(p, "--dry-run", "list the items and the work, do nothing")
+    types.add_flag(p, "--quiet", "no progress bar")
+    p.set_defaults(run=lab_commands.cmd_build_set)
+    p = stimuli_commands.add_parser("verify-set", help="hash a built set's files again "
+                                                       "against its manifest")
+    p.add_argument("folder", help="a folder `stimuli build-set` wrote")
+    p.set_defaults(run=lab_commands.cmd_verify_set)
 
     p = subcommands.add_parser("play", help="live presentation in a window at the refresh rate")
     p.add_argument("--condition", default=defaults.CONDITION,

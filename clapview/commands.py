@@ -74,23 +74,8 @@ def cmd_trajectory(args):
     if last - first > types.MAX_TRAJECTORY_FRAMES:
         raise ClapviewError(f"--frames {first}:{last} is over the limit of "
                             f"{types.MAX_TRAJECTORY_FRAMES} frames a trajectory")
-    frames = np.arange(first, last)
-    table = motion.trajectory_table(
-        frames, motion.motion_at(clap_schedule, motion.frame_times(frames, args.fps))
-    )
-    integer = {"frame", "clap"}
-    rows = [
-        [int(value) if name in integer else value
-         for name, value in zip(motion.TRAJECTORY_COLUMNS, row)]
-        for row in table.tolist()
-    ]
-    if args.format == "csv":
-        lines = [",".join(motion.TRAJECTORY_COLUMNS)] + [",".join(map(repr, row)) for row in rows]
-        data = ("\n".join(lines) + "\n").encode()
-    else:
-        objects = [dict(zip(motion.TRAJECTORY_COLUMNS, row)) for row in rows]
-        data = (json.dumps(objects) + "\n").encode()
-    write_output(args.out, data)
+    write_output(args.out, motion.trajectory_data(clap_schedule, np.arange(first, last),
+                                                  args.fps, args.format))
 
 
 def cmd_stimuli_generate(args):

@@ -274,3 +274,33 @@ def cmd_web_serve(args):
         server.serve(args.site, args.data, args.host, args.port)
     except (ValueError, KeyError) as error:
         raise ClapviewError(f"{args.site}/site.json is damaged ({error})") from None
+
+
+def cmd_build_set(args):
+    from clapview.files import check_output_folder
+    from clapview.sets import run, spec
+
+    chosen = spec.load(args.set, args.duration, args.size)
+    if args.dry_run:
+        print("\n".join(run.dry_run(chosen, args.out)))
+        return
+    check_output_folder(args.out)
+    done = run.build_set(chosen, args.out, args.workers, args.scheduler,
+                         progress=not args.quiet)
+    print(f"{args.out}: set {chosen.name}, {done['items']} items, {done['tasks']} tasks: "
+          f"{done['run']} run ({done['frames']} frames), {done['skipped']} finished before; "
+          "manifest.json, manifest.csv")
+
+
+def cmd_verify_set(args):
+    from clapview.files import check_input
+    from clapview.sets import run
+
+    check_input(args.folder, "set folder", folder=True)
+    checked, problems = run.verify_set(args.folder)
+    for problem in problems:
+        print(problem)
+    if problems:
+        raise ClapviewError(f"{len(problems)} of {checked} files of {args.folder} are missing "
+                            "or changed (listed above)")
+    print(f"{args.folder}: all {checked} files as the manifest records them")

@@ -99,3 +99,18 @@ def contact_onsets(clap_schedule, times, frame_s):
 
     before = times - frame_s
     return together(times) & ((before < 0) | ~together(np.maximum(before, 0.0)))
+
+
+def trajectory_data(clap_schedule, frames, fps, fmt="csv"):
+    """The trajectory of `frames` (frame numbers) as the bytes `clapview trajectory`
+    writes: CSV (a header of TRAJECTORY_COLUMNS, floats as repr gives them) or JSON."""
+    import json
+
+    table = trajectory_table(frames, motion_at(clap_schedule, frame_times(frames, fps)))
+    integer = {"frame", "clap"}
+    rows = [[int(value) if name in integer else value
+             for name, value in zip(TRAJECTORY_COLUMNS, row)] for row in table.tolist()]
+    if fmt == "csv":
+        lines = [",".join(TRAJECTORY_COLUMNS)] + [",".join(map(repr, row)) for row in rows]
+        return ("\n".join(lines) + "\n").encode()
+    return (json.dumps([dict(zip(TRAJECTORY_COLUMNS, row)) for row in rows]) + "\n").encode()

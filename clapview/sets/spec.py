@@ -1,0 +1,229 @@
+"""A stimulus set: a sweep of parameters (conditions, magnitudes, exponents, series seeds,
+sizes, anti-aliasing) and the outputs each item gets (mp4, webm, png frames, trajectory CSV,
+POV-Ray reference frames), read from a TOML file. Items have stable ids made from their
+parameters, and the work is split into tasks of (item, output, frame range)."""
+
+import hashlib
+import itertools
+import json
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from clapview import defaults
+from clapview.errors import ClapviewError
+from clapview.model import conditions as table
+
+OUTPUTS = ("mp4", "webm", "png", "trajectory", "reference")
+KEYS = {"name", "description", "conditions", "magnitudes", "betas", "seeds", "sizes",
+        "antialias", "outputs", "fps", "duration_s", "png_frames", "reference_frames",
+        "reference_chunk"}
+SHIPPED = ("paper", "paper-povray")  # clapview/sets/<name>.toml
+REFERENCE_CHUNK = 25  # POV-Ray frames a task, by default: the frames of one item spread
+
+
+@dataclass(frozen=True)
+class Item:
+    """One stimulus of the set: its parameters (beta/seed None: the condition's own
+    exponent, the shipped series)."""
+
+    condition: str
+    magnitude: str
+    beta: float | None
+    seed: int | None
+    size: tuple
+    antialias: str
+    fps: float
+    duration_s: float | None
+
+    def params(self):
+        return {"condition": self.condition, "magnitude": self.magnitude,
+                "c_f": table.magnitude(self.magnitude), "beta": self.beta, "seed": self.seed,
+                "size": f"{self.size[0]}x{self.size[1]}", "antialias": self.antialias,
+                "fps": self.fps, "duration_s": self.duration_s}
+
+    @property
+    def id(self):
+        """Readable, and unique to the parameters: a changed parameter is a new item."""
+        digest = hashlib.sha256(json.dumps(self.params(), sort_keys=True).encode())
+        parts = [self.condition, self.magnitude]
+        if self.beta is not None:
+            parts.append(f"b{self.beta:g}")
+        if self.seed is not None:
+            parts.append(f"s{self.seed}")
+        parts.append(f"{self.size[0]}x{self.size[1]}")
+        return "-".join(parts + [digest.hexdigest()[:8]])
+
+
+@dataclass(frozen=True)
+class Task:
+    """One piece of work: an output of an item, for frames [first, last) where it has
+    frames (png, reference), else the whole of it."""
+
+    item: Item
+    output: str
+    first: int = 0
+    last: int = 0
+
+    @property
+    def key(self):
+        frames = f"-{self.first:06d}-{self.last:06d}" if self.output in ("png", "reference") \
+            else ""
+        return f"{self.item.id}.{self.output}{frames}"
+
+
+@dataclass(frozen=True)
+class SetSpec:
+    name: str
+    description: str
+    items: tuple
+    outputs: tuple
+    png_frames: tuple
+    reference_frames: tuple  # (first, last)
+    reference_chunk: int
+    source: str
+
+    def frame_count(self, item):
+        from clapview.model import schedule
+
+        return schedule.frame_count(item.duration_s or _full_duration(item), item.fps)
+
+    def tasks(self):
+        """Every task of the set, item by item."""
+        found = []
+        for item in self.items:
+            total = self.frame_count(item)
+            for output in self.outputs:
+                if output == "png":
+                    for frame in self.png_frames:
+                        if frame < total:
+                            found.append(Task(item, output, frame, frame + 1))
+                elif output == "reference":
+                    first, last = self.reference_frames
+                    last = total if last is None else min(last, total)
+                    for start in range(first, last, self.reference_chunk):
+                        found.append(Task(item, output, start,
+                                          min(start + self.reference_chunk, last)))
+                else:
+                    found.append(Task(item, output))
+        return found
+
+
+def _full_duration(item):
+    from clapview.sets.tasks import clap_schedule
+
+    return clap_schedule(item).duration_s
+
+
+def shipped_path(name):
+    return resources.files("clapview.sets") / f"{name}.toml"
+
+
+def load(name_or_path, duration_s=None, size=None):
+    """A set by its shipped name (paper, paper-povray) or a TOML path; `duration_s` and
+    `size` (the command line's --duration, --size) override every item's."""
+    if name_or_path in SHIPPED:
+        text, where = shipped_path(name_or_path).read_text(encoding="utf-8"), name_or_path
+    else:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise ClapviewError(f"no such stimulus set: {name_or_path} (a TOML file, or one "
+                                f"of {', '.join(SHIPPED)})")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as error:
+            raise ClapviewError(f"cannot read the set {path}: {error}") from None
+        where = str(path)
+    return parse(text, where, duration_s, size)
+
+
+def parse(text, where, duration_s=None, size=None):
+    def fail(problem):
+        raise ClapviewError(f"set {where}: {problem}")
+
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        fail(f"not valid TOML ({error})")
+    unknown = sorted(set(data) - KEYS)
+    if unknown:
+        fail(f"unknown keys {unknown} (known: {', '.join(sorted(KEYS))})")
+
+    def listed(key, default, kind):
+        value = data.get(key, default)
+        if not isinstance(value, list) or not all(isinstance(v, kind) and
+                                                  not isinstance(v, bool) for v in value):
+            fail(f"{key} is a list")
+        return value
+
+    ids = listed("conditions", list(table.CONDITION_IDS), str)
+    for cid in ids:
+        if cid not in table.CONDITION_IDS:
+            fail(f"{cid!r} is not a condition ({', '.join(table.CONDITION_IDS)})")
+    magnitudes = listed("magnitudes", ["medium"], str)
+    for name in magnitudes:
+        if name not in table.MAGNITUDES:
+            fail(f"{name!r} is not a magnitude ({', '.join(table.MAGNITUDES)})")
+    betas = [float(b) for b in listed("betas", [], (int, float))]
+    if any(not 0 <= b <= 10 for b in betas):
+        fail("betas are exponents 0..10")
+    seeds = listed("seeds", [], int)
+    if any(not 0 <= s < 2**32 for s in seeds):
+        fail("seeds are whole numbers 0..2^32-1")
+    sizes = [_size(s, fail) for s in listed("sizes", ["x".join(map(str, defaults.SIZE))],
+                                            str)]
+    if size is not None:
+        sizes = [tuple(size)]
+    modes = listed("antialias", [defaults.ANTIALIAS], str)
+    from clapview.render.antialiasing import MODES
+
+    for mode in modes:
+        if mode not in MODES:
+            fail(f"{mode!r} is not an anti-aliasing mode ({', '.join(MODES)})")
+    outputs = listed("outputs", ["mp4", "trajectory"], str)
+    for output in outputs:
+        if output not in OUTPUTS:
+            fail(f"{output!r} is not an output ({', '.join(OUTPUTS)})")
+    fps = data.get("fps", defaults.REFRESH_HZ)
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 1 <= fps <= 1000:
+        fail("fps is a number 1..1000")
+    duration = data.get("duration_s") if duration_s is None else duration_s
+    if duration is not None and (isinstance(duration, bool) or not
+                                 isinstance(duration, (int, float)) or not 0 < duration <= 600):
+        fail("duration_s is a number of seconds, 0..600")
+    png_frames = tuple(listed("png_frames", [0], int))
+    reference = data.get("reference_frames", "0:")
+    if not isinstance(reference, str) or reference.count(":") != 1:
+        fail('reference_frames is "FIRST:LAST" (LAST may be left out)')
+    first, last = reference.split(":")
+    try:
+        reference_frames = (int(first or 0), int(last) if last else None)
+    except ValueError:
+        fail('reference_frames is "FIRST:LAST" in whole frames')
+    chunk = data.get("reference_chunk", REFERENCE_CHUNK)
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or not 1 <= chunk <= 100_000:
+        fail("reference_chunk is a whole number of frames")
+    items = []
+    for cid, magnitude, size_, mode in itertools.product(ids, magnitudes, sizes, modes):
+        noisy = table.condition(cid).beta is not None
+        for beta, seed in itertools.product(betas if noisy and betas else [None],
+                                            seeds if noisy and seeds else [None]):
+            items.append(Item(cid, magnitude, beta, seed, size_, mode, float(fps),
+                              None if duration is None else float(duration)))
+    if not items:
+        fail("the sweep holds no item")
+    return SetSpec(str(data.get("name", Path(where).stem)), str(data.get("description", "")),
+                   tuple(dict.fromkeys(items)), tuple(outputs), png_frames, reference_frames,
+                   chunk, text)
+
+
+def _size(text, fail):
+    import argparse
+
+    from clapview import arguments
+
+    try:
+        return arguments.size(text)
+    except argparse.ArgumentTypeError as error:
+        fail(str(error))

@@ -1,0 +1,114 @@
+"""What a worker does for one task of a stimulus set: the item's stimulus built from its
+parameters, the output written atomically (a file appears whole under its name or not at
+all), and a record of each file it wrote: its path relative to the set's folder, sha256
+and size. Run in Dask's worker processes: plain functions of plain arguments."""
+
+import hashlib
+from pathlib import Path
+
+from clapview.errors import ClapviewError
+
+VIDEO_OPTIONS = {"mp4": "h264", "webm": "vp9"}
+
+
+def clap_schedule(item):
+    """The item's clap schedule: its condition at its magnitude, driven by the shipped
+    series of its exponent, or the series its seed makes (paper eq. 7-8)."""
+    from dataclasses import replace
+
+    from clapview import stimuli
+    from clapview.model import conditions, motion, noise
+
+    if item.seed is None:
+        return stimuli.schedule_for(item.condition, item.magnitude, beta=item.beta)
+    chosen = conditions.condition(item.condition)
+    if item.beta is not None:
+        chosen = replace(chosen, beta=item.beta)
+    return motion.clap_schedule(chosen, conditions.magnitude(item.magnitude),
+                                noise.noise_series(chosen.beta, item.seed))
+
+
+def series_of(item):
+    """(beta, seed, series) of the item's noise, or (None, None, None) for condition x."""
+    from clapview import stimuli
+    from clapview.model import conditions, noise
+
+    beta = conditions.condition(item.condition).beta if item.beta is None else item.beta
+    if beta is None:
+        return None, None, None
+    if item.seed is not None:
+        return beta, item.seed, noise.noise_series(beta, item.seed)
+    if float(beta) in stimuli.SHIPPED_BETAS:
+        entry = stimuli.read_manifest(stimuli.series_dir())[1][float(beta)]
+        return beta, entry["seed"], stimuli.load_series(beta)
+    seed = noise.first_passing_seed(beta, stimuli.BASE_SEED)
+    return beta, seed, noise.noise_series(beta, seed)
+
+
+def relative(task, name):
+    return f"items/{task.item.id}/{name}"
+
+
+def file_record(root, path):
+    data = (Path(root) / path).read_bytes()
+    return {"path": path, "sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+
+
+def run_task(task, root):
+    """Do `task` into the set's folder `root`; returns its file records."""
+    from clapview.apps import offscreen
+    from clapview.files import write_atomic
+    from clapview.model import motion
+    from clapview.scene import StimulusScenes
+
+    import numpy as np
+
+    item, root = task.item, Path(root)
+    folder = root / "items" / item.id
+    folder.mkdir(parents=True, exist_ok=True)
+    schedule = clap_schedule(item)
+    if task.output == "trajectory":
+        from clapview.model import schedule as timing
+
+        frames = np.arange(timing.frame_count(item.duration_s or schedule.duration_s,
+                                              item.fps))
+        name = relative(task, "trajectory.csv")
+        write_atomic(root / name, motion.trajectory_data(schedule, frames, item.fps))
+        return [file_record(root, name)]
+    animations = [StimulusScenes(schedule)]
+    if task.output in VIDEO_OPTIONS:
+        name = relative(task, f"stimulus.{task.output}")
+        offscreen.export(animations, root / name, item.size, item.duration_s, item.fps,
+                         progress=False, antialias=item.antialias,
+                         codec=VIDEO_OPTIONS[task.output])
+        return [file_record(root, name)]
+    if task.output == "png":
+        (folder / "frames").mkdir(exist_ok=True)
+        name = relative(task, f"frames/frame_{task.first:06d}.png")
+        offscreen.snapshot(animations, task.first / item.fps, item.size, root / name,
+                           antialias=item.antialias)
+        return [file_record(root, name)]
+    if task.output == "reference":
+        frames = range(task.first, task.last)
+        offscreen.reference(animations, frames, folder / "reference", item.size, item.fps,
+                            jobs=1, progress=False)
+        return [file_record(root, relative(task, f"reference/frame_{k:06d}.png"))
+                for k in frames]
+    raise ClapviewError(f"unknown output {task.output!r}")
+
+
+def describe(item, frame_count):
+    """The manifest's facts of an item besides its files: the series' seed and both
+    spectral fits, T and A statistics, duration and frames."""
+    from clapview.model import noise
+
+    schedule = clap_schedule(item)
+    beta, seed, series = series_of(item)
+    fits = {} if series is None else {"beta_fit_literal": noise.fit_beta_literal(series),
+                                      "beta_fit_exact": noise.fit_beta_exact(series)}
+    duration = item.duration_s or schedule.duration_s
+    return {"series": {"beta": beta, "seed": seed, **fits},
+            "T": {"mean": float(schedule.periods.mean()), "sd": float(schedule.periods.std())},
+            "A": {"mean": float(schedule.amplitudes.mean()),
+                  "sd": float(schedule.amplitudes.std())},
+            "duration_s": float(duration), "frames": int(frame_count)}

@@ -1,0 +1,169 @@
+"""Stimulus sets on Dask (issue 20): a small sweep built on a LocalCluster of two worker
+processes on loopback, its manifest verified, a worker killed mid-build, a second build
+doing nothing, a changed parameter building only its new item, verify-set finding a
+truncated and a deleted file."""
+
+import json
+import os
+import shutil
+import signal
+
+import pytest
+from helpers import run_clapview
+
+from clapview.sets import run, spec
+
+SMALL = ('name = "small"\nconditions = ["ii", "x"]\nmagnitudes = ["medium"]\n'
+         'sizes = ["96x80"]\noutputs = ["mp4", "trajectory", "png", "reference"]\n'
+         'png_frames = [0, 37]\nreference_frames = "0:4"\nreference_chunk = 2\n')
+
+
+def needs_povray():
+    if not shutil.which("povray"):
+        pytest.skip("povray is not on PATH (Debian: apt-get install povray)")
+
+
+def test_a_small_set_builds_verifies_resumes_and_names_bad_files(tmp_path):
+    needs_povray()
+    (tmp_path / "small.toml").write_text(SMALL)
+    out = tmp_path / "set"
+    build = ("stimuli", "build-set", str(tmp_path / "small.toml"), "--out", str(out),
+             "--duration", "1", "--workers", "2", "--quiet")
+    done = run_clapview(*build)
+    assert done.returncode == 0, done.stderr
+    assert "2 items, 12 tasks: 12 run" in done.stdout, done.stdout
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["clapview"] and [i["params"]["condition"] for i in manifest["items"]] == \
+        ["ii", "x"]
+    noisy, plain = manifest["items"]
+    assert noisy["series"]["seed"] == 20090 and abs(noisy["series"]["beta_fit_exact"] - 1) < 0.05
+    assert plain["series"] == {"beta": None, "seed": None}  # (x) has no noise
+    assert noisy["frames"] == 75 and noisy["duration_s"] == 1.0  # --duration, recorded
+    assert noisy["stim_file"] == f"items/{noisy['id']}/stimulus.mp4"
+    names = sorted(f["path"].split("/", 2)[2] for f in noisy["files"])
+    assert names == ["frames/frame_000000.png", "frames/frame_000037.png",
+                     "reference/frame_000000.png", "reference/frame_000001.png",
+                     "reference/frame_000002.png", "reference/frame_000003.png",
+                     "stimulus.mp4", "trajectory.csv"]
+    import imageio_ffmpeg
+
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(out / noisy["stim_file"])
+    assert frames == 75  # one video frame per stimulus frame
+    trajectory = (out / "items" / noisy["id"] / "trajectory.csv").read_text().splitlines()
+    assert len(trajectory) == 1 + 75
+    rows = (out / "manifest.csv").read_text().splitlines()
+    assert rows[0].startswith("id,condition,magnitude") and len(rows) == 3
+    verified = run_clapview("stimuli", "verify-set", str(out))
+    assert verified.returncode == 0 and "all 16 files" in verified.stdout, verified.stdout
+    # a second build does no work
+    again = run_clapview(*build)
+    assert again.returncode == 0 and "0 run (0 frames), 12 finished before" in again.stdout
+    # one parameter changed (a second magnitude): only the new items are built
+    (tmp_path / "small.toml").write_text(SMALL.replace('["medium"]', '["medium", "large"]'))
+    more = run_clapview(*build)
+    assert more.returncode == 0 and "4 items, 24 tasks: 12 run" in more.stdout, more.stdout
+    # a truncated file and a deleted one are named, exit 2
+    manifest = json.loads((out / "manifest.json").read_text())
+    truncated = out / manifest["items"][0]["stim_file"]
+    truncated.write_bytes(truncated.read_bytes()[:100])
+    deleted = out / manifest["items"][3]["files"][0]["path"]
+    deleted.unlink()
+    bad = run_clapview("stimuli", "verify-set", str(out))
+    assert bad.returncode == 2 and len(bad.stderr.splitlines()) == 1, bad.stderr
+    assert "2 of 32 files" in bad.stderr
+    named = bad.stdout.splitlines()
+    assert f"{manifest['items'][0]['stim_file']}: changed (100 bytes" in named[0] or \
+        f"{manifest['items'][0]['stim_file']}: changed (100 bytes" in named[1]
+    assert any(line.startswith(manifest["items"][3]["files"][0]["path"]) and
+               line.endswith("missing") for line in named)
+    # and built again, exactly those two tasks run
+    mended = run_clapview(*build)
+    assert mended.returncode == 0 and "24 tasks: 2 run" in mended.stdout, mended.stdout
+    assert run_clapview("stimuli", "verify-set", str(out)).returncode == 0
+
+
+def test_a_worker_killed_during_the_build_still_completes_the_set(tmp_path):
+    needs_povray()
+    from dask.distributed import Client, LocalCluster
+
+    chosen = spec.parse(SMALL.replace('"0:4"', '"0:12"').replace("reference_chunk = 2",
+                                                                  "reference_chunk = 1"),
+                        "kill", duration_s=1)
+    killed = []
+
+    def kill_one(task, client):
+        if not killed:  # after the first task, one worker process dies at once
+            pid = sorted(client.run(os.getpid).values())[0]
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        done = run.build_set(chosen, tmp_path / "set", client=client, progress=False,
+                             on_finished=kill_one)
+    assert killed and done["run"] == done["tasks"] == 2 * (1 + 1 + 2 + 12)
+    checked, problems = run.verify_set(tmp_path / "set")
+    assert checked == 2 * (1 + 1 + 2 + 12) and problems == []
+    hidden = [p for p in (tmp_path / "set").rglob(".*") if p.name != ".done"]
+    assert hidden == []  # no half-written file left by the killed worker
+
+
+def test_the_shipped_sets_are_the_papers():
+    paper = spec.load("paper")
+    assert len(paper.items) == 30 and paper.outputs == ("mp4", "trajectory")
+    assert {i.size for i in paper.items} == {(1280, 1024)}
+    povray = spec.load("paper-povray")
+    tasks = povray.tasks()
+    assert len(povray.items) == 30 and {t.output for t in tasks} == {"reference"}
+    assert sum(t.last - t.first for t in tasks) == 30 * 11_235
+    short = spec.load("paper", duration_s=2, size=(320, 256))
+    assert {(i.duration_s, i.size) for i in short.items} == {(2.0, (320, 256))}
+    ids = [i.id for i in paper.items]
+    assert len(set(ids)) == 30 and ids == [i.id for i in spec.load("paper").items]  # stable
+
+
+@pytest.mark.parametrize("text, words", [
+    ('conditions = ["xi"]', "not a condition"),
+    ('magnitudes = ["huge"]', "not a magnitude"),
+    ('outputs = ["gif"]', "not an output"),
+    ('sizes = ["0x10"]', "size must be positive"),
+    ('antialias = ["ssaa"]', "anti-aliasing"),
+    ('betas = [-1]', "exponents"),
+    ('seeds = [1.5]', "seeds is a list"),
+    ('colour = "red"', "unknown keys"),
+    ('reference_frames = "a:b"', "reference_frames"),
+    ('conditions = []', "no item"),
+    ('fps = 0', "fps"),
+    ('name = ', "not valid TOML"),
+])
+def test_a_bad_set_file_is_refused_with_its_reason(text, words):
+    from clapview.errors import ClapviewError
+
+    with pytest.raises(ClapviewError, match=words):
+        spec.parse(text + "\n", "bad.toml")
+
+
+def test_seeds_and_betas_sweep_the_noisy_conditions_only():
+    chosen = spec.parse('conditions = ["ii", "x"]\nbetas = [0.5, 1.5]\nseeds = [1, 2]\n', "s")
+    ids = [(i.condition, i.beta, i.seed) for i in chosen.items]
+    assert ids == [("ii", 0.5, 1), ("ii", 0.5, 2), ("ii", 1.5, 1), ("ii", 1.5, 2),
+                   ("x", None, None)]
+    from clapview.model import noise
+    from clapview.sets.tasks import clap_schedule, series_of
+
+    beta, seed, series = series_of(chosen.items[1])
+    assert (beta, seed) == (0.5, 2) and (series == noise.noise_series(0.5, 2)).all()
+    assert clap_schedule(chosen.items[0]).amplitudes.std() > 0
+
+
+def test_a_dry_run_lists_the_work_and_makes_nothing(tmp_path):
+    (tmp_path / "small.toml").write_text(SMALL)
+    done = run_clapview("stimuli", "build-set", str(tmp_path / "small.toml"), "--out",
+                        str(tmp_path / "set"), "--duration", "2", "--dry-run")
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    # each item: a video and a trajectory of 150 frames, 2 PNG frames, 4 reference frames
+    assert lines[-1] == "2 items, 12 tasks, 12 to run, 612 frames"
+    assert lines[0].startswith("ii-medium-96x80-") and "mp4, png, reference, trajectory" in \
+        lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["small.toml"]
