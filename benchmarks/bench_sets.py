@@ -1,9 +1,11 @@
-"""Stimulus sets on Dask (issue 20): POV-Ray reference frames a second with 1 and 2 worker
-processes, and Dask's overhead per task against the same tasks run in a plain loop; then,
+"""Stimulus sets on Dask (issue 20): one video rendered whole against in pieces joined; POV-Ray
+reference frames a second with 1 and 2 worker processes, and Dask's overhead per task
+against the same tasks run in a plain loop; then,
 from those figures, the wall time of the whole POV-Ray paper set (paper-povray: 30 items x
 11,235 frames) on a cluster of N nodes.
 
-Run: python benchmarks/bench_sets.py [--frames 24] [--size 1280x1024] [--nodes 100]"""
+Run: python benchmarks/bench_sets.py [--frames 24] [--size 1280x1024] [--nodes 100]
+     [--video-seconds 20] [--video-chunk 300]"""
 
 import argparse
 import tempfile
@@ -37,12 +39,32 @@ def timed_loop(chosen):
         return time.perf_counter() - start
 
 
+def video_set(seconds, size, chunk):
+    return spec.parse(f'conditions = ["ii"]\nmagnitudes = ["medium"]\nsizes = ["{size}"]\n'
+                      f'outputs = ["mp4"]\nduration_s = {seconds}\n' +
+                      (f"video_chunk = {chunk}\n" if chunk else ""), "bench")
+
+
+def videos(seconds, size, chunk):
+    """One video item on 2 workers: rendered whole (one task) against in pieces of
+    `chunk` frames (the pieces on both workers, then joined without encoding again)."""
+    whole = timed_build(video_set(seconds, size, None), 2)
+    pieces = timed_build(video_set(seconds, size, chunk), 2)
+    frames = round(seconds * 75)
+    print(f"one {seconds:g} s video at {size} on 2 workers: whole {frames / whole:.0f} "
+          f"frames/s ({whole:.1f} s), in pieces of {chunk} {frames / pieces:.0f} frames/s "
+          f"({pieces:.1f} s)")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=24)
     parser.add_argument("--size", default="1280x1024")
     parser.add_argument("--nodes", type=int, default=100)
+    parser.add_argument("--video-seconds", type=float, default=20)
+    parser.add_argument("--video-chunk", type=int, default=300)
     args = parser.parse_args()
+    videos(args.video_seconds, args.size, args.video_chunk)
     chosen = reference_set(args.frames, args.size, 1)
     one = timed_build(chosen, 1)
     two = timed_build(chosen, 2)

@@ -48,6 +48,18 @@ def run_clapview(*args, env=None, cwd=None, timeout=600, fresh=False, umask=None
                                                e.read())
 
 
+def as_from_a_shell():
+    """A child's signals as a shell starts a command (for Popen's preexec_fn): SIGINT and
+    SIGTERM at their defaults and none blocked, whatever the test process inherited or
+    set (seen once under CI: an export that SIGINT did not stop, its parent's SIGINT
+    ignored or blocked by something in the test process)."""
+    import signal
+
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_SETMASK, [])
+
+
 def _clapview_main(args, cwd, env, umask, out, err):
     """In the forked child: become `python -m clapview ARGS` and run."""
     import runpy

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import run_clapview
+from helpers import as_from_a_shell, run_clapview
 from test_hostile import make_database
 
 from clapview.experiment import schema
@@ -207,7 +207,7 @@ def test_a_signal_during_export_leaves_no_temporary_file(tmp_path, signum):
     process = subprocess.Popen(
         [sys.executable, "-m", "clapview", "export", "--condition", "ii", "--size",
          "320x256", "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-        text=True)
+        text=True, preexec_fn=as_from_a_shell)
     deadline = time.monotonic() + 120
     while not any(p.name.startswith(".clip.mp4.") for p in tmp_path.iterdir()):
         assert process.poll() is None and time.monotonic() < deadline, process.stderr.read()
@@ -232,7 +232,7 @@ def test_a_signal_during_a_reference_batch_leaves_whole_frames_only(tmp_path):
     process = subprocess.Popen(
         [sys.executable, "-m", "clapview", "reference", "--condition", "ii", "--frames",
          "0:40", "--size", "160x128", "--jobs", "2", "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=as_from_a_shell)
     deadline = time.monotonic() + 120
     while not (out.exists() and any(p.suffix == ".png" for p in out.iterdir())):
         assert process.poll() is None and time.monotonic() < deadline, process.stderr.read()

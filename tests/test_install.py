@@ -73,3 +73,11 @@ def test_the_installed_commands_work_from_another_folder(installed):
     assert built.returncode == 0, built.stderr
     assert {p.name for p in site.iterdir()} >= {"index.html", "model.js", "render.js",
                                                 "page.js", "clapview-data.js", "site.json"}
+    assert {p.name for p in site.iterdir()} >= {"study.js", "experiment.js"}
+    # the shipped stimulus sets, named from the installed package
+    listed = subprocess.run([str(python), "-m", "clapview", "stimuli", "build-set", "paper",
+                             "--out", str(elsewhere / "set"), "--dry-run"],
+                            capture_output=True, text=True, cwd=elsewhere, timeout=300,
+                            env=CLEAN_ENV)
+    assert listed.returncode == 0, listed.stderr
+    assert listed.stdout.splitlines()[-1].startswith("30 items, 60 tasks")

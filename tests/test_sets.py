@@ -167,3 +167,37 @@ def test_a_dry_run_lists_the_work_and_makes_nothing(tmp_path):
     assert lines[0].startswith("ii-medium-96x80-") and "mp4, png, reference, trajectory" in \
         lines[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["small.toml"]
+
+
+def test_a_video_encoded_in_pieces_and_joined_is_frame_exact(tmp_path):
+    """video_chunk: a video's frames in tasks of their own, the pieces' streams joined
+    without encoding again; the joined video's frame k is the item's PNG of frame k within
+    what H.264 changes (PSNR >= 40 dB), at the pieces' seams too."""
+    import imageio_ffmpeg
+    import numpy as np
+    from PIL import Image
+
+    (tmp_path / "pieces.toml").write_text(
+        'conditions = ["ii"]\nsizes = ["160x128"]\noutputs = ["mp4", "png"]\n'
+        'png_frames = [0, 24, 25, 49, 50, 74]\nvideo_chunk = 25\n')
+    out = tmp_path / "set"
+    done = run_clapview("stimuli", "build-set", str(tmp_path / "pieces.toml"), "--out",
+                        str(out), "--duration", "1", "--workers", "2", "--quiet")
+    assert done.returncode == 0, done.stderr
+    assert "10 tasks: 10 run" in done.stdout, done.stdout  # 3 pieces, the join, 6 PNGs
+    (item,) = json.loads((out / "manifest.json").read_text())["items"]
+    folder = out / "items" / item["id"]
+    assert not (folder / "pieces").exists()  # joined, the pieces go
+    reader = imageio_ffmpeg.read_frames(str(out / item["stim_file"]))
+    next(reader)
+    decoded = [np.frombuffer(f, np.uint8).reshape(128, 160, 3).astype(float) for f in reader]
+    assert len(decoded) == 75
+    for k in (0, 24, 25, 49, 50, 74):
+        expected = np.asarray(Image.open(folder / "frames" / f"frame_{k:06d}.png")
+                              .convert("RGB")).astype(float)
+        psnr = {j: 10 * np.log10(255**2 / max(np.mean((decoded[j] - expected) ** 2), 1e-9))
+                for j in {k, max(k - 1, 0), min(k + 1, 74)}}
+        assert psnr[k] >= 40 and psnr[k] == max(psnr.values()), (k, psnr)
+    again = run_clapview("stimuli", "build-set", str(tmp_path / "pieces.toml"), "--out",
+                         str(out), "--duration", "1", "--workers", "2", "--quiet")
+    assert again.returncode == 0 and "0 run" in again.stdout, again.stdout

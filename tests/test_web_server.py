@@ -13,7 +13,7 @@ import threading
 import time
 
 import pytest
-from helpers import run_clapview
+from helpers import as_from_a_shell, run_clapview
 from web_client import Server, complete, presentation, sheet_of
 
 from clapview.web import build
@@ -327,7 +327,7 @@ def test_the_command_serves_the_site_and_stops_on_sigterm(site, tmp_path):
         port = probe.getsockname()[1]
     process = subprocess.Popen([sys.executable, "-m", "clapview", "web", "serve", str(site),
                                 "--data", str(tmp_path / "served.db"), "--port", str(port)],
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True, preexec_fn=as_from_a_shell)
     try:
         line = process.stderr.readline()
         assert f"serving {site} on http://127.0.0.1:{port}/" in line and "secret=" in line

@@ -203,9 +203,11 @@ def reference(animations, frames, out_dir, size=defaults.SIZE, fps=defaults.REFR
 def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.REFRESH_HZ,
            png_dir=None, progress=True, samples=defaults.SAMPLES,
            antialias=defaults.ANTIALIAS, gl_backend=None, codec="h264", crf=None,
-           preset=None, patch=None):
+           preset=None, patch=None, first_frame=0, last_frame=None):
     """Write a video (H.264 MP4 by default, or VP9 WebM) with one video frame per
-    stimulus frame at exactly `fps`.
+    stimulus frame at exactly `fps`: frames first_frame up to last_frame (default: the
+    duration's last), a piece of the stimulus where these are given (a stimulus set's
+    chunk).
 
     The video is written beside `out` and renamed into place only when complete, so an
     interrupted or failed export never leaves a truncated file under the final name.
@@ -219,6 +221,10 @@ def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.RE
         raise ClapviewError(f"--duration must be positive seconds, got {duration_s}")
     duration_s = animations[0].duration_s if duration_s is None else duration_s
     frames = schedule.frame_count(duration_s, fps)
+    numbers = range(first_frame, frames if last_frame is None else min(last_frame, frames))
+    if not numbers:
+        raise ClapviewError(f"frames {first_frame}:{last_frame} hold no frame of the "
+                            f"stimulus ({frames} frames)")
     from clapview.render.plan import top_row_first
 
     encoder, params, suffix = encoder_settings(out, codec, crf, preset)
@@ -234,9 +240,9 @@ def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.RE
         temporary.unlink(missing_ok=True)
         raise
     try:
-        with tqdm(total=frames, unit="frame", desc=Path(out).name, disable=not progress,
-                  file=sys.stderr) as bar:
-            for k in range(frames):
+        with tqdm(total=len(numbers), unit="frame", desc=Path(out).name,
+                  disable=not progress, file=sys.stderr) as bar:
+            for k in numbers:
                 renderer.render(scenes_at(animations, k / fps), incremental=INCREMENTAL)
                 if patch:
                     patch.draw(renderer, animations, k / fps, 1 / fps, k)
@@ -260,7 +266,7 @@ def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.RE
         if full:
             raise write_failure(OSError(errno.ENOSPC, "full"), out, "video") from None
         raise
-    return frames
+    return len(numbers)
 
 
 class EncoderStopped(ClapviewError):

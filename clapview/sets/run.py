@@ -20,6 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from clapview.errors import ClapviewError
+from clapview.sets.spec import PIECE
 
 DONE = ".done"
 RETRIES = 2
@@ -29,12 +30,13 @@ MANIFEST_COLUMNS = ("id", "condition", "magnitude", "c_f", "beta", "seed", "size
                     "stim_file", "files")
 
 
-def run_and_record(task, root):
-    """A task on a worker: its files, then the record that says they are whole."""
+def run_and_record(task, root, pieces=(), after=()):
+    """A task on a worker: its files, then the record that says they are whole. `after`:
+    the results of the tasks it waits for (a video's pieces), unused."""
     from clapview.files import write_atomic
     from clapview.sets.tasks import run_task
 
-    records = run_task(task, root)
+    records = run_task(task, root, pieces)
     done = Path(root) / DONE
     done.mkdir(exist_ok=True)
     write_atomic(done / f"{task.key}.json", json.dumps(records, indent=1).encode())
@@ -101,18 +103,35 @@ def build_set(spec, out, workers=None, scheduler=None, progress=True, client=Non
             todo.append(task)
         else:
             records[task.key] = done
+    # a video joined already needs none of its pieces (they were removed once joined)
+    joined = {(t.item, t.output) for t in tasks if spec.joined(t) and t.key in records}
+    todo = [t for t in todo if (t.item, t.output.removesuffix(PIECE)) not in joined or
+            not t.output.endswith(PIECE)]
     frames = sum(_frames(spec, t) for t in todo)
     if todo:
         with (_given(client) if client else dask_client(workers, scheduler)) as dask:
             from dask.distributed import as_completed
 
-            futures = {dask.submit(run_and_record, task, str(out), retries=RETRIES,
-                                   pure=False, key=f"{task.key}-{time.time_ns()}"): task
-                       for task in todo}
+            futures, pieces = {}, {}
+            for task in todo:  # a video's pieces come before it, in spec.tasks' order
+                waits = spec.pieces(task.item, task.output) if spec.joined(task) else []
+                future = dask.submit(run_and_record, task, str(out), waits,
+                                     [pieces[p.key] for p in waits if p.key in pieces],
+                                     retries=RETRIES, pure=False,
+                                     key=f"{task.key}-{time.time_ns()}")
+                futures[future] = task
+                if task.output.endswith(PIECE):
+                    pieces[task.key] = future
+            left = {}
+            for task in todo:
+                left[task.item] = left.get(task.item, 0) + 1
             with tqdm(total=frames, unit="frame", disable=not progress, file=sys.stderr,
                       desc=f"{spec.name}: {len(todo)} tasks") as bar:
                 for future in as_completed(futures):
                     task = futures[future]
+                    left[task.item] -= 1
+                    bar.set_postfix_str(f"{sum(not n for n in left.values())} of "
+                                        f"{len(left)} items", refresh=False)
                     try:
                         records[task.key] = future.result()
                     except ClapviewError:
@@ -143,9 +162,9 @@ def _given(client):
 
 
 def _frames(spec, task):
-    if task.output in ("png", "reference"):
+    if task.framed:
         return task.last - task.first
-    return spec.frame_count(task.item)
+    return 0 if spec.joined(task) else spec.frame_count(task.item)
 
 
 def dry_run(spec, out):
@@ -171,7 +190,8 @@ def write_manifest(spec, out, tasks, records):
 
     items = []
     for item in spec.items:
-        files = [r for t in tasks if t.item == item for r in records[t.key]]
+        files = [r for t in tasks if t.item == item and not t.output.endswith(PIECE)
+                 for r in records[t.key]]
         primary = next((f["path"] for f in files if f["path"].endswith((".mp4", ".webm"))),
                        files[0]["path"] if files else None)
         items.append({"id": item.id, "params": item.params(),

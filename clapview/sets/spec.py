@@ -18,9 +18,11 @@ from clapview.model import conditions as table
 OUTPUTS = ("mp4", "webm", "png", "trajectory", "reference")
 KEYS = {"name", "description", "conditions", "magnitudes", "betas", "seeds", "sizes",
         "antialias", "outputs", "fps", "duration_s", "png_frames", "reference_frames",
-        "reference_chunk"}
+        "reference_chunk", "video_chunk"}
 SHIPPED = ("paper", "paper-povray")  # clapview/sets/<name>.toml
 REFERENCE_CHUNK = 25  # POV-Ray frames a task, by default: the frames of one item spread
+VIDEOS = ("mp4", "webm")
+PIECE = "-piece"  # a video's piece: frames of it encoded alone, joined later
 
 
 @dataclass(frozen=True)
@@ -67,9 +69,13 @@ class Task:
     last: int = 0
 
     @property
+    def framed(self):
+        """Frames [first, last) of the output (not all of it)."""
+        return self.output in ("png", "reference") or self.output.endswith(PIECE)
+
+    @property
     def key(self):
-        frames = f"-{self.first:06d}-{self.last:06d}" if self.output in ("png", "reference") \
-            else ""
+        frames = f"-{self.first:06d}-{self.last:06d}" if self.framed else ""
         return f"{self.item.id}.{self.output}{frames}"
 
 
@@ -83,6 +89,7 @@ class SetSpec:
     reference_frames: tuple  # (first, last)
     reference_chunk: int
     source: str
+    video_chunk: int = None  # a video's frames a task (None: one task renders it whole)
 
     def frame_count(self, item):
         from clapview.model import schedule
@@ -105,9 +112,23 @@ class SetSpec:
                     for start in range(first, last, self.reference_chunk):
                         found.append(Task(item, output, start,
                                           min(start + self.reference_chunk, last)))
+                elif output in VIDEOS and self.video_chunk and total > self.video_chunk:
+                    found += self.pieces(item, output)
+                    found.append(Task(item, output))  # the join: after its pieces
                 else:
                     found.append(Task(item, output))
         return found
+
+    def pieces(self, item, output):
+        """The pieces a chunked video is encoded in, in order."""
+        total = self.frame_count(item)
+        return [Task(item, output + PIECE, start, min(start + self.video_chunk, total))
+                for start in range(0, total, self.video_chunk)]
+
+    def joined(self, task):
+        """True for a video made by joining pieces."""
+        return task.output in VIDEOS and bool(self.video_chunk) and \
+            self.frame_count(task.item) > self.video_chunk
 
 
 def _full_duration(item):
@@ -204,6 +225,11 @@ def parse(text, where, duration_s=None, size=None):
     chunk = data.get("reference_chunk", REFERENCE_CHUNK)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or not 1 <= chunk <= 100_000:
         fail("reference_chunk is a whole number of frames")
+    video_chunk = data.get("video_chunk")
+    if video_chunk is not None and (isinstance(video_chunk, bool) or
+                                    not isinstance(video_chunk, int) or
+                                    not 1 <= video_chunk <= 1_000_000):
+        fail("video_chunk is a whole number of frames")
     items = []
     for cid, magnitude, size_, mode in itertools.product(ids, magnitudes, sizes, modes):
         noisy = table.condition(cid).beta is not None
@@ -215,7 +241,7 @@ def parse(text, where, duration_s=None, size=None):
         fail("the sweep holds no item")
     return SetSpec(str(data.get("name", Path(where).stem)), str(data.get("description", "")),
                    tuple(dict.fromkeys(items)), tuple(outputs), png_frames, reference_frames,
-                   chunk, text)
+                   chunk, text, video_chunk)
 
 
 def _size(text, fail):

@@ -4,9 +4,11 @@ all), and a record of each file it wrote: its path relative to the set's folder,
 and size. Run in Dask's worker processes: plain functions of plain arguments."""
 
 import hashlib
+import os
 from pathlib import Path
 
 from clapview.errors import ClapviewError
+from clapview.sets.spec import PIECE
 
 VIDEO_OPTIONS = {"mp4": "h264", "webm": "vp9"}
 
@@ -54,8 +56,14 @@ def file_record(root, path):
     return {"path": path, "sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
 
 
-def run_task(task, root):
-    """Do `task` into the set's folder `root`; returns its file records."""
+def piece_name(task):
+    kind = task.output[:-len(PIECE)]
+    return f"pieces/stimulus.{task.first:06d}-{task.last:06d}.{kind}"
+
+
+def run_task(task, root, pieces=()):
+    """Do `task` into the set's folder `root`; returns its file records. `pieces`: the
+    piece tasks a video is joined from (done before it)."""
     from clapview.apps import offscreen
     from clapview.files import write_atomic
     from clapview.model import motion
@@ -76,11 +84,26 @@ def run_task(task, root):
         write_atomic(root / name, motion.trajectory_data(schedule, frames, item.fps))
         return [file_record(root, name)]
     animations = [StimulusScenes(schedule)]
+    if task.output.endswith(PIECE):  # frames [first, last) of a video, encoded alone
+        kind = task.output[:-len(PIECE)]
+        (folder / "pieces").mkdir(exist_ok=True)
+        name = relative(task, piece_name(task))
+        offscreen.export(animations, root / name, item.size, item.duration_s, item.fps,
+                         progress=False, antialias=item.antialias, codec=VIDEO_OPTIONS[kind],
+                         first_frame=task.first, last_frame=task.last)
+        return [file_record(root, name)]
     if task.output in VIDEO_OPTIONS:
         name = relative(task, f"stimulus.{task.output}")
-        offscreen.export(animations, root / name, item.size, item.duration_s, item.fps,
-                         progress=False, antialias=item.antialias,
-                         codec=VIDEO_OPTIONS[task.output])
+        if pieces:  # joined from its pieces, which then go
+            join_videos([root / relative(p, piece_name(p)) for p in pieces], root / name)
+            for piece in pieces:
+                (root / relative(piece, piece_name(piece))).unlink(missing_ok=True)
+            if not any((folder / "pieces").iterdir()):
+                (folder / "pieces").rmdir()
+        else:
+            offscreen.export(animations, root / name, item.size, item.duration_s, item.fps,
+                             progress=False, antialias=item.antialias,
+                             codec=VIDEO_OPTIONS[task.output])
         return [file_record(root, name)]
     if task.output == "png":
         (folder / "frames").mkdir(exist_ok=True)
@@ -95,6 +118,35 @@ def run_task(task, root):
         return [file_record(root, relative(task, f"reference/frame_{k:06d}.png"))
                 for k in frames]
     raise ClapviewError(f"unknown output {task.output!r}")
+
+
+def join_videos(pieces, out):
+    """One video of `pieces` (videos of consecutive frames, made alike) one after another,
+    their streams copied, not encoded again (ffmpeg's concat demuxer); written beside
+    `out` and renamed into place when whole."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    from clapview.files import temporary_beside
+
+    temporary = temporary_beside(out, Path(out).suffix)
+    listing = temporary_beside(out, ".txt")
+    try:
+        listing.write_text("".join(f"file '{Path(p).resolve()}'\n" for p in pieces))
+        done = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error",
+                               "-f", "concat", "-safe", "0", "-i", str(listing), "-c", "copy",
+                               *(["-movflags", "+faststart"] if Path(out).suffix == ".mp4"
+                                 else []), str(temporary)],
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            raise ClapviewError(f"ffmpeg could not join {len(pieces)} pieces into {out}: "
+                                f"{done.stderr.strip().splitlines()[-1:] or done.returncode}")
+        os.replace(temporary, out)
+    finally:
+        temporary.unlink(missing_ok=True)
+        listing.unlink(missing_ok=True)
+
 
 
 def describe(item, frame_count):
