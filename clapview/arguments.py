@@ -204,7 +204,17 @@ def add_stimulus(parser, condition=None):
                         help="a custom c_f instead of the magnitude")
     parser.add_argument("--beta", type=finite,
                         help="a custom exponent instead of the condition's (not for x)")
+    add_control(parser)
     add_stimuli_folder(parser)
+
+
+def add_control(parser):
+    """--control, --control-seed: a control surrogate of the series."""
+    parser.add_argument("--control", choices=("phase", "shuffle", "white"),
+                        help="a control surrogate of the series instead of it: phase-"
+                             "randomised, shuffled, or white noise of its variance (not for x)")
+    parser.add_argument("--control-seed", type=whole(0, 2**32 - 1), default=0, metavar="N",
+                        help="the surrogate's seed (default 0)")
 
 
 def patch_size(text):

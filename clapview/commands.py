@@ -25,7 +25,8 @@ def _samples(args):
 def _schedule(args):
     from clapview import stimuli
 
-    return stimuli.schedule_for(args.condition, args.magnitude, args.cf, args.beta)
+    return stimuli.schedule_for(args.condition, args.magnitude, args.cf, args.beta,
+                                control=args.control, control_seed=args.control_seed)
 
 
 def check_out(path, inputs=()):
@@ -99,6 +100,8 @@ def cmd_stimuli_check(args):
             fits = (f"literal {r['beta_fit_literal']:.4f}, exact {r['beta_fit_exact']:.4f}"
                     if "beta_fit_exact" in r else "unreadable")
             verdict = "ok" if r["ok"] else "FAILED: " + "; ".join(r["problems"])
+            if r["ok"] and r.get("controls"):
+                verdict += f" (controls {', '.join(r['controls'])} hold)"
             print(f"beta {r['beta']:g}: seed {r['seed']}, n {r['n']}, {fits}: {verdict}")
     if not all(r["ok"] for r in results):
         raise ClapviewError("stimulus check failed: " + "; ".join(
@@ -133,7 +136,8 @@ def _animations(args, viewing=None):
     camera = viewing.camera() if viewing else offscreen.Camera()
     if viewing and hasattr(args, "size"):
         viewing.check_frame(camera, args.size, len(ids))
-    return offscreen.stimulus_animations(ids, args.magnitude, args.cf, args.beta, camera)
+    return offscreen.stimulus_animations(ids, args.magnitude, args.cf, args.beta, camera,
+                                         args.control, args.control_seed)
 
 
 def cmd_snapshot(args):
@@ -221,7 +225,8 @@ def cmd_play(args):
         refresh_hz=args.refresh, duration_s=args.duration, frame_log=args.frame_log,
         blind=args.blind, force=args.force, size=args.size, samples=_samples(args),
         antialias=args.antialias, drop_threshold=args.drop_threshold,
-        photodiode=patch, viewing=viewing)
+        photodiode=patch, viewing=viewing, control=args.control,
+        control_seed=args.control_seed)
     if args.frame_log is not None:
         check_output_file(args.frame_log, "--frame-log")
     player.play(options)

@@ -62,10 +62,9 @@ def cmd_experiment_export(args):
         write_output(participants, csv_bytes(["participant", "experiment", "field",
                                                 "value"], record))
     if presentations is not None:
-        write_output(presentations, csv_bytes(
-            ["session", "participant", "experiment", "trial", "magnitude", "condition",
-             "frames", "missed_refreshes", "dropped_frames", "figure_deg", "flagged",
-             "excluded"], shown))
+        from clapview.analysis.ratings import PRESENTATION_COLUMNS
+
+        write_output(presentations, csv_bytes(list(PRESENTATION_COLUMNS), shown))
     note = f"; {left_out} simulated session(s) left out (--include-simulated)" if left_out \
         else ""
     print(f"clapview: {args.out}: {len(rows)} rows{note}", file=sys.stderr)
@@ -73,7 +72,10 @@ def cmd_experiment_export(args):
         print(f"clapview: {participants}: {len(record)} rows (the participant record)",
               file=sys.stderr)
     if presentations is not None:
-        flagged, excluded = sum(r[-2] for r in shown), sum(r[-1] for r in shown)
+        from clapview.experiment.reading import EXCLUDED
+
+        flagged = sum(r[EXCLUDED - 1] for r in shown)
+        excluded = sum(r[EXCLUDED] for r in shown)
         print(f"clapview: {presentations}: {len(shown)} presentations, {flagged} with dropped "
               f"frames, {excluded} excluded (their sheets left out: more dropped frames than "
               "the protocol's exclude_dropped_above)", file=sys.stderr)

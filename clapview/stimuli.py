@@ -213,6 +213,16 @@ def check(directory=None):
                 problems.append("the file differs from the series its seed regenerates")
             if abs(result["beta_fit_exact"] - beta) > tolerance:
                 problems.append(f"exact-spectrum fit is more than {tolerance} from beta")
+            # the control surrogates the series drives (at the default seed, 0) keep what
+            # each promises: |FFT| (phase), the values (shuffle), the variance (white)
+            from clapview.model import surrogates
+
+            result["controls"] = {}
+            for control in surrogates.CONTROLS:
+                made = surrogates.surrogate(series, control, 0)
+                found = surrogates.check(series, control, 0, made)
+                result["controls"][control] = "ok" if not found else "; ".join(found)
+                problems += found
         result["sha256"] = entry["sha256"]
         result["ok"] = not problems
         result["problems"] = problems
@@ -220,9 +230,12 @@ def check(directory=None):
     return results
 
 
-def schedule_for(condition_id, magnitude_name="medium", c_f=None, beta=None, directory=None):
+def schedule_for(condition_id, magnitude_name="medium", c_f=None, beta=None, directory=None,
+                 control=None, control_seed=0):
     """The clap schedule of a table-1 condition at a named magnitude, from the shipped
-    series; `c_f` and `beta` override the magnitude and the condition's exponent."""
+    series; `c_f` and `beta` override the magnitude and the condition's exponent;
+    `control` (phase, shuffle, white) drives it by that surrogate of the series instead,
+    drawn with `control_seed` (clapview.model.surrogates)."""
     chosen = conditions.condition(condition_id)
     strength = conditions.magnitude(magnitude_name) if c_f is None else float(c_f)
     if not np.isfinite(strength) or strength < 0:
@@ -232,4 +245,11 @@ def schedule_for(condition_id, magnitude_name="medium", c_f=None, beta=None, dir
             raise ClapviewError("condition x has no noise, so --beta does not apply to it")
         chosen = replace(chosen, beta=float(beta))
         noise.check_beta(chosen.beta)
-    return motion.clap_schedule(chosen, strength, series_for(chosen.beta, directory))
+    series = series_for(chosen.beta, directory)
+    if control is not None:
+        from clapview.model import surrogates
+
+        if chosen.beta is None:
+            raise ClapviewError("condition x has no noise, so a control does not apply to it")
+        series = surrogates.surrogate(series, control, control_seed)
+    return motion.clap_schedule(chosen, strength, series)

@@ -148,6 +148,8 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
         connection.execute("ALTER TABLE presentations DROP COLUMN figure_deg")
         connection.execute("ALTER TABLE sessions DROP COLUMN mode")
         connection.execute("DROP TABLE web_tokens")
+        connection.execute("ALTER TABLE presentations DROP COLUMN control")
+        connection.execute("ALTER TABLE presentations DROP COLUMN control_seed")
         connection.execute("PRAGMA user_version = 1")
     rows = tidy(db)
     assert len(rows) == 4 * 19 * 2
@@ -159,6 +161,7 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
         connection.execute("SELECT dropped_frames, figure_deg FROM presentations")
         connection.execute("SELECT mode FROM sessions")
         connection.execute("SELECT session_id, token_sha256 FROM web_tokens")
+        connection.execute("SELECT control, control_seed FROM presentations")
     assert tidy(db) == rows
     with sqlite3.connect(db) as connection:
         connection.execute(f"PRAGMA user_version = {schema.SCHEMA_VERSION + 1}")

@@ -389,6 +389,10 @@ CASES = [
     (["stimuli", "verify-set", "dir"], "no manifest.json"),
     (["stimuli", "verify-set", "notes.txt"], "is not a folder"),
     (["stimuli", "verify-set", "/nonexistent"], "no such set folder"),
+    (["trajectory", "--condition", "x", "--control", "phase"], "no noise"),
+    (["trajectory", "--control", "fourier"], "invalid choice"),
+    (["export", "--condition", "ii", "--control", "white", "--control-seed", "-1", "--out",
+      "c.mp4"], "--control-seed"),
     # the rest
     (["conditions", "--jsn"], "unrecognized arguments"),
     (["nonsense"], "invalid choice"),

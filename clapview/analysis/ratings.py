@@ -17,11 +17,14 @@ COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item
 RECORD_COLUMNS = ("participant", "experiment", "field", "value")  # experiment export's second
 PRESENTATION_COLUMNS = ("session", "participant", "experiment", "trial", "magnitude",
                         "condition", "frames", "missed_refreshes", "dropped_frames",
-                        "figure_deg", "flagged", "excluded")  # and its third
-# the third as clapview 0.1's first exports wrote it, before visual angles were recorded
-PRESENTATION_COLUMNS_WITHOUT_ANGLE = tuple(c for c in PRESENTATION_COLUMNS
+                        "figure_deg", "flagged", "excluded", "control",
+                        "control_seed")  # and its third
+# the third as earlier exports wrote it: before control surrogates, before visual angles
+PRESENTATION_COLUMNS_WITHOUT_CONTROL = PRESENTATION_COLUMNS[:-2]
+PRESENTATION_COLUMNS_WITHOUT_ANGLE = tuple(c for c in PRESENTATION_COLUMNS_WITHOUT_CONTROL
                                            if c != "figure_deg")
-TABLES = (COLUMNS, RECORD_COLUMNS, PRESENTATION_COLUMNS, PRESENTATION_COLUMNS_WITHOUT_ANGLE)
+TABLES = (COLUMNS, RECORD_COLUMNS, PRESENTATION_COLUMNS, PRESENTATION_COLUMNS_WITHOUT_CONTROL,
+          PRESENTATION_COLUMNS_WITHOUT_ANGLE)
 
 
 @dataclass(frozen=True)

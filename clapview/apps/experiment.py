@@ -95,7 +95,7 @@ def run(options):
             shown.append(protocols.Trial(PRACTICE_TRIAL, shown[0].magnitude, proto.practice))
         camera = viewing.camera()
         animations = {(t.magnitude, t.condition): StimulusScenes(
-            stimuli.schedule_for(t.condition, t.magnitude), camera=camera) for t in shown}
+            proto.schedule(t.condition, t.magnitude), camera=camera) for t in shown}
         title = "clapview" if proto.blind else f"clapview - {proto.name} {options.participant}"
         with Window(title, options.size, options.fullscreen, options.monitor,
                     options.refresh_hz, options.force, command="experiment run") as window:
@@ -279,7 +279,8 @@ class _Session:
     def present(self, trial):
         """The animation for presentation_s / speed, on the refresh grid as in `play`."""
         animation = self.animations[(trial.magnitude, trial.condition)]
-        presentation = self.db.start_presentation(self.id, trial.index)
+        presentation = self.db.start_presentation(self.id, trial.index,
+                                                  *self.proto.control_of([trial.condition]))
         log = self.frame_log(presentation, trial.index)
         self.db.name_frame_log(presentation, log.path)
         try:
@@ -350,7 +351,8 @@ class _Session:
         revised = {t.index: self.steps.sheet(t.index, "revised") for t in quadrant_trials}
         state = {"open": None}
         todo = list(self.participant.revisions()) if self.participant else None
-        presentation = self.db.start_presentation(self.id, REVISION_TRIAL)
+        presentation = self.db.start_presentation(
+            self.id, REVISION_TRIAL, *self.proto.control_of(t.condition for t in quadrant_trials))
         labels = [f"{self.ui.text['sheet']} {n}" for n in ("1", "2", "3", "4")]
 
         def draw():

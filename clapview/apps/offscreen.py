@@ -74,11 +74,12 @@ INCREMENTAL = True
 
 
 def stimulus_animations(condition_ids, magnitude="medium", c_f=None, beta=None,
-                        camera=Camera()):
+                        camera=Camera(), control=None, control_seed=0):
     """One StimulusScenes per condition: one for a single view, four for 2x2."""
     if len(condition_ids) not in (1, 4):
         raise ClapviewError(f"--quad takes four conditions (ID,ID,ID,ID), got {len(condition_ids)}")
-    return [StimulusScenes(stimuli.schedule_for(cid, magnitude, c_f, beta), camera=camera)
+    return [StimulusScenes(stimuli.schedule_for(cid, magnitude, c_f, beta, control=control,
+                                                control_seed=control_seed), camera=camera)
             for cid in condition_ids]
 
 

@@ -12,6 +12,7 @@ from clapview.apps import pacing
 from clapview.apps.presentation import FrameLog, FrameLoop, check_viewing, measure_refresh
 from clapview.errors import ClapviewError, error_line
 from clapview.viewing import Viewing
+from clapview.model import conditions
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 from clapview.scene import Camera, StimulusScenes
 
@@ -38,6 +39,8 @@ class PlayOptions:
     drop_threshold: float = pacing.DROP_THRESHOLD  # PsychoPy's rule, x the frame interval
     photodiode: object = None  # a photodiode.Patch over every frame, or None
     viewing: object = None  # a viewing.Viewing: the monitor profile and the figure's size
+    control: str = None  # phase, shuffle, white: a control surrogate of the series
+    control_seed: int = 0
 
 
 @dataclass
@@ -51,6 +54,8 @@ class Presentation:
     hud: bool = False
     blind: bool = False
     camera: Camera = Camera()  # sized for the figure's visual angle, where one is asked
+    control: str = None  # a control surrogate of every noisy condition's series
+    control_seed: int = 0
     _animations: dict = field(default_factory=dict)
 
     def animations(self):
@@ -61,8 +66,11 @@ class Presentation:
     def _view(self, cid):
         key = (cid, self.magnitude)
         if key not in self._animations:
-            self._animations[key] = StimulusScenes(stimuli.schedule_for(cid, self.magnitude),
-                                                   camera=self.camera)
+            noisy = conditions.condition(cid).beta is not None  # (x) has none to control
+            self._animations[key] = StimulusScenes(
+                stimuli.schedule_for(cid, self.magnitude,
+                                     control=self.control if noisy else None,
+                                     control_seed=self.control_seed), camera=self.camera)
         return self._animations[key]
 
     def load_animations(self):
@@ -131,6 +139,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
     viewing = options.viewing or Viewing()
     state = Presentation(options.condition, options.magnitude, tuple(options.quad),
                          quad_mode=options.start_in_quad, blind=options.blind,
+                         control=options.control, control_seed=options.control_seed,
                          camera=viewing.camera())
     if len(state.quad) != 4:
         raise ClapviewError(f"--quad takes four conditions, got {len(state.quad)}")

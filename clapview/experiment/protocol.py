@@ -36,7 +36,10 @@ OPTIONAL = {"record": list,  # the protocol's own participant-record fields ([[r
             "photodiode": str, "photodiode_size": (int, float, str), "photodiode_mode": str,
             "photodiode_layout": str,
             "min_refresh_hz": (int, float),  # a display refreshing slower is refused
-            "fullscreen": bool}  # the presentations in a fullscreen window only
+            "fullscreen": bool,  # the presentations in a fullscreen window only
+            # every noisy condition driven by this control surrogate of its series
+            # (clapview.model.surrogates: phase, shuffle, white), drawn with control_seed
+            "control": str, "control_seed": int}
 COUNTERBALANCING = ("none", "latin", "full")
 
 
@@ -65,6 +68,27 @@ class Protocol:
     photodiode: tuple = None
     min_refresh_hz: float = None  # a display refreshing slower is refused (lab and web)
     fullscreen: bool = False  # presentations only in a fullscreen window
+    control: str = None  # a control surrogate of every noisy condition's series, or None
+    control_seed: int = 0
+
+    def control_of(self, conditions):
+        """(control, seed) of a presentation of `conditions`, (None, None) where none of
+        them is driven by a control ((x) has no noise)."""
+        from clapview.model.conditions import condition as table_condition
+
+        if self.control and any(table_condition(c).beta is not None for c in conditions):
+            return self.control, self.control_seed
+        return None, None
+
+    def schedule(self, condition, magnitude):
+        """The clap schedule the protocol shows for a trial: the condition at the
+        magnitude, through the protocol's control where it has one ((x) has no noise)."""
+        from clapview import stimuli
+        from clapview.model.conditions import condition as table_condition
+
+        control = self.control if table_condition(condition).beta is not None else None
+        return stimuli.schedule_for(condition, magnitude, control=control,
+                                    control_seed=self.control_seed)
 
 
 @dataclass(frozen=True)
@@ -169,6 +193,12 @@ def parse(text, origin="protocol"):
     patch = _photodiode(data, fail)
     if "min_refresh_hz" in data and not 1 <= data["min_refresh_hz"] <= 1000:
         fail("min_refresh_hz", "min_refresh_hz is a refresh rate in Hz, 1-1000")
+    from clapview.model.surrogates import CONTROLS
+
+    if "control" in data and data["control"] not in CONTROLS:
+        fail("control", f"control is one of {', '.join(CONTROLS)}, not {data['control']!r}")
+    if not 0 <= data.get("control_seed", 0) < 2**32:
+        fail("control_seed", "control_seed is a whole number 0..2^32-1")
     return Protocol(data["name"], data["experiment"], float(data["presentation_s"]),
                     data["blind"], data["order"], tuple(data["magnitudes"]),
                     tuple(data["conditions"]), data["revision"], text,
@@ -177,7 +207,8 @@ def parse(text, origin="protocol"):
                     instructions or None, data.get("practice"), data.get("break_every"),
                     float(data.get("break_s", 60)), data.get("monitor"),
                     data.get("figure_deg"), patch, data.get("min_refresh_hz"),
-                    data.get("fullscreen", False))
+                    data.get("fullscreen", False), data.get("control"),
+                    data.get("control_seed", 0))
 
 
 def _photodiode(data, fail):

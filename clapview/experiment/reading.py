@@ -16,6 +16,7 @@ from clapview.experiment.protocol import Plan
 from clapview.experiment.schema import APPLICATION_ID, SCHEMA_VERSION, SQLITE_MAGIC
 
 REVISION_TRIAL = -1
+EXCLUDED = 11  # presentation_rows' "excluded" column
 PRACTICE_TRIAL = -2  # a protocol's practice presentation and sheet: kept, never exported
 
 
@@ -163,12 +164,12 @@ class _Reader:
         magnitude, condition ("2x2" for the revision phase), frames, missed refreshes,
         dropped frames, the figure's visual angle (degrees, None without a monitor
         profile), flagged (any drop), excluded (more drops than the protocol's
-        exclude_dropped_above))."""
+        exclude_dropped_above), the control surrogate and its seed (None: the series))."""
         from clapview.experiment import protocol as protocols
 
-        dropped_column, angle_column = (name if self.has_column("presentations", name)
-                                        else "NULL" for name in ("dropped_frames",
-                                                                 "figure_deg"))
+        dropped_column, angle_column, control_column, seed_column = (
+            name if self.has_column("presentations", name) else "NULL"
+            for name in ("dropped_frames", "figure_deg", "control", "control_seed"))
         rows = []
         for session_id, participant, experiment, plan, source in self.connection.execute(
                 "SELECT id, participant, experiment, plan, protocol_source FROM sessions "
@@ -181,9 +182,9 @@ class _Reader:
             where = {t.index: (t.magnitude, t.condition) for t in plan.trials}
             if plan.quad:
                 where[REVISION_TRIAL] = (plan.trials[0].magnitude, "2x2")
-            for trial, frames, missed, dropped, angle in self.connection.execute(
+            for trial, frames, missed, dropped, angle, control, seed in self.connection.execute(
                     f"SELECT trial, frames, missed_refreshes, {dropped_column}, "
-                    f"{angle_column} FROM "
+                    f"{angle_column}, {control_column}, {seed_column} FROM "
                     "presentations WHERE session_id = ? AND finished_at IS NOT NULL ORDER BY "
                     "id", (session_id,)).fetchall():
                 if trial not in where:
@@ -191,7 +192,8 @@ class _Reader:
                 flagged = bool(dropped)
                 excluded = limit is not None and dropped is not None and dropped > limit
                 rows.append((session_id, participant, experiment, trial, *where[trial], frames,
-                             missed, dropped, angle, int(flagged), int(excluded)))
+                             missed, dropped, angle, int(flagged), int(excluded), control,
+                             seed))
         return rows
 
     def tidy_rows(self, include_simulated=False, presentations=None):
@@ -205,7 +207,7 @@ class _Reader:
         rows = []
         if presentations is None:
             presentations = self.presentation_rows(include_simulated)
-        excluded = {(r[0], r[3]) for r in presentations if r[-1]}
+        excluded = {(r[0], r[3]) for r in presentations if r[EXCLUDED]}
         mode = "mode" if self.has_column("sessions", "mode") else "'lab'"
         sessions = self.connection.execute(
             f"SELECT id, participant, experiment, plan, {mode} FROM sessions WHERE "

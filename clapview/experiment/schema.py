@@ -2,7 +2,7 @@
 there, run in the transaction that opens an older database (storage.Database)."""
 
 APPLICATION_ID = 0x436C6170  # "Clap"
-SCHEMA_VERSION = 6
+SCHEMA_VERSION = 7
 SQLITE_MAGIC = b"SQLite format 3\x00"
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -90,6 +90,11 @@ MIGRATIONS = {2: (
     token_sha256 TEXT NOT NULL UNIQUE,
     issued_at REAL NOT NULL
 )""",
+), 7: (
+    # the control surrogate that drove a presentation's series (phase, shuffle, white) and
+    # its seed; NULL: the series itself (clapview.model.surrogates)
+    "ALTER TABLE presentations ADD COLUMN control TEXT",
+    "ALTER TABLE presentations ADD COLUMN control_seed INTEGER",
 )}
 
 

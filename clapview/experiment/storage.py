@@ -218,14 +218,17 @@ class Database(_Reader):
                        "finished_at IS NULL", (session_id,))
 
     # presentations
-    def start_presentation(self, session_id, trial):
-        """Record a presentation's start; an earlier one of the same trial left without an
-        end was interrupted (the process died), and is marked so."""
+    def start_presentation(self, session_id, trial, control=None, control_seed=None):
+        """Record a presentation's start (and the control surrogate that drives it, if
+        any); an earlier one of the same trial left without an end was interrupted (the
+        process died), and is marked so."""
         with self.transaction() as db:
             db.execute("UPDATE presentations SET interrupted = 1 WHERE session_id = ? AND "
                        "trial = ? AND finished_at IS NULL", (session_id, trial))
-            return db.execute("INSERT INTO presentations (session_id, trial, started_at) "
-                              "VALUES (?, ?, ?)", (session_id, trial, now())).lastrowid
+            return db.execute("INSERT INTO presentations (session_id, trial, started_at, "
+                              "control, control_seed) VALUES (?, ?, ?, ?, ?)",
+                              (session_id, trial, now(), control,
+                               None if control is None else control_seed)).lastrowid
 
     def name_frame_log(self, presentation_id, path):
         with self.transaction() as db:

@@ -26,7 +26,7 @@ DONE = ".done"
 RETRIES = 2
 MANIFEST_COLUMNS = ("id", "condition", "magnitude", "c_f", "beta", "seed", "size",
                     "antialias", "fps", "duration_s", "frames", "series_beta", "series_seed",
-                    "beta_fit_literal", "beta_fit_exact", "T_mean", "T_sd", "A_mean", "A_sd",
+                    "control", "control_seed", "beta_fit_literal", "beta_fit_exact", "T_mean", "T_sd", "A_mean", "A_sd",
                     "stim_file", "files")
 
 
@@ -207,7 +207,8 @@ def write_manifest(spec, out, tasks, records):
         p, s = entry["params"], entry["series"]
         writer.writerow([entry["id"], p["condition"], p["magnitude"], p["c_f"], p["beta"],
                          p["seed"], p["size"], p["antialias"], p["fps"], p["duration_s"],
-                         entry["frames"], s["beta"], s["seed"], s.get("beta_fit_literal"),
+                         entry["frames"], s["beta"], s["seed"], s.get("control"),
+                         s.get("control_seed"), s.get("beta_fit_literal"),
                          s.get("beta_fit_exact"), entry["T"]["mean"], entry["T"]["sd"],
                          entry["A"]["mean"], entry["A"]["sd"], entry["stim_file"],
                          len(entry["files"])])

@@ -18,7 +18,7 @@ from clapview.model import conditions as table
 OUTPUTS = ("mp4", "webm", "png", "trajectory", "reference")
 KEYS = {"name", "description", "conditions", "magnitudes", "betas", "seeds", "sizes",
         "antialias", "outputs", "fps", "duration_s", "png_frames", "reference_frames",
-        "reference_chunk", "video_chunk"}
+        "reference_chunk", "video_chunk", "controls", "control_seeds"}
 SHIPPED = ("paper", "paper-povray")  # clapview/sets/<name>.toml
 REFERENCE_CHUNK = 25  # POV-Ray frames a task, by default: the frames of one item spread
 VIDEOS = ("mp4", "webm")
@@ -38,12 +38,17 @@ class Item:
     antialias: str
     fps: float
     duration_s: float | None
+    control: str | None = None  # a control surrogate of the series (phase, shuffle, white)
+    control_seed: int | None = None
 
     def params(self):
-        return {"condition": self.condition, "magnitude": self.magnitude,
+        made = {"condition": self.condition, "magnitude": self.magnitude,
                 "c_f": table.magnitude(self.magnitude), "beta": self.beta, "seed": self.seed,
                 "size": f"{self.size[0]}x{self.size[1]}", "antialias": self.antialias,
                 "fps": self.fps, "duration_s": self.duration_s}
+        if self.control is not None:  # (absent otherwise: earlier items keep their ids)
+            made.update(control=self.control, control_seed=self.control_seed)
+        return made
 
     @property
     def id(self):
@@ -54,6 +59,8 @@ class Item:
             parts.append(f"b{self.beta:g}")
         if self.seed is not None:
             parts.append(f"s{self.seed}")
+        if self.control is not None:
+            parts.append(f"{self.control}{self.control_seed}")
         parts.append(f"{self.size[0]}x{self.size[1]}")
         return "-".join(parts + [digest.hexdigest()[:8]])
 
@@ -230,13 +237,27 @@ def parse(text, where, duration_s=None, size=None):
                                     not isinstance(video_chunk, int) or
                                     not 1 <= video_chunk <= 1_000_000):
         fail("video_chunk is a whole number of frames")
+    from clapview.model.surrogates import CONTROLS
+
+    controls = listed("controls", ["none"], str)
+    for control in controls:
+        if control != "none" and control not in CONTROLS:
+            fail(f"{control!r} is not a control (none, {', '.join(CONTROLS)})")
+    control_seeds = listed("control_seeds", [0], int)
+    if any(not 0 <= s < 2**32 for s in control_seeds):
+        fail("control_seeds are whole numbers 0..2^32-1")
     items = []
     for cid, magnitude, size_, mode in itertools.product(ids, magnitudes, sizes, modes):
         noisy = table.condition(cid).beta is not None
-        for beta, seed in itertools.product(betas if noisy and betas else [None],
-                                            seeds if noisy and seeds else [None]):
+        surrogates = [(None, None)] * ("none" in controls) + [
+            (c, s) for c in controls if c != "none" for s in control_seeds] if noisy else \
+            [(None, None)]
+        for beta, seed, (control, control_seed) in itertools.product(
+                betas if noisy and betas else [None], seeds if noisy and seeds else [None],
+                surrogates):
             items.append(Item(cid, magnitude, beta, seed, size_, mode, float(fps),
-                              None if duration is None else float(duration)))
+                              None if duration is None else float(duration), control,
+                              control_seed))
     if not items:
         fail("the sweep holds no item")
     return SetSpec(str(data.get("name", Path(where).stem)), str(data.get("description", "")),

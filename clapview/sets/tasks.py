@@ -22,12 +22,13 @@ def clap_schedule(item):
     from clapview.model import conditions, motion, noise
 
     if item.seed is None:
-        return stimuli.schedule_for(item.condition, item.magnitude, beta=item.beta)
+        return stimuli.schedule_for(item.condition, item.magnitude, beta=item.beta,
+                                    control=item.control, control_seed=item.control_seed)
     chosen = conditions.condition(item.condition)
     if item.beta is not None:
         chosen = replace(chosen, beta=item.beta)
     return motion.clap_schedule(chosen, conditions.magnitude(item.magnitude),
-                                noise.noise_series(chosen.beta, item.seed))
+                                series_of(item)[2])
 
 
 def series_of(item):
@@ -35,16 +36,22 @@ def series_of(item):
     from clapview import stimuli
     from clapview.model import conditions, noise
 
+    from clapview.model import surrogates
+
     beta = conditions.condition(item.condition).beta if item.beta is None else item.beta
     if beta is None:
         return None, None, None
     if item.seed is not None:
-        return beta, item.seed, noise.noise_series(beta, item.seed)
-    if float(beta) in stimuli.SHIPPED_BETAS:
-        entry = stimuli.read_manifest(stimuli.series_dir())[1][float(beta)]
-        return beta, entry["seed"], stimuli.load_series(beta)
-    seed = noise.first_passing_seed(beta, stimuli.BASE_SEED)
-    return beta, seed, noise.noise_series(beta, seed)
+        seed, series = item.seed, noise.noise_series(beta, item.seed)
+    elif float(beta) in stimuli.SHIPPED_BETAS:
+        seed = stimuli.read_manifest(stimuli.series_dir())[1][float(beta)]["seed"]
+        series = stimuli.load_series(beta)
+    else:
+        seed = noise.first_passing_seed(beta, stimuli.BASE_SEED)
+        series = noise.noise_series(beta, seed)
+    if item.control is not None:  # the surrogate drives the item, and is what is fitted
+        series = surrogates.surrogate(series, item.control, item.control_seed)
+    return beta, seed, series
 
 
 def relative(task, name):
@@ -159,7 +166,9 @@ def describe(item, frame_count):
     fits = {} if series is None else {"beta_fit_literal": noise.fit_beta_literal(series),
                                       "beta_fit_exact": noise.fit_beta_exact(series)}
     duration = item.duration_s or schedule.duration_s
-    return {"series": {"beta": beta, "seed": seed, **fits},
+    control = {} if item.control is None else {"control": item.control,
+                                                "control_seed": item.control_seed}
+    return {"series": {"beta": beta, "seed": seed, **control, **fits},
             "T": {"mean": float(schedule.periods.mean()), "sd": float(schedule.periods.std())},
             "A": {"mean": float(schedule.amplitudes.mean()),
                   "sd": float(schedule.amplitudes.std())},

@@ -91,12 +91,15 @@ def render_spec(antialias="analytic"):
             "band_outer_px": antialiasing.BAND_OUTER_PX}
 
 
-def schedules():
-    """Every condition's T(n) and A(n) at every magnitude, from the series in use."""
+def schedules(schedule=None):
+    """Every condition's T(n) and A(n) at every magnitude, from the series in use;
+    `schedule(condition, magnitude)` (a protocol's, with its control) or the shipped
+    series' own."""
+    schedule = schedule or stimuli.schedule_for
     return {condition: {magnitude: {"periods": s.periods.tolist(),
                                     "amplitudes": s.amplitudes.tolist()}
                         for magnitude in MAGNITUDES
-                        for s in [stimuli.schedule_for(condition, magnitude)]}
+                        for s in [schedule(condition, magnitude)]}
             for condition in CONDITION_IDS}
 
 
@@ -116,9 +119,9 @@ def page_text(lang, record_fields=()):
                         "low": f.low, "high": f.high} for f in record_fields]}
 
 
-def site_data(protocol=None, lang="ja", record_fields=()):
+def site_data(protocol=None, lang="ja", record_fields=(), schedule=None):
     """The page's data, as the script clapview-data.js sets it."""
-    return {"render": render_spec(), "schedules": schedules(),
+    return {"render": render_spec(), "schedules": schedules(schedule),
             "manifest": stimuli.read_manifest(stimuli.series_dir()),
             "protocol": protocol, "lang": lang, "page": page_text(lang, record_fields)}
 
@@ -167,11 +170,12 @@ def build_site(protocol_name, out_dir, lang="ja", jatos=False):
                  "conditions": list(proto.conditions), "revision": proto.revision,
                  "break_s": proto.break_s, "min_refresh_hz": proto.min_refresh_hz,
                  "fullscreen": proto.fullscreen, "practice": proto.practice,
+                 "control": proto.control, "control_seed": proto.control_seed,
                  "break_every": proto.break_every, "counterbalance": proto.counterbalance,
                  "block_orders": protocols.block_orders(proto.counterbalance,
                                                         len(proto.magnitudes)),
                  "source": proto.source}
-    data = site_data(described, lang, proto.record)
+    data = site_data(described, lang, proto.record, proto.schedule)
     files = {"clapview-data.js": data_script(data),
              **{name: static_text(name) for name in STATIC_FILES},
              "site.json": json.dumps({"clapview": __version__, "protocol": proto.name,

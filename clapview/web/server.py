@@ -213,7 +213,10 @@ class Study:
             return True
         if step.kind != "present" or step.trial.index != trial:
             raise Refused(409, f"trial {trial} is not the one to present now")
-        presentation = db.start_presentation(session_id, trial)
+        conditions = [t.condition for t in steps.plan.trials + ((steps.practice,) if
+                      steps.practice else ()) if t.index == trial]
+        presentation = db.start_presentation(session_id, trial,
+                                             *self.protocol.control_of(conditions))
         log = self._frame_log(session_id, trial, presentation, intervals, refresh_hz)
         db.name_frame_log(presentation, log)
         if body["hidden"]:  # the tab lost sight of it: shown again, this one kept as cut
