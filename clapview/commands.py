@@ -79,6 +79,26 @@ def cmd_trajectory(args):
                                                   args.fps, args.format))
 
 
+def cmd_motion_export(args):
+    from clapview import motion_export
+    from clapview.model import schedule
+
+    check_output_file(args.out)
+    clap_schedule = _schedule(args)
+    frames = np.arange(schedule.frame_count(args.duration or clap_schedule.duration_s,
+                                            args.fps))
+    points = motion_export.markers(clap_schedule, frames, args.fps, args.shoulder_width_mm)
+    describe = f"clapview {args.condition} {args.magnitude}" + (
+        f" {args.control} {args.control_seed}" if args.control else "")
+    if args.format == "c3d":
+        motion_export.write_c3d(points, args.fps, args.out, describe)
+    else:
+        write_output(args.out, motion_export.export_bytes(points, args.fps, args.format,
+                                                          describe))
+    print(f"{args.out}: {len(frames)} frames of {len(motion_export.MARKERS)} markers at "
+          f"{args.fps:g} Hz, mm ({motion_export.FRAME})")
+
+
 def cmd_stimuli_generate(args):
     from clapview import stimuli
 

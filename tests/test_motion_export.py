@@ -1,0 +1,75 @@
+"""Motion export (issue 19): the figure's joints as markers in NPZ, CSV and C3D, in mm in a
+right-handed Z-up frame, equal to the trajectory the model gives; the C3D read back by
+ezc3d with its markers, frame count and rate."""
+
+import csv
+import io
+
+import numpy as np
+import pytest
+from helpers import run_clapview
+
+from clapview import motion_export
+
+MM = 379.0
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("motion")
+    args = ("--condition", "ii", "--magnitude", "large", "--duration", "3")
+    for fmt in motion_export.FORMATS:
+        done = run_clapview("motion-export", "--format", fmt, *args, "--out",
+                            str(folder / f"m.{fmt}"))
+        assert done.returncode == 0, done.stderr
+        assert "225 frames of 8 markers at 75 Hz" in done.stdout
+    trajectory = run_clapview("trajectory", *args[:4], "--frames", "0:225")
+    assert trajectory.returncode == 0, trajectory.stderr
+    return folder, list(csv.DictReader(io.StringIO(trajectory.stdout)))
+
+
+def test_the_markers_are_the_trajectorys_joints_in_mm_right_handed_z_up(exported):
+    folder, trajectory = exported
+    data = np.load(folder / "m.npz")
+    points, names = data["points"], list(data["names"])
+    assert points.shape == (225, 8, 3) and names == list(motion_export.MARKERS)
+    assert float(data["fps"]) == 75 and str(data["units"]) == "mm"
+    for side, name in (("l", "L"), ("r", "R")):
+        palm = np.array([[float(r[f"w{side}_x"]), float(r[f"w{side}_z"]), float(r[f"w{side}_y"])]
+                         for r in trajectory]) * MM
+        elbow = np.array([[float(r[f"e{side}_x"]), float(r[f"e{side}_z"]),
+                           float(r[f"e{side}_y"])] for r in trajectory]) * MM
+        assert np.abs(points[:, names.index(f"{name}_PALM")] - palm).max() < 1e-9
+        assert np.abs(points[:, names.index(f"{name}_ELBOW")] - elbow).max() < 1e-9
+    left, right = points[0, 0], points[0, 1]  # the shoulders: a shoulder width apart, on Y
+    assert left[1] == pytest.approx(MM / 2) and right[1] == pytest.approx(-MM / 2)
+    assert (points[:, 2:4, 2] < 0).all()  # elbows below the shoulders: Z is up
+    assert (points[:, 6:8, 0] > 0).all()  # the palms in front: X anterior
+    # right-handed: X x Y = Z (anterior x left = up)
+    assert np.allclose(np.cross([1, 0, 0], [0, 1, 0]), [0, 0, 1])
+    rows = list(csv.DictReader(open(folder / "m.csv")))
+    assert len(rows) == 225 and float(rows[10]["L_PALM_X"]) == points[10, 6, 0]
+
+
+def test_the_c3d_reads_back_with_its_markers_frames_and_rate(exported):
+    ezc3d = pytest.importorskip("ezc3d")
+    folder, _ = exported
+    points = np.load(folder / "m.npz")["points"]
+    c3d = ezc3d.c3d(str(folder / "m.c3d"))
+    assert c3d["parameters"]["POINT"]["LABELS"]["value"] == list(motion_export.MARKERS)
+    assert c3d["parameters"]["POINT"]["RATE"]["value"][0] == 75
+    assert c3d["parameters"]["POINT"]["UNITS"]["value"] == ["mm"]
+    read = c3d["data"]["points"]
+    assert read.shape == (4, 8, 225)
+    # C3D keeps float32: within 1e-4 mm of the model's float64 positions
+    assert np.abs(read[:3].transpose(2, 1, 0) - points).max() < 1e-4
+
+
+def test_a_control_and_a_shoulder_width_reach_the_export(tmp_path):
+    base = ("motion-export", "--format", "npz", "--condition", "ii", "--duration", "2")
+    assert run_clapview(*base, "--shoulder-width-mm", "400", "--control", "phase", "--out",
+                        str(tmp_path / "a.npz")).returncode == 0
+    assert run_clapview(*base, "--out", str(tmp_path / "b.npz")).returncode == 0
+    a, b = np.load(tmp_path / "a.npz")["points"], np.load(tmp_path / "b.npz")["points"]
+    assert a[0, 0, 1] == pytest.approx(200.0) and b[0, 0, 1] == pytest.approx(MM / 2)
+    assert not np.allclose(a[:, 6] / 400, b[:, 6] / MM)  # the surrogate moves the hands
