@@ -1,6 +1,6 @@
 """`clapview motion-export`: the figure's motion as markers for animation and biomechanics
-tools: frames x markers x 3 as NPZ or CSV, or a C3D file (ezc3d) for motion-capture
-pipelines.
+tools: frames x markers x 3 as NPZ or CSV, a C3D file (ezc3d) for motion-capture
+pipelines, or a BVH skeleton with each frame's joint rotations for animation tools.
 
 The markers are the figure's joints as the model poses them (clapview/model/body.py): both
 shoulders (fixed), elbows, wrist joints (the forearm axis's end) and palm centres (the wrist
@@ -19,7 +19,7 @@ import numpy as np
 
 from clapview.errors import ClapviewError
 
-FORMATS = ("npz", "csv", "c3d")
+FORMATS = ("npz", "csv", "c3d", "bvh")
 SHOULDER_WIDTH_MM = 379.0
 MARKERS = ("L_SHOULDER", "R_SHOULDER", "L_ELBOW", "R_ELBOW", "L_WRIST", "R_WRIST",
            "L_PALM", "R_PALM")
@@ -84,3 +84,72 @@ def write_c3d(points, fps, out, describe=""):
         raise ClapviewError(f"cannot write the C3D file {out}: {error}") from None
     finally:
         temporary.unlink(missing_ok=True)
+
+
+# BVH: Y up (its usual frame), right-handed, the figure facing +Z: X toward the figure's
+# left, Y superior, Z anterior (X = z, Y = y, Z = x of the paper's frame), in mm. The
+# skeleton: a fixed Chest root at the shoulders' midpoint; per side Shoulder -> Elbow ->
+# Wrist -> the palm's centre (an End Site); Neck -> the head's centre. Its rest pose is the
+# first frame's; each joint's rotation is the shortest turn from its bone's rest direction
+# to where the bone points in that frame (in its parent's frame), so the joints' positions
+# are the model's exactly (twist about a bone, which no marker shows, is left at none).
+BVH_CHANNELS = "Zrotation Xrotation Yrotation"  # intrinsic Z, X, Y: R = Rz Rx Ry
+BVH_FRAME = "right-handed, Y up: X toward the figure's left, Y superior, Z anterior"
+
+
+def _turn(rest, now):
+    """Rotations (scipy) taking the directions `rest` to `now` (both (frames, 3)) by the
+    shortest arc."""
+    from scipy.spatial.transform import Rotation
+
+    a = rest / np.linalg.norm(rest, axis=-1, keepdims=True)
+    b = now / np.linalg.norm(now, axis=-1, keepdims=True)
+    axis = np.cross(a, b)
+    sine = np.linalg.norm(axis, axis=-1)
+    angle = np.arctan2(sine, np.einsum("ij,ij->i", a, b))
+    safe = np.where(sine[:, None] > 1e-15, axis / np.maximum(sine, 1e-300)[:, None], 0.0)
+    return Rotation.from_rotvec(safe * angle[:, None])
+
+
+def bvh_text(clap_schedule, frames, fps, shoulder_width_mm=SHOULDER_WIDTH_MM):
+    """The BVH file of the figure's motion over frame numbers `frames` at `fps`."""
+    from clapview.model import body, motion
+
+    pose = motion.motion_at(clap_schedule, motion.frame_times(frames, fps)).pose
+    to_bvh = (lambda p: np.asarray(p)[..., [2, 1, 0]] * shoulder_width_mm)
+    count = len(frames)
+    neck_base, _, head = body.neck_and_head()
+    lines = ["HIERARCHY", "ROOT Chest", "{", "  OFFSET 0 0 0",
+             "  CHANNELS 6 Xposition Yposition Zposition " + BVH_CHANNELS]
+    columns = [np.zeros((count, 6))]
+    for k, side in ((0, "L"), (1, "R")):
+        shoulder = to_bvh(pose.shoulders[k])
+        elbow, wrist, palm = (to_bvh(p[:, k]) for p in (pose.elbows, pose.wrist_joints,
+                                                         pose.wrists))
+        upper, fore, hand = elbow - shoulder, wrist - elbow, palm - wrist
+        turn_shoulder = _turn(np.broadcast_to(upper[0], upper.shape), upper)
+        fore_local = turn_shoulder.inv().apply(fore)
+        turn_elbow = _turn(np.broadcast_to(fore[0], fore.shape), fore_local)
+        hand_local = (turn_shoulder * turn_elbow).inv().apply(hand)
+        turn_wrist = _turn(np.broadcast_to(hand[0], hand.shape), hand_local)
+        offsets = (shoulder, upper[0], fore[0])
+        for depth, (name, offset) in enumerate(zip(("Shoulder", "Elbow", "Wrist"), offsets)):
+            pad = "  " * (depth + 1)
+            lines += [f"{pad}JOINT {side}_{name}", f"{pad}{{", f"{pad}  OFFSET " +
+                      " ".join(map(repr, map(float, offset))), f"{pad}  CHANNELS 3 " +
+                      BVH_CHANNELS]
+        lines += ["        End Site", "        {", "          OFFSET " +
+                  " ".join(map(repr, map(float, hand[0]))), "        }"]
+        lines += ["      }", "    }", "  }"]
+        columns += [t.as_euler("ZXY", degrees=True)
+                    for t in (turn_shoulder, turn_elbow, turn_wrist)]
+    neck = to_bvh(neck_base)
+    lines += ["  JOINT Neck", "  {", "    OFFSET " + " ".join(map(repr, map(float, neck))),
+              "    CHANNELS 3 " + BVH_CHANNELS, "    End Site", "    {",
+              "      OFFSET " + " ".join(map(repr, map(float, to_bvh(head) - neck))),
+              "    }", "  }", "}"]
+    columns.append(np.zeros((count, 3)))
+    values = np.concatenate(columns, axis=1)
+    lines += ["MOTION", f"Frames: {count}", f"Frame Time: {1 / fps!r}"]
+    lines += [" ".join(map(repr, row)) for row in values.tolist()]
+    return ("\n".join(lines) + "\n").encode()

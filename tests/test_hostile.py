@@ -394,7 +394,7 @@ CASES = [
     (["export", "--condition", "ii", "--control", "white", "--control-seed", "-1", "--out",
       "c.mp4"], "--control-seed"),
     (["motion-export", "--out", "m.npz"], "required"),
-    (["motion-export", "--format", "bvh", "--out", "m.bvh"], "invalid choice"),
+    (["motion-export", "--format", "fbx", "--out", "m.fbx"], "invalid choice"),
     (["motion-export", "--format", "c3d", "--out", "dir"], "folder"),
     (["motion-export", "--format", "c3d", "--out", "/nonexistent/m.c3d"], "does not exist"),
     (["motion-export", "--format", "npz", "--shoulder-width-mm", "0", "--out", "m.npz"],

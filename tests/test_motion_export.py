@@ -18,7 +18,7 @@ MM = 379.0
 def exported(tmp_path_factory):
     folder = tmp_path_factory.mktemp("motion")
     args = ("--condition", "ii", "--magnitude", "large", "--duration", "3")
-    for fmt in motion_export.FORMATS:
+    for fmt in ("npz", "csv", "c3d"):
         done = run_clapview("motion-export", "--format", fmt, *args, "--out",
                             str(folder / f"m.{fmt}"))
         assert done.returncode == 0, done.stderr
@@ -73,3 +73,50 @@ def test_a_control_and_a_shoulder_width_reach_the_export(tmp_path):
     a, b = np.load(tmp_path / "a.npz")["points"], np.load(tmp_path / "b.npz")["points"]
     assert a[0, 0, 1] == pytest.approx(200.0) and b[0, 0, 1] == pytest.approx(MM / 2)
     assert not np.allclose(a[:, 6] / 400, b[:, 6] / MM)  # the surrogate moves the hands
+
+
+def test_the_bvh_parsed_back_gives_the_models_joint_positions(tmp_path):
+    """Forward kinematics over the parsed skeleton (the bvh package reads it): every joint
+    and end site where the model puts it, within 1e-6 mm, in BVH's Y-up frame."""
+    from bvh import Bvh
+    from scipy.spatial.transform import Rotation
+
+    out = tmp_path / "m.bvh"
+    done = run_clapview("motion-export", "--format", "bvh", "--condition", "iii",
+                        "--magnitude", "large", "--duration", "2", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    mocap = Bvh(out.read_text())
+    assert mocap.nframes == 150 and mocap.frame_time == pytest.approx(1 / 75)
+    assert mocap.get_joints_names() == ["Chest", "L_Shoulder", "L_Elbow", "L_Wrist",
+                                        "R_Shoulder", "R_Elbow", "R_Wrist", "Neck"]
+    assert run_clapview("motion-export", "--format", "npz", "--condition", "iii",
+                        "--magnitude", "large", "--duration", "2", "--out",
+                        str(tmp_path / "m.npz")).returncode == 0
+    expected = np.load(tmp_path / "m.npz")["points"][..., [1, 2, 0]]  # Z-up -> BVH's Y-up
+    names = list(motion_export.MARKERS)
+    worst = 0.0
+    for frame in range(0, 150, 7):
+        positions, turns = {}, {}
+        for name in mocap.get_joints_names():
+            channels = mocap.joint_channels(name)
+            values = dict(zip(channels, mocap.frame_joint_channels(frame, name, channels)))
+            turn = Rotation.from_euler("ZXY", [values["Zrotation"], values["Xrotation"],
+                                               values["Yrotation"]], degrees=True)
+            offset = np.array(mocap.joint_offset(name), dtype=float)
+            parent = mocap.joint_parent(name)
+            if parent is None:
+                positions[name] = offset + [values.get(f"{a}position", 0.0) for a in "XYZ"]
+                turns[name] = turn
+            else:
+                positions[name] = positions[parent.name] + turns[parent.name].apply(offset)
+                turns[name] = turns[parent.name] * turn
+        for side in "LR":
+            wrist = f"{side}_Wrist"
+            end = [c for c in mocap.get_joint(wrist).children if str(c) == "End Site"][0]
+            palm = positions[wrist] + turns[wrist].apply(np.array(end["OFFSET"], dtype=float))
+            for joint, marker in ((f"{side}_Shoulder", "SHOULDER"), (f"{side}_Elbow", "ELBOW"),
+                                  (wrist, "WRIST")):
+                worst = max(worst, np.abs(positions[joint] -
+                                          expected[frame, names.index(f"{side}_{marker}")]).max())
+            worst = max(worst, np.abs(palm - expected[frame, names.index(f"{side}_PALM")]).max())
+    assert worst < 1e-6, worst

@@ -168,16 +168,22 @@ def hand_frames(pose, body=DEFAULT_BODY):
     return centers, axes
 
 
+def neck_and_head(body=DEFAULT_BODY):
+    """The fixed neck's base and top and the head's centre (the middle of its capsule)."""
+    neck_base = np.array([-0.07, body.neck_base_height - 0.09, 0.0])
+    neck_top = np.array([-0.05, body.neck_base_height + 0.14, 0.0])
+    head_center = np.array([-0.05, neck_top[1] + body.head_breadth / 2 + 0.01, 0.0])
+    return neck_base, neck_top, head_center
+
+
 def figure(pose, body=DEFAULT_BODY):
     """The figure's parts for every frame of `pose` (SPEC section 2)."""
     frames = len(pose.wrists)
     shoulders = np.broadcast_to(pose.shoulders, (frames, 2, 3))
-    neck_base = np.array([-0.07, body.neck_base_height - 0.09, 0.0])
-    neck_top = np.array([-0.05, body.neck_base_height + 0.14, 0.0])
+    neck_base, neck_top, head_center = neck_and_head(body)
     head_radius = body.head_breadth / 2
-    head_center_y = neck_top[1] + head_radius + 0.01
-    head_back = np.array([-0.05 - (body.head_length / 2 - head_radius), head_center_y, 0.0])
-    head_front = np.array([-0.05 + (body.head_length / 2 - head_radius), head_center_y, 0.0])
+    head_back = head_center - [body.head_length / 2 - head_radius, 0.0, 0.0]
+    head_front = head_center + [body.head_length / 2 - head_radius, 0.0, 0.0]
     fixed_starts = np.broadcast_to(np.stack([neck_base, head_back]), (frames, 2, 3))
     fixed_ends = np.broadcast_to(np.stack([neck_top, head_front]), (frames, 2, 3))
     capsules = Capsules(
