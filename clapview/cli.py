@@ -47,15 +47,15 @@ def build_parser():
     p.set_defaults(run=commands.cmd_trajectory)
 
     p = subcommands.add_parser("motion-export", help="the figure's joints as markers (NPZ, "
-                                                     "CSV, C3D) or a BVH skeleton")
+                                                     "CSV, C3D), a BVH skeleton, or glTF")
     types.add_stimulus(p, defaults.CONDITION)
     types.add_fps(p)
-    p.add_argument("--format", choices=("npz", "csv", "c3d", "bvh"), required=True)
+    p.add_argument("--format", choices=("npz", "csv", "c3d", "bvh", "gltf"), required=True)
     p.add_argument("--duration", type=types.SECONDS, help="the first S seconds only")
     p.add_argument("--shoulder-width-mm", type=types.positive(10000.0, " mm"), default=379.0,
                    metavar="MM", help="the figure's shoulder width in mm (default 379, "
                                       "AIST's biacromial breadth)")
-    types.add_out(p, "the file (.npz, .csv, .c3d or .bvh)")
+    types.add_out(p, "the file (.npz, .csv, .c3d, .bvh or .glb)")
     p.set_defaults(run=commands.cmd_motion_export)
 
     stimuli_parser = subcommands.add_parser("stimuli", help="make or verify the noise series")

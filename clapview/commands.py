@@ -92,16 +92,16 @@ def cmd_motion_export(args):
         f" {args.control} {args.control_seed}" if args.control else "")
     if args.format == "c3d":
         motion_export.write_c3d(points, args.fps, args.out, describe)
-    elif args.format == "bvh":
-        write_output(args.out, motion_export.bvh_text(clap_schedule, frames, args.fps,
-                                                      args.shoulder_width_mm))
+    elif args.format in ("bvh", "gltf"):
+        make = motion_export.bvh_text if args.format == "bvh" else motion_export.gltf_bytes
+        write_output(args.out, make(clap_schedule, frames, args.fps, args.shoulder_width_mm))
     else:
         write_output(args.out, motion_export.export_bytes(points, args.fps, args.format,
                                                           describe))
-    what = "a skeleton of 8 joints" if args.format == "bvh" else \
-        f"{len(motion_export.MARKERS)} markers"
-    frame = motion_export.BVH_FRAME if args.format == "bvh" else motion_export.FRAME
-    print(f"{args.out}: {len(frames)} frames of {what} at {args.fps:g} Hz, mm ({frame})")
+    what, frame, unit = {"bvh": ("a skeleton of 8 joints", motion_export.BVH_FRAME, "mm"),
+                         "gltf": ("the figure's 9 parts", motion_export.BVH_FRAME, "m")}.get(
+        args.format, (f"{len(motion_export.MARKERS)} markers", motion_export.FRAME, "mm"))
+    print(f"{args.out}: {len(frames)} frames of {what} at {args.fps:g} Hz, {unit} ({frame})")
 
 
 def cmd_stimuli_generate(args):

@@ -19,7 +19,7 @@ import numpy as np
 
 from clapview.errors import ClapviewError
 
-FORMATS = ("npz", "csv", "c3d", "bvh")
+FORMATS = ("npz", "csv", "c3d", "bvh", "gltf")
 SHOULDER_WIDTH_MM = 379.0
 MARKERS = ("L_SHOULDER", "R_SHOULDER", "L_ELBOW", "R_ELBOW", "L_WRIST", "R_WRIST",
            "L_PALM", "R_PALM")
@@ -115,8 +115,10 @@ def bvh_text(clap_schedule, frames, fps, shoulder_width_mm=SHOULDER_WIDTH_MM):
     """The BVH file of the figure's motion over frame numbers `frames` at `fps`."""
     from clapview.model import body, motion
 
+    from clapview.scene import to_right_handed
+
     pose = motion.motion_at(clap_schedule, motion.frame_times(frames, fps)).pose
-    to_bvh = (lambda p: np.asarray(p)[..., [2, 1, 0]] * shoulder_width_mm)
+    to_bvh = (lambda p: to_right_handed(p) * shoulder_width_mm)
     count = len(frames)
     neck_base, _, head = body.neck_and_head()
     lines = ["HIERARCHY", "ROOT Chest", "{", "  OFFSET 0 0 0",
@@ -153,3 +155,162 @@ def bvh_text(clap_schedule, frames, fps, shoulder_width_mm=SHOULDER_WIDTH_MM):
     lines += ["MOTION", f"Frames: {count}", f"Frame Time: {1 / fps!r}"]
     lines += [" ".join(map(repr, row)) for row in values.tolist()]
     return ("\n".join(lines) + "\n").encode()
+
+
+# glTF 2.0 (binary .glb): glTF's frame is BVH's (right-handed, Y up, the asset facing +Z) and
+# its unit the metre. One node per part of the figure with its own mesh (capsules as tapered
+# capsules along the node's +Y from its origin; the torso and hands as rounded boxes about
+# theirs) and colour; the moving parts (upper arms, forearms, hands) animated by their
+# translation and rotation sampled at every frame (LINEAR between samples).
+CAPSULE_SEGMENTS, CAPSULE_RINGS, BOX_STEPS = 24, 8, 8
+
+
+def _linear(colour):
+    """An sRGB colour (as the renderer writes it) in glTF's linear base colour."""
+    c = np.asarray(colour, dtype=float)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def capsule_mesh(length, start_radius, end_radius):
+    """(positions, normals, indices) of a capsule from the origin along +Y: a hemisphere
+    of start_radius, a cone to end_radius at `length`, a hemisphere there."""
+    rings = []  # (y of the ring's centre, radius of the ring, the normal's y, its xz part)
+    for k in range(CAPSULE_RINGS + 1):  # the start's cap, pole to equator
+        a = -np.pi / 2 + np.pi / 2 * k / CAPSULE_RINGS
+        rings.append((start_radius * np.sin(a), start_radius * np.cos(a), np.sin(a), np.cos(a)))
+    for k in range(CAPSULE_RINGS + 1):  # the end's cap, equator to pole
+        a = np.pi / 2 * k / CAPSULE_RINGS
+        rings.append((length + end_radius * np.sin(a), end_radius * np.cos(a), np.sin(a),
+                      np.cos(a)))
+    around = np.linspace(0, 2 * np.pi, CAPSULE_SEGMENTS, endpoint=False)
+    positions, normals = [], []
+    for y, radius, ny, nxz in rings:
+        for t in around:
+            positions.append((radius * np.cos(t), y, radius * np.sin(t)))
+            normals.append((nxz * np.cos(t), ny, nxz * np.sin(t)))
+    indices = []
+    for r in range(len(rings) - 1):
+        for k in range(CAPSULE_SEGMENTS):
+            a, b = r * CAPSULE_SEGMENTS + k, r * CAPSULE_SEGMENTS + (k + 1) % CAPSULE_SEGMENTS
+            c, d = a + CAPSULE_SEGMENTS, b + CAPSULE_SEGMENTS
+            indices += [a, c, b, b, c, d]
+    return np.array(positions), np.array(normals), np.array(indices)
+
+
+def box_mesh(half_extents, corner_radius):
+    """(positions, normals, indices) of a box of `half_extents` with rounded edges and
+    corners of `corner_radius`, about the origin."""
+    half = np.asarray(half_extents, dtype=float)
+    inner = half - corner_radius
+    grid = np.linspace(-1, 1, BOX_STEPS + 1)
+    positions, normals, indices = [], [], []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            u, v = [a for a in range(3) if a != axis]
+            first = len(positions)
+            for gu in grid:
+                for gv in grid:
+                    q = np.zeros(3)
+                    q[axis], q[u], q[v] = sign, gu, gv
+                    on_box = q * half
+                    core = np.clip(on_box, -inner, inner)
+                    out = (on_box - core) / np.linalg.norm(on_box - core)
+                    positions.append(core + corner_radius * out)
+                    normals.append(out)
+            n = BOX_STEPS + 1
+            for i in range(BOX_STEPS):
+                for j in range(BOX_STEPS):
+                    a, b, c, d = (first + i * n + j, first + (i + 1) * n + j,
+                                  first + i * n + j + 1, first + (i + 1) * n + j + 1)
+                    # wound counter-clockwise seen from outside (u x v is +axis, or -axis)
+                    right_handed = np.cross(np.eye(3)[u], np.eye(3)[v])[axis] * sign > 0
+                    indices += [a, b, d, a, d, c] if right_handed else [a, d, b, a, c, d]
+    return np.array(positions), np.array(normals), np.array(indices)
+
+
+def part_motion(clap_schedule, frames, fps, scale):
+    """Each part's mesh and its (frames, 3) translations and (frames, 4) rotations (x, y,
+    z, w quaternions) in glTF's frame, metres: {name: (mesh, translations, rotations,
+    colour)}."""
+    from scipy.spatial.transform import Rotation
+
+    from clapview.model import body, motion
+    from clapview.scene import PART_COLOURS, to_right_handed
+
+    figure = body.figure(motion.motion_at(clap_schedule, motion.frame_times(frames, fps)).pose)
+    parts = {}
+    caps = figure.capsules
+    for k, name in enumerate(caps.names):
+        start = to_right_handed(caps.starts[:, k]) * scale
+        bone = to_right_handed(caps.ends[:, k]) * scale - start
+        length = float(np.linalg.norm(bone[0]))
+        turn = _turn(np.broadcast_to([0.0, 1.0, 0.0], bone.shape), bone)
+        mesh = capsule_mesh(length, caps.start_radii[k] * scale, caps.end_radii[k] * scale)
+        parts[name] = (mesh, start, turn.as_quat(), PART_COLOURS[name])
+    slabs = figure.slabs
+    swap = np.eye(3)[[2, 1, 0]]  # the paper's frame to glTF's (a reflection: P R P^T)
+    for k, name in enumerate(slabs.names):
+        axes = slabs.axes[:, k]  # rows: the slab's axes in the paper's frame
+        turn = Rotation.from_matrix(swap @ np.swapaxes(axes, -1, -2) @ swap.T)
+        mesh = box_mesh(to_right_handed(slabs.half_extents[k]) * scale,
+                        slabs.corner_radii[k] * scale)
+        parts[name] = (mesh, to_right_handed(slabs.centers[:, k]) * scale, turn.as_quat(),
+                       PART_COLOURS[name])
+    return parts
+
+
+def gltf_bytes(clap_schedule, frames, fps, shoulder_width_mm=SHOULDER_WIDTH_MM):
+    """The binary glTF (.glb) of the figure and its motion over `frames` at `fps`."""
+    import pygltflib as g
+
+    parts = part_motion(clap_schedule, frames, fps, shoulder_width_mm / 1000)
+    blob, views, accessors = bytearray(), [], []
+
+    def add(array, kind, component, target=None, bounds=False):
+        data = np.ascontiguousarray(array, dtype=np.uint32 if component == g.UNSIGNED_INT
+                                    else np.float32)
+        while len(blob) % 4:
+            blob.append(0)
+        views.append(g.BufferView(buffer=0, byteOffset=len(blob), byteLength=data.nbytes,
+                                  target=target))
+        blob.extend(data.tobytes())
+        flat = data.reshape(len(data), -1)
+        accessors.append(g.Accessor(
+            bufferView=len(views) - 1, componentType=component, count=len(data), type=kind,
+            min=flat.min(axis=0).tolist() if bounds else None,
+            max=flat.max(axis=0).tolist() if bounds else None))
+        return len(accessors) - 1
+
+    times = add(np.asarray(frames, dtype=float) / fps, g.SCALAR, g.FLOAT, bounds=True)
+    nodes, meshes, materials, channels, samplers = [], [], [], [], []
+    for name, ((positions, normals, indices), moves, turns, colour) in parts.items():
+        materials.append(g.Material(name=name, pbrMetallicRoughness=g.PbrMetallicRoughness(
+            baseColorFactor=[*map(float, _linear(colour)), 1.0], metallicFactor=0.0,
+            roughnessFactor=0.8)))
+        primitive = g.Primitive(
+            attributes=g.Attributes(
+                POSITION=add(positions, g.VEC3, g.FLOAT, g.ARRAY_BUFFER, bounds=True),
+                NORMAL=add(normals, g.VEC3, g.FLOAT, g.ARRAY_BUFFER)),
+            indices=add(indices, g.SCALAR, g.UNSIGNED_INT, g.ELEMENT_ARRAY_BUFFER),
+            material=len(materials) - 1)
+        meshes.append(g.Mesh(name=name, primitives=[primitive]))
+        nodes.append(g.Node(name=name, mesh=len(meshes) - 1,
+                            translation=[float(v) for v in moves[0]],
+                            rotation=[float(v) for v in turns[0]]))
+        if np.ptp(moves, axis=0).max() > 0 or np.ptp(turns, axis=0).max() > 0:
+            for path, values, kind in (("translation", moves, g.VEC3),
+                                       ("rotation", turns, g.VEC4)):
+                samplers.append(g.AnimationSampler(input=times, output=add(values, kind,
+                                                                           g.FLOAT)))
+                channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.
+                                                   AnimationChannelTarget(node=len(nodes) - 1,
+                                                                          path=path)))
+    root = g.Node(name="clapview figure", children=list(range(len(nodes))))
+    gltf = g.GLTF2(asset=g.Asset(version="2.0", generator="clapview"), scene=0,
+                   scenes=[g.Scene(nodes=[len(nodes)])], nodes=nodes + [root], meshes=meshes,
+                   materials=materials, accessors=accessors, bufferViews=views,
+                   buffers=[g.Buffer(byteLength=len(blob))],
+                   animations=[g.Animation(name="clap", samplers=samplers,
+                                           channels=channels)])
+    gltf.set_binary_blob(bytes(blob))
+    return b"".join(gltf.save_to_bytes())

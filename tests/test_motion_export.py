@@ -4,6 +4,7 @@ ezc3d with its markers, frame count and rate."""
 
 import csv
 import io
+import json
 
 import numpy as np
 import pytest
@@ -120,3 +121,52 @@ def test_the_bvh_parsed_back_gives_the_models_joint_positions(tmp_path):
                                           expected[frame, names.index(f"{side}_{marker}")]).max())
             worst = max(worst, np.abs(palm - expected[frame, names.index(f"{side}_PALM")]).max())
     assert worst < 1e-6, worst
+
+
+def test_the_gltf_passes_the_khronos_validator_and_its_nodes_follow_the_model(tmp_path):
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    import pygltflib
+    from scipy.spatial.transform import Rotation
+
+    node = shutil.which("node") or shutil.which("nodejs")
+    if node is None:
+        pytest.skip("Node.js is not installed (Debian: apt-get install nodejs)")
+    out = tmp_path / "m.glb"
+    done = run_clapview("motion-export", "--format", "gltf", "--condition", "ii", "--magnitude",
+                        "large", "--duration", "2", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    checked = subprocess.run([node, str(Path(__file__).parent / "js" / "validate_gltf.js"),
+                              str(out)], capture_output=True, text=True, timeout=120)
+    report = json.loads(checked.stdout)
+    assert checked.returncode == 0 and report["errors"] == 0, report
+    gltf = pygltflib.GLTF2().load_binary(str(out))
+    blob = gltf.binary_blob()
+
+    def read(index):
+        accessor = gltf.accessors[index]
+        view = gltf.bufferViews[accessor.bufferView]
+        width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[accessor.type]
+        return np.frombuffer(blob[view.byteOffset:view.byteOffset + view.byteLength],
+                             np.float32).reshape(accessor.count, width).astype(float)
+
+    names = [n.name for n in gltf.nodes]
+    (animation,) = gltf.animations
+    sampled = {(names[c.target.node], c.target.path): read(animation.samplers[c.sampler].output)
+               for c in animation.channels}
+    times = read(animation.samplers[0].input)[:, 0]
+    assert len(times) == 150 and times[-1] == pytest.approx(149 / 75)
+    assert {name for name, _ in sampled} == {"upper_arm_l", "upper_arm_r", "forearm_l",
+                                             "forearm_r", "hand_l", "hand_r"}
+    trajectory = list(csv.DictReader(io.StringIO(run_clapview(
+        "trajectory", "--condition", "ii", "--magnitude", "large", "--frames", "0:150").stdout)))
+    metres = MM / 1000
+    for side in "lr":
+        elbow = np.array([[float(r[f"e{side}_{a}"]) for a in "zyx"] for r in trajectory])
+        # the forearm's node sits on the elbow; its capsule's far end is the wrist joint
+        assert np.abs(sampled[(f"forearm_{side}", "translation")] - elbow * metres).max() < 1e-6
+        upper_end = sampled[(f"upper_arm_{side}", "translation")] + Rotation.from_quat(
+            sampled[(f"upper_arm_{side}", "rotation")]).apply([0, 0.79 * metres, 0])
+        assert np.abs(upper_end - elbow * metres).max() < 1e-6  # the upper arm ends there too

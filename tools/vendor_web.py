@@ -1,8 +1,9 @@
-"""Refresh the online edition's vendored libraries (clapview/web/vendor/) from npm: each
-package pinned below, its browser build and stylesheet copied with its licence, and
-versions.json naming what is there. The site carries these files, so a participant's
-browser fetches nothing from elsewhere; run this (it needs npm and the registry) only to
-change a version, then commit the result.
+"""Refresh the vendored JavaScript from npm: the online edition's (clapview/web/vendor/),
+which every built site carries, so a participant's browser fetches nothing from elsewhere;
+and the tests' (tests/js/vendor/: the Khronos glTF validator, which checks the exported
+.glb), so `pytest` needs no npm install. Each package pinned below, its files copied with
+its licence, and versions.json in each folder naming what is there; run this (it needs npm
+and the registry) only to change a version, then commit the result.
 
 Run: python tools/vendor_web.py"""
 
@@ -13,11 +14,17 @@ import tarfile
 import tempfile
 from pathlib import Path
 
-VENDOR = Path(__file__).parents[1] / "clapview" / "web" / "vendor"
-# package -> (version, files taken from its tarball's package/ folder)
+ROOT = Path(__file__).parents[1]
+VENDOR = ROOT / "clapview" / "web" / "vendor"
+TESTS_VENDOR = ROOT / "tests" / "js" / "vendor"
+# package -> (version, files taken from its tarball's package/ folder, the folder it goes
+# to, its licence as its package.json names it)
 # (the experiment's screens are clapview's own plugins: clapview/web/static/experiment.js)
 PACKAGES = {
-    "jspsych": ("8.3.0", ("dist/index.browser.min.js", "css/jspsych.css")),
+    "jspsych": ("8.3.0", ("dist/index.browser.min.js", "css/jspsych.css"), VENDOR, "MIT"),
+    "gltf-validator": ("2.0.0-dev.3.10", ("index.js", "gltf_validator.dart.js",
+                                          "package.json", "LICENSE", "NOTICES"),
+                       TESTS_VENDOR, "Apache-2.0"),
 }
 # jsPsych's packages are MIT-licensed (each package.json says so) but their tarballs carry
 # no licence file: this is the licence text of the jsPsych repository (license.txt).
@@ -50,28 +57,33 @@ def folder_of(package):
 
 
 def main():
-    if VENDOR.exists():
-        shutil.rmtree(VENDOR)
-    VENDOR.mkdir(parents=True)
+    for folder in {destination for *_, destination, _ in PACKAGES.values()}:
+        if folder.exists():
+            shutil.rmtree(folder)
+        folder.mkdir(parents=True)
     versions = {}
     with tempfile.TemporaryDirectory() as work:
-        for package, (version, files) in PACKAGES.items():
+        for package, (version, files, destination, licence) in PACKAGES.items():
             name = subprocess.run(["npm", "pack", f"{package}@{version}", "--silent"], cwd=work,
                                   capture_output=True, text=True, check=True).stdout.split()[-1]
-            target = VENDOR / folder_of(package)
+            target = destination / folder_of(package)
             target.mkdir()
             with tarfile.open(Path(work) / name) as archive:
                 meta = json.load(archive.extractfile("package/package.json"))
                 for file in files:
                     (target / Path(file).name).write_bytes(
                         archive.extractfile(f"package/{file}").read())
-            if meta.get("license") != "MIT":
-                raise SystemExit(f"{package}: licence {meta.get('license')!r}, not MIT: check it")
-            (target / "LICENSE").write_text(JSPSYCH_LICENSE)
-            versions[package] = {"version": meta["version"], "license": meta["license"],
-                                 "files": [Path(f).name for f in files]}
-    (VENDOR / "versions.json").write_text(json.dumps(versions, indent=1) + "\n")
-    print(json.dumps(versions, indent=1))
+            if meta.get("license") != licence:
+                raise SystemExit(f"{package}: licence {meta.get('license')!r}, not "
+                                 f"{licence}: check it")
+            if not (target / "LICENSE").exists():  # jsPsych's tarballs carry none
+                (target / "LICENSE").write_text(JSPSYCH_LICENSE)
+            versions.setdefault(destination, {})[package] = {
+                "version": meta["version"], "license": meta["license"],
+                "files": sorted({Path(f).name for f in files} | {"LICENSE"})}
+    for destination, listed in versions.items():
+        (destination / "versions.json").write_text(json.dumps(listed, indent=1) + "\n")
+        print(json.dumps(listed, indent=1))
 
 
 if __name__ == "__main__":
