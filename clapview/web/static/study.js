@@ -181,11 +181,12 @@
       } else {
         throw new Error(`${kind} is not a step`);
       }
-      if (!(kind === "finish" && s.finished)) await this.append(kind, body);
+      const ending = kind === "finish" && !s.finished;
+      if (kind !== "finish" || ending) await this.append(kind, body);
       keep();
-      if (kind === "finish") s.finished = true;
+      if (ending) s.finished = true;
       this.save();
-      if (kind === "finish") this.jatos.endStudy(true, "finished");
+      if (ending) this.jatos.endStudy(true, "finished");  // once: JATOS's end page follows
       return this.view();
     }
   }
