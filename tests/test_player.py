@@ -283,3 +283,12 @@ def test_the_players_photodiode_patch_is_logged_on_contact_frames(virtual_displa
     plain = tmp_path / "plain.csv"
     assert start(spawn, virtual_display, plain, "--duration", "0.3").wait(timeout=60) == 0
     assert {r["photodiode"] for r in frames_of(plain)} == {""}
+
+
+def test_a_control_surrogate_plays_and_is_named_in_the_summary(virtual_display, tmp_path,
+                                                                spawn):
+    player = start(spawn, virtual_display, tmp_path / "frames.csv", "--duration", "0.5",
+                   "--control", "shuffle", "--control-seed", "4")
+    out, err = player.communicate(timeout=60)
+    assert player.returncode == 0, err
+    assert "control shuffle (seed 4, not on x)" in out

@@ -172,6 +172,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
         raise
     log.close()
     summary["figure_deg"] = figure_deg
+    summary["control"] = [options.control, options.control_seed] if options.control else None
     print(summary_text(summary, log.path), file=out)
     return summary
 
@@ -260,4 +261,6 @@ def summary_text(summary, log_path):
             f"SD {summary['interval_ms_sd']:.3f} ms, max {summary['interval_ms_max']:.3f} ms; "
             f"{summary['pacing']}; "
             + (f"figure {summary['figure_deg']:.2f} deg; " if summary.get("figure_deg") else "")
+            + (f"control {summary['control'][0]} (seed {summary['control'][1]}, not on x); "
+               if summary.get("control") else "")
             + f"frame log {log_path}")
