@@ -87,17 +87,18 @@ def cmd_motion_export(args):
     clap_schedule = _schedule(args)
     frames = np.arange(schedule.frame_count(args.duration or clap_schedule.duration_s,
                                             args.fps))
-    points = motion_export.markers(clap_schedule, frames, args.fps, args.shoulder_width_mm)
     describe = f"clapview {args.condition} {args.magnitude}" + (
         f" {args.control} {args.control_seed}" if args.control else "")
-    if args.format == "c3d":
-        motion_export.write_c3d(points, args.fps, args.out, describe)
-    elif args.format in ("bvh", "gltf"):
+    if args.format in ("bvh", "gltf"):
         make = motion_export.bvh_text if args.format == "bvh" else motion_export.gltf_bytes
         write_output(args.out, make(clap_schedule, frames, args.fps, args.shoulder_width_mm))
     else:
-        write_output(args.out, motion_export.export_bytes(points, args.fps, args.format,
-                                                          describe))
+        points = motion_export.markers(clap_schedule, frames, args.fps, args.shoulder_width_mm)
+        if args.format == "c3d":
+            motion_export.write_c3d(points, args.fps, args.out, describe)
+        else:
+            write_output(args.out, motion_export.export_bytes(points, args.fps, args.format,
+                                                              describe))
     what, frame, unit = {"bvh": ("a skeleton of 8 joints", motion_export.BVH_FRAME, "mm"),
                          "gltf": ("the figure's 9 parts", motion_export.BVH_FRAME, "m")}.get(
         args.format, (f"{len(motion_export.MARKERS)} markers", motion_export.FRAME, "mm"))

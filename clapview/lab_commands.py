@@ -72,9 +72,9 @@ def cmd_experiment_export(args):
         print(f"clapview: {participants}: {len(record)} rows (the participant record)",
               file=sys.stderr)
     if presentations is not None:
-        from clapview.experiment.reading import EXCLUDED
+        from clapview.experiment.reading import EXCLUDED, FLAGGED
 
-        flagged = sum(r[EXCLUDED - 1] for r in shown)
+        flagged = sum(r[FLAGGED] for r in shown)
         excluded = sum(r[EXCLUDED] for r in shown)
         print(f"clapview: {presentations}: {len(shown)} presentations, {flagged} with dropped "
               f"frames, {excluded} excluded (their sheets left out: more dropped frames than "

@@ -159,6 +159,11 @@ def _parse(path, data, expected_n):
 def load_series(beta, directory=None):
     """The series for beta from `directory` (default: series_dir()), verified against the
     manifest's checksum."""
+    return _load_entry(beta, directory)[1]
+
+
+def _load_entry(beta, directory=None):
+    """(the manifest's entry, the series) for beta, the file verified against its checksum."""
     directory = Path(directory) if directory else series_dir()
     _, entries = read_manifest(directory)
     if float(beta) not in entries:
@@ -174,18 +179,26 @@ def load_series(beta, directory=None):
             f"{path} does not match its checksum in {MANIFEST}: it was edited or corrupted "
             "(`clapview stimuli generate` remakes it)"
         )
-    return _parse(path, data, entry["n"])
+    return entry, _parse(path, data, entry["n"])
 
 
 def series_for(beta, directory=None):
     """D_beta(n) for any beta >= 0: the shipped file where there is one, else generated
     from the recorded base seed by the shipped series' own rule."""
-    if beta is None:  # condition (x): no noise; zeros only set the clap count
-        return np.zeros(noise.CLAP_COUNT)
+    return seeded_series(beta, directory)[1]
+
+
+def seeded_series(beta, directory=None):
+    """(seed, D_beta(n)) as series_for gives the series: the shipped file's seed (its
+    manifest's), or the first passing seed from the base seed; (None, zeros) for no noise
+    (condition (x): the zeros only set the clap count)."""
+    if beta is None:
+        return None, np.zeros(noise.CLAP_COUNT)
     if float(beta) in SHIPPED_BETAS:
-        return load_series(beta, directory)
+        entry, series = _load_entry(beta, directory)
+        return entry["seed"], series
     seed = noise.first_passing_seed(beta, BASE_SEED)
-    return noise.noise_series(beta, seed)
+    return seed, noise.noise_series(beta, seed)
 
 
 def check(directory=None):

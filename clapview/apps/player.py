@@ -66,7 +66,7 @@ class Presentation:
     def _view(self, cid):
         key = (cid, self.magnitude)
         if key not in self._animations:
-            noisy = conditions.condition(cid).beta is not None  # (x) has none to control
+            noisy = conditions.condition(cid).noisy  # (x) has no series to control
             self._animations[key] = StimulusScenes(
                 stimuli.schedule_for(cid, self.magnitude,
                                      control=self.control if noisy else None,

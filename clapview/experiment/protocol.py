@@ -76,7 +76,7 @@ class Protocol:
         them is driven by a control ((x) has no noise)."""
         from clapview.model.conditions import condition as table_condition
 
-        if self.control and any(table_condition(c).beta is not None for c in conditions):
+        if self.control and any(table_condition(c).noisy for c in conditions):
             return self.control, self.control_seed
         return None, None
 
@@ -84,11 +84,9 @@ class Protocol:
         """The clap schedule the protocol shows for a trial: the condition at the
         magnitude, through the protocol's control where it has one ((x) has no noise)."""
         from clapview import stimuli
-        from clapview.model.conditions import condition as table_condition
 
-        control = self.control if table_condition(condition).beta is not None else None
-        return stimuli.schedule_for(condition, magnitude, control=control,
-                                    control_seed=self.control_seed)
+        control, seed = self.control_of([condition])
+        return stimuli.schedule_for(condition, magnitude, control=control, control_seed=seed)
 
 
 @dataclass(frozen=True)

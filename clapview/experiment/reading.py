@@ -16,7 +16,7 @@ from clapview.experiment.protocol import Plan
 from clapview.experiment.schema import APPLICATION_ID, SCHEMA_VERSION, SQLITE_MAGIC
 
 REVISION_TRIAL = -1
-EXCLUDED = 11  # presentation_rows' "excluded" column
+FLAGGED, EXCLUDED = 10, 11  # presentation_rows' "flagged" and "excluded" columns
 PRACTICE_TRIAL = -2  # a protocol's practice presentation and sheet: kept, never exported
 
 

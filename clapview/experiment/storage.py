@@ -191,12 +191,18 @@ class Database(_Reader):
 
     def web_run(self, session_id, options):
         """A browser's showing of a session (clapview web serve): its screen as the page
-        measured it, as a run that held nothing (ended as it began)."""
+        measured it, as a run that held nothing (ended as it began). The same screen sent
+        again (a retry, an import repeated) is not stored twice: returns False then."""
+        text = json.dumps(options, sort_keys=True)
         with self.transaction() as db:
+            if db.execute("SELECT 1 FROM runs WHERE session_id = ? AND options = ?",
+                          (session_id, text)).fetchone():
+                return False
             stamp = now()
             db.execute("INSERT INTO runs (session_id, started_at, ended_at, options, ended_how, "
                        "host, pid) VALUES (?, ?, ?, ?, 'web', 'web', 0)",
-                       (session_id, stamp, stamp, json.dumps(options, sort_keys=True)))
+                       (session_id, stamp, stamp, text))
+            return True
 
     def add_to_run(self, run_id, **more):
         """Facts learnt once the window is open (its size, the measured refresh)."""

@@ -23,6 +23,12 @@ class Condition:
     fluctuates_period: bool
     fluctuates_amplitude: bool
 
+    @property
+    def noisy(self):
+        """Driven by a noise series (every condition but (x)): what a control surrogate
+        replaces."""
+        return self.beta is not None
+
     def period_coefficient(self, c_f):
         """T_f of paper eq. 5 at magnitude c_f."""
         return c_f if self.fluctuates_period else 0.0

@@ -3,6 +3,7 @@ sizes, anti-aliasing) and the outputs each item gets (mp4, webm, png frames, tra
 POV-Ray reference frames), read from a TOML file. Items have stable ids made from their
 parameters, and the work is split into tasks of (item, output, frame range)."""
 
+import functools
 import hashlib
 import itertools
 import json
@@ -138,7 +139,10 @@ class SetSpec:
             self.frame_count(task.item) > self.video_chunk
 
 
+@functools.lru_cache(maxsize=None)
 def _full_duration(item):
+    """The whole stimulus's length: its schedule made once an item (frame counts are asked
+    for every task, and a set can have thousands)."""
     from clapview.sets.tasks import clap_schedule
 
     return clap_schedule(item).duration_s
@@ -248,7 +252,7 @@ def parse(text, where, duration_s=None, size=None):
         fail("control_seeds are whole numbers 0..2^32-1")
     items = []
     for cid, magnitude, size_, mode in itertools.product(ids, magnitudes, sizes, modes):
-        noisy = table.condition(cid).beta is not None
+        noisy = table.condition(cid).noisy
         surrogates = [(None, None)] * ("none" in controls) + [
             (c, s) for c in controls if c != "none" for s in control_seeds] if noisy else \
             [(None, None)]

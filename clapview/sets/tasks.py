@@ -14,16 +14,12 @@ VIDEO_OPTIONS = {"mp4": "h264", "webm": "vp9"}
 
 
 def clap_schedule(item):
-    """The item's clap schedule: its condition at its magnitude, driven by the shipped
-    series of its exponent, or the series its seed makes (paper eq. 7-8)."""
+    """The item's clap schedule: its condition (its exponent `beta` if given) at its
+    magnitude, driven by series_of's series (paper eq. 5-8)."""
     from dataclasses import replace
 
-    from clapview import stimuli
-    from clapview.model import conditions, motion, noise
+    from clapview.model import conditions, motion
 
-    if item.seed is None:
-        return stimuli.schedule_for(item.condition, item.magnitude, beta=item.beta,
-                                    control=item.control, control_seed=item.control_seed)
     chosen = conditions.condition(item.condition)
     if item.beta is not None:
         chosen = replace(chosen, beta=item.beta)
@@ -32,24 +28,18 @@ def clap_schedule(item):
 
 
 def series_of(item):
-    """(beta, seed, series) of the item's noise, or (None, None, None) for condition x."""
+    """(beta, seed, series) of the item's noise: the shipped series of its exponent (or the
+    one the shipped rule makes), or the series its own seed makes, through its control
+    surrogate where it has one; (None, None, zeros) for condition x."""
     from clapview import stimuli
-    from clapview.model import conditions, noise
-
-    from clapview.model import surrogates
+    from clapview.model import conditions, noise, surrogates
 
     beta = conditions.condition(item.condition).beta if item.beta is None else item.beta
-    if beta is None:
-        return None, None, None
-    if item.seed is not None:
+    if item.seed is not None and beta is not None:
         seed, series = item.seed, noise.noise_series(beta, item.seed)
-    elif float(beta) in stimuli.SHIPPED_BETAS:
-        seed = stimuli.read_manifest(stimuli.series_dir())[1][float(beta)]["seed"]
-        series = stimuli.load_series(beta)
     else:
-        seed = noise.first_passing_seed(beta, stimuli.BASE_SEED)
-        series = noise.noise_series(beta, seed)
-    if item.control is not None:  # the surrogate drives the item, and is what is fitted
+        seed, series = stimuli.seeded_series(beta)
+    if item.control is not None and beta is not None:  # the surrogate drives the item
         series = surrogates.surrogate(series, item.control, item.control_seed)
     return beta, seed, series
 
@@ -163,7 +153,7 @@ def describe(item, frame_count):
 
     schedule = clap_schedule(item)
     beta, seed, series = series_of(item)
-    fits = {} if series is None else {"beta_fit_literal": noise.fit_beta_literal(series),
+    fits = {} if beta is None else {"beta_fit_literal": noise.fit_beta_literal(series),
                                       "beta_fit_exact": noise.fit_beta_exact(series)}
     duration = item.duration_s or schedule.duration_s
     control = {} if item.control is None else {"control": item.control,

@@ -166,12 +166,7 @@ class Study:
                                f"faster; this one refreshes at {refresh_hz:.1f} Hz")
         if self.protocol.fullscreen and not body["fullscreen"]:
             raise Refused(409, "this study is shown in a fullscreen window only")
-        options = json.dumps({"mode": "web", **body}, sort_keys=True)
-        if db.connection.execute("SELECT 1 FROM runs WHERE session_id = ? AND options = ?",
-                                 (session_id, options)).fetchone():
-            return True  # this screen, sent again (or imported again)
-        db.web_run(session_id, {"mode": "web", **body})
-        return False
+        return not db.web_run(session_id, {"mode": "web", **body})  # False: sent again
 
     def _record(self, db, session_id, steps, step, body):
         body = checks.fields(body, ("field", "value"))
@@ -196,7 +191,8 @@ class Study:
         body = checks.fields(body, ("trial", "frames", "intervals_ms", "refresh_hz",
                               "dropped_frames", "width", "height", "device_pixel_ratio",
                               "hidden"))
-        trial = self._trial(steps, body["trial"]).index
+        shown = self._trial(steps, body["trial"])
+        trial = shown.index
         frames = checks.whole(body["frames"], 1, MAX_FRAMES, "frames")
         intervals = body["intervals_ms"]
         if not isinstance(intervals, list) or len(intervals) != frames - 1:
@@ -213,10 +209,8 @@ class Study:
             return True
         if step.kind != "present" or step.trial.index != trial:
             raise Refused(409, f"trial {trial} is not the one to present now")
-        conditions = [t.condition for t in steps.plan.trials + ((steps.practice,) if
-                      steps.practice else ()) if t.index == trial]
         presentation = db.start_presentation(session_id, trial,
-                                             *self.protocol.control_of(conditions))
+                                             *self.protocol.control_of([shown.condition]))
         log = self._frame_log(session_id, trial, presentation, intervals, refresh_hz)
         db.name_frame_log(presentation, log)
         if body["hidden"]:  # the tab lost sight of it: shown again, this one kept as cut
