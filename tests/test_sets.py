@@ -201,3 +201,15 @@ def test_a_video_encoded_in_pieces_and_joined_is_frame_exact(tmp_path):
     again = run_clapview("stimuli", "build-set", str(tmp_path / "pieces.toml"), "--out",
                          str(out), "--duration", "1", "--workers", "2", "--quiet")
     assert again.returncode == 0 and "0 run" in again.stdout, again.stdout
+
+
+def test_a_scheduler_that_does_not_answer_is_one_error_and_leaves_nothing(tmp_path,
+                                                                         monkeypatch):
+    from clapview.errors import ClapviewError
+
+    monkeypatch.setattr(run, "SCHEDULER_TIMEOUT_S", 2)
+    chosen = spec.parse(SMALL, "s", duration_s=1)
+    with pytest.raises(ClapviewError, match="cannot reach the Dask scheduler"):
+        run.build_set(chosen, tmp_path / "set", scheduler="tcp://127.0.0.1:9",
+                      progress=False)
+    assert list(tmp_path.iterdir()) == []

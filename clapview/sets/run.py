@@ -24,6 +24,7 @@ from clapview.sets.spec import PIECE
 
 DONE = ".done"
 RETRIES = 2
+SCHEDULER_TIMEOUT_S = 30  # a scheduler not answering by then is refused
 MANIFEST_COLUMNS = ("id", "condition", "magnitude", "c_f", "beta", "seed", "size",
                     "antialias", "fps", "duration_s", "frames", "series_beta", "series_seed",
                     "control", "control_seed", "beta_fit_literal", "beta_fit_exact", "T_mean", "T_sd", "A_mean", "A_sd",
@@ -65,7 +66,7 @@ def dask_client(workers=None, scheduler=None):
 
     if scheduler:
         try:
-            client = Client(scheduler, timeout=30)
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
         except (OSError, TimeoutError) as error:
             raise ClapviewError(f"cannot reach the Dask scheduler {scheduler}: {error}") \
                 from None
@@ -94,7 +95,6 @@ def build_set(spec, out, workers=None, scheduler=None, progress=True, client=Non
     from tqdm import tqdm
 
     out = Path(out)
-    out.mkdir(exist_ok=True)
     tasks = spec.tasks()
     records, todo = {}, []
     for task in tasks:
@@ -112,6 +112,7 @@ def build_set(spec, out, workers=None, scheduler=None, progress=True, client=Non
         with (_given(client) if client else dask_client(workers, scheduler)) as dask:
             from dask.distributed import as_completed
 
+            out.mkdir(exist_ok=True)  # once a cluster is there: a refused one leaves nothing
             futures, pieces = {}, {}
             for task in todo:  # a video's pieces come before it, in spec.tasks' order
                 waits = spec.pieces(task.item, task.output) if spec.joined(task) else []
