@@ -205,7 +205,17 @@ def add_stimulus(parser, condition=None):
     parser.add_argument("--beta", type=finite,
                         help="a custom exponent instead of the condition's (not for x)")
     add_control(parser)
+    add_motion(parser)
     add_stimuli_folder(parser)
+
+
+def add_motion(parser):
+    """--motion NAME|FILE.toml: which rhythmic motion the schedule drives."""
+    from clapview.motion_library import BUILT_IN, DEFAULT
+
+    parser.add_argument("--motion", default=DEFAULT, metavar="NAME|TOML",
+                        help=f"the motion: {', '.join(BUILT_IN)} (`clapview motions`) or a "
+                             f"motion's .toml file (default {DEFAULT}, the paper's)")
 
 
 def add_control(parser):

@@ -95,6 +95,7 @@ def build_parser():
                    help=f"small, medium or large (default {defaults.MAGNITUDE})")
     types.add_quad(p, "start in 2x2 with these four (Q toggles)")
     types.add_control(p)
+    types.add_motion(p)
     types.add_stimuli_folder(p)
     types.add_window(p)
     p.add_argument("--duration", type=types.SECONDS, help="stop after this many seconds")

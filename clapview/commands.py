@@ -22,11 +22,18 @@ def _samples(args):
     return args.samples
 
 
+def _motion(args):
+    from clapview import motion_library
+
+    return motion_library.load(args.motion)
+
+
 def _schedule(args):
     from clapview import stimuli
 
     return stimuli.schedule_for(args.condition, args.magnitude, args.cf, args.beta,
-                                control=args.control, control_seed=args.control_seed)
+                                control=args.control, control_seed=args.control_seed,
+                                motion=_motion(args))
 
 
 def check_out(path, inputs=()):
@@ -163,7 +170,7 @@ def _animations(args, viewing=None):
     if viewing and hasattr(args, "size"):
         viewing.check_frame(camera, args.size, len(ids))
     return offscreen.stimulus_animations(ids, args.magnitude, args.cf, args.beta, camera,
-                                         args.control, args.control_seed)
+                                         args.control, args.control_seed, _motion(args))
 
 
 def cmd_snapshot(args):
@@ -252,7 +259,7 @@ def cmd_play(args):
         blind=args.blind, force=args.force, size=args.size, samples=_samples(args),
         antialias=args.antialias, drop_threshold=args.drop_threshold,
         photodiode=patch, viewing=viewing, control=args.control,
-        control_seed=args.control_seed)
+        control_seed=args.control_seed, motion=_motion(args))
     if args.frame_log is not None:
         check_output_file(args.frame_log, "--frame-log")
     player.play(options)

@@ -200,8 +200,9 @@ class Scene:
 def scenes_from_figure(figure, camera=Camera(), light=Light()):
     """One Scene per frame of a body.Figure."""
     caps, slabs = figure.capsules, figure.slabs
-    capsule_colours = np.array([PART_COLOURS[name] for name in caps.names])
-    slab_colours = np.array([PART_COLOURS[name] for name in slabs.names])
+    colours = {**PART_COLOURS, **(figure.colours or {})}
+    capsule_colours = np.array([colours[name] for name in caps.names])
+    slab_colours = np.array([colours[name] for name in slabs.names])
     frames = caps.starts.shape[0]
     radii_start = np.broadcast_to(caps.start_radii[None, :, None], (frames, len(caps.names), 1))
     radii_end = np.broadcast_to(caps.end_radii[None, :, None], (frames, len(caps.names), 1))
@@ -238,7 +239,8 @@ class StimulusScenes:
     def at(self, times):
         """A list of Scenes, one per time in seconds."""
         moved = motion.motion_at(self.clap_schedule, times, self.body)
-        return scenes_from_figure(body_model.figure(moved.pose, self.body),
+        return scenes_from_figure(body_model.figure(moved.pose, self.body,
+                                                    self.clap_schedule.motion.props),
                                   self.camera, self.light)
 
 

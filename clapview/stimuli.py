@@ -15,7 +15,8 @@ import numpy as np
 from clapview import shipped
 from clapview.errors import ClapviewError
 from clapview.files import check_output_file, make_folder, write_atomic
-from clapview.model import conditions, motion, noise
+from clapview.model import conditions, noise
+from clapview.model.motion import clap_schedule
 
 BASE_SEED = 20090  # recorded base seed; each series takes the first passing seed from here
 SHIPPED_BETAS = (0.0, 1.0, 2.0)
@@ -244,11 +245,12 @@ def check(directory=None):
 
 
 def schedule_for(condition_id, magnitude_name="medium", c_f=None, beta=None, directory=None,
-                 control=None, control_seed=0):
+                 control=None, control_seed=0, motion=None):
     """The clap schedule of a table-1 condition at a named magnitude, from the shipped
     series; `c_f` and `beta` override the magnitude and the condition's exponent;
     `control` (phase, shuffle, white) drives it by that surrogate of the series instead,
-    drawn with `control_seed` (clapview.model.surrogates)."""
+    drawn with `control_seed` (clapview.model.surrogates); `motion` (a
+    rhythm.RhythmicMotion, or None for the paper's clap) is what the schedule drives."""
     chosen = conditions.condition(condition_id)
     strength = conditions.magnitude(magnitude_name) if c_f is None else float(c_f)
     if not np.isfinite(strength) or strength < 0:
@@ -265,4 +267,6 @@ def schedule_for(condition_id, magnitude_name="medium", c_f=None, beta=None, dir
         if chosen.beta is None:
             raise ClapviewError("condition x has no noise, so a control does not apply to it")
         series = surrogates.surrogate(series, control, control_seed)
-    return motion.clap_schedule(chosen, strength, series)
+    from clapview.model import rhythm
+
+    return clap_schedule(chosen, strength, series, motion or rhythm.CLAP)

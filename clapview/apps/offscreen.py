@@ -20,6 +20,7 @@ from clapview.errors import ClapviewError
 from clapview.files import make_folder, remove_folder, temporary_beside, write_atomic, \
     write_failure
 from clapview.model import schedule
+from clapview.model.rhythm import CLAP
 from clapview.scene import Camera, StimulusScenes
 
 # x264's fastest preset: at CRF 18 the quality is the same and the file about four times
@@ -74,12 +75,14 @@ INCREMENTAL = True
 
 
 def stimulus_animations(condition_ids, magnitude="medium", c_f=None, beta=None,
-                        camera=Camera(), control=None, control_seed=0):
-    """One StimulusScenes per condition: one for a single view, four for 2x2."""
+                        camera=Camera(), control=None, control_seed=0, motion=CLAP):
+    """One StimulusScenes per condition: one for a single view, four for 2x2, of
+    `motion` (rhythm.RhythmicMotion)."""
     if len(condition_ids) not in (1, 4):
         raise ClapviewError(f"--quad takes four conditions (ID,ID,ID,ID), got {len(condition_ids)}")
     return [StimulusScenes(stimuli.schedule_for(cid, magnitude, c_f, beta, control=control,
-                                                control_seed=control_seed), camera=camera)
+                                                control_seed=control_seed, motion=motion),
+                           camera=camera)
             for cid in condition_ids]
 
 

@@ -13,6 +13,7 @@ from clapview.apps.presentation import FrameLog, FrameLoop, check_viewing, measu
 from clapview.errors import ClapviewError, error_line
 from clapview.viewing import Viewing
 from clapview.model import conditions
+from clapview.model.rhythm import CLAP, RhythmicMotion
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 from clapview.scene import Camera, StimulusScenes
 
@@ -41,6 +42,7 @@ class PlayOptions:
     viewing: object = None  # a viewing.Viewing: the monitor profile and the figure's size
     control: str = None  # phase, shuffle, white: a control surrogate of the series
     control_seed: int = 0
+    motion: RhythmicMotion = CLAP  # what the schedule drives
 
 
 @dataclass
@@ -56,6 +58,7 @@ class Presentation:
     camera: Camera = Camera()  # sized for the figure's visual angle, where one is asked
     control: str = None  # a control surrogate of every noisy condition's series
     control_seed: int = 0
+    motion: RhythmicMotion = CLAP
     _animations: dict = field(default_factory=dict)
 
     def animations(self):
@@ -70,7 +73,8 @@ class Presentation:
             self._animations[key] = StimulusScenes(
                 stimuli.schedule_for(cid, self.magnitude,
                                      control=self.control if noisy else None,
-                                     control_seed=self.control_seed), camera=self.camera)
+                                     control_seed=self.control_seed, motion=self.motion),
+                camera=self.camera)
         return self._animations[key]
 
     def load_animations(self):
@@ -140,6 +144,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
     state = Presentation(options.condition, options.magnitude, tuple(options.quad),
                          quad_mode=options.start_in_quad, blind=options.blind,
                          control=options.control, control_seed=options.control_seed,
+                         motion=options.motion,
                          camera=viewing.camera())
     if len(state.quad) != 4:
         raise ClapviewError(f"--quad takes four conditions, got {len(state.quad)}")

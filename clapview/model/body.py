@@ -53,6 +53,7 @@ class Body:
 
 
 DEFAULT_BODY = Body()
+CLAP_PALM_AXES = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])  # the clap's palms face across z
 IK_EPSILON = 1e-9
 
 
@@ -91,19 +92,59 @@ class Pose:
     wrist_joints: np.ndarray  # forearm axis ends (frames, 2, 3)
     elbows: np.ndarray  # (frames, 2, 3)
     shoulders: np.ndarray  # (2, 3)
+    palm_axes: np.ndarray = None  # (2, 3): each hand slab's thickness axis; None: the clap's
+    neck: np.ndarray = None  # (frames, 2, 3): the neck's base and top; None: still
+    head: np.ndarray = None  # (frames, 2, 3): the ends of the head's capsule; None: still
+
+    def neck_and_head_points(self, body=DEFAULT_BODY):
+        """(neck, head), each (frames, 2, 3): moving, or the still ones of every frame."""
+        if self.neck is not None:
+            return self.neck, self.head
+        base, top, back, front = neck_and_head_points(body)
+        frames = len(self.wrists)
+        return (np.broadcast_to(np.stack([base, top]), (frames, 2, 3)),
+                np.broadcast_to(np.stack([back, front]), (frames, 2, 3)))
 
 
-def pose_from_wrists(wrists, body=DEFAULT_BODY):
-    """Joints for wrist targets W (frames, 2, 3): the wrist joints, then IK for the elbows."""
-    side = np.array([1.0, -1.0])  # +z is outward on the left, -z on the right
-    wrist_joints = wrists.copy()
-    wrist_joints[:, :, 2] += side * body.wrist_joint_offset
-    pole = np.array(body.elbow_pole)
-    poles = np.stack([pole, pole * np.array([1.0, 1.0, -1.0])])  # mirrored in z = 0
+def _palm_axis(facing):
+    """A hand slab's thickness axis: the palm's normal, signed so that its largest
+    component is positive (the clap's two hands share +z)."""
+    facing = np.asarray(facing, dtype=np.float64)
+    return (facing if facing[np.argmax(np.abs(facing))] > 0 else -facing) + 0.0  # no -0.0
+
+
+def pose_from_wrists(wrists, body=DEFAULT_BODY, hands=None, head_degrees=None,
+                     head_axis=None):
+    """Joints for wrist targets W (frames, 2, 3): the wrist joints, then IK for the elbows.
+
+    `hands` (rhythm.Hand, left and right) give each palm's facing and elbow pole; None: the
+    clap's (palms facing each other across z = 0, SPEC section 2's pole mirrored in z = 0).
+    The forearm's axis ends behind the palm's middle plane, toward the back of the hand.
+    `head_degrees` (frames,) turns the neck and head about the neck's base around the unit
+    `head_axis` (rhythm.rotate); None: they stay still.
+    """
+    if hands is None:
+        pole = np.array(body.elbow_pole)
+        facings = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])
+        poles = np.stack([pole, pole * np.array([1.0, 1.0, -1.0])])  # mirrored in z = 0
+    else:
+        facings = np.array([hand.facing for hand in hands], dtype=np.float64)
+        poles = np.array([hand.elbow_pole for hand in hands], dtype=np.float64)
+    wrist_joints = wrists + -facings * body.wrist_joint_offset
     elbows = two_bone_ik(
         body.shoulders[None], wrist_joints, body.upper_arm_length, body.forearm_length, poles[None]
     )
-    return Pose(wrists, wrist_joints, elbows, body.shoulders)
+    palm_axes = np.stack([_palm_axis(f) for f in facings])
+    neck = head = None
+    if head_degrees is not None:
+        from clapview.model.rhythm import rotate
+
+        base, top, back, front = neck_and_head_points(body)
+        neck = np.stack([np.broadcast_to(base, (len(wrists), 3)),
+                         rotate(top, base, head_axis, head_degrees)], axis=1)
+        head = np.stack([rotate(back, base, head_axis, head_degrees),
+                         rotate(front, base, head_axis, head_degrees)], axis=1)
+    return Pose(wrists, wrist_joints, elbows, body.shoulders, palm_axes, neck, head)
 
 
 @dataclass(frozen=True)
@@ -138,6 +179,7 @@ class Figure:
     capsules: Capsules
     slabs: Slabs
     joined: frozenset  # pairs of part names allowed to overlap (they share a joint)
+    colours: dict = None  # the props' colours by name (the body's are the scene's)
 
 
 JOINED_PARTS = frozenset(
@@ -154,42 +196,56 @@ JOINED_PARTS = frozenset(
 
 
 def hand_frames(pose, body=DEFAULT_BODY):
-    """Hand slabs' centres and axes: palms parallel to xy, pointing along the forearm.
+    """Hand slabs' centres and axes: each palm in its plane, pointing along the forearm.
 
     The slab extends from W along the forearm's direction projected onto the palm plane
-    (SPEC section 2); its thickness axis is z, so the palm faces stay parallel to z = 0.
+    (SPEC section 2); its thickness axis is the pose's palm axis (z for the clap, so the
+    palm faces stay parallel to z = 0).
     """
     forearm = pose.wrist_joints - pose.elbows
-    length_axis = _unit(forearm * np.array([1.0, 1.0, 0.0]))
-    thickness_axis = np.broadcast_to(np.array([0.0, 0.0, 1.0]), length_axis.shape)
+    palm_axes = CLAP_PALM_AXES if pose.palm_axes is None else pose.palm_axes
+    normal = palm_axes[None]
+    if np.all(np.sum(palm_axes != 0, axis=-1) == 1):  # along an axis: drop that part
+        in_plane = forearm * (1.0 - np.abs(normal))
+    else:
+        in_plane = forearm - np.sum(forearm * normal, axis=-1, keepdims=True) * normal
+    length_axis = _unit(in_plane)
+    thickness_axis = np.broadcast_to(normal, length_axis.shape)
     breadth_axis = np.cross(thickness_axis, length_axis)
     centers = pose.wrists + length_axis * (body.hand_length / 2)
     axes = np.stack([length_axis, breadth_axis, thickness_axis], axis=-2)
     return centers, axes
 
 
+def neck_and_head_points(body=DEFAULT_BODY):
+    """The still neck's base and top and the ends of the head's capsule (back, front)."""
+    neck_base, neck_top, head_center = neck_and_head(body)
+    head_radius = body.head_breadth / 2
+    head_back = head_center - [body.head_length / 2 - head_radius, 0.0, 0.0]
+    head_front = head_center + [body.head_length / 2 - head_radius, 0.0, 0.0]
+    return neck_base, neck_top, head_back, head_front
+
+
 def neck_and_head(body=DEFAULT_BODY):
-    """The fixed neck's base and top and the head's centre (the middle of its capsule)."""
+    """The still neck's base and top and the head's centre (the middle of its capsule)."""
     neck_base = np.array([-0.07, body.neck_base_height - 0.09, 0.0])
     neck_top = np.array([-0.05, body.neck_base_height + 0.14, 0.0])
     head_center = np.array([-0.05, neck_top[1] + body.head_breadth / 2 + 0.01, 0.0])
     return neck_base, neck_top, head_center
 
 
-def figure(pose, body=DEFAULT_BODY):
-    """The figure's parts for every frame of `pose` (SPEC section 2)."""
+def figure(pose, body=DEFAULT_BODY, props=()):
+    """The figure's parts for every frame of `pose` (SPEC section 2), and any still
+    `props` (rhythm.Prop) beside it."""
     frames = len(pose.wrists)
     shoulders = np.broadcast_to(pose.shoulders, (frames, 2, 3))
-    neck_base, neck_top, head_center = neck_and_head(body)
+    neck, head = pose.neck_and_head_points(body)
     head_radius = body.head_breadth / 2
-    head_back = head_center - [body.head_length / 2 - head_radius, 0.0, 0.0]
-    head_front = head_center + [body.head_length / 2 - head_radius, 0.0, 0.0]
-    fixed_starts = np.broadcast_to(np.stack([neck_base, head_back]), (frames, 2, 3))
-    fixed_ends = np.broadcast_to(np.stack([neck_top, head_front]), (frames, 2, 3))
     capsules = Capsules(
         names=("neck", "head", "upper_arm_l", "upper_arm_r", "forearm_l", "forearm_r"),
-        starts=np.concatenate([fixed_starts, shoulders, pose.elbows], axis=1),
-        ends=np.concatenate([fixed_ends, pose.elbows, pose.wrist_joints], axis=1),
+        starts=np.concatenate([neck[:, :1], head[:, :1], shoulders, pose.elbows], axis=1),
+        ends=np.concatenate([neck[:, 1:], head[:, 1:], pose.elbows, pose.wrist_joints],
+                            axis=1),
         start_radii=np.array(
             [body.neck_radius, head_radius]
             + [body.upper_arm_radius] * 2
@@ -202,16 +258,21 @@ def figure(pose, body=DEFAULT_BODY):
         ),
     )
     hand_centers, hand_axes = hand_frames(pose, body)
-    torso_center = np.broadcast_to(np.array(body.torso_center), (frames, 1, 3))
-    torso_axes = np.broadcast_to(np.eye(3), (frames, 1, 3, 3))
+    boxes = [(body.torso_center, body.torso_half_extents, body.torso_corner_radius)]
+    boxes += [(p.center, p.half_extents, p.corner_radius) for p in props]
+    still_centers = np.broadcast_to(np.array([b[0] for b in boxes]), (frames, len(boxes), 3))
+    still_axes = np.broadcast_to(np.eye(3), (frames, len(boxes), 3, 3))
     hand_half = np.array([body.hand_length, body.hand_breadth, body.palm_thickness]) / 2
     slabs = Slabs(
-        names=("torso", "hand_l", "hand_r"),
-        centers=np.concatenate([torso_center, hand_centers], axis=1),
-        axes=np.concatenate([torso_axes, hand_axes], axis=1),
-        half_extents=np.stack([np.array(body.torso_half_extents), hand_half, hand_half]),
+        names=("torso", "hand_l", "hand_r") + tuple(p.name for p in props),
+        centers=np.concatenate([still_centers[:, :1], hand_centers, still_centers[:, 1:]],
+                               axis=1),
+        axes=np.concatenate([still_axes[:, :1], hand_axes, still_axes[:, 1:]], axis=1),
+        half_extents=np.stack([np.array(boxes[0][1]), hand_half, hand_half]
+                              + [np.array(b[1]) for b in boxes[1:]]),
         corner_radii=np.array(
             [body.torso_corner_radius, body.hand_corner_radius, body.hand_corner_radius]
+            + [b[2] for b in boxes[1:]]
         ),
     )
-    return Figure(capsules, slabs, JOINED_PARTS)
+    return Figure(capsules, slabs, JOINED_PARTS, {p.name: tuple(p.colour) for p in props})

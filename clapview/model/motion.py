@@ -4,16 +4,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from clapview.model import rhythm
 from clapview.model import schedule as sched
 from clapview.model.body import DEFAULT_BODY, Pose, pose_from_wrists
 
 
 @dataclass(frozen=True)
 class ClapSchedule:
-    """T(n) and A(n) of one condition at one magnitude (paper eq. 5, 6)."""
+    """T(n) and A(n) of one condition at one magnitude (paper eq. 5, 6), and the motion
+    they drive (rhythm.RhythmicMotion: the paper's clap unless another is chosen); a
+    "clap" is one cycle of whichever motion it is."""
 
     periods: np.ndarray
     amplitudes: np.ndarray
+    motion: rhythm.RhythmicMotion = rhythm.CLAP
 
     @property
     def duration_s(self):
@@ -21,21 +25,26 @@ class ClapSchedule:
         return float(np.sum(self.periods))
 
 
-def clap_schedule(condition, c_f, noise):
-    """The schedule of `condition` at magnitude c_f, driven by the series D_beta(n).
+def clap_schedule(condition, c_f, noise, motion=rhythm.CLAP):
+    """The schedule of `condition` at magnitude c_f, driven by the series D_beta(n), for
+    `motion` (its T_avg and A_avg).
 
     One series drives both T and A when a condition fluctuates both (eq. 5 and 6 share
     D_beta(n)); condition (x) uses none, so `noise` only sets its length there.
     """
     return ClapSchedule(
-        periods=sched.clap_periods(noise, condition.period_coefficient(c_f)),
-        amplitudes=sched.clap_amplitudes(noise, condition.amplitude_coefficient(c_f)),
+        periods=sched.clap_periods(noise, condition.period_coefficient(c_f),
+                                   motion.mean_period_s),
+        amplitudes=sched.clap_amplitudes(noise, condition.amplitude_coefficient(c_f),
+                                         motion.mean_amplitude),
+        motion=motion,
     )
 
 
 @dataclass(frozen=True)
 class Motion:
-    """Per-frame kinematics: the clap, its phase, its T and A, and the figure's joints."""
+    """Per-frame kinematics: the clap (cycle), its phase, its T and A, the figure's joints
+    and, where the motion turns it, the head's angle in degrees."""
 
     times: np.ndarray
     claps: np.ndarray
@@ -43,16 +52,27 @@ class Motion:
     periods: np.ndarray
     amplitudes: np.ndarray
     pose: Pose
+    head_degrees: np.ndarray = None
+
+
+def clock_at(clap_schedule, times):
+    """rhythm.Clock of each time t (seconds from the start; looped past the last clap)."""
+    claps, t_in_clap = sched.clap_at(times, clap_schedule.periods)
+    return rhythm.Clock(claps, t_in_clap, clap_schedule.periods[claps],
+                        clap_schedule.amplitudes)
 
 
 def motion_at(clap_schedule, times, body=DEFAULT_BODY):
     """The figure at each time t (seconds from the start; looped past the last clap)."""
     times = np.atleast_1d(np.asarray(times, dtype=np.float64))
-    claps, t_in_clap = sched.clap_at(times, clap_schedule.periods)
-    periods = clap_schedule.periods[claps]
-    amplitudes = clap_schedule.amplitudes[claps]
-    wrists = sched.wrist_targets(t_in_clap, periods, amplitudes)
-    return Motion(times, claps, t_in_clap, periods, amplitudes, pose_from_wrists(wrists, body))
+    clock = clock_at(clap_schedule, times)
+    moving = clap_schedule.motion
+    wrists = rhythm.wrist_targets(moving, clock)
+    head = rhythm.head_angles(moving, clock)
+    pose = pose_from_wrists(wrists, body, None if moving is rhythm.CLAP else moving.hands,
+                            head, None if head is None else moving.head.axis)
+    return Motion(times, clock.claps, clock.t_in_clap, clock.periods,
+                  clap_schedule.amplitudes[clock.claps], pose, head)
 
 
 def frame_times(frames, fps):
@@ -88,16 +108,19 @@ def contact_onsets(clap_schedule, times, frame_s):
     """Whether each time is the first frame of a palm contact: the palms together (the
     hands' gap at or below half the palm thickness, where z_L(t) rests at 0.0125, paper
     eq. 3-4) and apart one frame (frame_s) before; before t = 0 they count as apart, so
-    the first frame of the stimulus, palms together, is a contact."""
+    the first frame of the stimulus, palms together, is a contact. A motion without a
+    hold (rhythm.RhythmicMotion.contact_path) has its first frame of each cycle instead."""
     times = np.atleast_1d(np.asarray(times, dtype=np.float64))
 
-    def together(t):
-        claps, t_in_clap = sched.clap_at(t, clap_schedule.periods)
-        gap = sched.hand_gap(t_in_clap, clap_schedule.periods[claps],
-                             clap_schedule.amplitudes[claps])
-        return gap <= sched.PALM_HALF_THICKNESS
-
+    path = clap_schedule.motion.contact_path()
     before = times - frame_s
+    if path is None:  # no contact: the first frame of each cycle
+        cycle = clock_at(clap_schedule, times).claps
+        return (before < 0) | (cycle != clock_at(clap_schedule, np.maximum(before, 0.0)).claps)
+
+    def together(t):
+        return path.raw(clock_at(clap_schedule, t)) <= path.hold
+
     return together(times) & ((before < 0) | ~together(np.maximum(before, 0.0)))
 
 
