@@ -37,6 +37,17 @@ def build_parser():
     types.add_flag(p, "--json", json_flag)
     p.set_defaults(run=commands.cmd_conditions)
 
+    p = subcommands.add_parser("motions", help="the motions --motion takes, or check one's "
+                                               "clearances and joint ranges")
+    p.add_argument("motion", nargs="*", metavar="NAME|TOML",
+                   help="these motions only (a built-in name or a motion's .toml file)")
+    p.add_argument("--check", action="store_true",
+                   help="pose every cycle of every condition at --magnitude: the smallest "
+                        "gap between parts and each joint's range (exit 2 where one fails)")
+    p.add_argument("--magnitude", default="large", help="for --check (default large)")
+    types.add_flag(p, "--json", json_flag)
+    p.set_defaults(run=commands.cmd_motions)
+
     p = subcommands.add_parser("trajectory", help="per-frame kinematics as CSV or JSON")
     types.add_stimulus(p, defaults.CONDITION)
     types.add_fps(p)

@@ -68,6 +68,51 @@ def cmd_conditions(args):
     print("magnitudes: " + ", ".join(f"{k} c_f = {v:g}" for k, v in conditions.MAGNITUDES.items()))
 
 
+def cmd_motions(args):
+    from clapview import motion_library
+    from clapview.model import conditions, joints
+
+    if args.check:
+        conditions.magnitude(args.magnitude)  # a bad name refused before any work
+    chosen = [motion_library.load(m) for m in (args.motion or motion_library.BUILT_IN)]
+    rows = [motion_library.summary(m) for m in chosen]
+    failed = []
+    for row, motion in zip(rows, chosen):
+        if args.check:
+            found = motion_library.check(motion, args.magnitude)
+            row["check"] = {"magnitude": args.magnitude, "poses": found.poses,
+                            "smallest_gap": found.smallest_gap,
+                            "closest_pair": list(found.closest_pair[:2]),
+                            "touching_gaps": {" ".join(k): v
+                                              for k, v in found.touching_gaps.items()},
+                            "joint_ranges_deg": found.angle_ranges,
+                            "limits_deg": {k: joints.LIMITS_DEG[k] for k in found.angle_ranges},
+                            "limits_source": joints.LIMITS_SOURCE, "ok": found.ok}
+            if not found.ok:
+                failed.append(motion.name)
+    if args.json:
+        print(json.dumps({"motions": rows}, indent=2))
+    else:
+        for row in rows:
+            print(f"{row['name']:<6} {row['description']}")
+            print(f"       moves {', '.join(row['moves'])}; T_avg {row['period_s']:g} s, "
+                  f"A_avg {row['amplitude']:g} {row['amplitude_unit']}; "
+                  f"{row['cycles']} cycles, {row['duration_s']:g} s at T_avg"
+                  + (f"; props {', '.join(row['props'])}" if row["props"] else ""))
+            if "check" in row:
+                c = row["check"]
+                ranges = "; ".join(
+                    f"{name} {low:.1f}..{high:.1f} (limit {c['limits_deg'][name][0]:g}.."
+                    f"{c['limits_deg'][name][1]:g})"
+                    for name, (low, high) in c["joint_ranges_deg"].items())
+                print(f"       {'ok' if c['ok'] else 'FAILED'}: {c['poses']} poses at "
+                      f"{c['magnitude']}; smallest gap {c['smallest_gap']:.4f} "
+                      f"({' / '.join(c['closest_pair'])}); {ranges}")
+    if failed:
+        raise ClapviewError(f"motion check failed: {', '.join(failed)} (a part passes "
+                            "through another or a joint leaves its range)")
+
+
 def cmd_trajectory(args):
     from clapview.model import motion, schedule
 
@@ -94,21 +139,23 @@ def cmd_motion_export(args):
     clap_schedule = _schedule(args)
     frames = np.arange(schedule.frame_count(args.duration or clap_schedule.duration_s,
                                             args.fps))
-    describe = f"clapview {args.condition} {args.magnitude}" + (
+    describe = f"clapview {clap_schedule.motion.name} {args.condition} {args.magnitude}" + (
         f" {args.control} {args.control_seed}" if args.control else "")
     if args.format in ("bvh", "gltf"):
         make = motion_export.bvh_text if args.format == "bvh" else motion_export.gltf_bytes
         write_output(args.out, make(clap_schedule, frames, args.fps, args.shoulder_width_mm))
     else:
         points = motion_export.markers(clap_schedule, frames, args.fps, args.shoulder_width_mm)
+        names = motion_export.marker_names(clap_schedule)
         if args.format == "c3d":
-            motion_export.write_c3d(points, args.fps, args.out, describe)
+            motion_export.write_c3d(points, args.fps, args.out, describe, names)
         else:
             write_output(args.out, motion_export.export_bytes(points, args.fps, args.format,
-                                                              describe))
+                                                              describe, names))
     what, frame, unit = {"bvh": ("a skeleton of 8 joints", motion_export.BVH_FRAME, "mm"),
                          "gltf": ("the figure's 9 parts", motion_export.BVH_FRAME, "m")}.get(
-        args.format, (f"{len(motion_export.MARKERS)} markers", motion_export.FRAME, "mm"))
+        args.format, (f"{len(motion_export.marker_names(clap_schedule))} markers",
+                      motion_export.FRAME, "mm"))
     print(f"{args.out}: {len(frames)} frames of {what} at {args.fps:g} Hz, {unit} ({frame})")
 
 

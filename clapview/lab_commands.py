@@ -109,6 +109,7 @@ def cmd_experiment_check(args):
               "counterbalance": list(plan.blocks) if plan.blocks else None,
               "presentation_total_s": seconds,
               "revision_allowance_s": REVISION_SECONDS if proto.revision else 0,
+              "motion": proto.motion.name if proto.motion else "clap",
               **viewing.record(), "photodiode": asdict(patch) if patch else None}
     if args.json:
         print(json.dumps(report, indent=1))
@@ -116,6 +117,8 @@ def cmd_experiment_check(args):
     print(f"{proto.name}: experiment {proto.experiment}, {len(plan.trials)} presentations of "
           f"{proto.presentation_s:g} s, {'blind' if proto.blind else 'labelled'}, "
           f"order {proto.order} (seed {args.seed})")
+    if proto.motion is not None:
+        print(f"motion: {proto.motion.name} ({proto.motion.description})")
     print(f"participant record: {', '.join(report['record'])}")
     if viewing.profile:
         print(f"monitor profile {viewing.profile.describe()}"

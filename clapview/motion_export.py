@@ -26,52 +26,62 @@ MARKERS = ("L_SHOULDER", "R_SHOULDER", "L_ELBOW", "R_ELBOW", "L_WRIST", "R_WRIST
 FRAME = "right-handed, Z up: X anterior, Y toward the figure's left, Z superior"
 
 
+HEAD_MARKER = "HEAD"  # the head's centre, after MARKERS where the motion turns the head
+
+
+def marker_names(clap_schedule):
+    """The markers of a schedule's motion: MARKERS, and HEAD where the head turns."""
+    return MARKERS + ((HEAD_MARKER,) if clap_schedule.motion.head is not None else ())
+
+
 def markers(clap_schedule, frames, fps, shoulder_width_mm=SHOULDER_WIDTH_MM):
-    """(frames, markers, 3) marker positions in mm, the export's frame, for frame numbers
-    `frames` at `fps`."""
+    """(frames, markers, 3) positions of marker_names(clap_schedule) in mm, the export's
+    frame, for frame numbers `frames` at `fps`."""
     from clapview.model import motion
 
     pose = motion.motion_at(clap_schedule, motion.frame_times(frames, fps)).pose
     count = len(frames)
+    head = [pose.head.mean(axis=1)] if clap_schedule.motion.head is not None else []
     paper = np.stack([np.broadcast_to(pose.shoulders[0], (count, 3)),
                       np.broadcast_to(pose.shoulders[1], (count, 3)),
                       pose.elbows[:, 0], pose.elbows[:, 1],
                       pose.wrist_joints[:, 0], pose.wrist_joints[:, 1],
-                      pose.wrists[:, 0], pose.wrists[:, 1]], axis=1)
+                      pose.wrists[:, 0], pose.wrists[:, 1]] + head, axis=1)
     return paper[..., [0, 2, 1]] * shoulder_width_mm  # (x, y, z) -> (x, z, y), mm
 
 
-def export_bytes(points, fps, fmt, describe=""):
-    """The file of `points` (frames, markers, 3) in `fmt` (npz, csv), as bytes."""
+def export_bytes(points, fps, fmt, describe="", names=MARKERS):
+    """The file of `points` (frames, markers, 3) of markers `names` in `fmt` (npz, csv),
+    as bytes."""
     if fmt == "npz":
         buffer = io.BytesIO()
-        np.savez(buffer, points=points, names=np.array(MARKERS), fps=np.float64(fps),
+        np.savez(buffer, points=points, names=np.array(names), fps=np.float64(fps),
                  times=np.arange(len(points)) / fps, units=np.array("mm"),
                  frame=np.array(FRAME), description=np.array(describe))
         return buffer.getvalue()
     if fmt == "csv":
         text = io.StringIO()
         writer = csv.writer(text, lineterminator="\n")
-        writer.writerow(["frame", "time"] + [f"{m}_{axis}" for m in MARKERS for axis in "XYZ"])
+        writer.writerow(["frame", "time"] + [f"{m}_{axis}" for m in names for axis in "XYZ"])
         for k, frame in enumerate(points):
             writer.writerow([k, repr(k / fps)] + [repr(float(v)) for v in frame.ravel()])
         return text.getvalue().encode()
     raise ClapviewError(f"{fmt!r} is not a byte format ({', '.join(FORMATS)})")
 
 
-def write_c3d(points, fps, out, describe=""):
-    """A C3D file of `points` (frames, markers, 3) at `fps`, through ezc3d; written beside
-    `out` and renamed into place."""
+def write_c3d(points, fps, out, describe="", names=MARKERS):
+    """A C3D file of `points` (frames, markers, 3) of markers `names` at `fps`, through
+    ezc3d; written beside `out` and renamed into place."""
     import ezc3d
 
     from clapview.files import temporary_beside, write_failure
 
     c3d = ezc3d.c3d()
     c3d["parameters"]["POINT"]["RATE"]["value"] = [float(fps)]
-    c3d["parameters"]["POINT"]["LABELS"]["value"] = list(MARKERS)
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = list(names)
     c3d["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
-    c3d["parameters"]["POINT"]["DESCRIPTIONS"]["value"] = [describe[:60]] * len(MARKERS)
-    data = np.ones((4, len(MARKERS), len(points)))
+    c3d["parameters"]["POINT"]["DESCRIPTIONS"]["value"] = [describe[:60]] * len(names)
+    data = np.ones((4, len(names), len(points)))
     data[:3] = points.transpose(2, 1, 0)
     c3d["data"]["points"] = data
     temporary = temporary_beside(out, ".c3d")
@@ -113,14 +123,14 @@ def _turn(rest, now):
 
 def bvh_text(clap_schedule, frames, fps, shoulder_width_mm=SHOULDER_WIDTH_MM):
     """The BVH file of the figure's motion over frame numbers `frames` at `fps`."""
-    from clapview.model import body, motion
-
+    from clapview.model import motion
     from clapview.scene import to_right_handed
 
     pose = motion.motion_at(clap_schedule, motion.frame_times(frames, fps)).pose
     to_bvh = (lambda p: to_right_handed(p) * shoulder_width_mm)
     count = len(frames)
-    neck_base, _, head = body.neck_and_head()
+    neck_points, head_points = pose.neck_and_head_points()
+    neck_base, head = neck_points[0, 0], head_points.mean(axis=1)
     lines = ["HIERARCHY", "ROOT Chest", "{", "  OFFSET 0 0 0",
              "  CHANNELS 6 Xposition Yposition Zposition " + BVH_CHANNELS]
     columns = [np.zeros((count, 6))]
@@ -146,11 +156,13 @@ def bvh_text(clap_schedule, frames, fps, shoulder_width_mm=SHOULDER_WIDTH_MM):
         columns += [t.as_euler("ZXY", degrees=True)
                     for t in (turn_shoulder, turn_elbow, turn_wrist)]
     neck = to_bvh(neck_base)
+    reach = to_bvh(head) - neck  # (frames, 3): the neck's base to the head's centre
     lines += ["  JOINT Neck", "  {", "    OFFSET " + " ".join(map(repr, map(float, neck))),
               "    CHANNELS 3 " + BVH_CHANNELS, "    End Site", "    {",
-              "      OFFSET " + " ".join(map(repr, map(float, to_bvh(head) - neck))),
+              "      OFFSET " + " ".join(map(repr, map(float, reach[0]))),
               "    }", "  }", "}"]
-    columns.append(np.zeros((count, 3)))
+    columns.append(_turn(np.broadcast_to(reach[0], reach.shape), reach)
+                   .as_euler("ZXY", degrees=True))
     values = np.concatenate(columns, axis=1)
     lines += ["MOTION", f"Frames: {count}", f"Frame Time: {1 / fps!r}"]
     lines += [" ".join(map(repr, row)) for row in values.tolist()]
@@ -237,7 +249,9 @@ def part_motion(clap_schedule, frames, fps, scale):
     from clapview.model import body, motion
     from clapview.scene import PART_COLOURS, to_right_handed
 
-    figure = body.figure(motion.motion_at(clap_schedule, motion.frame_times(frames, fps)).pose)
+    figure = body.figure(motion.motion_at(clap_schedule, motion.frame_times(frames, fps)).pose,
+                         props=clap_schedule.motion.props)
+    colours = {**PART_COLOURS, **figure.colours}
     parts = {}
     caps = figure.capsules
     for k, name in enumerate(caps.names):
@@ -246,7 +260,7 @@ def part_motion(clap_schedule, frames, fps, scale):
         length = float(np.linalg.norm(bone[0]))
         turn = _turn(np.broadcast_to([0.0, 1.0, 0.0], bone.shape), bone)
         mesh = capsule_mesh(length, caps.start_radii[k] * scale, caps.end_radii[k] * scale)
-        parts[name] = (mesh, start, turn.as_quat(), PART_COLOURS[name])
+        parts[name] = (mesh, start, turn.as_quat(), colours[name])
     slabs = figure.slabs
     swap = np.eye(3)[[2, 1, 0]]  # the paper's frame to glTF's (a reflection: P R P^T)
     for k, name in enumerate(slabs.names):
@@ -255,7 +269,7 @@ def part_motion(clap_schedule, frames, fps, scale):
         mesh = box_mesh(to_right_handed(slabs.half_extents[k]) * scale,
                         slabs.corner_radii[k] * scale)
         parts[name] = (mesh, to_right_handed(slabs.centers[:, k]) * scale, turn.as_quat(),
-                       PART_COLOURS[name])
+                       colours[name])
     return parts
 
 
@@ -310,7 +324,7 @@ def gltf_bytes(clap_schedule, frames, fps, shoulder_width_mm=SHOULDER_WIDTH_MM):
                    scenes=[g.Scene(nodes=[len(nodes)])], nodes=nodes + [root], meshes=meshes,
                    materials=materials, accessors=accessors, bufferViews=views,
                    buffers=[g.Buffer(byteLength=len(blob))],
-                   animations=[g.Animation(name="clap", samplers=samplers,
+                   animations=[g.Animation(name=clap_schedule.motion.name, samplers=samplers,
                                            channels=channels)])
     gltf.set_binary_blob(bytes(blob))
     return b"".join(gltf.save_to_bytes())

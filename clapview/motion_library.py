@@ -171,3 +171,26 @@ def _prop(source, k, data):
 def same_motion(a, b):
     """Whether two motions move alike (everything but where they were read from)."""
     return replace(a, source="") == replace(b, source="")
+
+
+def summary(motion):
+    """A motion's description as plain data: what moves, T_avg, A_avg, its 535 cycles'
+    length at T_avg, and where it was read from."""
+    from clapview.model.noise import CLAP_COUNT
+
+    return {"name": motion.name, "description": motion.description,
+            "moves": motion.moving_parts, "period_s": motion.mean_period_s,
+            "amplitude": motion.mean_amplitude, "amplitude_unit": motion.amplitude_unit,
+            "cycles": CLAP_COUNT, "duration_s": round(CLAP_COUNT * motion.mean_period_s, 6),
+            "props": [p.name for p in motion.props], "source": motion.source}
+
+
+def check(motion, magnitude="large", phases=24):
+    """model.motion_check.check of `motion` over every table-1 condition at `magnitude`,
+    driven by the shipped series."""
+    from clapview import stimuli
+    from clapview.model import conditions, motion_check
+
+    sequences = [stimuli.schedule_for(c, magnitude, motion=motion).amplitudes
+                 for c in conditions.CONDITION_IDS]
+    return motion_check.check(motion, sequences, phases)

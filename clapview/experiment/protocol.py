@@ -39,7 +39,10 @@ OPTIONAL = {"record": list,  # the protocol's own participant-record fields ([[r
             "fullscreen": bool,  # the presentations in a fullscreen window only
             # every noisy condition driven by this control surrogate of its series
             # (clapview.model.surrogates: phase, shuffle, white), drawn with control_seed
-            "control": str, "control_seed": int}
+            "control": str, "control_seed": int,
+            # the motion every presentation shows: a built-in's name (clapview motions) or
+            # a [motion] table written as a motion's TOML is (kept with the protocol's text)
+            "motion": (str, dict)}
 COUNTERBALANCING = ("none", "latin", "full")
 
 
@@ -70,6 +73,7 @@ class Protocol:
     fullscreen: bool = False  # presentations only in a fullscreen window
     control: str = None  # a control surrogate of every noisy condition's series, or None
     control_seed: int = 0
+    motion: object = None  # the rhythm.RhythmicMotion shown; None: the paper's clap
 
     def control_of(self, conditions):
         """(control, seed) of a presentation of `conditions`, (None, None) where none of
@@ -86,7 +90,8 @@ class Protocol:
         from clapview import stimuli
 
         control, seed = self.control_of([condition])
-        return stimuli.schedule_for(condition, magnitude, control=control, control_seed=seed)
+        return stimuli.schedule_for(condition, magnitude, control=control, control_seed=seed,
+                                    motion=self.motion)
 
 
 @dataclass(frozen=True)
@@ -197,6 +202,7 @@ def parse(text, origin="protocol"):
         fail("control", f"control is one of {', '.join(CONTROLS)}, not {data['control']!r}")
     if not 0 <= data.get("control_seed", 0) < 2**32:
         fail("control_seed", "control_seed is a whole number 0..2^32-1")
+    motion = _motion(data.get("motion"), origin, fail)
     return Protocol(data["name"], data["experiment"], float(data["presentation_s"]),
                     data["blind"], data["order"], tuple(data["magnitudes"]),
                     tuple(data["conditions"]), data["revision"], text,
@@ -206,7 +212,21 @@ def parse(text, origin="protocol"):
                     float(data.get("break_s", 60)), data.get("monitor"),
                     data.get("figure_deg"), patch, data.get("min_refresh_hz"),
                     data.get("fullscreen", False), data.get("control"),
-                    data.get("control_seed", 0))
+                    data.get("control_seed", 0), motion)
+
+
+def _motion(given, origin, fail):
+    """The protocol's motion: None (the clap), a built-in by name, or its own table."""
+    from clapview import motion_library
+
+    if given is None:
+        return None
+    if isinstance(given, dict):
+        return motion_library.parse(given, f"{origin} [motion]")
+    if given.strip().lower() not in motion_library.BUILT_IN:
+        fail("motion", f"motion is a built-in's name ({', '.join(motion_library.BUILT_IN)}) "
+                       f"or a [motion] table, not {given!r}")
+    return motion_library.load(given)
 
 
 def _photodiode(data, fail):

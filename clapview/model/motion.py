@@ -85,9 +85,22 @@ TRAJECTORY_COLUMNS = (
 ).split(",")
 
 
+HEAD_COLUMNS = ("head_x", "head_y", "head_z", "head_deg")  # where the motion turns it
+
+
+def trajectory_columns(clap_schedule):
+    """The trajectory's columns: SPEC section 11's, then the head's where the motion
+    turns it (its centre, and its turn in degrees)."""
+    return TRAJECTORY_COLUMNS + (list(HEAD_COLUMNS) if clap_schedule.motion.head else [])
+
+
 def trajectory_table(frames, motion):
-    """The columns of SPEC section 11's trajectory CSV, as a (frames, 18) float array."""
+    """The columns of SPEC section 11's trajectory CSV, as a (frames, 18) float array,
+    and HEAD_COLUMNS after them where the head turns."""
     pose = motion.pose
+    head = []
+    if motion.head_degrees is not None:
+        head = [pose.head.mean(axis=1), motion.head_degrees]
     return np.column_stack(
         [
             frames,
@@ -100,7 +113,7 @@ def trajectory_table(frames, motion):
             pose.wrists[:, 1],
             pose.elbows[:, 0],
             pose.elbows[:, 1],
-        ]
+        ] + head
     )
 
 
@@ -130,10 +143,11 @@ def trajectory_data(clap_schedule, frames, fps, fmt="csv"):
     import json
 
     table = trajectory_table(frames, motion_at(clap_schedule, frame_times(frames, fps)))
+    columns = trajectory_columns(clap_schedule)
     integer = {"frame", "clap"}
     rows = [[int(value) if name in integer else value
-             for name, value in zip(TRAJECTORY_COLUMNS, row)] for row in table.tolist()]
+             for name, value in zip(columns, row)] for row in table.tolist()]
     if fmt == "csv":
-        lines = [",".join(TRAJECTORY_COLUMNS)] + [",".join(map(repr, row)) for row in rows]
+        lines = [",".join(columns)] + [",".join(map(repr, row)) for row in rows]
         return ("\n".join(lines) + "\n").encode()
-    return (json.dumps([dict(zip(TRAJECTORY_COLUMNS, row)) for row in rows]) + "\n").encode()
+    return (json.dumps([dict(zip(columns, row)) for row in rows]) + "\n").encode()

@@ -160,6 +160,13 @@ def build_site(protocol_name, out_dir, lang="ja", jatos=False):
         write_failure
 
     proto = protocols.load(protocol_name)
+    from clapview.motion_library import same_motion
+    from clapview.model.rhythm import CLAP
+
+    if proto.motion is not None and not same_motion(proto.motion, CLAP):
+        raise ClapviewError(f"protocol {proto.name} shows the motion {proto.motion.name!r}: "
+                            "the web edition draws the paper's clap only (run it in the lab "
+                            "with `clapview experiment run`)")
     out = check_output_folder(out_dir, "--out")
     if out.exists() and any(out.iterdir()):
         raise ClapviewError(f"--out {out_dir} is not empty: a site is built into a new or "
