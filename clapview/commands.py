@@ -153,7 +153,8 @@ def cmd_motion_export(args):
             write_output(args.out, motion_export.export_bytes(points, args.fps, args.format,
                                                               describe, names))
     what, frame, unit = {"bvh": ("a skeleton of 8 joints", motion_export.BVH_FRAME, "mm"),
-                         "gltf": ("the figure's 9 parts", motion_export.BVH_FRAME, "m")}.get(
+                         "gltf": (f"the figure's {9 + len(clap_schedule.motion.props)} parts",
+                                  motion_export.BVH_FRAME, "m")}.get(
         args.format, (f"{len(motion_export.marker_names(clap_schedule))} markers",
                       motion_export.FRAME, "mm"))
     print(f"{args.out}: {len(frames)} frames of {what} at {args.fps:g} Hz, {unit} ({frame})")

@@ -71,6 +71,15 @@ def sandbox(tmp_path_factory):
     (folder / "refresh.toml").write_text(base + 'min_refresh_hz = 5000\n')
     (folder / "degrees.toml").write_text(base + 'figure_deg = 3\n')  # and no monitor
     (folder / "unknown-monitor.toml").write_text(base + 'monitor = "crt"\n')
+    (folder / "wave.toml").write_text(base + 'motion = "wave"\n')  # not for the web
+    (folder / "bad-motion.toml").write_text(base + 'motion = "juggle"\n')
+    (folder / "motion-table.toml").write_text(base + '[motion]\nname = "m"\n')  # keys missing
+    clap = (Path(__file__).parents[1] / "clapview" / "motions" / "clap.toml").read_text()
+    (folder / "phase.toml").write_text(clap.replace("hold = 0.0125", "phase = 1.5", 1))
+    (folder / "extra.toml").write_text(clap.replace("hold = 0.0125", "speed = 2", 1))
+    (folder / "broken.toml").write_text(clap.replace("[hand_r]", "[hand_r", 1))
+    (folder / "crossing.toml").write_text(  # the right hand drawn through the left
+        clap.replace("axis = [0.0, 0.0, -1.0]", "axis = [0.0, 0.0, 1.0]"))
     (folder / "config" / "clapview").mkdir(parents=True)  # $XDG_CONFIG_HOME: a lab's profile
     (folder / "config" / "clapview" / "monitors.toml").write_text(
         '# the lab\'s monitor\n[lab]\nwidth_cm = 53.1\ndistance_cm = 57\n'
@@ -112,6 +121,31 @@ SAVE = ["monitors", "save", "--width-cm", "50", "--distance-cm", "57", "--resolu
 
 # (arguments, words the one line must hold)
 CASES = [
+    (["motions", "juggle"], "unknown motion 'juggle'"),
+    (["motions", "missing.toml"], "missing.toml"),
+    (["motions", "dir"], "unknown motion"),
+    (["motions", "notes.txt"], "unknown motion"),
+    (["motions", "phase.toml"], "hand_l.phase"),
+    (["motions", "extra.toml"], "hand_l.speed: unknown key"),
+    (["motions", "broken.toml"], "not valid TOML"),
+    (["motions", "--check", "--magnitude", "huge"], "unknown magnitude"),
+    (["motions", "--check", "crossing.toml"], "motion check failed: clap"),
+    (["trajectory", "--motion", "juggle"], "unknown motion"),
+    (["trajectory", "--motion", "phase.toml"], "hand_l.phase"),
+    (["snapshot", "--condition", "ii", "--frame", "0", "--motion", "extra.toml", "--out",
+      "s.png"],
+     "unknown key"),
+    (["export", "--condition", "ii", "--motion", "missing.toml", "--out", "e.mp4"],
+     "missing.toml"),
+    (["motion-export", "--format", "bvh", "--motion", "broken.toml", "--out", "m.bvh"],
+     "not valid TOML"),
+    (["reference", "--condition", "ii", "--frames", "0:1", "--motion", "juggle", "--out",
+      "frames"],
+     "unknown motion"),
+    (["play", "--motion", "juggle"], "unknown motion"),
+    (["experiment", "check", "bad-motion.toml"], "motion is a built-in's name"),
+    (["experiment", "check", "motion-table.toml"], "[motion]: description: is missing"),
+    (["web", "build", "wave.toml", "--out", "site-wave"], "the web edition draws the paper's"),
     # trajectory: numbers, ranges, outputs
     (["trajectory", "--fps", "nan"], "--fps"),
     (["trajectory", "--fps", "inf"], "--fps"),

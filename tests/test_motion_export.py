@@ -170,3 +170,57 @@ def test_the_gltf_passes_the_khronos_validator_and_its_nodes_follow_the_model(tm
         upper_end = sampled[(f"upper_arm_{side}", "translation")] + Rotation.from_quat(
             sampled[(f"upper_arm_{side}", "rotation")]).apply([0, 0.79 * metres, 0])
         assert np.abs(upper_end - elbow * metres).max() < 1e-6  # the upper arm ends there too
+
+
+def test_a_nod_exports_its_head(tmp_path):
+    """The nod's head: a HEAD marker (its centre, from the trajectory's head columns), and
+    in the BVH the Neck's turn carries its end site to that centre, within 1e-6 mm."""
+    from bvh import Bvh
+    from scipy.spatial.transform import Rotation
+
+    base = ("motion-export", "--motion", "nod", "--condition", "ii", "--magnitude", "large",
+            "--duration", "1")
+    assert run_clapview(*base, "--format", "npz", "--out", str(tmp_path / "n.npz")).returncode == 0
+    assert run_clapview(*base, "--format", "bvh", "--out", str(tmp_path / "n.bvh")).returncode == 0
+    saved = np.load(tmp_path / "n.npz")
+    assert list(saved["names"]) == list(motion_export.MARKERS) + ["HEAD"]
+    trajectory = list(csv.DictReader(io.StringIO(run_clapview(
+        "trajectory", "--motion", "nod", "--condition", "ii", "--magnitude", "large",
+        "--frames", "0:75").stdout)))
+    head = np.array([[float(r[f"head_{a}"]) for a in "xzy"] for r in trajectory]) * MM
+    assert np.abs(saved["points"][:, -1] - head).max() < 1e-9
+    assert np.ptp(head[:, 0]) > 10  # it moves, by some mm
+    mocap = Bvh((tmp_path / "n.bvh").read_text())
+    end = [c for c in mocap.get_joint("Neck").children if str(c) == "End Site"][0]
+    offset = np.array(end["OFFSET"], dtype=float)
+    neck = np.array(mocap.joint_offset("Neck"), dtype=float)
+    for frame in (0, 20, 40, 74):
+        values = dict(zip(mocap.joint_channels("Neck"), mocap.frame_joint_channels(
+            frame, "Neck", mocap.joint_channels("Neck"))))
+        turn = Rotation.from_euler("ZXY", [values["Zrotation"], values["Xrotation"],
+                                           values["Yrotation"]], degrees=True)
+        assert np.abs(neck + turn.apply(offset) - head[frame][[1, 2, 0]]).max() < 1e-6
+
+
+def test_the_drums_gltf_carries_its_surface_and_validates(tmp_path):
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    import pygltflib
+
+    node = shutil.which("node") or shutil.which("nodejs")
+    if node is None:
+        pytest.skip("Node.js is not installed (Debian: apt-get install nodejs)")
+    out = tmp_path / "d.glb"
+    done = run_clapview("motion-export", "--format", "gltf", "--motion", "drum", "--duration",
+                        "1", "--out", str(out))
+    assert done.returncode == 0 and "10 parts" in done.stdout, done.stdout + done.stderr
+    checked = subprocess.run([node, str(Path(__file__).parent / "js" / "validate_gltf.js"),
+                              str(out)], capture_output=True, text=True, timeout=120)
+    assert checked.returncode == 0 and json.loads(checked.stdout)["errors"] == 0
+    gltf = pygltflib.GLTF2().load_binary(str(out))
+    names = [n.name for n in gltf.nodes]
+    assert "surface" in names and gltf.animations[0].name == "drum"
+    moving = {names[c.target.node] for c in gltf.animations[0].channels}
+    assert "surface" not in moving and {"hand_l", "hand_r"} <= moving
