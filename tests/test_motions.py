@@ -123,7 +123,24 @@ def test_drum_hands_alternate_and_stay_continuous():
         assert np.abs(after - before).max() < 1e-6, cid
 
 
-@pytest.mark.parametrize("name", ("clap",) + NEW)
+def test_the_claps_joints_stay_in_their_ranges_at_the_large_magnitude():
+    """(Its clearances are test_body's, at every frame.)"""
+    from clapview.model import motion_check
+
+    clap = rhythm.CLAP
+    facings = np.array([hand.facing for hand in clap.hands])
+    for cid in ("i", "ii", "iii", "x"):  # every amplitude sequence table 1 makes
+        amplitudes = stimuli.schedule_for(cid, "large").amplitudes
+        pose, head = motion_check.pose_of(clap, motion_check.sampled_clock(clap, amplitudes))
+        hand_axes = body.hand_frames(pose)[1][:, :, 0]
+        angles = joints.joint_angles(pose, hand_axes, facings, head)
+        assert set(angles) == {"elbow flexion", "wrist extension"}
+        assert not joints.outside_limits(angles), cid
+        assert 100 < angles["elbow flexion"].min() and angles["elbow flexion"].max() < 120
+        assert 40 < angles["wrist extension"].min()  # extended toward the back of the hand
+
+
+@pytest.mark.parametrize("name", NEW)
 def test_every_motion_is_whole_and_human_at_the_large_magnitude(name):
     """No part passes through another and every joint stays in its AAOS range at 24
     phases of every cycle of every condition at c_f = 15 (conditions sharing A(n) share

@@ -6,6 +6,7 @@ means the parts may overlap. Vectorised over frames.
 """
 
 import itertools
+from dataclasses import replace
 
 import numpy as np
 
@@ -127,13 +128,54 @@ def slab_slab(center_a, axes_a, half_a, radius_a, center_b, axes_b, half_b, radi
     return best - radius_a - radius_b
 
 
+def _still_parts(figure):
+    """Names of the parts that are where they are in the first frame in every frame."""
+    caps, slabs = figure.capsules, figure.slabs
+    still = set()
+    for k, name in enumerate(caps.names):
+        if (caps.starts[:, k] == caps.starts[:1, k]).all() and \
+                (caps.ends[:, k] == caps.ends[:1, k]).all():
+            still.add(name)
+    for k, name in enumerate(slabs.names):
+        if (slabs.centers[:, k] == slabs.centers[:1, k]).all() and \
+                (slabs.axes[:, k] == slabs.axes[:1, k]).all():
+            still.add(name)
+    return still
+
+
+def _first_frame(figure):
+    caps, slabs = figure.capsules, figure.slabs
+    return replace(figure, capsules=replace(caps, starts=caps.starts[:1], ends=caps.ends[:1]),
+                   slabs=replace(slabs, centers=slabs.centers[:1], axes=slabs.axes[:1]))
+
+
 def part_clearances(figure):
-    """Per-frame gap for every pair of parts that do not share a joint: {(a, b): gaps}."""
+    """Per-frame gap for every pair of parts that do not share a joint: {(a, b): gaps}.
+    A pair of parts that both stay still is measured in the first frame (the same gap in
+    every frame)."""
+    frames = len(figure.capsules.starts)
+    still = _still_parts(figure)
+    if frames > 1 and len(still) > 1:
+        first = _pair_clearances(_first_frame(figure), lambda pair: set(pair) <= still)
+        moving = _pair_clearances(figure, lambda pair: not set(pair) <= still)
+        gaps = {**{pair: np.repeat(gap, frames) for pair, gap in first.items()}, **moving}
+        return {pair: gaps[pair] for pair in _pairs(figure) if pair in gaps}
+    return _pair_clearances(figure, lambda pair: True)
+
+
+def _pairs(figure):
+    caps, slabs = figure.capsules.names, figure.slabs.names
+    return ([pair for pair in itertools.combinations(caps, 2)]
+            + [pair for pair in itertools.product(caps, slabs)]
+            + [pair for pair in itertools.combinations(slabs, 2)])
+
+
+def _pair_clearances(figure, wanted):
     caps, slabs = figure.capsules, figure.slabs
     gaps = {}
     for i, j in itertools.combinations(range(len(caps.names)), 2):
         pair = (caps.names[i], caps.names[j])
-        if frozenset(pair) in figure.joined:
+        if frozenset(pair) in figure.joined or not wanted(pair):
             continue
         gaps[pair] = capsule_capsule(
             caps.starts[:, i], caps.ends[:, i], (caps.start_radii[i], caps.end_radii[i]),
@@ -141,7 +183,7 @@ def part_clearances(figure):
         )
     for i, k in itertools.product(range(len(caps.names)), range(len(slabs.names))):
         pair = (caps.names[i], slabs.names[k])
-        if frozenset(pair) in figure.joined:
+        if frozenset(pair) in figure.joined or not wanted(pair):
             continue
         gaps[pair] = capsule_slab(
             caps.starts[:, i], caps.ends[:, i], (caps.start_radii[i], caps.end_radii[i]),
@@ -149,7 +191,7 @@ def part_clearances(figure):
         )
     for k, m in itertools.combinations(range(len(slabs.names)), 2):
         pair = (slabs.names[k], slabs.names[m])
-        if frozenset(pair) in figure.joined:
+        if frozenset(pair) in figure.joined or not wanted(pair):
             continue
         gaps[pair] = slab_slab(
             slabs.centers[:, k], slabs.axes[:, k], slabs.half_extents[k], slabs.corner_radii[k],
