@@ -292,3 +292,24 @@ def test_a_control_surrogate_plays_and_is_named_in_the_summary(virtual_display, 
     out, err = player.communicate(timeout=60)
     assert player.returncode == 0, err
     assert "control shuffle (seed 4, not on x)" in out
+
+
+def test_a_motion_plays_named_and_lights_the_photodiode_at_each_cycle(virtual_display,
+                                                                      tmp_path, spawn):
+    """The drum has no hold: the patch lights on the first frame of each cycle (a left
+    strike), as contact_onsets says, and the summary names the motion."""
+    from clapview import motion_library, stimuli
+    from clapview.model.motion import contact_onsets
+
+    log = tmp_path / "drum.csv"
+    player = start(spawn, virtual_display, log, "--duration", "2", "--motion", "drum",
+                   "--photodiode", "top-right")
+    out, err = player.communicate(timeout=60)
+    assert player.returncode == 0, err
+    assert "motion drum" in out
+    rows = frames_of(log)
+    times = np.round(np.array([float(r["stimulus_time"]) for r in rows]) / IFI) * IFI
+    drum = stimuli.schedule_for("ii", "medium", motion=motion_library.load("drum"))
+    expected = contact_onsets(drum, times, IFI)
+    assert [r["photodiode"] for r in rows] == ["1" if on else "0" for on in expected]
+    assert 3 <= expected.sum() <= 5  # 2 s of 0.5 s cycles

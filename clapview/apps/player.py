@@ -114,7 +114,8 @@ class Presentation:
         return ",".join(self.quad) if self.quad_mode else self.condition
 
     def label(self):
-        return f"{self.shown()} {self.magnitude}"
+        motion = "" if self.motion.name == "clap" else f" {self.motion.name}"
+        return f"{self.shown()} {self.magnitude}{motion}"
 
 
 def hud_image(lines, font_px=18):
@@ -178,6 +179,7 @@ def play(options, out=sys.stdout, err=sys.stderr):
     log.close()
     summary["figure_deg"] = figure_deg
     summary["control"] = [options.control, options.control_seed] if options.control else None
+    summary["motion"] = options.motion.name
     print(summary_text(summary, log.path), file=out)
     return summary
 
@@ -268,4 +270,5 @@ def summary_text(summary, log_path):
             + (f"figure {summary['figure_deg']:.2f} deg; " if summary.get("figure_deg") else "")
             + (f"control {summary['control'][0]} (seed {summary['control'][1]}, not on x); "
                if summary.get("control") else "")
+            + (f"motion {summary['motion']}; " if summary.get("motion", "clap") != "clap" else "")
             + f"frame log {log_path}")
