@@ -135,6 +135,7 @@ def test_the_shipped_sets_are_the_papers():
     ('conditions = []', "no item"),
     ('fps = 0', "fps"),
     ('name = ', "not valid TOML"),
+    ('motions = ["juggle"]', "not a built-in motion"),
 ])
 def test_a_bad_set_file_is_refused_with_its_reason(text, words):
     from clapview.errors import ClapviewError
@@ -154,6 +155,31 @@ def test_seeds_and_betas_sweep_the_noisy_conditions_only():
     beta, seed, series = series_of(chosen.items[1])
     assert (beta, seed) == (0.5, 2) and (series == noise.noise_series(0.5, 2)).all()
     assert clap_schedule(chosen.items[0]).amplitudes.std() > 0
+
+
+def test_motions_sweep_every_condition_and_the_claps_ids_stay(tmp_path):
+    from clapview.model import motion
+    from clapview.sets.tasks import clap_schedule, describe, run_task
+
+    plain = spec.parse('conditions = ["ii", "x"]\noutputs = ["trajectory"]\n', "s")
+    swept = spec.parse('conditions = ["ii", "x"]\noutputs = ["trajectory"]\n'
+                       'motions = ["clap", "nod"]\n', "s")
+    assert [i.id for i in swept.items[:2]] == [i.id for i in plain.items]  # the clap's ids
+    nod = swept.items[2]
+    assert nod.motion == "nod" and nod.id.startswith("nod-ii-medium-")
+    assert nod.params()["motion"] == "nod" and "motion" not in swept.items[0].params()
+    assert clap_schedule(nod).motion.name == "nod"
+    assert describe(nod, 10)["duration_s"] == pytest.approx(clap_schedule(nod).duration_s)
+    task = next(t for t in swept.tasks() if t.item == nod)
+    (record,) = run_task(spec.Task(replace_duration(nod), "trajectory"), tmp_path)
+    header = (tmp_path / record["path"]).read_text().splitlines()[0].split(",")
+    assert header[-4:] == list(motion.HEAD_COLUMNS) and task.output == "trajectory"
+
+
+def replace_duration(item):
+    from dataclasses import replace
+
+    return replace(item, duration_s=1.0)
 
 
 def test_a_dry_run_lists_the_work_and_makes_nothing(tmp_path):

@@ -1,5 +1,5 @@
-"""A stimulus set: a sweep of parameters (conditions, magnitudes, exponents, series seeds,
-sizes, anti-aliasing) and the outputs each item gets (mp4, webm, png frames, trajectory CSV,
+"""A stimulus set: a sweep of parameters (motions, conditions, magnitudes, exponents, series
+seeds, sizes, anti-aliasing, control surrogates) and the outputs each item gets (mp4, webm, png frames, trajectory CSV,
 POV-Ray reference frames), read from a TOML file. Items have stable ids made from their
 parameters, and the work is split into tasks of (item, output, frame range)."""
 
@@ -19,7 +19,7 @@ from clapview.model import conditions as table
 OUTPUTS = ("mp4", "webm", "png", "trajectory", "reference")
 KEYS = {"name", "description", "conditions", "magnitudes", "betas", "seeds", "sizes",
         "antialias", "outputs", "fps", "duration_s", "png_frames", "reference_frames",
-        "reference_chunk", "video_chunk", "controls", "control_seeds"}
+        "reference_chunk", "video_chunk", "controls", "control_seeds", "motions"}
 SHIPPED = ("paper", "paper-povray")  # clapview/sets/<name>.toml
 REFERENCE_CHUNK = 25  # POV-Ray frames a task, by default: the frames of one item spread
 VIDEOS = ("mp4", "webm")
@@ -41,6 +41,7 @@ class Item:
     duration_s: float | None
     control: str | None = None  # a control surrogate of the series (phase, shuffle, white)
     control_seed: int | None = None
+    motion: str = "clap"  # a built-in motion's name (clapview motions)
 
     def params(self):
         made = {"condition": self.condition, "magnitude": self.magnitude,
@@ -49,6 +50,8 @@ class Item:
                 "fps": self.fps, "duration_s": self.duration_s}
         if self.control is not None:  # (absent otherwise: earlier items keep their ids)
             made.update(control=self.control, control_seed=self.control_seed)
+        if self.motion != "clap":  # (the same)
+            made["motion"] = self.motion
         return made
 
     @property
@@ -56,6 +59,8 @@ class Item:
         """Readable, and unique to the parameters: a changed parameter is a new item."""
         digest = hashlib.sha256(json.dumps(self.params(), sort_keys=True).encode())
         parts = [self.condition, self.magnitude]
+        if self.motion != "clap":
+            parts.insert(0, self.motion)
         if self.beta is not None:
             parts.append(f"b{self.beta:g}")
         if self.seed is not None:
@@ -250,8 +255,15 @@ def parse(text, where, duration_s=None, size=None):
     control_seeds = listed("control_seeds", [0], int)
     if any(not 0 <= s < 2**32 for s in control_seeds):
         fail("control_seeds are whole numbers 0..2^32-1")
+    from clapview.motion_library import BUILT_IN
+
+    motions = listed("motions", ["clap"], str)
+    for name in motions:
+        if name not in BUILT_IN:
+            fail(f"{name!r} is not a built-in motion ({', '.join(BUILT_IN)})")
     items = []
-    for cid, magnitude, size_, mode in itertools.product(ids, magnitudes, sizes, modes):
+    for motion, cid, magnitude, size_, mode in itertools.product(motions, ids, magnitudes,
+                                                                 sizes, modes):
         noisy = table.condition(cid).noisy
         surrogates = [(None, None)] * ("none" in controls) + [
             (c, s) for c in controls if c != "none" for s in control_seeds] if noisy else \
@@ -261,7 +273,7 @@ def parse(text, where, duration_s=None, size=None):
                 surrogates):
             items.append(Item(cid, magnitude, beta, seed, size_, mode, float(fps),
                               None if duration is None else float(duration), control,
-                              control_seed))
+                              control_seed, motion))
     if not items:
         fail("the sweep holds no item")
     return SetSpec(str(data.get("name", Path(where).stem)), str(data.get("description", "")),

@@ -15,16 +15,17 @@ VIDEO_OPTIONS = {"mp4": "h264", "webm": "vp9"}
 
 def clap_schedule(item):
     """The item's clap schedule: its condition (its exponent `beta` if given) at its
-    magnitude, driven by series_of's series (paper eq. 5-8)."""
+    magnitude, driven by series_of's series (paper eq. 5-8), for its motion."""
     from dataclasses import replace
 
+    from clapview import motion_library
     from clapview.model import conditions, motion
 
     chosen = conditions.condition(item.condition)
     if item.beta is not None:
         chosen = replace(chosen, beta=item.beta)
     return motion.clap_schedule(chosen, conditions.magnitude(item.magnitude),
-                                series_of(item)[2])
+                                series_of(item)[2], motion_library.load(item.motion))
 
 
 def series_of(item):
