@@ -45,6 +45,8 @@ def build_parser():
                    help="pose every cycle of every condition at --magnitude: the smallest "
                         "gap between parts and each joint's range (exit 2 where one fails)")
     p.add_argument("--magnitude", default="large", help="for --check (default large)")
+    p.add_argument("--phases", type=types.whole(4, 1000), default=24, metavar="N",
+                   help="for --check: poses at N phases of every cycle (default 24)")
     types.add_flag(p, "--json", json_flag)
     p.set_defaults(run=commands.cmd_motions)
 

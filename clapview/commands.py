@@ -79,7 +79,7 @@ def cmd_motions(args):
     failed = []
     for row, motion in zip(rows, chosen):
         if args.check:
-            found = motion_library.check(motion, args.magnitude)
+            found = motion_library.check(motion, args.magnitude, args.phases)
             row["check"] = {"magnitude": args.magnitude, "poses": found.poses,
                             "smallest_gap": found.smallest_gap,
                             "closest_pair": list(found.closest_pair[:2]),

@@ -149,10 +149,32 @@ def _first_frame(figure):
                    slabs=replace(slabs, centers=slabs.centers[:1], axes=slabs.axes[:1]))
 
 
+def _distinct_frames(figure):
+    """(the figure at its distinct frames only, each frame's index among them): a pose
+    that recurs (every clap of a condition without fluctuation) is measured once."""
+    caps, slabs = figure.capsules, figure.slabs
+    frames = len(caps.starts)
+    rows = np.concatenate([a.reshape(frames, -1) for a in
+                           (caps.starts, caps.ends, slabs.centers, slabs.axes)], axis=1)
+    _, first, inverse = np.unique(np.ascontiguousarray(rows), axis=0, return_index=True,
+                                  return_inverse=True)
+    keep = np.sort(first)
+    where = np.empty(frames, dtype=int)
+    where[keep] = np.arange(len(keep))
+    pick = lambda a: a[keep]  # noqa: E731
+    distinct = replace(figure, capsules=replace(caps, starts=pick(caps.starts),
+                                                ends=pick(caps.ends)),
+                       slabs=replace(slabs, centers=pick(slabs.centers), axes=pick(slabs.axes)))
+    return distinct, where[first[inverse.ravel()]]
+
+
 def part_clearances(figure):
     """Per-frame gap for every pair of parts that do not share a joint: {(a, b): gaps}.
-    A pair of parts that both stay still is measured in the first frame (the same gap in
-    every frame)."""
+    Each distinct pose is measured once; a pair of parts that both stay still is measured
+    in the first frame (the same gap in every frame)."""
+    distinct, index = _distinct_frames(figure)
+    if len(distinct.capsules.starts) < len(figure.capsules.starts):
+        return {pair: gaps[index] for pair, gaps in part_clearances(distinct).items()}
     frames = len(figure.capsules.starts)
     still = _still_parts(figure)
     if frames > 1 and len(still) > 1:
