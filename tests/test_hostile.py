@@ -71,7 +71,6 @@ def sandbox(tmp_path_factory):
     (folder / "refresh.toml").write_text(base + 'min_refresh_hz = 5000\n')
     (folder / "degrees.toml").write_text(base + 'figure_deg = 3\n')  # and no monitor
     (folder / "unknown-monitor.toml").write_text(base + 'monitor = "crt"\n')
-    (folder / "wave.toml").write_text(base + 'motion = "wave"\n')  # not for the web
     (folder / "bad-motion.toml").write_text(base + 'motion = "juggle"\n')
     (folder / "motion-table.toml").write_text(base + '[motion]\nname = "m"\n')  # keys missing
     clap = (Path(__file__).parents[1] / "clapview" / "motions" / "clap.toml").read_text()
@@ -146,7 +145,7 @@ CASES = [
     (["play", "--motion", "juggle"], "unknown motion"),
     (["experiment", "check", "bad-motion.toml"], "motion is a built-in's name"),
     (["experiment", "check", "motion-table.toml"], "[motion]: description: is missing"),
-    (["web", "build", "wave.toml", "--out", "site-wave"], "the web edition draws the paper's"),
+    (["web", "build", "bad-motion.toml", "--out", "site-juggle"], "motion is a built-in's"),
     # trajectory: numbers, ranges, outputs
     (["trajectory", "--fps", "nan"], "--fps"),
     (["trajectory", "--fps", "inf"], "--fps"),

@@ -1,6 +1,7 @@
 """The online edition's JavaScript model (clapview/web/static/model.js) against the Python
-one, run by Node.js: every condition and magnitude, wrists, elbows and hands at 2,000
-sampled times, and the camera's matrices and projection (issue 18)."""
+one, run by Node.js: every condition and magnitude, and the wave, drum and nod at three
+conditions, wrists, elbows, hands and every part at 2,000 sampled times, and the camera's
+matrices and projection (issues 18, 19)."""
 
 import json
 import shutil
@@ -10,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clapview import stimuli
+from clapview import motion_library, stimuli
 from clapview.model import body, motion
+from clapview.web import build
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 from clapview.scene import Camera, project
 
@@ -25,22 +27,32 @@ def test_the_javascript_model_equals_the_python_one(tmp_path):
         pytest.skip("Node.js is not installed (Debian: apt-get install nodejs)")
     rng = np.random.default_rng(18)
     schedules = []
-    for condition in CONDITION_IDS:
-        for magnitude in MAGNITUDES:
-            s = stimuli.schedule_for(condition, magnitude)
-            # 2,000 times over two loops of the stimulus, the first clap's start among them
-            times = np.sort(np.concatenate([[0.0, s.duration_s, 1 / 75],
-                                            rng.uniform(0, 2 * s.duration_s, 1997)]))
-            moved = motion.motion_at(s, times)
-            centres, axes = body.hand_frames(moved.pose)
-            schedules.append({
-                "periods": s.periods.tolist(), "amplitudes": s.amplitudes.tolist(),
-                "times": times.tolist(), "claps": moved.claps.tolist(),
-                "wrists": moved.pose.wrists.tolist(), "elbows": moved.pose.elbows.tolist(),
-                "wrist_joints": moved.pose.wrist_joints.tolist(),
-                "hands": [[[centres[k, i].tolist(), axes[k, i].tolist()] for i in (0, 1)]
-                          for k in range(len(times))],
-                "onsets": motion.contact_onsets(s, times, 1 / 75).tolist()})
+    chosen = [(c, m, None) for c in CONDITION_IDS for m in MAGNITUDES]
+    chosen += [(c, "large", name) for name in ("wave", "drum", "nod") for c in ("ii", "vii", "x")]
+    for condition, magnitude, name in chosen:
+        moving = motion_data = None
+        if name is not None:
+            moving = motion_library.load(name)
+            motion_data = build.motion_data(moving)
+        s = stimuli.schedule_for(condition, magnitude, motion=moving)
+        # 2,000 times over two loops of the stimulus, the first clap's start among them
+        times = np.sort(np.concatenate([[0.0, s.duration_s, 1 / 75],
+                                        rng.uniform(0, 2 * s.duration_s, 1997)]))
+        moved = motion.motion_at(s, times)
+        centres, axes = body.hand_frames(moved.pose)
+        parts = body.figure(moved.pose, props=s.motion.props)
+        schedules.append({
+            "motion": motion_data,
+            "capsules": np.concatenate([parts.capsules.starts, parts.capsules.ends],
+                                       axis=2).tolist(),
+            "slab_centres": parts.slabs.centers.tolist(),
+            "periods": s.periods.tolist(), "amplitudes": s.amplitudes.tolist(),
+            "times": times.tolist(), "claps": moved.claps.tolist(),
+            "wrists": moved.pose.wrists.tolist(), "elbows": moved.pose.elbows.tolist(),
+            "wrist_joints": moved.pose.wrist_joints.tolist(),
+            "hands": [[[centres[k, i].tolist(), axes[k, i].tolist()] for i in (0, 1)]
+                      for k in range(len(times))],
+            "onsets": motion.contact_onsets(s, times, 1 / 75).tolist()})
     views = []
     points = [[0.0, 0.0, 0.5], [0.0, 0.0, -0.5], [0.275, -0.686, 0.2], [-0.14, 0.6, 0.0]]
     for width, height in ((1280, 1024), (640, 512), (300, 900), (1920, 1080)):
@@ -58,6 +70,7 @@ def test_the_javascript_model_equals_the_python_one(tmp_path):
     worst = json.loads(done.stdout)
     print("largest differences, JavaScript against Python:", worst)
     assert worst["claps"] == 0 and worst["onsets"] == 0, worst
-    for quantity in ("wrists", "elbows", "wrist_joints", "hands", "matrices"):
+    for quantity in ("wrists", "elbows", "wrist_joints", "hands", "capsules", "slab_centres",
+                     "matrices"):
         assert worst[quantity] <= 1e-9, (quantity, worst)
     assert worst["pixels"] <= 1e-6, worst  # a millionth of a pixel

@@ -28,6 +28,10 @@ def site(tmp_path_factory):
     """exp2's site, served over loopback for the module's tests; yields its base URL."""
     folder = tmp_path_factory.mktemp("site") / "exp2"
     build.build_site("exp2", folder, "en")
+    yield from served(folder)
+
+
+def served(folder):
     handler = functools.partial(_Quiet, directory=str(folder))
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
     thread = threading.Thread(target=server.serve_forever, daemon=True)
@@ -70,12 +74,12 @@ def figure_mask(rgb):
     return np.abs(rgb.astype(int) - np.round(np.array(BACKGROUND) * 255)).sum(axis=2) > 30
 
 
-def gl_frame(gl_context, conditions, time_s):
+def gl_frame(gl_context, conditions, time_s, motion=None):
     from clapview.render import gl
 
     renderer = gl.GLRenderer(gl_context, SIZE)
-    renderer.render([StimulusScenes(stimuli.schedule_for(c, "medium")).at([time_s])[0]
-                     for c in conditions])
+    renderer.render([StimulusScenes(stimuli.schedule_for(c, "medium", motion=motion))
+                     .at([time_s])[0] for c in conditions])
     return renderer.read_rgb().copy()
 
 
@@ -103,6 +107,42 @@ def test_preview_frames_match_the_gl_renderers_snapshots(site, browser, gl_conte
         for x, y in np.round(expected).astype(int):
             near = (slice(y - 1, y + 2), slice(x - 1, x + 2))
             assert np.abs(shot[near].astype(int) - snapshot[near].astype(int)).max() <= 24
+
+
+@pytest.fixture(scope="module")
+def motion_sites(tmp_path_factory):
+    """Sites of a protocol showing each new motion (issue 19): {name: base URL}."""
+    import contextlib
+
+    urls, stack = {}, contextlib.ExitStack()
+    for name in ("wave", "drum", "nod"):
+        folder = tmp_path_factory.mktemp("motion")
+        (folder / "p.toml").write_text(
+            f'name = "{name}s"\nexperiment = 1\npresentation_s = 2\nblind = true\n'
+            f'order = "paper"\nmagnitudes = ["medium"]\nconditions = ["ii", "x"]\n'
+            f'revision = false\nmotion = "{name}"\n')
+        build.build_site(str(folder / "p.toml"), folder / "site", "en")
+        urls[name] = stack.enter_context(contextlib.contextmanager(served)(folder / "site"))
+    with stack:
+        yield urls
+
+
+@pytest.mark.parametrize("name", ["wave", "drum", "nod"])
+def test_a_motions_preview_matches_the_gl_renderer(motion_sites, browser, gl_context, name):
+    from clapview import motion_library
+
+    moving = motion_library.load(name)
+    for phase in (0.25, 0.5):
+        time_s = phase * moving.mean_period_s
+        page = open_page(browser, f"{motion_sites[name]}/index.html?preview=1&condition=ii"
+                                  f"&magnitude=medium&time={time_s}&size=640x512")
+        shot = np.asarray(Image.open(io.BytesIO(page.screenshot(
+            clip={"x": 0, "y": 0, "width": SIZE[0], "height": SIZE[1]}))).convert("RGB"))
+        page.close()
+        snapshot = gl_frame(gl_context, ["ii"], time_s, moving)
+        web, local = figure_mask(shot), figure_mask(snapshot)
+        iou = (web & local).sum() / (web | local).sum()
+        assert iou >= 0.98, (name, phase, iou)
 
 
 def test_a_2x2_preview_draws_four_views(site, browser, gl_context):

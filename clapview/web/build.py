@@ -119,9 +119,23 @@ def page_text(lang, record_fields=()):
                         "low": f.low, "high": f.high} for f in record_fields]}
 
 
-def site_data(protocol=None, lang="ja", record_fields=(), schedule=None):
-    """The page's data, as the script clapview-data.js sets it."""
+def motion_data(motion=None):
+    """A motion (rhythm.RhythmicMotion; None: the clap) as model.js takes it: its hands'
+    origins, paths, facings and poles, the head's path, the props."""
+    from dataclasses import asdict
+
+    from clapview.model.rhythm import CLAP
+
+    described = asdict(motion or CLAP)
+    return {key: described[key] for key in ("name", "mean_period_s", "mean_amplitude",
+                                             "hands", "head", "props")}
+
+
+def site_data(protocol=None, lang="ja", record_fields=(), schedule=None, motion=None):
+    """The page's data, as the script clapview-data.js sets it: `motion` the protocol's
+    (None: the clap), the schedules of its T_avg and A_avg."""
     return {"render": render_spec(), "schedules": schedules(schedule),
+            "motion": motion_data(motion),
             "manifest": stimuli.read_manifest(stimuli.series_dir()),
             "protocol": protocol, "lang": lang, "page": page_text(lang, record_fields)}
 
@@ -160,13 +174,6 @@ def build_site(protocol_name, out_dir, lang="ja", jatos=False):
         write_failure
 
     proto = protocols.load(protocol_name)
-    from clapview.motion_library import same_motion
-    from clapview.model.rhythm import CLAP
-
-    if proto.motion is not None and not same_motion(proto.motion, CLAP):
-        raise ClapviewError(f"protocol {proto.name} shows the motion {proto.motion.name!r}: "
-                            "the web edition draws the paper's clap only (run it in the lab "
-                            "with `clapview experiment run`)")
     out = check_output_folder(out_dir, "--out")
     if out.exists() and any(out.iterdir()):
         raise ClapviewError(f"--out {out_dir} is not empty: a site is built into a new or "
@@ -182,7 +189,7 @@ def build_site(protocol_name, out_dir, lang="ja", jatos=False):
                  "block_orders": protocols.block_orders(proto.counterbalance,
                                                         len(proto.magnitudes)),
                  "source": proto.source}
-    data = site_data(described, lang, proto.record, proto.schedule)
+    data = site_data(described, lang, proto.record, proto.schedule, proto.motion)
     files = {"clapview-data.js": data_script(data),
              **{name: static_text(name) for name in STATIC_FILES},
              "site.json": json.dumps({"clapview": __version__, "protocol": proto.name,

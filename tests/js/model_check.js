@@ -5,8 +5,8 @@ const fs = require("fs");
 const path = require("path");
 const model = require(path.join(process.argv[2], "model.js"));
 const cases = JSON.parse(fs.readFileSync(process.argv[3], "utf8"));
-const worst = { wrists: 0, elbows: 0, wrist_joints: 0, hands: 0, claps: 0, onsets: 0,
-                matrices: 0, pixels: 0 };
+const worst = { wrists: 0, elbows: 0, wrist_joints: 0, hands: 0, capsules: 0,
+                slab_centres: 0, claps: 0, onsets: 0, matrices: 0, pixels: 0 };
 function gap(a, b) {  // the largest absolute difference of two nested arrays of one shape
   const x = [a].flat(Infinity), y = [b].flat(Infinity);
   if (x.length !== y.length) throw new Error(`shapes differ: ${x.length} and ${y.length}`);
@@ -15,13 +15,19 @@ function gap(a, b) {  // the largest absolute difference of two nested arrays of
   return worst;
 }
 for (const c of cases.schedules) {
-  const s = model.schedule(c.periods, c.amplitudes);
+  const s = c.motion ? model.schedule(c.periods, c.amplitudes, c.motion)
+    : model.schedule(c.periods, c.amplitudes);
   c.times.forEach((t, k) => {
     const at = model.at(s, t);
     worst.wrists = Math.max(worst.wrists, gap(at.pose.wrists, c.wrists[k]));
     worst.elbows = Math.max(worst.elbows, gap(at.pose.elbows, c.elbows[k]));
     worst.wrist_joints = Math.max(worst.wrist_joints, gap(at.pose.wristJoints, c.wrist_joints[k]));
-    const hands = at.figure.slabs.slice(1).map((h) => [h.centre, h.axes]);
+    const hands = at.figure.slabs.slice(1, 3).map((h) => [h.centre, h.axes]);
+    const capsules = at.figure.capsules.map((p) => [p.slice(0, 3), p.slice(4, 7)]);
+    // Python's (frames, parts, 6): each part's start then end
+    worst.capsules = Math.max(worst.capsules, gap(capsules.map((p) => p.flat()), c.capsules[k]));
+    worst.slab_centres = Math.max(worst.slab_centres,
+                                  gap(at.figure.slabs.map((p) => p.centre), c.slab_centres[k]));
     worst.hands = Math.max(worst.hands, gap(hands, c.hands[k]));
     worst.claps = Math.max(worst.claps, Math.abs(at.clap - c.claps[k]));
     worst.onsets = Math.max(worst.onsets,

@@ -1,5 +1,6 @@
-/* clapview's model in JavaScript: the clap schedule's wrists (paper eq. 1-4), the arms'
- * two-bone IK, the figure's parts as primitives and the camera, exactly as the Python
+/* clapview's model in JavaScript: the clap schedule's wrists (paper eq. 1-4, or another
+ * rhythmic motion's paths), the arms' two-bone IK, the head's turn, the figure's parts as
+ * primitives and the camera, exactly as the Python
  * package computes them (clapview/model/, clapview/scene.py; tests/test_web_model.py holds
  * the two together to 1e-9). T(n) and A(n) come from the build (clapview web build), from
  * the shipped, checksummed series; nothing here draws or knows of a page.
@@ -24,6 +25,18 @@
   const SHOULDERS = [[0.0, 0.0, 0.5], [0.0, 0.0, -0.5]];
   const IK_EPSILON = 1e-9;
 
+  // clapview/model/rhythm.py's CLAP, the paper's clap (eq. 1-4) as a motion; the build
+  // writes the motion a protocol shows in the same shape (clapview web build)
+  const clapPath = (z) => ({ waveform: "raised_sine", axis: [0.0, 0.0, z], scale: 0.5,
+                             hold: PALM_HALF_THICKNESS, phase: 0.0, strike: 0.25 });
+  const CLAP = {
+    name: "clap", mean_period_s: 0.28, mean_amplitude: 0.5, head: null, props: [],
+    hands: [{ origin: [WRIST_X, WRIST_Y, 0.0], path: clapPath(1.0), facing: [0.0, 0.0, -1.0],
+              elbow_pole: [-0.3, -1.0, 0.6] },
+            { origin: [WRIST_X, WRIST_Y, 0.0], path: clapPath(-1.0), facing: [0.0, 0.0, 1.0],
+              elbow_pole: [-0.3, -1.0, -0.6] }],
+  };
+
   const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
   const add = (a, b) => [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
   const scale = (a, s) => [a[0] * s, a[1] * s, a[2] * s];
@@ -33,11 +46,13 @@
   const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
                            a[0] * b[1] - a[1] * b[0]];
 
-  /** A schedule from T(n), A(n): its clap starts S(n) summed in order, as numpy's cumsum. */
-  function schedule(periods, amplitudes) {
+  /** A schedule from T(n), A(n) and the motion they drive (rhythm.py's RhythmicMotion as
+   * the build writes it; the paper's clap by default): its clap starts S(n) summed in
+   * order, as numpy's cumsum. */
+  function schedule(periods, amplitudes, motion = CLAP) {
     const starts = new Float64Array(periods.length + 1);
     for (let n = 0; n < periods.length; n++) starts[n + 1] = starts[n] + periods[n];
-    return { periods, amplitudes, starts, duration: starts[periods.length] };
+    return { periods, amplitudes, starts, duration: starts[periods.length], motion };
   }
 
   /** The clap n with S(n) <= t < S(n+1) and t - S(n); looped past the last clap. */
@@ -57,20 +72,57 @@
     return amplitude / 4 * (Math.sin(2 * Math.PI * tInClap / period - Math.PI / 2) + 1);
   }
 
-  /** W_L, W_R at time t (paper eq. 1-3), with the clap and its phase. */
-  function wristsAt(s, t) {
-    const [n, tInClap] = clapAt(s, t);
-    const z = Math.max(handGap(tInClap, s.periods[n], s.amplitudes[n]), PALM_HALF_THICKNESS);
-    return { clap: n, tInClap, wrists: [[WRIST_X, WRIST_Y, z], [WRIST_X, WRIST_Y, -z]] };
+  /** w(v) of a waveform (rhythm.waveform_value); `angle` 2 pi v in eq. 4's own form. */
+  function waveform(name, v, strike, angle) {
+    const turn = angle === null ? 2 * Math.PI * v : angle;
+    if (name === "raised_sine") return (Math.sin(turn - Math.PI / 2) + 1) / 2;
+    if (name === "sine") return Math.sin(turn);
+    if (name === "beat") {
+      return v < 1 - strike ? (1 - Math.cos(Math.PI * v / (1 - strike))) / 2
+        : 1 - ((v - (1 - strike)) / strike) ** 2;
+    }
+    return 0;
   }
 
-  /** Whether t is the first frame of a palm contact (motion.contact_onsets). */
+  /** scale * A * w(v) of a path (rhythm.Path.raw) at clap n, t_n into it: an effector
+   * `phase` cycles behind is at cycle floor(n + u - phase). */
+  function raw(path, s, n, tInClap) {
+    const period = s.periods[n];
+    let cycle = n, v = tInClap / period, angle = 2 * Math.PI * tInClap / period;
+    if (path.phase !== 0) {
+      const position = n + tInClap / period - path.phase;
+      cycle = Math.floor(position);
+      v = position - cycle;
+      angle = null;
+    }
+    const count = s.amplitudes.length;
+    const amplitude = s.amplitudes[((cycle % count) + count) % count];
+    return (path.scale * amplitude) * waveform(path.waveform, v, path.strike, angle);
+  }
+  const displacement = (path, s, n, tInClap) => {
+    const d = raw(path, s, n, tInClap);
+    return path.hold === null ? d : Math.max(d, path.hold);
+  };
+
+  /** W_L, W_R at time t (each hand's origin + axis * d; the clap's paper eq. 1-3), the
+   * head's turn in degrees (null: still), with the clap and its phase. */
+  function wristsAt(s, t) {
+    const [n, tInClap] = clapAt(s, t);
+    const wrists = s.motion.hands.map((hand) =>
+      add(hand.origin, scale(hand.path.axis, displacement(hand.path, s, n, tInClap))));
+    const headDegrees = s.motion.head ? displacement(s.motion.head, s, n, tInClap) : null;
+    return { clap: n, tInClap, wrists, headDegrees };
+  }
+
+  /** Whether t is the first frame of a palm contact (motion.contact_onsets): the first
+   * hand held at its hold; for a motion without one, the first frame of a cycle. */
   function contactOnset(s, t, frameS) {
-    const together = (time) => {
-      const [n, tInClap] = clapAt(s, time);
-      return handGap(tInClap, s.periods[n], s.amplitudes[n]) <= PALM_HALF_THICKNESS;
-    };
+    const path = s.motion.hands[0].path;
     const before = t - frameS;
+    if (path.hold === null) {
+      return before < 0 || clapAt(s, t)[0] !== clapAt(s, Math.max(before, 0))[0];
+    }
+    const together = (time) => raw(path, s, ...clapAt(s, time)) <= path.hold;
     return together(t) && (before < 0 || !together(Math.max(before, 0)));
   }
 
@@ -87,33 +139,58 @@
     return add(add(shoulder, scale(axis, along)), scale(perpendicular, radius));
   }
 
-  /** The joints for the wrists: wrist joints (the forearms' ends), elbows (body.py). */
-  function pose(wrists, body = BODY) {
-    const offset = body.forearm_radius_wrist - body.palm_thickness / 2 +
-      body.wrist_joint_clearance;
-    const joints = [[wrists[0][0], wrists[0][1], wrists[0][2] + offset],
-                    [wrists[1][0], wrists[1][1], wrists[1][2] - offset]];
-    const pole = body.elbow_pole;
-    const poles = [pole, [pole[0], pole[1], -pole[2]]];  // mirrored in z = 0
-    const elbows = [0, 1].map((i) => twoBoneIk(SHOULDERS[i], joints[i], body.upper_arm_length,
-                                               body.forearm_length, poles[i]));
-    return { wrists, wristJoints: joints, elbows };
+  /** `point` turned by `degrees` about the line through `pivot` along the unit `axis`
+   * (rhythm.rotate, Rodrigues' formula). */
+  function rotate(point, pivot, axis, degrees) {
+    const theta = degrees * Math.PI / 180;
+    const arm = sub(point, pivot);
+    const along = scale(axis, dot(arm, axis));
+    return add(add(add(pivot, along), scale(sub(arm, along), Math.cos(theta))),
+               scale(cross(axis, arm), Math.sin(theta)));
   }
 
-  /** The figure's parts (body.figure): capsules (neck, head, upper arms, forearms) as
-   * [start xyz, start radius, end xyz, end radius] and slabs (torso, hands) as centre,
-   * axes (rows), half extents, corner radius; paper frame. */
-  function figure(p, body = BODY) {
+  /** The still neck's base and top and the head capsule's ends (body.neck_and_head_points). */
+  function neckAndHead(body = BODY) {
     const neckBase = [-0.07, body.neck_base_height - 0.09, 0.0];
     const neckTop = [-0.05, body.neck_base_height + 0.14, 0.0];
     const headRadius = body.head_breadth / 2;
     const headY = neckTop[1] + headRadius + 0.01;
-    const headBack = [-0.05 - (body.head_length / 2 - headRadius), headY, 0.0];
-    const headFront = [-0.05 + (body.head_length / 2 - headRadius), headY, 0.0];
+    return [neckBase, neckTop, [-0.05 - (body.head_length / 2 - headRadius), headY, 0.0],
+            [-0.05 + (body.head_length / 2 - headRadius), headY, 0.0]];
+  }
+
+  /** A palm's thickness axis: its normal signed so that its largest component is positive. */
+  function palmAxis(facing) {
+    let largest = 0;
+    for (let i = 1; i < 3; i++) if (Math.abs(facing[i]) > Math.abs(facing[largest])) largest = i;
+    return facing[largest] > 0 ? facing.slice() : facing.map((v) => -v + 0);
+  }
+
+  /** The joints (body.pose_from_wrists): wrist joints behind each palm, elbows by IK, the
+   * palms' axes, and the neck and head turned by `headDegrees` where the motion turns them. */
+  function pose(wrists, body = BODY, motion = CLAP, headDegrees = null) {
+    const offset = body.forearm_radius_wrist - body.palm_thickness / 2 +
+      body.wrist_joint_clearance;
+    const joints = [0, 1].map((i) => sub(wrists[i], scale(motion.hands[i].facing, offset)));
+    const elbows = [0, 1].map((i) => twoBoneIk(SHOULDERS[i], joints[i], body.upper_arm_length,
+                                               body.forearm_length, motion.hands[i].elbow_pole));
+    const [base, top, back, front] = neckAndHead(body);
+    const turn = (p) => (headDegrees === null ? p : rotate(p, base, motion.head.axis, headDegrees));
+    return { wrists, wristJoints: joints, elbows,
+             palmAxes: motion.hands.map((hand) => palmAxis(hand.facing)),
+             neck: [base, turn(top)], head: [turn(back), turn(front)] };
+  }
+
+  /** The figure's parts (body.figure): capsules (neck, head, upper arms, forearms) as
+   * [start xyz, start radius, end xyz, end radius] and slabs (torso, hands, then the
+   * motion's props) as centre, axes (rows), half extents, corner radius and colour; paper
+   * frame. */
+  function figure(p, body = BODY, motion = CLAP) {
+    const headRadius = body.head_breadth / 2;
     const capsule = (a, ra, b, rb) => [a[0], a[1], a[2], ra, b[0], b[1], b[2], rb];
     const capsules = [
-      capsule(neckBase, body.neck_radius, neckTop, body.neck_radius),
-      capsule(headBack, headRadius, headFront, headRadius),
+      capsule(p.neck[0], body.neck_radius, p.neck[1], body.neck_radius),
+      capsule(p.head[0], headRadius, p.head[1], headRadius),
       capsule(SHOULDERS[0], body.upper_arm_radius, p.elbows[0], body.upper_arm_radius),
       capsule(SHOULDERS[1], body.upper_arm_radius, p.elbows[1], body.upper_arm_radius),
       capsule(p.elbows[0], body.forearm_radius_elbow, p.wristJoints[0],
@@ -123,20 +200,22 @@
     ];
     const hands = [0, 1].map((i) => {  // body.hand_frames
       const forearm = sub(p.wristJoints[i], p.elbows[i]);
-      const length = unit([forearm[0], forearm[1], 0.0]);
-      const thickness = [0.0, 0.0, 1.0];
+      const thickness = p.palmAxes[i];
+      const length = unit(sub(forearm, scale(thickness, dot(forearm, thickness))));
       const breadth = cross(thickness, length);
       return { centre: add(p.wrists[i], scale(length, body.hand_length / 2)),
                axes: [length, breadth, thickness] };
     });
     const handHalf = [body.hand_length / 2, body.hand_breadth / 2, body.palm_thickness / 2];
+    const still = [[1, 0, 0], [0, 1, 0], [0, 0, 1]];
     const slabs = [
-      { centre: body.torso_center.slice(), axes: [[1, 0, 0], [0, 1, 0], [0, 0, 1]],
-        half: body.torso_half_extents.slice(), radius: body.torso_corner_radius },
-      { centre: hands[0].centre, axes: hands[0].axes, half: handHalf,
-        radius: body.hand_corner_radius },
-      { centre: hands[1].centre, axes: hands[1].axes, half: handHalf,
-        radius: body.hand_corner_radius },
+      { centre: body.torso_center.slice(), axes: still, half: body.torso_half_extents.slice(),
+        radius: body.torso_corner_radius, colour: SHIRT },
+      ...hands.map((h) => ({ centre: h.centre, axes: h.axes, half: handHalf,
+                             radius: body.hand_corner_radius, colour: SKIN })),
+      ...motion.props.map((prop) => ({ centre: prop.center.slice(), axes: still,
+                                       half: prop.half_extents.slice(),
+                                       radius: prop.corner_radius, colour: prop.colour })),
     ];
     return { capsules, slabs };
   }
@@ -144,15 +223,15 @@
   /** Everything at time t of a schedule: wrists, joints, the figure. */
   function at(s, t, body = BODY) {
     const w = wristsAt(s, t);
-    const p = pose(w.wrists, body);
-    return { clap: w.clap, tInClap: w.tInClap, pose: p, figure: figure(p, body) };
+    const p = pose(w.wrists, body, s.motion, w.headDegrees);
+    return { clap: w.clap, tInClap: w.tInClap, headDegrees: w.headDegrees, pose: p,
+             figure: figure(p, body, s.motion) };
   }
 
   // clapview/scene.py: colours, background, camera, light
   const SKIN = [0.86, 0.68, 0.56], SHIRT = [0.22, 0.33, 0.52];
   const BACKGROUND = [0.80, 0.82, 0.85];
   const CAPSULE_COLOURS = [SKIN, SKIN, SHIRT, SHIRT, SHIRT, SHIRT];  // neck, head, arms
-  const SLAB_COLOURS = [SHIRT, SKIN, SKIN];  // torso, hands
   const CAMERA = { position: [4.2032, 0.2509, 2.0430], target: [0.05, -0.15, 0.106],
                    up: [0.0, 1.0, 0.0], fov_y_deg: 28.0, near: 1.0, far: 10.0,
                    half_width_needed: 1.12 };
@@ -214,9 +293,9 @@
     return [(clip[0] / clip[3] + 1) / 2 * width, (1 - clip[1] / clip[3]) / 2 * height];
   }
 
-  const api = { WRIST_X, WRIST_Y, PALM_HALF_THICKNESS, BODY, SHOULDERS, schedule, clapAt,
-                handGap, wristsAt, contactOnset, twoBoneIk, pose, figure, at, SKIN, SHIRT,
-                BACKGROUND, CAPSULE_COLOURS, SLAB_COLOURS, CAMERA, LIGHT, toRightHanded,
+  const api = { WRIST_X, WRIST_Y, PALM_HALF_THICKNESS, BODY, SHOULDERS, CLAP, schedule, clapAt,
+                handGap, waveform, wristsAt, contactOnset, twoBoneIk, rotate, pose, figure, at,
+                SKIN, SHIRT, BACKGROUND, CAPSULE_COLOURS, CAMERA, LIGHT, toRightHanded,
                 fovY, lookAt, perspective, multiply, cameraMatrices, project, dot, norm,
                 sub, cross, unit };
   if (typeof module !== "undefined" && module.exports) module.exports = api;

@@ -11,12 +11,13 @@
     return ids.map((id) => {
       const s = data.schedules[id] && data.schedules[id][magnitude];
       if (!s) throw new Error(`no condition ${id} at magnitude ${magnitude}`);
-      return M.at(schedule(s), time).figure;
+      return M.at(schedule(s, data.motion), time).figure;
     });
   }
   const schedules = new Map();
-  function schedule(s) {
-    if (!schedules.has(s)) schedules.set(s, M.schedule(s.periods, s.amplitudes));
+  function schedule(s, motion) {  // the motion the site shows (model.js's clap if none)
+    if (!schedules.has(s)) schedules.set(s, M.schedule(s.periods, s.amplitudes,
+                                                       motion || M.CLAP));
     return schedules.get(s);
   }
 
@@ -61,7 +62,8 @@
       wrists_px: figures.map((f, v) => {
         const [x, y, w, h] = rects[v];
         const m = M.cameraMatrices(M.CAMERA, w, h);
-        const state = M.at(schedule(data.schedules[ids(query)[v]][magnitude]), time);
+        const state = M.at(schedule(data.schedules[ids(query)[v]][magnitude], data.motion),
+                           time);
         return state.pose.wrists.map((p) => {
           const [px, py] = M.project(m, p, w, h);
           return [x + px, height - y - h + py];

@@ -167,12 +167,12 @@
                                                       (a[2] + b[2]) / 2]),
                      px: Math.max(c[3], c[7]) * Math.max(scaleAt(a), scaleAt(b)), row });
       });
-      figure.slabs.forEach((s, i) => {
+      figure.slabs.forEach((s) => {
         const axes = s.axes.map(M.toRightHanded);
         const det = M.dot(axes[0], M.cross(axes[1], axes[2]));
         if (det < 0) axes[2] = axes[2].map((v) => -v);  // plan._right_handed_axes
         const row = [...M.toRightHanded(s.centre), ...axes.flat(), ...s.half, s.radius,
-                     ...M.SLAB_COLOURS[i]];
+                     ...s.colour];
         items.push({ kind: "slab", depth: depthOf(s.centre), px: s.radius * scaleAt(s.centre),
                      row });
       });
