@@ -261,3 +261,52 @@ def test_a_protocol_shows_its_motion():
     assert table.motion.head is not None and table.motion.name == "nod"
     assert motion_library.same_motion(table.motion, motion_library.load("nod"))
     assert protocol.parse(base).schedule("x", "large").motion is rhythm.CLAP
+
+
+def test_analysis_refuses_to_pool_sessions_of_different_motions(tmp_path):
+    """Ratings of condition ii of the nod are not ratings of the clap's: one experiment's
+    sessions must all have shown the same stimuli (a motion, a control) to be analysed
+    together, in one database or across several."""
+    import random
+
+    from clapview.analysis import ratings
+    from clapview.errors import ClapviewError
+    from clapview.experiment import protocol, sheet
+    from clapview.experiment.storage import Database
+
+    base = ('experiment = 1\npresentation_s = 9\nblind = true\norder = "paper"\n'
+            'magnitudes = ["medium"]\nconditions = ["ii", "x"]\nrevision = false\n')
+
+    def database(path, sessions):
+        db = Database(path)
+        rng = random.Random(1)
+        for participant, text in sessions:
+            proto = protocol.parse(text)
+            plan = protocol.plan(proto, 1)
+            session = db.new_session(participant, proto, 1, plan, False)
+            for trial in plan.trials:
+                for item in sheet.ITEM_NUMBERS:
+                    db.answer(session, trial.index, "single", item, rng.choice(sheet.SCORES))
+                db.complete_sheet(session, trial.index, "single")
+            db.finish_session(session)
+        db.close()
+
+    clap, nod = 'name = "claps"\n' + base, 'name = "nods"\n' + base + 'motion = "nod"\n'
+    phase = 'name = "phases"\n' + base + 'control = "phase"\n'
+    database(tmp_path / "clap.db", [("P1", clap), ("P2", clap)])
+    database(tmp_path / "mixed.db", [("P1", clap), ("P2", nod)])
+    database(tmp_path / "nod.db", [("P3", nod)])
+    database(tmp_path / "phase.db", [("P4", phase)])
+    assert set(ratings.read([tmp_path / "clap.db"])) == {1}
+    with pytest.raises(ClapviewError, match="motion clap: protocol claps; motion nod: "
+                                            "protocol nods"):
+        ratings.read([tmp_path / "mixed.db"])
+    with pytest.raises(ClapviewError, match="different stimuli"):
+        ratings.read([tmp_path / "clap.db", tmp_path / "nod.db"])
+    with pytest.raises(ClapviewError, match=r"control phase \(seed 0\)"):
+        ratings.read([tmp_path / "clap.db", tmp_path / "phase.db"])
+    before = (tmp_path / "mixed.db").read_bytes()
+    result = clapview("analyze", str(tmp_path / "mixed.db"), "--out", str(tmp_path / "r"))
+    assert result.returncode == 2 and len(result.stderr.splitlines()) == 1
+    assert "analyze each apart" in result.stderr and not (tmp_path / "r").exists()
+    assert (tmp_path / "mixed.db").read_bytes() == before

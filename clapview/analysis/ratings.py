@@ -94,11 +94,29 @@ def _read_database(path, include_simulated):
         presentations = db.presentation_rows(include_simulated)
         ratings = db.tidy_rows(include_simulated, presentations)
         record = db.record_rows(include_simulated)
+        stimuli = db.session_stimuli(include_simulated)
     finally:
         db.close()
     return ([(f"{path} sheet row {n}", dict(zip(COLUMNS + ("mode",), map(str, row))))
              for n, row in enumerate(ratings, start=1)], record,
-            [dict(zip(PRESENTATION_COLUMNS, r)) for r in presentations])
+            [dict(zip(PRESENTATION_COLUMNS, r)) for r in presentations], stimuli)
+
+
+def check_one_stimulus_kind(stimuli):
+    """Refuse to pool, within one experiment, sessions whose protocols showed different
+    stimuli (another motion, or a control surrogate instead of the series): their ratings
+    of "condition ii" are ratings of different things. `stimuli`: session_stimuli rows."""
+    kinds = defaultdict(lambda: defaultdict(set))
+    for participant, experiment, protocol, motion, control, seed in stimuli:
+        shown = f"motion {motion}" + (f", control {control} (seed {seed})" if control else "")
+        kinds[int(experiment)][shown].add(protocol)
+    for experiment, shown in sorted(kinds.items()):
+        if len(shown) > 1:
+            listed = "; ".join(f"{kind}: protocol {', '.join(sorted(names))}"
+                               for kind, names in sorted(shown.items()))
+            raise ClapviewError(f"experiment {experiment} pools sessions that showed different "
+                                f"stimuli ({listed}): analyze each apart (its own database, "
+                                "or its protocol's `experiment export`)")
 
 
 def _record_by_experiment(sources):
@@ -140,11 +158,12 @@ def _modes(rows):
 def read_inputs(paths, include_simulated=False):
     """Every input once: databases (their three tables) and the tidy CSVs `experiment
     export` writes (ratings, participants, presentations, each known by its header)."""
-    ratings, records, presentations = [], [], []
+    ratings, records, presentations, stimuli = [], [], [], []
     for path in paths:
         check_input(path)
         if _is_database(path):
-            rows, record, shown = _read_database(path, include_simulated)
+            rows, record, shown, kinds = _read_database(path, include_simulated)
+            stimuli += kinds
         else:
             columns, table = _read_csv(path)
             rows = table if columns == COLUMNS else []
@@ -155,6 +174,7 @@ def read_inputs(paths, include_simulated=False):
         records.append((path, record))
         presentations += shown
     sheets = _sheets(ratings)  # checks every row first (experiment a whole number, ...)
+    check_one_stimulus_kind(stimuli)
     return Inputs(sheets, _record_by_experiment(records), presentations, _modes(ratings))
 
 

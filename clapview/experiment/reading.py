@@ -196,6 +196,25 @@ class _Reader:
                              seed))
         return rows
 
+    def session_stimuli(self, include_simulated=False):
+        """What each session's protocol showed: (participant, experiment, protocol, motion,
+        control, control_seed): the motion's name ("clap" unless the protocol names
+        another) and its control surrogate (None: the series itself)."""
+        from clapview.experiment import protocol as protocols
+
+        rows = []
+        for participant, experiment, name, source in self.connection.execute(
+                "SELECT participant, experiment, protocol, protocol_source FROM sessions "
+                "WHERE simulated = 0 OR ? ORDER BY id", (int(include_simulated),)).fetchall():
+            try:
+                proto = protocols.parse(source)
+            except ClapviewError:
+                continue  # (a session always stores a protocol that parsed)
+            rows.append((participant, experiment, name,
+                         proto.motion.name if proto.motion else "clap", proto.control,
+                         proto.control_seed if proto.control else None))
+        return rows
+
     def tidy_rows(self, include_simulated=False, presentations=None):
         """SPEC section 11's tidy table, and where each session ran ('lab' or 'web', last):
         the final single sheets, and for experiment 2 the revised ones (an item not
