@@ -70,26 +70,16 @@ def cmd_conditions(args):
 
 def cmd_motions(args):
     from clapview import motion_library
-    from clapview.model import conditions, joints
+    from clapview.model import conditions
 
     if args.check:
         conditions.magnitude(args.magnitude)  # a bad name refused before any work
     chosen = [motion_library.load(m) for m in (args.motion or motion_library.BUILT_IN)]
     rows = [motion_library.summary(m) for m in chosen]
-    failed = []
-    for row, motion in zip(rows, chosen):
-        if args.check:
-            found = motion_library.check(motion, args.magnitude, args.phases)
-            row["check"] = {"magnitude": args.magnitude, "poses": found.poses,
-                            "smallest_gap": found.smallest_gap,
-                            "closest_pair": list(found.closest_pair[:2]),
-                            "touching_gaps": {" ".join(k): v
-                                              for k, v in found.touching_gaps.items()},
-                            "joint_ranges_deg": found.angle_ranges,
-                            "limits_deg": {k: joints.LIMITS_DEG[k] for k in found.angle_ranges},
-                            "limits_source": joints.LIMITS_SOURCE, "ok": found.ok}
-            if not found.ok:
-                failed.append(motion.name)
+    if args.check:
+        for row, motion in zip(rows, chosen):
+            row["check"] = motion_library.check_report(motion, args.magnitude, args.phases)
+    failed = [row["name"] for row in rows if not row.get("check", {"ok": True})["ok"]]
     if args.json:
         print(json.dumps({"motions": rows}, indent=2))
     else:

@@ -185,6 +185,20 @@ def summary(motion):
             "props": [p.name for p in motion.props], "source": motion.source}
 
 
+def check_report(motion, magnitude="large", phases=24):
+    """check's findings as plain data (what `clapview motions --check` prints), with the
+    joints' limits and their source."""
+    from clapview.model import joints
+
+    found = check(motion, magnitude, phases)
+    return {"magnitude": magnitude, "poses": found.poses, "smallest_gap": found.smallest_gap,
+            "closest_pair": list(found.closest_pair[:2]),
+            "touching_gaps": {" ".join(k): v for k, v in found.touching_gaps.items()},
+            "joint_ranges_deg": found.angle_ranges,
+            "limits_deg": {k: joints.LIMITS_DEG[k] for k in found.angle_ranges},
+            "limits_source": joints.LIMITS_SOURCE, "ok": found.ok}
+
+
 def check(motion, magnitude="large", phases=24):
     """model.motion_check.check of `motion` over every table-1 condition at `magnitude`,
     driven by the shipped series."""

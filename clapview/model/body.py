@@ -124,12 +124,11 @@ def pose_from_wrists(wrists, body=DEFAULT_BODY, hands=None, head_degrees=None,
     `head_axis` (rhythm.rotate); None: they stay still.
     """
     if hands is None:
-        pole = np.array(body.elbow_pole)
-        facings = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])
-        poles = np.stack([pole, pole * np.array([1.0, 1.0, -1.0])])  # mirrored in z = 0
-    else:
-        facings = np.array([hand.facing for hand in hands], dtype=np.float64)
-        poles = np.array([hand.elbow_pole for hand in hands], dtype=np.float64)
+        from clapview.model.rhythm import CLAP
+
+        hands = CLAP.hands
+    facings = np.array([hand.facing for hand in hands], dtype=np.float64)
+    poles = np.array([hand.elbow_pole for hand in hands], dtype=np.float64)
     wrist_joints = wrists + -facings * body.wrist_joint_offset
     elbows = two_bone_ik(
         body.shoulders[None], wrist_joints, body.upper_arm_length, body.forearm_length, poles[None]

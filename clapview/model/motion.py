@@ -69,8 +69,8 @@ def motion_at(clap_schedule, times, body=DEFAULT_BODY):
     moving = clap_schedule.motion
     wrists = rhythm.wrist_targets(moving, clock)
     head = rhythm.head_angles(moving, clock)
-    pose = pose_from_wrists(wrists, body, None if moving is rhythm.CLAP else moving.hands,
-                            head, None if head is None else moving.head.axis)
+    pose = pose_from_wrists(wrists, body, moving.hands, head,
+                            None if head is None else moving.head.axis)
     return Motion(times, clock.claps, clock.t_in_clap, clock.periods,
                   clap_schedule.amplitudes[clock.claps], pose, head)
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from clapview.model import schedule as sched
+from clapview.model.body import DEFAULT_BODY
 
 WAVEFORMS = ("raised_sine", "sine", "beat", "rest")
 AMPLITUDE_UNITS = ("shoulder widths", "degrees")
@@ -141,7 +142,7 @@ def _clap():
     """The paper's clap (eq. 1-4): the wrists at (0.275, -0.686, +-z_L), z_L = A/4 (sin(2 pi
     t/T - pi/2) + 1) at least 0.0125, the palms facing each other; the elbows bend toward
     SPEC section 2's pole, mirrored in z = 0."""
-    pole = (-0.3, -1.0, 0.6)
+    pole = DEFAULT_BODY.elbow_pole
     origin = (sched.WRIST_X, sched.WRIST_Y, 0.0)
     path = Path("raised_sine", (0.0, 0.0, 1.0), 0.5, sched.PALM_HALF_THICKNESS)
     mirrored = Path("raised_sine", (0.0, 0.0, -1.0), 0.5, sched.PALM_HALF_THICKNESS)
