@@ -97,7 +97,10 @@ def _unit(source, key, vector):
 
 
 def _path(source, prefix, data):
-    waveform = data.get("waveform", "rest")
+    # the paper's raised sine is the default family of an effector that moves (one given
+    # an axis or a scale); one given neither rests
+    moving = "axis" in data or "scale" in data
+    waveform = data.get("waveform", "raised_sine" if moving else "rest")
     if waveform not in rhythm.WAVEFORMS:
         _fail(source, prefix + "waveform", f"{waveform!r}: use one of "
               + ", ".join(rhythm.WAVEFORMS))

@@ -310,3 +310,12 @@ def test_analysis_refuses_to_pool_sessions_of_different_motions(tmp_path):
     assert result.returncode == 2 and len(result.stderr.splitlines()) == 1
     assert "analyze each apart" in result.stderr and not (tmp_path / "r").exists()
     assert (tmp_path / "mixed.db").read_bytes() == before
+
+
+def test_a_moving_hand_takes_the_papers_raised_sine_unless_told():
+    clap = tomllib.loads(motion_library.builtin_text("clap"))
+    for side in ("hand_l", "hand_r"):
+        del clap[side]["waveform"]
+    assert motion_library.same_motion(motion_library.parse(clap, "x"), rhythm.CLAP)
+    nod = motion_library.load("nod")
+    assert {hand.path.waveform for hand in nod.hands} == {"rest"}  # no axis, no scale
