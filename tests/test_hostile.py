@@ -72,6 +72,9 @@ def sandbox(tmp_path_factory):
     (folder / "degrees.toml").write_text(base + 'figure_deg = 3\n')  # and no monitor
     (folder / "unknown-monitor.toml").write_text(base + 'monitor = "crt"\n')
     (folder / "bad-motion.toml").write_text(base + 'motion = "juggle"\n')
+    (folder / "x-phase.toml").write_text(base.replace('["ii"]', '["ii", "x:phase"]'))
+    (folder / "both-controls.toml").write_text(
+        base.replace('["ii"]', '["ii", "ii:phase"]') + 'control = "white"\n')
     (folder / "motion-table.toml").write_text(base + '[motion]\nname = "m"\n')  # keys missing
     clap = (Path(__file__).parents[1] / "clapview" / "motions" / "clap.toml").read_text()
     (folder / "phase.toml").write_text(clap.replace("hold = 0.0125", "phase = 1.5", 1))
@@ -144,6 +147,10 @@ CASES = [
      "unknown motion"),
     (["play", "--motion", "juggle"], "unknown motion"),
     (["experiment", "check", "bad-motion.toml"], "motion is a built-in's name"),
+    (["experiment", "check", "x-phase.toml"], "condition x has no noise"),
+    (["experiment", "run", "x-phase.toml", "--participant", "Q", "--data", "q.db"],
+     "condition x has no noise"),
+    (["web", "build", "both-controls.toml", "--out", "site-both"], "not both"),
     (["experiment", "check", "motion-table.toml"], "[motion]: description: is missing"),
     (["web", "build", "bad-motion.toml", "--out", "site-juggle"], "motion is a built-in's"),
     # trajectory: numbers, ranges, outputs

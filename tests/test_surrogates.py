@@ -132,6 +132,72 @@ def test_a_bad_protocol_control_is_refused(text, words):
         protocols.parse(base + text + "\n", "c")
 
 
+WITHIN = ('name = "w"\nexperiment = 2\npresentation_s = 9\nblind = true\n'
+          'order = "random"\nmagnitudes = ["medium"]\n'
+          'conditions = ["ii", "ii:phase", "ii:shuffle", "x"]\nrevision = true\ncontrol_seed = 3\n')
+
+
+def test_conditions_of_their_own_control_are_compared_within_one_protocol(tmp_path):
+    """ii beside ii:phase and ii:shuffle in one protocol: each shown by its own schedule
+    (lab and web alike), recorded with its control, exported under its own name, and
+    analysed as a condition of its own (Tukey's comparisons between them)."""
+    from web_client import Server, complete
+
+    from clapview.analysis import ratings
+    from clapview.web import build
+
+    proto = protocols.parse(WITHIN, "w")
+    for token, control in (("ii", None), ("ii:phase", "phase"), ("ii:shuffle", "shuffle")):
+        made = stimuli.schedule_for("ii", "medium", control=control, control_seed=3)
+        assert np.array_equal(proto.schedule(token, "medium").amplitudes, made.amplitudes)
+        assert proto.control_of([token]) == ((control, 3) if control else (None, None))
+    (tmp_path / "w.toml").write_text(WITHIN)
+    build.build_site(str(tmp_path / "w.toml"), tmp_path / "site", "en")
+    data = (tmp_path / "site" / "clapview-data.js").read_text()
+    shown = json.loads(data[data.index("=") + 1:].rstrip().rstrip(";"))
+    assert shown["schedules"]["ii:phase"]["medium"]["amplitudes"] == \
+        proto.schedule("ii:phase", "medium").amplitudes.tolist()
+    server = Server(tmp_path / "site", tmp_path / "web.db")
+    try:
+        for number in range(1, 7):  # 24 sheets: more than the 19 items
+            complete(server, f"W{number}", seed=number)
+    finally:
+        server.stop()
+    with sqlite3.connect(tmp_path / "web.db") as connection:
+        for plan_text, session in connection.execute("SELECT plan, id FROM sessions"):
+            plan = json.loads(plan_text)
+            trials = {k: c for k, (_, c) in enumerate(plan["trials"])}
+            for trial, control, seed in connection.execute(
+                    "SELECT trial, control, control_seed FROM presentations WHERE "
+                    "session_id = ? AND trial >= 0", (session,)):
+                wanted = trials[trial].partition(":")[2] or None
+                assert (control, seed) == ((wanted, 3) if wanted else (None, None))
+    sheets = ratings.read([tmp_path / "web.db"])[2]
+    assert set(sheets.conditions) == {"ii", "ii:phase", "ii:shuffle", "x"}
+    people, conditions, matrix = sheets.matrix("medium", 0)
+    assert conditions == ["ii", "ii:phase", "ii:shuffle", "x"] and matrix.shape == (6, 4)
+    out = tmp_path / "report"
+    done = run_clapview("analyze", str(tmp_path / "web.db"), "--out", str(out), "--lang", "en")
+    assert done.returncode == 0, done.stderr
+    compared = (out / "exp2_comparisons.csv").read_text()
+    assert "ii,ii:phase" in compared and "ii:phase,ii:shuffle" in compared
+    assert "(ii) 1/f, phase" in (out / "table6a.csv").read_text()  # table 6 names it
+
+
+@pytest.mark.parametrize("conditions, extra, words", [
+    ('["ii", "x:phase"]', "", "condition x has no noise"),
+    ('["ii", "ii:fourier"]', "", "the control is one of"),
+    ('["ii", "ii:phase"]', 'control = "phase"\n', "not both"),
+    ('["ii", "ii:phase", "ii:phase"]', "", "listed twice"),
+    ('["ii", "II:phase"]', "", "write it as ii:phase"),
+])
+def test_a_bad_condition_control_is_refused(conditions, extra, words):
+    text = WITHIN.replace('["ii", "ii:phase", "ii:shuffle", "x"]', conditions).replace(
+        "revision = true", "revision = false") + extra
+    with pytest.raises(ClapviewError, match=words):
+        protocols.parse(text, "w")
+
+
 def test_a_set_sweeps_controls_and_records_them():
     from clapview.sets import spec
     from clapview.sets.tasks import describe

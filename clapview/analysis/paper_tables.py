@@ -75,13 +75,16 @@ def plus_side(item, lang):
     return labels(item, lang)[0]
 
 
-def condition_text(cid, lang):
-    """(ii) 1/f; (v) B 1/f; (x) constant: a condition as table 6 names it."""
-    c = CONDITION[cid]
+def condition_text(token, lang):
+    """(ii) 1/f; (v) B 1/f; (x) constant; (ii) 1/f, phase: a condition as table 6 names
+    it (one of its own control surrogate with the control's name)."""
+    from clapview.model.conditions import split_token
+
+    c, control = split_token(token)
     if c.beta is None:
-        return f"({cid}) {WORDS[lang]['constant']}"
+        return f"({c.id}) {WORDS[lang]['constant']}"
     target = "" if c.target == "A" else f"{c.target} "
-    return f"({cid}) {target}{BETA_TEXT[c.beta]}"
+    return f"({c.id}) {target}{BETA_TEXT[c.beta]}" + (f", {control}" if control else "")
 
 
 def factor_header(k, lang, names):

@@ -11,7 +11,7 @@ from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, SCORES
 from clapview.experiment.schema import SQLITE_MAGIC
 from clapview.files import check_input
-from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
+from clapview.model.conditions import MAGNITUDES, split_token, token_order
 
 COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item", "score")
 RECORD_COLUMNS = ("participant", "experiment", "field", "value")  # experiment export's second
@@ -48,7 +48,7 @@ class Sheets:
         """participants x conditions of one item at one magnitude (participants sorted,
         conditions in table order); raises where a participant lacks a condition."""
         people = sorted(set(self.participants))
-        conditions = [c for c in CONDITION_IDS if c in set(self.conditions)]
+        conditions = sorted(set(self.conditions), key=token_order)  # ii:phase after ii
         cells = {(p, c): self.scores[i, item_index]
                  for i, (p, m, c) in enumerate(zip(self.participants, self.magnitudes,
                                                    self.conditions)) if m == magnitude}
@@ -200,8 +200,10 @@ def _sheets(rows):
             raise ClapviewError(f"{where}: score {score} is outside -2..2")
         if item not in ITEM_NUMBERS:
             raise ClapviewError(f"{where}: item {item} is not one of 1-19")
-        if row["condition"] not in CONDITION_IDS:
-            raise ClapviewError(f"{where}: unknown condition {row['condition']!r}")
+        try:
+            split_token(row["condition"])
+        except ClapviewError as error:
+            raise ClapviewError(f"{where}: {error}") from None
         if row["magnitude"] not in MAGNITUDES:
             raise ClapviewError(f"{where}: unknown magnitude {row['magnitude']!r}")
         if row["phase"] not in ("single", "revised"):

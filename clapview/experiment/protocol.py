@@ -76,22 +76,27 @@ class Protocol:
     motion: object = None  # the rhythm.RhythmicMotion shown; None: the paper's clap
 
     def control_of(self, conditions):
-        """(control, seed) of a presentation of `conditions`, (None, None) where none of
-        them is driven by a control ((x) has no noise)."""
-        from clapview.model.conditions import condition as table_condition
+        """(control, seed) of a presentation of `conditions` (condition tokens: "ii", or
+        "ii:phase" for its own control), (None, None) where none of them is driven by a
+        control ((x) has no noise); a 2x2 of several controls records the first."""
+        from clapview.model.conditions import split_token
 
-        if self.control and any(table_condition(c).noisy for c in conditions):
-            return self.control, self.control_seed
+        for token in conditions:
+            chosen, control = split_token(token)
+            control = control or (self.control if chosen.noisy else None)
+            if control:
+                return control, self.control_seed
         return None, None
 
     def schedule(self, condition, magnitude):
-        """The clap schedule the protocol shows for a trial: the condition at the
-        magnitude, through the protocol's control where it has one ((x) has no noise)."""
+        """The clap schedule the protocol shows for a trial: the condition (a token) at
+        the magnitude, through its control where it has one ((x) has no noise)."""
         from clapview import stimuli
+        from clapview.model.conditions import split_token
 
         control, seed = self.control_of([condition])
-        return stimuli.schedule_for(condition, magnitude, control=control, control_seed=seed,
-                                    motion=self.motion)
+        return stimuli.schedule_for(split_token(condition)[0].id, magnitude, control=control,
+                                    control_seed=seed, motion=self.motion)
 
 
 @dataclass(frozen=True)
@@ -159,9 +164,18 @@ def parse(text, origin="protocol"):
     for magnitude in data["magnitudes"]:
         if magnitude not in MAGNITUDES:
             fail("magnitudes", f"unknown magnitude {magnitude!r} (use {', '.join(MAGNITUDES)})")
+    from clapview.model.conditions import split_token
+
     for condition in data["conditions"]:
-        if condition not in CONDITION_IDS:
-            fail("conditions", f"unknown condition {condition!r} (use {', '.join(CONDITION_IDS)})")
+        if not isinstance(condition, str):
+            fail("conditions", f"a condition is a string, not {condition!r}")
+        try:
+            split_token(condition)
+        except ClapviewError as error:
+            fail("conditions", str(error))
+    if "control" in data and any(":" in c for c in data["conditions"]):
+        fail("control", "a protocol's control drives all its noisy conditions: give it, or "
+                        "conditions of their own control (ii:phase), not both")
     if not data["conditions"] or not data["magnitudes"]:
         fail("conditions", "a protocol needs at least one condition and one magnitude")
     if len(set(data["conditions"])) != len(data["conditions"]):
@@ -174,7 +188,8 @@ def parse(text, origin="protocol"):
     threshold = data.get("drop_threshold", 1.2)
     if not 1.0 < threshold <= 10.0:
         fail("drop_threshold", "drop_threshold is a number > 1 and <= 10 (frame intervals)")
-    if data.get("practice") is not None and data["practice"] not in CONDITION_IDS:
+    if data.get("practice") is not None and data["practice"] not in CONDITION_IDS + tuple(
+            c for c in data["conditions"] if isinstance(c, str)):
         fail("practice", f"practice is a condition id, not {data['practice']!r}")
     if data.get("break_every") is not None and not 1 <= data["break_every"] <= 1000:
         fail("break_every", "break_every is a whole number of presentations, 1-1000")

@@ -141,7 +141,8 @@ class SimulatedParticipant:
         bias = {factor: person.gauss(0, 0.3) for factor in ("natural", "lively", "interest")}
         sheet_latent = random.Random(f"{self.seed}:{trial.index}:latent")
         latent = {factor: sheet_latent.gauss(0, 0.6) for factor in bias}
-        latent["natural"] += 1.4 * CONDITION_EFFECT[trial.condition] \
+        # a condition of its own control (ii:phase) is simulated as its series' (a demo)
+        latent["natural"] += 1.4 * CONDITION_EFFECT[trial.condition.partition(":")[0]] \
             * MAGNITUDE_SCALE[trial.magnitude]
         factor, weight = ITEM_FACTORS[item]
         spread = 0.3 + 1.5 * (1 - abs(weight))  # the weaker the pair, the more its own noise

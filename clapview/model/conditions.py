@@ -83,3 +83,35 @@ def table_rows():
         }
         for c in CONDITIONS
     ]
+
+
+def split_token(token):
+    """A protocol's condition: a table-1 id ("ii"), or one driven by a control surrogate of
+    its series ("ii:phase"; clapview.model.surrogates). Returns (Condition, control or
+    None); raises on an unknown id or control, or a control on (x), which has no noise."""
+    from clapview.model.surrogates import CONTROLS
+
+    cid, _, control = str(token).partition(":")
+    chosen = condition(cid)
+    if not control:
+        if token != chosen.id:
+            raise ClapviewError(f"unknown condition {token!r}: use one of "
+                                f"{', '.join(CONDITION_IDS)}, or ID:CONTROL")
+        return chosen, None
+    if control not in CONTROLS:
+        raise ClapviewError(f"{token!r}: the control is one of {', '.join(CONTROLS)}")
+    if not chosen.noisy:
+        raise ClapviewError(f"{token!r}: condition x has no noise, so a control does not "
+                            "apply to it")
+    if token != f"{chosen.id}:{control}":
+        raise ClapviewError(f"unknown condition {token!r}: write it as "
+                            f"{chosen.id}:{control}")
+    return chosen, control
+
+
+def token_order(token):
+    """Sort key of condition tokens: table 1's order, each id's controls after it."""
+    from clapview.model.surrogates import CONTROLS
+
+    chosen, control = split_token(token)
+    return CONDITION_IDS.index(chosen.id), -1 if control is None else CONTROLS.index(control)

@@ -91,8 +91,9 @@ def render_spec(antialias="analytic"):
             "band_outer_px": antialiasing.BAND_OUTER_PX}
 
 
-def schedules(schedule=None):
-    """Every condition's T(n) and A(n) at every magnitude, from the series in use;
+def schedules(schedule=None, conditions=()):
+    """Every condition's T(n) and A(n) at every magnitude, from the series in use, and
+    those of `conditions` (a protocol's, such as "ii:phase", with their own control);
     `schedule(condition, magnitude)` (a protocol's, with its control) or the shipped
     series' own."""
     schedule = schedule or stimuli.schedule_for
@@ -100,7 +101,7 @@ def schedules(schedule=None):
                                     "amplitudes": s.amplitudes.tolist()}
                         for magnitude in MAGNITUDES
                         for s in [schedule(condition, magnitude)]}
-            for condition in CONDITION_IDS}
+            for condition in dict.fromkeys(CONDITION_IDS + tuple(conditions))}
 
 
 def page_text(lang, record_fields=()):
@@ -134,7 +135,8 @@ def motion_data(motion=None):
 def site_data(protocol=None, lang="ja", record_fields=(), schedule=None, motion=None):
     """The page's data, as the script clapview-data.js sets it: `motion` the protocol's
     (None: the clap), the schedules of its T_avg and A_avg."""
-    return {"render": render_spec(), "schedules": schedules(schedule),
+    conditions = (protocol or {}).get("conditions", ())
+    return {"render": render_spec(), "schedules": schedules(schedule, conditions),
             "motion": motion_data(motion),
             "manifest": stimuli.read_manifest(stimuli.series_dir()),
             "protocol": protocol, "lang": lang, "page": page_text(lang, record_fields)}
