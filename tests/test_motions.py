@@ -319,3 +319,20 @@ def test_a_moving_hand_takes_the_papers_raised_sine_unless_told():
     assert motion_library.same_motion(motion_library.parse(clap, "x"), rhythm.CLAP)
     nod = motion_library.load("nod")
     assert {hand.path.waveform for hand in nod.hands} == {"rest"}  # no axis, no scale
+
+
+@pytest.mark.parametrize("name", NEW)
+def test_every_motion_stays_in_view_at_every_size(name):
+    """Framed by the clap's camera at the sizes test_scene checks the clap at: every
+    primitive's hull inside the picture, at 2,000 times of the large magnitude of a
+    condition fluctuating in both T and A and of one fluctuating in A."""
+    moving = motion_library.load(name)
+    for cid in ("vii", "ii"):
+        animation = scene.StimulusScenes(stimuli.schedule_for(cid, "large", motion=moving))
+        times = np.linspace(0, animation.duration_s, 2000)
+        points = np.concatenate([s.hull_points() for s in animation.at(times)])
+        for width, height in ((1280, 1024), (960, 540), (640, 480), (512, 512)):
+            pixels, depth = scene.project(animation.camera, points, width, height)
+            assert pixels.min() >= 0, (name, cid, width, height)
+            assert pixels[:, 0].max() <= width and pixels[:, 1].max() <= height
+            assert np.all(np.abs(depth) < 1)
