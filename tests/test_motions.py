@@ -336,3 +336,13 @@ def test_every_motion_stays_in_view_at_every_size(name):
             assert pixels.min() >= 0, (name, cid, width, height)
             assert pixels[:, 0].max() <= width and pixels[:, 1].max() <= height
             assert np.all(np.abs(depth) < 1)
+
+
+def test_the_readmes_example_motion_is_the_shipped_drum():
+    from pathlib import Path
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    section = readme[readme.index("### Writing a motion"):]
+    example = section[section.index("```toml") + 7:section.index("```", section.index("```toml") + 7)]
+    assert motion_library.same_motion(motion_library.parse(tomllib.loads(example), "README"),
+                                      motion_library.load("drum"))
