@@ -56,6 +56,21 @@ def test_silhouettes_match_the_gl_renderer(gl_context, name):
     assert a.sum() > 0.05 * a.size  # the figure is really there
 
 
+@pytest.mark.parametrize("name", ["wave", "drum", "nod"])
+def test_each_motions_silhouette_matches_the_gl_renderer(gl_context, name):
+    """Issue 19's motions through both renderers (the drum's surface a fourth slab)."""
+    from clapview import motion_library
+
+    moving = motion_library.load(name)
+    s = scene.StimulusScenes(stimuli.schedule_for("ii", "large", motion=moving)).at(
+        [0.3 * moving.mean_period_s])[0]
+    size = (320, 256)
+    a, b = mask(gl_image(gl_context, s, size), s.background), mask(pov_image(s, size),
+                                                                  s.background)
+    iou = (a & b).sum() / (a | b).sum()
+    assert iou >= 0.97, f"{name}: IoU {iou:.4f}"
+
+
 def marker_scene(s, point, colour=(1.0, 0.0, 0.0)):
     """Only a small bright sphere at `point`, lit from everywhere (ambient 1)."""
     return replace(s, capsules=np.array([[*point, 0.012, *point, 0.012]]),
