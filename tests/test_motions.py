@@ -303,8 +303,15 @@ def test_analysis_refuses_to_pool_sessions_of_different_motions(tmp_path):
         ratings.read([tmp_path / "mixed.db"])
     with pytest.raises(ClapviewError, match="different stimuli"):
         ratings.read([tmp_path / "clap.db", tmp_path / "nod.db"])
-    with pytest.raises(ClapviewError, match=r"control phase \(seed 0\)"):
+    with pytest.raises(ClapviewError, match=r"control phase \(control seed 0\)"):
         ratings.read([tmp_path / "clap.db", tmp_path / "phase.db"])
+    # conditions of their own control: two seeds are two different surrogates
+    within = 'experiment = 1\npresentation_s = 9\nblind = true\norder = "paper"\n' \
+        'magnitudes = ["medium"]\nconditions = ["ii", "ii:phase", "x"]\nrevision = false\n'
+    database(tmp_path / "seeds.db", [("P5", 'name = "s1"\ncontrol_seed = 1\n' + within),
+                                     ("P6", 'name = "s2"\ncontrol_seed = 2\n' + within)])
+    with pytest.raises(ClapviewError, match=r"motion clap \(control seed 1\): protocol s1"):
+        ratings.read([tmp_path / "seeds.db"])
     before = (tmp_path / "mixed.db").read_bytes()
     result = clapview("analyze", str(tmp_path / "mixed.db"), "--out", str(tmp_path / "r"))
     assert result.returncode == 2 and len(result.stderr.splitlines()) == 1

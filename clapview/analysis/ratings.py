@@ -108,7 +108,8 @@ def check_one_stimulus_kind(stimuli):
     of "condition ii" are ratings of different things. `stimuli`: session_stimuli rows."""
     kinds = defaultdict(lambda: defaultdict(set))
     for participant, experiment, protocol, motion, control, seed in stimuli:
-        shown = f"motion {motion}" + (f", control {control} (seed {seed})" if control else "")
+        shown = f"motion {motion}" + (f", control {control}" if control else "") + (
+            f" (control seed {seed})" if seed is not None else "")
         kinds[int(experiment)][shown].add(protocol)
     for experiment, shown in sorted(kinds.items()):
         if len(shown) > 1:

@@ -12,7 +12,7 @@ from pathlib import Path
 from clapview import photodiode, viewing
 from clapview.errors import ClapviewError
 from clapview.experiment import record as record_fields
-from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
+from clapview.model.conditions import CONDITION_IDS, MAGNITUDES, split_token
 
 BUILT_IN = ("exp1", "exp2")
 FIELDS = {
@@ -79,8 +79,6 @@ class Protocol:
         """(control, seed) of a presentation of `conditions` (condition tokens: "ii", or
         "ii:phase" for its own control), (None, None) where none of them is driven by a
         control ((x) has no noise); a 2x2 of several controls records the first."""
-        from clapview.model.conditions import split_token
-
         for token in conditions:
             chosen, control = split_token(token)
             control = control or (self.control if chosen.noisy else None)
@@ -92,7 +90,6 @@ class Protocol:
         """The clap schedule the protocol shows for a trial: the condition (a token) at
         the magnitude, through its control where it has one ((x) has no noise)."""
         from clapview import stimuli
-        from clapview.model.conditions import split_token
 
         control, seed = self.control_of([condition])
         return stimuli.schedule_for(split_token(condition)[0].id, magnitude, control=control,
@@ -164,8 +161,6 @@ def parse(text, origin="protocol"):
     for magnitude in data["magnitudes"]:
         if magnitude not in MAGNITUDES:
             fail("magnitudes", f"unknown magnitude {magnitude!r} (use {', '.join(MAGNITUDES)})")
-    from clapview.model.conditions import split_token
-
     for condition in data["conditions"]:
         if not isinstance(condition, str):
             fail("conditions", f"a condition is a string, not {condition!r}")

@@ -199,7 +199,8 @@ class _Reader:
     def session_stimuli(self, include_simulated=False):
         """What each session's protocol showed: (participant, experiment, protocol, motion,
         control, control_seed): the motion's name ("clap" unless the protocol names
-        another) and its control surrogate (None: the series itself)."""
+        another), its protocol-wide control surrogate (None: the series itself, or the
+        conditions' own, as ii:phase) and the controls' seed (None where none has one)."""
         from clapview.experiment import protocol as protocols
 
         rows = []
@@ -210,9 +211,10 @@ class _Reader:
                 proto = protocols.parse(source)
             except ClapviewError:
                 continue  # (a session always stores a protocol that parsed)
+            controlled = proto.control or any(":" in c for c in proto.conditions)
             rows.append((participant, experiment, name,
                          proto.motion.name if proto.motion else "clap", proto.control,
-                         proto.control_seed if proto.control else None))
+                         proto.control_seed if controlled else None))
         return rows
 
     def tidy_rows(self, include_simulated=False, presentations=None):
