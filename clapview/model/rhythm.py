@@ -116,6 +116,10 @@ class Prop:
 
 @dataclass(frozen=True)
 class RhythmicMotion:
+    """A motion as data: the two hands' paths (left, right), the head's turn if it moves,
+    still props, the pairs of parts that may touch, and the T_avg and A_avg that table 1's
+    conditions fluctuate (eq. 5, 6)."""
+
     name: str
     description: str
     mean_period_s: float  # T_avg of eq. 5
