@@ -76,11 +76,59 @@ def test_a_control_and_a_shoulder_width_reach_the_export(tmp_path):
     assert not np.allclose(a[:, 6] / 400, b[:, 6] / MM)  # the surrogate moves the hands
 
 
+def forward_kinematics(mocap, frame):
+    """({joint: position}, {joint: rotation}) of a parsed BVH's frame, in its own frame."""
+    from scipy.spatial.transform import Rotation
+
+    positions, turns = {}, {}
+    for name in mocap.get_joints_names():
+        channels = mocap.joint_channels(name)
+        values = dict(zip(channels, mocap.frame_joint_channels(frame, name, channels)))
+        turn = Rotation.from_euler("ZXY", [values["Zrotation"], values["Xrotation"],
+                                           values["Yrotation"]], degrees=True)
+        offset = np.array(mocap.joint_offset(name), dtype=float)
+        parent = mocap.joint_parent(name)
+        if parent is None:
+            positions[name] = offset + [values.get(f"{a}position", 0.0) for a in "XYZ"]
+            turns[name] = turn
+        else:
+            positions[name] = positions[parent.name] + turns[parent.name].apply(offset)
+            turns[name] = turns[parent.name] * turn
+    return positions, turns
+
+
+def end_site(mocap, positions, turns, joint):
+    """Where the End Site below `joint` lies, from forward_kinematics' frame."""
+    end = [c for c in mocap.get_joint(joint).children if str(c) == "End Site"][0]
+    return positions[joint] + turns[joint].apply(np.array(end["OFFSET"], dtype=float))
+
+
+def validated_gltf(tmp_path, *args):
+    """`clapview motion-export --format gltf ARGS` through the Khronos validator (with
+    Node.js): (the loaded pygltflib.GLTF2, the command's stdout)."""
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    import pygltflib
+
+    node = shutil.which("node") or shutil.which("nodejs")
+    if node is None:
+        pytest.skip("Node.js is not installed (Debian: apt-get install nodejs)")
+    out = tmp_path / "m.glb"
+    done = run_clapview("motion-export", "--format", "gltf", *args, "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    checked = subprocess.run([node, str(Path(__file__).parent / "js" / "validate_gltf.js"),
+                              str(out)], capture_output=True, text=True, timeout=120)
+    report = json.loads(checked.stdout)
+    assert checked.returncode == 0 and report["errors"] == 0, report
+    return pygltflib.GLTF2().load_binary(str(out)), done.stdout
+
+
 def test_the_bvh_parsed_back_gives_the_models_joint_positions(tmp_path):
     """Forward kinematics over the parsed skeleton (the bvh package reads it): every joint
     and end site where the model puts it, within 1e-6 mm, in BVH's Y-up frame."""
     from bvh import Bvh
-    from scipy.spatial.transform import Rotation
 
     out = tmp_path / "m.bvh"
     done = run_clapview("motion-export", "--format", "bvh", "--condition", "iii",
@@ -97,24 +145,10 @@ def test_the_bvh_parsed_back_gives_the_models_joint_positions(tmp_path):
     names = list(motion_export.MARKERS)
     worst = 0.0
     for frame in range(0, 150, 7):
-        positions, turns = {}, {}
-        for name in mocap.get_joints_names():
-            channels = mocap.joint_channels(name)
-            values = dict(zip(channels, mocap.frame_joint_channels(frame, name, channels)))
-            turn = Rotation.from_euler("ZXY", [values["Zrotation"], values["Xrotation"],
-                                               values["Yrotation"]], degrees=True)
-            offset = np.array(mocap.joint_offset(name), dtype=float)
-            parent = mocap.joint_parent(name)
-            if parent is None:
-                positions[name] = offset + [values.get(f"{a}position", 0.0) for a in "XYZ"]
-                turns[name] = turn
-            else:
-                positions[name] = positions[parent.name] + turns[parent.name].apply(offset)
-                turns[name] = turns[parent.name] * turn
+        positions, turns = forward_kinematics(mocap, frame)
         for side in "LR":
             wrist = f"{side}_Wrist"
-            end = [c for c in mocap.get_joint(wrist).children if str(c) == "End Site"][0]
-            palm = positions[wrist] + turns[wrist].apply(np.array(end["OFFSET"], dtype=float))
+            palm = end_site(mocap, positions, turns, wrist)
             for joint, marker in ((f"{side}_Shoulder", "SHOULDER"), (f"{side}_Elbow", "ELBOW"),
                                   (wrist, "WRIST")):
                 worst = max(worst, np.abs(positions[joint] -
@@ -124,25 +158,10 @@ def test_the_bvh_parsed_back_gives_the_models_joint_positions(tmp_path):
 
 
 def test_the_gltf_passes_the_khronos_validator_and_its_nodes_follow_the_model(tmp_path):
-    import shutil
-    import subprocess
-    from pathlib import Path
-
-    import pygltflib
     from scipy.spatial.transform import Rotation
 
-    node = shutil.which("node") or shutil.which("nodejs")
-    if node is None:
-        pytest.skip("Node.js is not installed (Debian: apt-get install nodejs)")
-    out = tmp_path / "m.glb"
-    done = run_clapview("motion-export", "--format", "gltf", "--condition", "ii", "--magnitude",
-                        "large", "--duration", "2", "--out", str(out))
-    assert done.returncode == 0, done.stderr
-    checked = subprocess.run([node, str(Path(__file__).parent / "js" / "validate_gltf.js"),
-                              str(out)], capture_output=True, text=True, timeout=120)
-    report = json.loads(checked.stdout)
-    assert checked.returncode == 0 and report["errors"] == 0, report
-    gltf = pygltflib.GLTF2().load_binary(str(out))
+    gltf, _ = validated_gltf(tmp_path, "--condition", "ii", "--magnitude", "large",
+                             "--duration", "2")
     blob = gltf.binary_blob()
 
     def read(index):
@@ -176,7 +195,6 @@ def test_a_nod_exports_its_head(tmp_path):
     """The nod's head: a HEAD marker (its centre, from the trajectory's head columns), and
     in the BVH the Neck's turn carries its end site to that centre, within 1e-6 mm."""
     from bvh import Bvh
-    from scipy.spatial.transform import Rotation
 
     base = ("motion-export", "--motion", "nod", "--condition", "ii", "--magnitude", "large",
             "--duration", "1")
@@ -191,35 +209,15 @@ def test_a_nod_exports_its_head(tmp_path):
     assert np.abs(saved["points"][:, -1] - head).max() < 1e-9
     assert np.ptp(head[:, 0]) > 10  # it moves, by some mm
     mocap = Bvh((tmp_path / "n.bvh").read_text())
-    end = [c for c in mocap.get_joint("Neck").children if str(c) == "End Site"][0]
-    offset = np.array(end["OFFSET"], dtype=float)
-    neck = np.array(mocap.joint_offset("Neck"), dtype=float)
     for frame in (0, 20, 40, 74):
-        values = dict(zip(mocap.joint_channels("Neck"), mocap.frame_joint_channels(
-            frame, "Neck", mocap.joint_channels("Neck"))))
-        turn = Rotation.from_euler("ZXY", [values["Zrotation"], values["Xrotation"],
-                                           values["Yrotation"]], degrees=True)
-        assert np.abs(neck + turn.apply(offset) - head[frame][[1, 2, 0]]).max() < 1e-6
+        positions, turns = forward_kinematics(mocap, frame)
+        centre = end_site(mocap, positions, turns, "Neck")
+        assert np.abs(centre - head[frame][[1, 2, 0]]).max() < 1e-6
 
 
 def test_the_drums_gltf_carries_its_surface_and_validates(tmp_path):
-    import shutil
-    import subprocess
-    from pathlib import Path
-
-    import pygltflib
-
-    node = shutil.which("node") or shutil.which("nodejs")
-    if node is None:
-        pytest.skip("Node.js is not installed (Debian: apt-get install nodejs)")
-    out = tmp_path / "d.glb"
-    done = run_clapview("motion-export", "--format", "gltf", "--motion", "drum", "--duration",
-                        "1", "--out", str(out))
-    assert done.returncode == 0 and "10 parts" in done.stdout, done.stdout + done.stderr
-    checked = subprocess.run([node, str(Path(__file__).parent / "js" / "validate_gltf.js"),
-                              str(out)], capture_output=True, text=True, timeout=120)
-    assert checked.returncode == 0 and json.loads(checked.stdout)["errors"] == 0
-    gltf = pygltflib.GLTF2().load_binary(str(out))
+    gltf, printed = validated_gltf(tmp_path, "--motion", "drum", "--duration", "1")
+    assert "10 parts" in printed, printed
     names = [n.name for n in gltf.nodes]
     assert "surface" in names and gltf.animations[0].name == "drum"
     moving = {names[c.target.node] for c in gltf.animations[0].channels}
