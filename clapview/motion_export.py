@@ -41,7 +41,7 @@ def markers(clap_schedule, frames, fps, shoulder_width_mm=SHOULDER_WIDTH_MM):
 
     pose = motion.motion_at(clap_schedule, motion.frame_times(frames, fps)).pose
     count = len(frames)
-    head = [pose.head.mean(axis=1)] if clap_schedule.motion.head is not None else []
+    head = [pose.head_centres] if pose.head is not None else []
     paper = np.stack([np.broadcast_to(pose.shoulders[0], (count, 3)),
                       np.broadcast_to(pose.shoulders[1], (count, 3)),
                       pose.elbows[:, 0], pose.elbows[:, 1],

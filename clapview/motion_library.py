@@ -6,6 +6,7 @@ bits); motions/clap.toml describes it in the same language, a test holding the t
 and is the template for a new motion. README's "Writing a motion" explains every key.
 """
 
+import functools
 import math
 import tomllib
 from dataclasses import replace
@@ -34,13 +35,19 @@ def builtin_text(name):
     return (resources.files("clapview") / "motions" / f"{name}.toml").read_text("utf-8")
 
 
+@functools.lru_cache(maxsize=None)
+def _builtin(name):
+    """A built-in motion, read once (a set's tasks and a protocol's trials ask again)."""
+    if name == "clap":
+        return rhythm.CLAP
+    return parse(tomllib.loads(builtin_text(name)), f"built-in {name}")
+
+
 def load(name_or_path):
     """A built-in motion by name, or the motion a TOML file describes."""
     key = str(name_or_path).strip()
-    if key.lower() == "clap":
-        return rhythm.CLAP
     if key.lower() in BUILT_IN:
-        return parse(tomllib.loads(builtin_text(key.lower())), f"built-in {key.lower()}")
+        return _builtin(key.lower())
     path = Path(key)
     if path.suffix.lower() != ".toml":
         raise ClapviewError(f"unknown motion {key!r}: use one of {', '.join(BUILT_IN)} "

@@ -72,6 +72,7 @@ def sandbox(tmp_path_factory):
     (folder / "degrees.toml").write_text(base + 'figure_deg = 3\n')  # and no monitor
     (folder / "unknown-monitor.toml").write_text(base + 'monitor = "crt"\n')
     (folder / "bad-motion.toml").write_text(base + 'motion = "juggle"\n')
+    (folder / "juggling-set.toml").write_text('conditions = ["ii"]\nmotions = ["juggle"]\n')
     (folder / "x-phase.toml").write_text(base.replace('["ii"]', '["ii", "x:phase"]'))
     (folder / "both-controls.toml").write_text(
         base.replace('["ii"]', '["ii", "ii:phase"]') + 'control = "white"\n')
@@ -421,6 +422,8 @@ CASES = [
     (["stimuli", "build-set", "nope.toml", "--out", "set"], "no such stimulus set"),
     (["stimuli", "build-set", "nan.toml", "--out", "set"], "unknown keys"),
     (["stimuli", "build-set", "notes.txt", "--out", "set"], "not valid TOML"),
+    (["stimuli", "build-set", "juggling-set.toml", "--out", "set"], "not a built-in motion"),
+    (["motions", "nod", "--json", "--check", "--phases", "x"], "--phases"),
     (["stimuli", "build-set", "paper", "--out", "set", "--dry-run", "--size", "0x0"],
      "must be positive"),
     (["stimuli", "build-set", "paper", "--out", "notes.txt"], "not a folder"),

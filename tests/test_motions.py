@@ -131,7 +131,7 @@ def test_the_claps_joints_stay_in_their_ranges_at_the_large_magnitude():
     facings = np.array([hand.facing for hand in clap.hands])
     for cid in ("i", "ii", "iii", "x"):  # every amplitude sequence table 1 makes
         amplitudes = stimuli.schedule_for(cid, "large").amplitudes
-        pose, head = motion_check.pose_of(clap, motion_check.sampled_clock(clap, amplitudes))
+        pose, head = motion.pose_of(clap, motion_check.sampled_clock(clap, amplitudes))
         hand_axes = body.hand_frames(pose)[1][:, :, 0]
         angles = joints.joint_angles(pose, hand_axes, facings, head)
         assert set(angles) == {"elbow flexion", "wrist extension"}

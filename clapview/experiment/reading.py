@@ -2,6 +2,7 @@
 every reader shares, and ReadOnlyDatabase, which export and analysis open. The writing side
 (a session's) is storage.Database."""
 
+import functools
 import json
 import os
 import shutil
@@ -12,12 +13,23 @@ from pathlib import Path
 
 from clapview.errors import ClapviewError
 from clapview.experiment import sheet
+from clapview.experiment import protocol as protocols
 from clapview.experiment.protocol import Plan
 from clapview.experiment.schema import APPLICATION_ID, SCHEMA_VERSION, SQLITE_MAGIC
 
 REVISION_TRIAL = -1
 FLAGGED, EXCLUDED = 10, 11  # presentation_rows' "flagged" and "excluded" columns
 PRACTICE_TRIAL = -2  # a protocol's practice presentation and sheet: kept, never exported
+
+
+@functools.lru_cache(maxsize=64)
+def stored_protocol(source):
+    """The Protocol a session's stored text parses to (None where it no longer does):
+    parsed once for all the sessions, and all the readings, that share it."""
+    try:
+        return protocols.parse(source)
+    except ClapviewError:
+        return None
 
 
 def now():
@@ -165,8 +177,6 @@ class _Reader:
         dropped frames, the figure's visual angle (degrees, None without a monitor
         profile), flagged (any drop), excluded (more drops than the protocol's
         exclude_dropped_above), the control surrogate and its seed (None: the series))."""
-        from clapview.experiment import protocol as protocols
-
         dropped_column, angle_column, control_column, seed_column = (
             name if self.has_column("presentations", name) else "NULL"
             for name in ("dropped_frames", "figure_deg", "control", "control_seed"))
@@ -175,10 +185,8 @@ class _Reader:
                 "SELECT id, participant, experiment, plan, protocol_source FROM sessions "
                 "WHERE simulated = 0 OR ? ORDER BY id", (int(include_simulated),)).fetchall():
             plan = Plan.from_json(json.loads(plan))
-            try:
-                limit = protocols.parse(source).exclude_dropped_above
-            except ClapviewError:
-                limit = None
+            proto = stored_protocol(source)
+            limit = proto.exclude_dropped_above if proto else None
             where = {t.index: (t.magnitude, t.condition) for t in plan.trials}
             if plan.quad:
                 where[REVISION_TRIAL] = (plan.trials[0].magnitude, "2x2")
@@ -201,15 +209,12 @@ class _Reader:
         control, control_seed): the motion's name ("clap" unless the protocol names
         another), its protocol-wide control surrogate (None: the series itself, or the
         conditions' own, as ii:phase) and the controls' seed (None where none has one)."""
-        from clapview.experiment import protocol as protocols
-
         rows = []
         for participant, experiment, name, source in self.connection.execute(
                 "SELECT participant, experiment, protocol, protocol_source FROM sessions "
                 "WHERE simulated = 0 OR ? ORDER BY id", (int(include_simulated),)).fetchall():
-            try:
-                proto = protocols.parse(source)
-            except ClapviewError:
+            proto = stored_protocol(source)
+            if proto is None:
                 continue  # (a session always stores a protocol that parsed)
             controlled = proto.control or any(":" in c for c in proto.conditions)
             rows.append((participant, experiment, name,

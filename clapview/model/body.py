@@ -96,6 +96,11 @@ class Pose:
     neck: np.ndarray = None  # (frames, 2, 3): the neck's base and top; None: still
     head: np.ndarray = None  # (frames, 2, 3): the ends of the head's capsule; None: still
 
+    @property
+    def head_centres(self):
+        """(frames, 3): the middle of the head's capsule, where it moves (else None)."""
+        return None if self.head is None else self.head.mean(axis=1)
+
     def neck_and_head_points(self, body=DEFAULT_BODY):
         """(neck, head), each (frames, 2, 3): moving, or the still ones of every frame."""
         if self.neck is not None:
@@ -104,6 +109,18 @@ class Pose:
         frames = len(self.wrists)
         return (np.broadcast_to(np.stack([base, top]), (frames, 2, 3)),
                 np.broadcast_to(np.stack([back, front]), (frames, 2, 3)))
+
+
+def rotate(points, pivot, axis, degrees):
+    """Points (3,) or (frames, 3) turned by `degrees` (frames,) about the line through
+    `pivot` along the unit `axis` (Rodrigues' formula, the turn counter-clockwise seen
+    from the axis's tip in the coordinates as written)."""
+    axis = np.asarray(axis, dtype=np.float64)
+    theta = np.radians(np.asarray(degrees, dtype=np.float64))[:, None]
+    arm = np.broadcast_to(np.asarray(points, dtype=np.float64) - pivot, (len(theta), 3))
+    along = (arm @ axis)[:, None] * axis
+    return (pivot + along + (arm - along) * np.cos(theta)
+            + np.cross(axis, arm) * np.sin(theta))
 
 
 def _palm_axis(facing):
@@ -121,7 +138,7 @@ def pose_from_wrists(wrists, body=DEFAULT_BODY, hands=None, head_degrees=None,
     clap's (palms facing each other across z = 0, SPEC section 2's pole mirrored in z = 0).
     The forearm's axis ends behind the palm's middle plane, toward the back of the hand.
     `head_degrees` (frames,) turns the neck and head about the neck's base around the unit
-    `head_axis` (rhythm.rotate); None: they stay still.
+    `head_axis` (rotate); None: they stay still.
     """
     if hands is None:
         from clapview.model.rhythm import CLAP
@@ -136,8 +153,6 @@ def pose_from_wrists(wrists, body=DEFAULT_BODY, hands=None, head_degrees=None,
     palm_axes = np.stack([_palm_axis(f) for f in facings])
     neck = head = None
     if head_degrees is not None:
-        from clapview.model.rhythm import rotate
-
         base, top, back, front = neck_and_head_points(body)
         neck = np.stack([np.broadcast_to(base, (len(wrists), 3)),
                          rotate(top, base, head_axis, head_degrees)], axis=1)

@@ -173,16 +173,12 @@ def part_clearances(figure):
     Each distinct pose is measured once; a pair of parts that both stay still is measured
     in the first frame (the same gap in every frame)."""
     distinct, index = _distinct_frames(figure)
-    if len(distinct.capsules.starts) < len(figure.capsules.starts):
-        return {pair: gaps[index] for pair, gaps in part_clearances(distinct).items()}
-    frames = len(figure.capsules.starts)
-    still = _still_parts(figure)
-    if frames > 1 and len(still) > 1:
-        first = _pair_clearances(_first_frame(figure), lambda pair: set(pair) <= still)
-        moving = _pair_clearances(figure, lambda pair: not set(pair) <= still)
-        gaps = {**{pair: np.repeat(gap, frames) for pair, gap in first.items()}, **moving}
-        return {pair: gaps[pair] for pair in _pairs(figure) if pair in gaps}
-    return _pair_clearances(figure, lambda pair: True)
+    still = _still_parts(distinct)
+    gaps = {**{pair: gap[np.zeros_like(index)] for pair, gap in _pair_clearances(
+                _first_frame(distinct), lambda pair: set(pair) <= still).items()},
+            **{pair: gap[index] for pair, gap in _pair_clearances(
+                distinct, lambda pair: not set(pair) <= still).items()}}
+    return {pair: gaps[pair] for pair in _pairs(figure) if pair in gaps}
 
 
 def _pairs(figure):

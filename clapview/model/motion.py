@@ -62,15 +62,20 @@ def clock_at(clap_schedule, times):
                         clap_schedule.amplitudes)
 
 
+def pose_of(moving, clock, body=DEFAULT_BODY):
+    """(Pose, the head's turn in degrees or None) of `moving` (a rhythm.RhythmicMotion) at
+    each frame of `clock` (rhythm.Clock)."""
+    head = rhythm.head_angles(moving, clock)
+    pose = pose_from_wrists(rhythm.wrist_targets(moving, clock), body, moving.hands, head,
+                            None if head is None else moving.head.axis)
+    return pose, head
+
+
 def motion_at(clap_schedule, times, body=DEFAULT_BODY):
     """The figure at each time t (seconds from the start; looped past the last clap)."""
     times = np.atleast_1d(np.asarray(times, dtype=np.float64))
     clock = clock_at(clap_schedule, times)
-    moving = clap_schedule.motion
-    wrists = rhythm.wrist_targets(moving, clock)
-    head = rhythm.head_angles(moving, clock)
-    pose = pose_from_wrists(wrists, body, moving.hands, head,
-                            None if head is None else moving.head.axis)
+    pose, head = pose_of(clap_schedule.motion, clock, body)
     return Motion(times, clock.claps, clock.t_in_clap, clock.periods,
                   clap_schedule.amplitudes[clock.claps], pose, head)
 
@@ -100,7 +105,7 @@ def trajectory_table(frames, motion):
     pose = motion.pose
     head = []
     if motion.head_degrees is not None:
-        head = [pose.head.mean(axis=1), motion.head_degrees]
+        head = [pose.head_centres, motion.head_degrees]
     return np.column_stack(
         [
             frames,

@@ -14,6 +14,7 @@ import numpy as np
 
 from clapview.model import body as body_model
 from clapview.model import clearance, joints, rhythm
+from clapview.model.motion import pose_of
 
 
 @dataclass(frozen=True)
@@ -45,15 +46,6 @@ def sampled_clock(motion, amplitudes, phases=24):
     return rhythm.Clock(claps, u * period, period, np.asarray(amplitudes, dtype=np.float64))
 
 
-def pose_of(motion, clock, body=body_model.DEFAULT_BODY):
-    """(pose, head degrees or None) at each frame of `clock`."""
-    head = rhythm.head_angles(motion, clock)
-    pose = body_model.pose_from_wrists(rhythm.wrist_targets(motion, clock), body,
-                                       motion.hands, head,
-                                       None if head is None else motion.head.axis)
-    return pose, head
-
-
 def check(motion, amplitude_sequences, phases=24, body=body_model.DEFAULT_BODY):
     """MotionCheck of `motion` over each distinct sequence of `amplitude_sequences`."""
     distinct = {np.asarray(a, dtype=np.float64).tobytes(): np.asarray(a, dtype=np.float64)
@@ -70,7 +62,8 @@ def check(motion, amplitude_sequences, phases=24, body=body_model.DEFAULT_BODY):
                 touching[pair] = min(touching.get(pair, np.inf), low)
             elif low < smallest:
                 smallest, closest = low, pair + (index,)
-        hand_axes = body_model.hand_frames(pose, body)[1][:, :, 0]
+        hands = [figure.slabs.names.index(name) for name in ("hand_l", "hand_r")]
+        hand_axes = figure.slabs.axes[:, hands, 0]  # each hand's length axis
         for name, values in joints.joint_angles(pose, hand_axes, facings, head).items():
             seen = (float(np.min(values)), float(np.max(values)))
             old = ranges.get(name, (np.inf, -np.inf))

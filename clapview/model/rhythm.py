@@ -192,15 +192,3 @@ def head_angles(motion, clock):
     if motion.head is None:
         return None
     return motion.head.displacement(clock)
-
-
-def rotate(points, pivot, axis, degrees):
-    """Points (3,) or (frames, 3) turned by `degrees` (frames,) about the line through
-    `pivot` along the unit `axis` (Rodrigues' formula, the turn counter-clockwise seen
-    from the axis's tip in the coordinates as written)."""
-    axis = np.asarray(axis, dtype=np.float64)
-    theta = np.radians(np.asarray(degrees, dtype=np.float64))[:, None]
-    arm = np.broadcast_to(np.asarray(points, dtype=np.float64) - pivot, (len(theta), 3))
-    along = (arm @ axis)[:, None] * axis
-    return (pivot + along + (arm - along) * np.cos(theta)
-            + np.cross(axis, arm) * np.sin(theta))

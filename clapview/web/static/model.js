@@ -140,7 +140,7 @@
   }
 
   /** `point` turned by `degrees` about the line through `pivot` along the unit `axis`
-   * (rhythm.rotate, Rodrigues' formula). */
+   * (body.rotate, Rodrigues' formula). */
   function rotate(point, pivot, axis, degrees) {
     const theta = degrees * Math.PI / 180;
     const arm = sub(point, pivot);
