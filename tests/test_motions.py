@@ -167,7 +167,7 @@ def test_the_check_finds_a_hand_through_another_and_an_elbow_past_its_range():
     found = motion_library.check(crossing, "small", phases=4)
     assert found.smallest_gap < 0 and not found.ok
     wrist = np.array([[[0.0, -0.5, 0.5], [0.2, -0.3, -0.45]]])  # right elbow bent shut
-    pose = body.pose_from_wrists(wrist)
+    pose = body.pose_from_wrists(wrist, rhythm.CLAP.hands)
     flexion = joints.elbow_flexion(pose)
     assert flexion[0, 1] > 150
     assert "elbow flexion" in joints.outside_limits({"elbow flexion": flexion})

@@ -130,20 +130,15 @@ def _palm_axis(facing):
     return (facing if facing[np.argmax(np.abs(facing))] > 0 else -facing) + 0.0  # no -0.0
 
 
-def pose_from_wrists(wrists, body=DEFAULT_BODY, hands=None, head_degrees=None,
-                     head_axis=None):
+def pose_from_wrists(wrists, hands, body=DEFAULT_BODY, head_degrees=None, head_axis=None):
     """Joints for wrist targets W (frames, 2, 3): the wrist joints, then IK for the elbows.
 
-    `hands` (rhythm.Hand, left and right) give each palm's facing and elbow pole; None: the
-    clap's (palms facing each other across z = 0, SPEC section 2's pole mirrored in z = 0).
+    `hands` (rhythm.Hand, left and right) give each palm's facing and elbow pole (the
+    clap's: palms facing each other across z = 0, SPEC section 2's pole mirrored in z = 0).
     The forearm's axis ends behind the palm's middle plane, toward the back of the hand.
     `head_degrees` (frames,) turns the neck and head about the neck's base around the unit
     `head_axis` (rotate); None: they stay still.
     """
-    if hands is None:
-        from clapview.model.rhythm import CLAP
-
-        hands = CLAP.hands
     facings = np.array([hand.facing for hand in hands], dtype=np.float64)
     poles = np.array([hand.elbow_pole for hand in hands], dtype=np.float64)
     wrist_joints = wrists + -facings * body.wrist_joint_offset

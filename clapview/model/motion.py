@@ -66,7 +66,7 @@ def pose_of(moving, clock, body=DEFAULT_BODY):
     """(Pose, the head's turn in degrees or None) of `moving` (a rhythm.RhythmicMotion) at
     each frame of `clock` (rhythm.Clock)."""
     head = rhythm.head_angles(moving, clock)
-    pose = pose_from_wrists(rhythm.wrist_targets(moving, clock), body, moving.hands, head,
+    pose = pose_from_wrists(rhythm.wrist_targets(moving, clock), moving.hands, body, head,
                             None if head is None else moving.head.axis)
     return pose, head
 
