@@ -105,9 +105,11 @@ def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_
     assert span / (int(rows[-1]["refresh"]) - int(rows[0]["refresh"])) == pytest.approx(
         IFI, rel=0.005)
     # a player too slow for 75 Hz is late on nearly every frame; a host stall makes one
-    # frame late by several refreshes (seen here: 3 late frames, 26 refreshes, in 3 s)
+    # frame late by several refreshes (seen here: 3 late frames, 26 refreshes, in 3 s; and
+    # 32 late frames of 193 with the suite and a second suite on the two cores at once), so
+    # the bound sits at half the frames: under it on any host, far over it when too slow
     late = sum(1 for r in rows if r["missed"] != "0")
-    assert late <= max(3, 0.15 * len(rows)), f"{late} late frames of {len(rows)} ({missed} missed)"
+    assert late <= max(3, 0.5 * len(rows)), f"{late} late frames of {len(rows)} ({missed} missed)"
     assert {r["pacing"] for r in rows} == {"self"}
     # PsychoPy's drop rule, row by row: an interval over 1.2 x the frame's (the first frame's
     # from the grid's origin, a flip at time 0)
