@@ -152,6 +152,30 @@ class Light:
         return d / np.linalg.norm(d)
 
 
+def hull_pieces(capsules, slab_centres, slab_axes, slab_half_extents, pieces_per_capsule=4):
+    """(..., pieces, 16, 3): point sets whose convex hulls together hold every primitive of
+    Scene-shaped arrays (any leading axes: frames).
+
+    A capsule is cut into pieces along its axis, each held by the cubes around the
+    spheres at its two ends (at the piece's larger radius); a slab by its box corners
+    (twice, to keep 16 points). Pieces keep a diagonal arm's screen footprint narrow.
+    """
+    starts, ends = capsules[..., None, 0:3], capsules[..., None, 4:7]
+    cuts = np.linspace(0, 1, pieces_per_capsule + 1)[:, None]
+    centres = starts + cuts * (ends - starts)  # (..., k, pieces + 1, 3)
+    radii = capsules[..., None, 3] + cuts[:, 0] * (capsules[..., None, 7]
+                                                   - capsules[..., None, 3])
+    piece_radii = np.maximum(radii[..., :-1], radii[..., 1:])[..., None, None]
+    near = centres[..., :-1, None, :] + piece_radii * _CUBE_CORNERS
+    far = centres[..., 1:, None, :] + piece_radii * _CUBE_CORNERS
+    lead = capsules.shape[:-2]
+    capsule_pieces = np.concatenate([near, far], axis=-2).reshape(*lead, -1, 16, 3)
+    slab_corners = slab_centres[..., None, :] + np.einsum(
+        "kc,...mc,...mci->...mki", _CUBE_CORNERS, slab_half_extents, slab_axes)
+    return np.concatenate([capsule_pieces, np.concatenate([slab_corners, slab_corners], axis=-2)],
+                          axis=-3)
+
+
 @dataclass(frozen=True)
 class Scene:
     """Everything a renderer needs for one view, in the paper's frame.
@@ -173,28 +197,22 @@ class Scene:
     background: tuple = BACKGROUND
 
     def hull_pieces(self, pieces_per_capsule=4):
-        """(pieces, 16, 3): point sets whose convex hulls together hold every primitive.
-
-        A capsule is cut into pieces along its axis, each held by the cubes around the
-        spheres at its two ends (at the piece's larger radius); a slab by its box corners
-        (twice, to keep 16 points). Pieces keep a diagonal arm's screen footprint narrow.
-        """
-        starts, ends = self.capsules[:, None, 0:3], self.capsules[:, None, 4:7]
-        cuts = np.linspace(0, 1, pieces_per_capsule + 1)[None, :, None]
-        centres = starts + cuts * (ends - starts)  # (k, pieces + 1, 3)
-        radii = self.capsules[:, None, 3] + cuts[..., 0] * (self.capsules[:, None, 7]
-                                                             - self.capsules[:, None, 3])
-        piece_radii = np.maximum(radii[:, :-1], radii[:, 1:])[..., None, None]
-        near = centres[:, :-1, None, :] + piece_radii * _CUBE_CORNERS
-        far = centres[:, 1:, None, :] + piece_radii * _CUBE_CORNERS
-        capsule_pieces = np.concatenate([near, far], axis=2).reshape(-1, 16, 3)
-        slab_corners = self.slab_centres[:, None, :] + np.einsum(
-            "kc,mc,mci->mki", _CUBE_CORNERS, self.slab_half_extents, self.slab_axes)
-        return np.concatenate([capsule_pieces, np.tile(slab_corners, (1, 2, 1))])
+        """(pieces, 16, 3): point sets whose convex hulls together hold every primitive
+        (`hull_pieces`, this Scene's)."""
+        return hull_pieces(self.capsules, self.slab_centres, self.slab_axes,
+                           self.slab_half_extents, pieces_per_capsule)
 
     def hull_points(self):
         """Points whose convex hull holds every primitive."""
         return self.hull_pieces(1).reshape(-1, 3)
+
+
+def _packed_capsules(caps):
+    """(frames, k, 8): a figure's capsules as Scene rows (start, radius, end, radius)."""
+    shape = caps.starts.shape[:2] + (1,)
+    radii_start = np.broadcast_to(caps.start_radii[None, :, None], shape)
+    radii_end = np.broadcast_to(caps.end_radii[None, :, None], shape)
+    return np.concatenate([caps.starts, radii_start, caps.ends, radii_end], axis=2)
 
 
 def scenes_from_figure(figure, camera=Camera(), light=Light()):
@@ -204,9 +222,7 @@ def scenes_from_figure(figure, camera=Camera(), light=Light()):
     capsule_colours = np.array([colours[name] for name in caps.names])
     slab_colours = np.array([colours[name] for name in slabs.names])
     frames = caps.starts.shape[0]
-    radii_start = np.broadcast_to(caps.start_radii[None, :, None], (frames, len(caps.names), 1))
-    radii_end = np.broadcast_to(caps.end_radii[None, :, None], (frames, len(caps.names), 1))
-    packed = np.concatenate([caps.starts, radii_start, caps.ends, radii_end], axis=2)
+    packed = _packed_capsules(caps)
     return [
         Scene(
             capsules=packed[k],
@@ -236,12 +252,22 @@ class StimulusScenes:
     def duration_s(self):
         return self.clap_schedule.duration_s
 
+    def figure(self, times):
+        """The body.Figure at each time in seconds."""
+        moved = motion.motion_at(self.clap_schedule, times, self.body)
+        return body_model.figure(moved.pose, self.body, self.clap_schedule.motion.props)
+
     def at(self, times):
         """A list of Scenes, one per time in seconds."""
-        moved = motion.motion_at(self.clap_schedule, times, self.body)
-        return scenes_from_figure(body_model.figure(moved.pose, self.body,
-                                                    self.clap_schedule.motion.props),
-                                  self.camera, self.light)
+        return scenes_from_figure(self.figure(times), self.camera, self.light)
+
+    def hull_points(self, times):
+        """(times, points, 3): each time's Scene.hull_points, all at once (no Scenes made)."""
+        figure = self.figure(times)
+        slabs = figure.slabs
+        pieces = hull_pieces(_packed_capsules(figure.capsules), slabs.centers, slabs.axes,
+                             slabs.half_extents, 1)
+        return pieces.reshape(len(pieces), -1, 3)
 
 
 def piece_boxes(scene, width, height, margin_px=2):

@@ -337,7 +337,7 @@ def test_every_motion_stays_in_view_at_every_size(name):
     for cid in ("vii", "ii"):
         animation = scene.StimulusScenes(stimuli.schedule_for(cid, "large", motion=moving))
         times = np.linspace(0, animation.duration_s, 2000)
-        points = np.concatenate([s.hull_points() for s in animation.at(times)])
+        points = animation.hull_points(times).reshape(-1, 3)
         for width, height in ((1280, 1024), (960, 540), (640, 480), (512, 512)):
             pixels, depth = scene.project(animation.camera, points, width, height)
             assert pixels.min() >= 0, (name, cid, width, height)

@@ -33,13 +33,12 @@ def test_right_handed_conversion_swaps_x_and_z():
 @pytest.fixture(scope="module")
 def large_hulls():
     """Every frame's hull points at the large magnitude, by condition, with its camera:
-    built once (about 112,000 Scenes), projected at each size."""
+    built once (about 112,000 frames), projected at each size."""
     hulls = {}
     for c in conditions.CONDITIONS:
         animation = scene.StimulusScenes(stimuli.schedule_for(c.id, "large"))
         frames = np.arange(schedule.frame_count(animation.duration_s, 75))
-        points = np.concatenate([s.hull_points() for s in animation.at(frames / 75)])
-        hulls[c.id] = animation.camera, points
+        hulls[c.id] = animation.camera, animation.hull_points(frames / 75).reshape(-1, 3)
     return hulls
 
 
@@ -76,3 +75,12 @@ def test_scenes_carry_every_part_with_its_colour():
     assert s[0].capsules.shape == (6, 8) and s[0].slab_centres.shape == (3, 3)
     assert tuple(s[0].slab_colours[1]) == scene.SKIN and tuple(s[0].slab_colours[0]) == scene.SHIRT
     assert not np.array_equal(s[0].capsules, s[1].capsules)
+
+
+def test_hull_points_at_many_times_are_each_scenes_own():
+    animation = scene.StimulusScenes(stimuli.schedule_for("vii", "large"))
+    times = np.linspace(0, animation.duration_s, 97)
+    together = animation.hull_points(times)
+    assert together.shape[0] == len(times)
+    for points, one in zip(together, animation.at(times)):
+        assert points.tobytes() == one.hull_points().tobytes()
