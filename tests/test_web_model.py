@@ -3,6 +3,7 @@ one, run by Node.js: every condition and magnitude, and the wave, drum and nod a
 conditions, wrists, elbows, hands and every part at 2,000 sampled times, and the camera's
 matrices and projection (issues 18, 19)."""
 
+import base64
 import json
 import shutil
 import subprocess
@@ -19,6 +20,13 @@ from clapview.scene import Camera, project
 
 STATIC = Path(__file__).parents[1] / "clapview" / "web" / "static"
 CHECK = Path(__file__).parent / "js" / "model_check.js"
+
+
+def as_float64(array):
+    """An array for model_check.js: its shape and its float64 bytes (base64), exact and
+    quicker to write and read than the same numbers as JSON text."""
+    return {"shape": list(array.shape),
+            "float64": base64.b64encode(np.ascontiguousarray(array, "<f8").tobytes()).decode()}
 
 
 def test_the_javascript_model_equals_the_python_one(tmp_path):
@@ -43,16 +51,13 @@ def test_the_javascript_model_equals_the_python_one(tmp_path):
         parts = body.figure(moved.pose, props=s.motion.props)
         schedules.append({
             "motion": motion_data,
-            "capsules": np.concatenate([parts.capsules.starts, parts.capsules.ends],
-                                       axis=2).tolist(),
-            "slab_centres": parts.slabs.centers.tolist(),
+            "capsules": np.concatenate([parts.capsules.starts, parts.capsules.ends], axis=2),
+            "slab_centres": parts.slabs.centers,
             "periods": s.periods.tolist(), "amplitudes": s.amplitudes.tolist(),
-            "times": times.tolist(), "claps": moved.claps.tolist(),
-            "wrists": moved.pose.wrists.tolist(), "elbows": moved.pose.elbows.tolist(),
-            "wrist_joints": moved.pose.wrist_joints.tolist(),
-            "hands": [[[centres[k, i].tolist(), axes[k, i].tolist()] for i in (0, 1)]
-                      for k in range(len(times))],
-            "onsets": motion.contact_onsets(s, times, 1 / 75).tolist()})
+            "times": times, "claps": moved.claps.astype(float), "wrists": moved.pose.wrists,
+            "elbows": moved.pose.elbows, "wrist_joints": moved.pose.wrist_joints,
+            "hands": np.concatenate([centres[:, :, None, :], axes], axis=2),
+            "onsets": motion.contact_onsets(s, times, 1 / 75).astype(float)})
     views = []
     points = [[0.0, 0.0, 0.5], [0.0, 0.0, -0.5], [0.275, -0.686, 0.2], [-0.14, 0.6, 0.0]]
     for width, height in ((1280, 1024), (640, 512), (300, 900), (1920, 1080)):
@@ -63,7 +68,7 @@ def test_the_javascript_model_equals_the_python_one(tmp_path):
                       "to_clip": camera.world_to_clip(width, height).tolist(),
                       "to_camera": camera.world_to_camera().tolist()})
     cases = tmp_path / "cases.json"
-    cases.write_text(json.dumps({"schedules": schedules, "views": views}))
+    cases.write_text(json.dumps({"schedules": schedules, "views": views}, default=as_float64))
     done = subprocess.run([node, str(CHECK), str(STATIC), str(cases)], capture_output=True,
                           text=True, timeout=300)
     assert done.returncode == 0, done.stderr

@@ -4,7 +4,19 @@
 const fs = require("fs");
 const path = require("path");
 const model = require(path.join(process.argv[2], "model.js"));
-const cases = JSON.parse(fs.readFileSync(process.argv[3], "utf8"));
+// Python writes its arrays as {shape, float64: base64 of the little-endian bytes}: nested
+// arrays again here, exactly the numbers Python had.
+function nested(values, shape, offset = 0) {
+  if (shape.length === 0) return values[offset];
+  const step = shape.slice(1).reduce((a, b) => a * b, 1);
+  return Array.from({ length: shape[0] }, (_, i) => nested(values, shape.slice(1), offset + i * step));
+}
+const cases = JSON.parse(fs.readFileSync(process.argv[3], "utf8"), (key, value) => {
+  if (value === null || typeof value !== "object" || !("float64" in value)) return value;
+  const bytes = Buffer.from(value.float64, "base64");
+  const values = new Float64Array(bytes.buffer.slice(bytes.byteOffset, bytes.byteOffset + bytes.length));
+  return nested(values, value.shape);
+});
 const worst = { wrists: 0, elbows: 0, wrist_joints: 0, hands: 0, capsules: 0,
                 slab_centres: 0, claps: 0, onsets: 0, matrices: 0, pixels: 0 };
 function gap(a, b) {  // the largest absolute difference of two nested arrays of one shape
@@ -31,7 +43,7 @@ for (const c of cases.schedules) {
     worst.hands = Math.max(worst.hands, gap(hands, c.hands[k]));
     worst.claps = Math.max(worst.claps, Math.abs(at.clap - c.claps[k]));
     worst.onsets = Math.max(worst.onsets,
-                            Number(model.contactOnset(s, t, 1 / 75) !== c.onsets[k]));
+                            Number(model.contactOnset(s, t, 1 / 75) !== (c.onsets[k] === 1)));
   });
 }
 for (const v of cases.views) {
