@@ -87,6 +87,9 @@ SHORT_EXP2 = ('name = "short2"\nexperiment = 2\npresentation_s = {seconds}\nblin
 
 
 SMALL_WINDOW = "640x512"  # a quarter of the pixels to draw and copy to Xvfb each frame
+# a resumed session runs on quicker than the run a fault cut: what it must show (nothing
+# lost, the rest completed, its own options stored) does not depend on its pace
+RESUME_SPEED = 40
 
 
 def session_args(db, participant="f", seed=4, speed=30, protocol="exp2"):
@@ -127,7 +130,9 @@ def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, tmp_path, 
     after = answers_of(db)
     assert after[:len(before)] == before  # nothing given before was lost or changed
     remount(disk, 96_000_000)
-    again = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
+    again = subprocess.run(session_args(db, speed=RESUME_SPEED,
+                                        protocol=short_protocol(tmp_path, seconds)),
+                           env=env, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     check_session(db, 4)
     with sqlite3.connect(db) as connection:
@@ -220,7 +225,8 @@ def test_a_killed_runners_hold_is_taken_over(env, tmp_path, spawn):
     wait_for(lambda: state_of(db) == "sheet", runner)
     runner.send_signal(signal.SIGKILL)
     runner.wait(timeout=30)
-    again = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
+    again = subprocess.run(session_args(db, "K", 8, RESUME_SPEED, protocol), env=env,
+                           capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     check_session(db, 8)
     with sqlite3.connect(db) as connection:
@@ -232,8 +238,8 @@ def test_the_display_lost_mid_presentation_is_one_line_and_resumes(env, tmp_path
     if not shutil.which("Xvfb"):
         pytest.skip("Xvfb is not installed")
     server, display = start_xvfb(spawn)
-    db = tmp_path / "lost.db"
-    args = session_args(db, "L", 9, 2, short_protocol(tmp_path))
+    db, protocol = tmp_path / "lost.db", short_protocol(tmp_path)
+    args = session_args(db, "L", 9, 2, protocol)
     runner = spawn(args, env=dict(env, DISPLAY=display), stdout=subprocess.PIPE,
                    stderr=subprocess.PIPE, text=True)
     wait_for(lambda: state_of(db) == "presentation", runner)
@@ -249,9 +255,10 @@ def test_the_display_lost_mid_presentation_is_one_line_and_resumes(env, tmp_path
                                  "AND finished_at IS NULL").fetchone()[0]
         how = connection.execute("SELECT ended_how FROM runs").fetchall()
     assert cut == 1 and how == [("display lost",)]
-    again = subprocess.run(args, env=env, capture_output=True, text=True, timeout=300)
+    again = subprocess.run(session_args(db, "L", 9, RESUME_SPEED, protocol), env=env,
+                           capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr  # on the other display
     check_session(db, 9)
     info = json.loads(sqlite3.connect(db).execute(
         "SELECT options FROM runs ORDER BY id DESC").fetchone()[0])
-    assert info["speed"] == 2
+    assert info["speed"] == RESUME_SPEED  # the resumed run's own options
