@@ -166,8 +166,9 @@ def state_of(db_path):
 
 def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_path, spawn):
     db = tmp_path / "kill.db"
+    # at --speed 90 a presentation lasts 1 s: long enough to be caught and cut in
     args = command("run", "exp2", "--participant", "k", "--data", str(db), "--simulate", "9",
-                   "--speed", "30", "--lang", "en", "--size", SMALL_WINDOW)
+                   "--speed", "90", "--lang", "en", "--size", SMALL_WINDOW)
     targets = ["presentation", "sheet", "presentation", "sheet", "revision", "sheet"]
     rng = random.Random(1)
     before, kills = [], []
