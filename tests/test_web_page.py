@@ -222,7 +222,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     base, database, server = served_site
     context = browser.new_context(viewport={"width": 800, "height": 640})
     page = context.new_page()
-    page.goto(f"{base}/index.html?participant=B1&speed=45")  # 2 s presentations
+    page.goto(f"{base}/index.html?participant=B1&speed=90")  # 1 s presentations
     answer_record(page, "23", "Female")
     page.wait_for_selector(".clapview-sheet", timeout=120_000)
     page.set_viewport_size({"width": 360, "height": 740})  # a phone's width: no sideways scroll
@@ -235,7 +235,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     with sqlite3.connect(database) as connection:
         assert connection.execute("SELECT COUNT(*) FROM sheets").fetchone()[0] == 2
     page = context.new_page()  # and opened again: its token is in the browser's storage
-    page.goto(f"{base}/index.html?participant=B1&speed=45")
+    page.goto(f"{base}/index.html?participant=B1&speed=90")
     page.get_by_role("button", name="Start").click()
     _sheets(page, 2)
     page.wait_for_selector(".clapview-finish", timeout=120_000)
