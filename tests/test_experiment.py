@@ -164,6 +164,18 @@ def state_of(db_path):
     return "sheet" if 0 < half_done < 19 else "between"
 
 
+def open_presentations(db_path):
+    """Ids of the presentations started and neither finished nor marked interrupted."""
+    with sqlite3.connect(f"file:{db_path}?mode=ro", uri=True) as db:
+        return {i for (i,) in db.execute("SELECT id FROM presentations WHERE finished_at IS "
+                                         "NULL AND interrupted = 0")}
+
+
+def session_finished(db_path):
+    with sqlite3.connect(f"file:{db_path}?mode=ro", uri=True) as db:
+        return db.execute("SELECT finished_at FROM sessions").fetchone()[0] is not None
+
+
 def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_path, spawn):
     db = tmp_path / "kill.db"
     # at --speed 90 a presentation lasts 1 s: long enough to be caught and cut in
@@ -171,7 +183,7 @@ def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_p
                    "--speed", "90", "--lang", "en", "--size", SMALL_WINDOW)
     targets = ["presentation", "sheet", "presentation", "sheet", "revision", "sheet"]
     rng = random.Random(1)
-    before, kills = [], []
+    before, kills, cut = [], [], set()
     for target in targets + [None] * 3:
         player = spawn(args, env=env, stdout=subprocess.DEVNULL,
                                   stderr=subprocess.PIPE, text=True)
@@ -184,13 +196,15 @@ def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_p
                 break
             time.sleep(0.02)
         player.wait(timeout=60)
+        cut |= open_presentations(db)  # those its process died in (or found open)
         assert integrity(db) == "ok"
         now = answers_of(db)
         assert now[:len(before)] == before  # nothing lost, nothing changed
         before = now
-        if player.returncode == 0:
+        if player.returncode == 0 or session_finished(db):  # a kill may land after the last step
             break
-    assert player.returncode == 0, player.stderr.read()
+    assert player.returncode in (0, -signal.SIGKILL), player.stderr.read()
+    assert session_finished(db)
     assert {"presentation", "sheet"} <= set(kills)
     check_session(db, 9)
     with sqlite3.connect(db) as connection:
@@ -199,7 +213,7 @@ def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_p
         finished = connection.execute(
             "SELECT trial, COUNT(*) FROM presentations WHERE finished_at IS NOT NULL "
             "GROUP BY trial").fetchall()
-    assert interrupted >= kills.count("presentation")
+    assert interrupted == len(cut)  # each one cut is marked so
     assert all(count == 1 for _, count in finished) and len(finished) == 5  # 4 + revision
 
 

@@ -264,7 +264,10 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     assert [t for t, _, _ in shown] == [0, 1, 2, 3]
     for _, frames, log in shown:  # every presentation's frame intervals, kept
         rows = list(csv.DictReader(open(log)))
-        assert frames >= 20 and len(rows) == frames
+        intervals = [float(row["interval_ms"]) for row in rows[1:]]
+        assert frames >= 2 and len(rows) == frames
+        # over the 1 s it lasts, at whatever frame rate a busy machine gives it
+        assert sum(intervals) + max(intervals) >= 950, intervals
     assert finished[0] is not None and finished[1] == "web"
     assert record == [("age", "23"), ("sex", "female")]
     second = [k for k, (_, c) in enumerate(plan["trials"]) if c == plan["quad"][1]][0]
