@@ -9,6 +9,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -164,6 +165,9 @@ def state_of(db_path):
     return "sheet" if 0 < half_done < 19 else "between"
 
 
+EXP2 = (resources.files("clapview") / "protocols" / "exp2.toml").read_text()
+
+
 def open_presentations(db_path):
     """Ids of the presentations started and neither finished nor marked interrupted."""
     with sqlite3.connect(f"file:{db_path}?mode=ro", uri=True) as db:
@@ -178,9 +182,12 @@ def session_finished(db_path):
 
 def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_path, spawn):
     db = tmp_path / "kill.db"
-    # at --speed 90 a presentation lasts 1 s: long enough to be caught and cut in
-    args = command("run", "exp2", "--participant", "k", "--data", str(db), "--simulate", "9",
-                   "--speed", "90", "--lang", "en", "--size", SMALL_WINDOW)
+    # experiment 2 with 3 s presentations at --speed 3: each lasts 1 s (long enough to be
+    # caught and cut in) and a sheet 19 frames (one answer a frame)
+    short = tmp_path / "kill2.toml"
+    short.write_text(EXP2.replace("presentation_s = 90.0", "presentation_s = 3.0"))
+    args = command("run", str(short), "--participant", "k", "--data", str(db), "--simulate",
+                   "9", "--speed", "3", "--lang", "en", "--size", SMALL_WINDOW)
     targets = ["presentation", "sheet", "presentation", "sheet", "revision", "sheet"]
     rng = random.Random(1)
     before, kills, cut = [], [], set()

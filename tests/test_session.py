@@ -151,10 +151,12 @@ def test_the_simulated_participant_is_a_pure_function_of_its_seed():
     assert {a.score(t, i) for t in trials for i in sheet.ITEM_NUMBERS} <= set(sheet.SCORES)
     assert sorted(a.order(2)) == list(sheet.ITEM_NUMBERS) and a.order(2) == b.order(2)
     assert a.revisions() == b.revisions() != SimulatedParticipant(5).revisions()
-    assert [a.ready() for _ in range(6)] == [False, False, True] * 2
+    assert [a.due() for _ in range(6)] == [0, 0, 1] * 2  # every third frame at speed 1
     quick, quicker = SimulatedParticipant(4, speed=2), SimulatedParticipant(4, speed=30)
-    assert [quick.ready() for _ in range(4)] == [False, True] * 2
-    assert [quicker.ready() for _ in range(4)] == [True] * 4
+    assert [quick.due() for _ in range(6)] == [0, 1, 1] * 2  # two in three frames
+    assert [quicker.due() for _ in range(4)] == [10] * 4  # ten a frame
+    odd = SimulatedParticipant(4, speed=2.5)
+    assert sum(odd.due() for _ in range(600)) == 500
 
 
 def test_bad_protocols_name_the_line_and_problem(tmp_path):
@@ -508,3 +510,16 @@ def test_an_optional_field_of_the_wrong_type_is_named_with_its_line(line):
     with pytest.raises(ClapviewError, match="has the wrong type") as raised:
         protocol.parse(source, "p.toml")
     assert f"p.toml line {source.count(chr(10))}:" in str(raised.value)
+
+
+def test_a_quick_simulated_participant_fills_a_sheet_in_few_frames():
+    trial = protocol.plan(protocol.load("exp1"), 2).trials[0]
+    quick = SimulatedParticipant(4, speed=30)  # ten answers a frame
+    todo = quick.order(trial.index)
+    first, second = quick.sheet_steps(trial, todo), quick.sheet_steps(trial, todo)
+    assert len(first) == 10 and second[-1] == "next" and len(second) == 10 and todo == []
+    assert [item for item, _ in first + second[:-1]] == quick.order(trial.index)
+    assert all(score == quick.score(trial, item) for item, score in first + second[:-1])
+    slow = SimulatedParticipant(4)  # one every third frame
+    todo = slow.order(trial.index)
+    assert [len(slow.sheet_steps(trial, todo)) for _ in range(6)] == [0, 0, 1, 0, 0, 1]

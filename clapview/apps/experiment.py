@@ -264,7 +264,7 @@ class _Session:
         while True:
             frames += 1
             given = self.gui_frame(lambda: self.ui.record_question(field, state))
-            if self.participant and frames > 5 and self.participant.ready():
+            if self.participant and frames > 5 and self.participant.due():
                 given = simulated_value(field, self.options.simulate)
             if given is not None:
                 if self.steps.give_record(field, given):
@@ -332,16 +332,15 @@ class _Session:
                 if self.participant else None)
         while True:
             title = self.ui.text["practice"] if trial.index == PRACTICE_TRIAL else None
-            given = self.gui_frame(lambda: self.ui.rating_sheet(answers, title))
-            if self.participant and self.participant.ready():
-                given = (todo.pop(0), None) if todo else "next"
-                if given != "next":
-                    given = (given[0], self.participant.score(trial, given[0]))
-            if given == "next":
-                self.steps.complete(trial.index)
-                return
-            if given:
-                self.steps.give(answers, trial.index, "single", *given)
+            given = [self.gui_frame(lambda: self.ui.rating_sheet(answers, title))]
+            if self.participant:  # its answers in place of the window's, as many as due
+                given = self.participant.sheet_steps(trial, todo)
+            for one in given:
+                if one == "next":
+                    self.steps.complete(trial.index)
+                    return
+                if one:
+                    self.steps.give(answers, trial.index, "single", *one)
 
     def revise(self):
         """All four animations in 2x2 while any sheet may be opened and changed; the

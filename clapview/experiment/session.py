@@ -9,6 +9,7 @@ its answers. The window (apps/experiment.py) shows what `next_step` names and ha
 participant's answers to `give`; tests drive it without one.
 """
 
+import math
 import random
 from typing import NamedTuple
 
@@ -124,15 +125,15 @@ class SimulatedParticipant:
     Scores and answering order depend only on (seed, trial, item), so a resumed simulated
     session gives the same answers and skips those already stored. At speed 1 an answer
     comes every third frame (a pace a window can show); --speed X makes the answers X
-    times quicker too, up to one a frame. Scores follow the model above (a demo's data,
-    never a finding)."""
+    times quicker too: X / 3 a frame, several in one frame beyond speed 3. Scores follow
+    the model above (a demo's data, never a finding)."""
 
     FRAMES_AN_ANSWER = 3  # at speed 1
 
     def __init__(self, seed, speed=1.0):
         self.seed = seed
-        self.frames_an_answer = max(1, round(self.FRAMES_AN_ANSWER / speed))
-        self.wait = 0
+        self.speed = speed
+        self.frames = self.acted = 0
 
     def score(self, trial, item, phase="single"):
         """The score for `item` on the sheet of `trial` (a protocol Trial: its index,
@@ -161,7 +162,22 @@ class SimulatedParticipant:
         return [(rng.randrange(4), rng.choice(sheet.ITEM_NUMBERS), rng.choice(sheet.SCORES))
                 for _ in range(6)]
 
-    def ready(self):
-        """True on every frames_an_answer-th frame: time for the next answer."""
-        self.wait = (self.wait + 1) % self.frames_an_answer
-        return self.wait == 0
+    def sheet_steps(self, trial, todo):
+        """This frame's steps on the sheet of `trial`, as many as are due: (item, score)
+        for each item taken from `todo` (those left, in answering order), then "next"
+        once none is left."""
+        steps = []
+        for _ in range(self.due()):
+            if not todo:
+                return steps + ["next"]
+            item = todo.pop(0)
+            steps.append((item, self.score(trial, item)))
+        return steps
+
+    def due(self):
+        """How many answers (or steps on) this frame has time for: by the n-th frame,
+        floor(n * speed / 3) in all."""
+        self.frames += 1
+        total = math.floor(self.frames * self.speed / self.FRAMES_AN_ANSWER)
+        due, self.acted = total - self.acted, total
+        return due
