@@ -63,11 +63,27 @@ def browser():
 def open_page(browser, url, width=SIZE[0], height=SIZE[1], until="ready"):
     page = browser.new_page(viewport={"width": width, "height": height},
                             device_scale_factor=1)
+    return show(page, url, until)
+
+
+def show(page, url, until="ready"):
+    """`url` in `page`, once its title says `until` (or an error)."""
     page.goto(url)
     page.wait_for_function(f"document.title === {until!r} || "
                            "document.title.startsWith('error')", timeout=120_000)
     assert page.title() == until, page.title()
     return page
+
+
+@pytest.fixture(scope="module")
+def preview_page(browser):
+    """One page (SIZE, a device pixel a CSS pixel) that the previews are shown in one
+    after another: a new page for each cost about 1.2 s more of CPU (its own renderer
+    process and WebGL2 context)."""
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]},
+                            device_scale_factor=1)
+    yield page
+    page.close()
 
 
 def figure_mask(rgb):
@@ -84,14 +100,14 @@ def gl_frame(gl_context, conditions, time_s, motion=None):
 
 
 @pytest.mark.parametrize("condition", ["i", "ii", "x"])
-def test_preview_frames_match_the_gl_renderers_snapshots(site, browser, gl_context, condition):
+def test_preview_frames_match_the_gl_renderers_snapshots(site, preview_page, gl_context,
+                                                         condition):
     for time_s in (0.0, 1.1, 3.3):
-        page = open_page(browser, f"{site}/index.html?preview=1&condition={condition}"
+        page = show(preview_page, f"{site}/index.html?preview=1&condition={condition}"
                                   f"&magnitude=medium&time={time_s}&size=640x512")
         shot = np.asarray(Image.open(io.BytesIO(page.screenshot(
             clip={"x": 0, "y": 0, "width": SIZE[0], "height": SIZE[1]}))).convert("RGB"))
         wrists = page.evaluate("window.clapviewPreview.wrists_px")[0]
-        page.close()
         snapshot = gl_frame(gl_context, [condition], time_s)
         web, local = figure_mask(shot), figure_mask(snapshot)
         iou = (web & local).sum() / (web | local).sum()
@@ -128,29 +144,28 @@ def motion_sites(tmp_path_factory):
 
 
 @pytest.mark.parametrize("name", ["wave", "drum", "nod"])
-def test_a_motions_preview_matches_the_gl_renderer(motion_sites, browser, gl_context, name):
+def test_a_motions_preview_matches_the_gl_renderer(motion_sites, preview_page, gl_context,
+                                                   name):
     from clapview import motion_library
 
     moving = motion_library.load(name)
     for phase in (0.25, 0.5):
         time_s = phase * moving.mean_period_s
-        page = open_page(browser, f"{motion_sites[name]}/index.html?preview=1&condition=ii"
+        page = show(preview_page, f"{motion_sites[name]}/index.html?preview=1&condition=ii"
                                   f"&magnitude=medium&time={time_s}&size=640x512")
         shot = np.asarray(Image.open(io.BytesIO(page.screenshot(
             clip={"x": 0, "y": 0, "width": SIZE[0], "height": SIZE[1]}))).convert("RGB"))
-        page.close()
         snapshot = gl_frame(gl_context, ["ii"], time_s, moving)
         web, local = figure_mask(shot), figure_mask(snapshot)
         iou = (web & local).sum() / (web | local).sum()
         assert iou >= 0.98, (name, phase, iou)
 
 
-def test_a_2x2_preview_draws_four_views(site, browser, gl_context):
-    page = open_page(browser, f"{site}/index.html?preview=1&quad=i,ii,iii,x&time=2.0"
+def test_a_2x2_preview_draws_four_views(site, preview_page, gl_context):
+    page = show(preview_page, f"{site}/index.html?preview=1&quad=i,ii,iii,x&time=2.0"
                               "&size=640x512")
     shot = np.asarray(Image.open(io.BytesIO(page.screenshot(
         clip={"x": 0, "y": 0, "width": SIZE[0], "height": SIZE[1]}))).convert("RGB"))
-    page.close()
     snapshot = gl_frame(gl_context, ["i", "ii", "iii", "x"], 2.0)
     web, local = figure_mask(shot), figure_mask(snapshot)
     assert (web & local).sum() / (web | local).sum() >= 0.98
@@ -171,10 +186,9 @@ def test_the_live_page_logs_every_frames_timing(site, browser):
     assert (live["width"], live["height"]) == SIZE and live["device_pixel_ratio"] == 1
 
 
-def test_a_bad_preview_says_so_in_the_title(site, browser):
-    page = open_page(browser, f"{site}/index.html?preview=1&condition=xi&time=1",
-                     until="error: no condition xi at magnitude medium")
-    page.close()
+def test_a_bad_preview_says_so_in_the_title(site, preview_page):
+    show(preview_page, f"{site}/index.html?preview=1&condition=xi&time=1",
+         until="error: no condition xi at magnitude medium")
 
 
 @pytest.fixture
