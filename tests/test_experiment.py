@@ -39,8 +39,9 @@ def command(*args):
 
 
 def run(env, *args, timeout=300):
-    return subprocess.run(command(*args), env=env, capture_output=True, text=True,
-                          timeout=timeout)
+    """`clapview experiment ARGS` run to its end (forked by helpers.run_clapview: no new
+    interpreter's start and imports)."""
+    return run_clapview("experiment", *args, env=env, timeout=timeout)
 
 
 def answers_of(db_path):

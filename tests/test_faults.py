@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from helpers import run_clapview
 from helpers import start_xvfb
-from test_experiment import answers_of, check_session, command, integrity, state_of
+from test_experiment import answers_of, check_session, command, integrity, run, state_of
 
 pytestmark = pytest.mark.usefixtures("virtual_display")
 
@@ -93,7 +93,9 @@ RESUME_SPEED = 40
 
 
 def session_args(db, participant="f", seed=4, speed=30, protocol="exp2"):
-    return command("run", protocol, "--participant", participant, "--data", str(db),
+    """`clapview experiment`'s arguments for a simulated session (give them to `run`, or to
+    `spawn` through `command`)."""
+    return ("run", protocol, "--participant", participant, "--data", str(db),
                    "--simulate", str(seed), "--speed", str(speed), "--lang", "en",
                    "--size", SMALL_WINDOW)
 
@@ -115,7 +117,8 @@ def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, tmp_path, 
     disk = small_disk(32_000_000)
     db = disk / "d.db"
     args = session_args(db, speed=speed, protocol=short_protocol(tmp_path, seconds))
-    runner = spawn(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    runner = spawn(command(*args), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                   text=True)
     wait_for(lambda: state_of(db) == moment, runner)
     if moment == "sheet":
         time.sleep(0.05)
@@ -130,9 +133,8 @@ def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, tmp_path, 
     after = answers_of(db)
     assert after[:len(before)] == before  # nothing given before was lost or changed
     remount(disk, 96_000_000)
-    again = subprocess.run(session_args(db, speed=RESUME_SPEED,
-                                        protocol=short_protocol(tmp_path, seconds)),
-                           env=env, capture_output=True, text=True, timeout=300)
+    again = run(env, *session_args(db, speed=RESUME_SPEED,
+                                   protocol=short_protocol(tmp_path, seconds)))
     assert again.returncode == 0, again.stderr
     check_session(db, 4)
     with sqlite3.connect(db) as connection:
@@ -143,8 +145,7 @@ def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, tmp_path, 
 def test_a_session_too_large_for_the_disk_is_refused_before_it_starts(env, small_disk):
     disk = small_disk(2_000_000)
     db = disk / "d.db"
-    result = subprocess.run(session_args(db, speed=1), env=env, capture_output=True,
-                            text=True, timeout=120)
+    result = run(env, *session_args(db, speed=1), timeout=120)
     assert result.returncode == 2, result.stderr
     line = one_error_line(result.stderr)
     assert "too little room" in line and "needs about" in line and str(disk) in line
@@ -192,17 +193,16 @@ def test_a_report_or_reference_batch_on_a_full_disk_is_one_line(small_disk, tmp_
 
 def test_the_same_participant_twice_the_second_refuses(env, tmp_path, spawn):
     db, protocol = tmp_path / "twice.db", short_protocol(tmp_path)
-    first = spawn(session_args(db, "D1", 5, 4, protocol), env=env, stdout=subprocess.PIPE,
-                  stderr=subprocess.PIPE, text=True)
+    first = spawn(command(*session_args(db, "D1", 5, 8, protocol)), env=env,
+                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     wait_for(lambda: state_of(db) == "presentation", first)
-    second = subprocess.run(session_args(db, "D1", 6, 4, protocol), env=env,
-                            capture_output=True, text=True, timeout=120)
+    second = run(env, *session_args(db, "D1", 6, 8, protocol), timeout=120)
     assert second.returncode == 2, second.stderr
     line = one_error_line(second.stderr)
     assert "open in another clapview" in line and f"pid {first.pid}" in line, line
     # another participant is not held up: side by side with the first
-    other = spawn(session_args(db, "D2", 7, 4, protocol), env=env, stdout=subprocess.PIPE,
-                  stderr=subprocess.PIPE, text=True)
+    other = spawn(command(*session_args(db, "D2", 7, 8, protocol)), env=env,
+                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     for process in (first, other):
         _, err = process.communicate(timeout=300)
         assert process.returncode == 0, err
@@ -220,13 +220,12 @@ def test_the_same_participant_twice_the_second_refuses(env, tmp_path, spawn):
 def test_a_killed_runners_hold_is_taken_over(env, tmp_path, spawn):
     db, protocol = tmp_path / "killed.db", short_protocol(tmp_path)
     args = session_args(db, "K", 8, 4, protocol)
-    runner = spawn(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    runner = spawn(command(*args), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                    text=True)
     wait_for(lambda: state_of(db) == "sheet", runner)
     runner.send_signal(signal.SIGKILL)
     runner.wait(timeout=30)
-    again = subprocess.run(session_args(db, "K", 8, RESUME_SPEED, protocol), env=env,
-                           capture_output=True, text=True, timeout=300)
+    again = run(env, *session_args(db, "K", 8, RESUME_SPEED, protocol))
     assert again.returncode == 0, again.stderr
     check_session(db, 8)
     with sqlite3.connect(db) as connection:
@@ -240,7 +239,7 @@ def test_the_display_lost_mid_presentation_is_one_line_and_resumes(env, tmp_path
     server, display = start_xvfb(spawn)
     db, protocol = tmp_path / "lost.db", short_protocol(tmp_path)
     args = session_args(db, "L", 9, 2, protocol)
-    runner = spawn(args, env=dict(env, DISPLAY=display), stdout=subprocess.PIPE,
+    runner = spawn(command(*args), env=dict(env, DISPLAY=display), stdout=subprocess.PIPE,
                    stderr=subprocess.PIPE, text=True)
     wait_for(lambda: state_of(db) == "presentation", runner)
     time.sleep(0.5)
@@ -255,8 +254,7 @@ def test_the_display_lost_mid_presentation_is_one_line_and_resumes(env, tmp_path
                                  "AND finished_at IS NULL").fetchone()[0]
         how = connection.execute("SELECT ended_how FROM runs").fetchall()
     assert cut == 1 and how == [("display lost",)]
-    again = subprocess.run(session_args(db, "L", 9, RESUME_SPEED, protocol), env=env,
-                           capture_output=True, text=True, timeout=300)
+    again = run(env, *session_args(db, "L", 9, RESUME_SPEED, protocol))
     assert again.returncode == 0, again.stderr  # on the other display
     check_session(db, 9)
     info = json.loads(sqlite3.connect(db).execute(
