@@ -56,14 +56,13 @@ def cmd_experiment_export(args):
         left_out = 0 if args.include_simulated else db.simulated_sessions()
     finally:
         db.close()
-    write_output(args.out, csv_bytes(["participant", "experiment", "magnitude", "condition",
-                                        "phase", "item", "score", "mode"], rows))
+    from clapview.analysis.ratings import EXPORT_COLUMNS, PRESENTATION_COLUMNS
+
+    write_output(args.out, csv_bytes(list(EXPORT_COLUMNS), rows))
     if participants is not None:
         write_output(participants, csv_bytes(["participant", "experiment", "field",
                                                 "value"], record))
     if presentations is not None:
-        from clapview.analysis.ratings import PRESENTATION_COLUMNS
-
         write_output(presentations, csv_bytes(list(PRESENTATION_COLUMNS), shown))
     note = f"; {left_out} simulated session(s) left out (--include-simulated)" if left_out \
         else ""
@@ -164,7 +163,8 @@ def cmd_experiment_status(args):
               f"{', web' if s['mode'] == 'web' else ''}): "
               f"{s['sheets_completed']} of {s['sheets_planned']} sheets, {state}; "
               f"{s['interrupted']} presentation(s) interrupted, {s['missed_refreshes']} "
-              f"missed refreshes, {s['dropped_frames'] or 0} dropped frames; blocks {' '.join(s['blocks'])}"
+              f"missed refreshes, {s['dropped_frames'] or 0} dropped frames; "
+              f"blocks {' '.join(s['blocks'])}"
               + (f" ({s['counterbalance'][0]} row {s['counterbalance'][1]})"
                  if s["counterbalance"] else "") + "; record: "
               + (", ".join(f"{k} {v}" for k, v in s["record"].items()) or "none"))

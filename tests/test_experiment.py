@@ -106,7 +106,8 @@ def test_a_simulated_experiment_2_completes(env, tmp_path):
     assert len(rows) == 4 * 19 + 4 * 19
     assert {r["phase"] for r in rows} == {"single", "revised"}
     assert list(rows[0]) == ["participant", "experiment", "magnitude", "condition", "phase",
-                             "item", "score", "mode"] and {r["mode"] for r in rows} == {"lab"}
+                             "item", "score", "mode", "stimulus"]
+    assert {(r["mode"], r["stimulus"]) for r in rows} == {("lab", "clap")}
 
 
 def test_a_simulated_experiment_1_completes_fast(env, tmp_path):

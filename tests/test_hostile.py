@@ -2,6 +2,7 @@
 2 with exactly one line on stderr, clapview's own, no traceback; every file that existed
 before is byte-identical afterwards and no file or folder is left behind."""
 
+import csv
 import hashlib
 import json
 import os
@@ -55,6 +56,13 @@ def sandbox(tmp_path_factory):
     assert clapview("experiment", "export", "good.db", "--out", "ratings.csv",
                     cwd=folder).returncode == 0
     (folder / "empty.csv").write_bytes(b"")
+    with open(folder / "ratings.csv", newline="") as stream:  # another study's, a nod's
+        rows = list(csv.DictReader(stream))
+    with open(folder / "nods.csv", "w", newline="") as stream:
+        writer = csv.DictWriter(stream, list(rows[0]))
+        writer.writeheader()
+        writer.writerows({**row, "participant": "N" + row["participant"], "stimulus": "nod"}
+                         for row in rows)
     (folder / "notes.txt").write_text("a lab notebook\n")
     (folder / "dir").mkdir()
     (folder / "link.db").symlink_to(folder / "good.db")
@@ -332,6 +340,7 @@ CASES = [
     (["analyze", "dir", "--out", "rep"], "is a folder"),
     (["analyze", "/nonexistent.csv", "--out", "rep"], "no such input"),
     (["analyze", "empty.csv", "--out", "rep"], "missing columns"),
+    (["analyze", "ratings.csv", "nods.csv", "--out", "rep"], "showed different stimuli"),
     (["analyze", "ratings.csv", "--out", "/nonexistent/rep"], "does not exist"),
     (["analyze", "ratings.csv", "--out", "notes.txt"], "not a folder"),
     (["analyze", "ratings.csv", "--out", "ratings.csv"], "not a folder"),

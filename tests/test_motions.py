@@ -2,6 +2,7 @@
 and nod against their TOML, whole and human at every cycle of every condition, drawn at
 three phases each (golden images), and `--motion` through the commands."""
 
+import csv
 import json
 import math
 import os
@@ -298,8 +299,7 @@ def test_analysis_refuses_to_pool_sessions_of_different_motions(tmp_path):
     database(tmp_path / "nod.db", [("P3", nod)])
     database(tmp_path / "phase.db", [("P4", phase)])
     assert set(ratings.read([tmp_path / "clap.db"])) == {1}
-    with pytest.raises(ClapviewError, match="motion clap: protocol claps; motion nod: "
-                                            "protocol nods"):
+    with pytest.raises(ClapviewError, match="clap: protocol claps; nod: protocol nods"):
         ratings.read([tmp_path / "mixed.db"])
     with pytest.raises(ClapviewError, match="different stimuli"):
         ratings.read([tmp_path / "clap.db", tmp_path / "nod.db"])
@@ -310,8 +310,29 @@ def test_analysis_refuses_to_pool_sessions_of_different_motions(tmp_path):
         'magnitudes = ["medium"]\nconditions = ["ii", "ii:phase", "x"]\nrevision = false\n'
     database(tmp_path / "seeds.db", [("P5", 'name = "s1"\ncontrol_seed = 1\n' + within),
                                      ("P6", 'name = "s2"\ncontrol_seed = 2\n' + within)])
-    with pytest.raises(ClapviewError, match=r"motion clap \(control seed 1\): protocol s1"):
+    with pytest.raises(ClapviewError, match=r"clap \(control seed 1\): protocol s1"):
         ratings.read([tmp_path / "seeds.db"])
+    # the exported tables say what their sessions showed: pooling them is refused as well
+    for name in ("clap", "nod", "phase"):
+        done = clapview("experiment", "export", str(tmp_path / f"{name}.db"), "--out",
+                        str(tmp_path / f"{name}.csv"))
+        assert done.returncode == 0, done.stderr
+    with open(tmp_path / "nod.csv", newline="") as stream:
+        assert {row["stimulus"] for row in csv.DictReader(stream)} == {"nod"}
+    assert set(ratings.read([tmp_path / "clap.csv"])) == {1}
+    with pytest.raises(ClapviewError, match=r"clap: .*clap\.csv; nod: .*nod\.csv"):
+        ratings.read([tmp_path / "clap.csv", tmp_path / "nod.csv"])
+    with pytest.raises(ClapviewError, match=r"clap, control phase \(control seed 0\): "
+                                            r"protocol phases; nod: .*nod\.csv"):
+        ratings.read([tmp_path / "phase.db", tmp_path / "nod.csv"])
+    # sheets typed in without the column say nothing of their stimulus: pooled unchecked
+    with open(tmp_path / "nod.csv", newline="") as stream:
+        typed = [{c: row[c] for c in ratings.COLUMNS} for row in csv.DictReader(stream)]
+    with open(tmp_path / "typed.csv", "w", newline="") as stream:
+        writer = csv.DictWriter(stream, ratings.COLUMNS)
+        writer.writeheader()
+        writer.writerows(typed)
+    assert set(ratings.read([tmp_path / "clap.db", tmp_path / "typed.csv"])) == {1}
     before = (tmp_path / "mixed.db").read_bytes()
     result = clapview("analyze", str(tmp_path / "mixed.db"), "--out", str(tmp_path / "r"))
     assert result.returncode == 2 and len(result.stderr.splitlines()) == 1
@@ -350,6 +371,7 @@ def test_the_readmes_example_motion_is_the_shipped_drum():
 
     readme = (Path(__file__).parents[1] / "README.md").read_text()
     section = readme[readme.index("### Writing a motion"):]
-    example = section[section.index("```toml") + 7:section.index("```", section.index("```toml") + 7)]
+    start = section.index("```toml") + 7
+    example = section[start:section.index("```", start)]
     assert motion_library.same_motion(motion_library.parse(tomllib.loads(example), "README"),
                                       motion_library.load("drum"))

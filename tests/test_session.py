@@ -311,7 +311,7 @@ def test_export_writes_the_participant_record_beside_the_ratings(tmp_path):
     result = run(without_display(), "export", str(tmp_path / "e.db"), "--out", str(out))
     assert result.returncode == 0, result.stderr
     assert out.read_text().splitlines()[0] == \
-        "participant,experiment,magnitude,condition,phase,item,score,mode"  # SPEC's, then mode
+        "participant,experiment,magnitude,condition,phase,item,score,mode,stimulus"  # SPEC's, +2
     assert (tmp_path / "ratings-participants.csv").read_text().splitlines() == [
         "participant,experiment,field,value", "P7,2,age,24", "P7,2,sex,male"]
     named = tmp_path / "who.csv"

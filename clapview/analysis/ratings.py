@@ -14,6 +14,8 @@ from clapview.files import check_input
 from clapview.model.conditions import MAGNITUDES, split_token, token_order
 
 COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item", "score")
+# as `experiment export` writes it: then where each session ran and what it showed
+EXPORT_COLUMNS = COLUMNS + ("mode", "stimulus")
 RECORD_COLUMNS = ("participant", "experiment", "field", "value")  # experiment export's second
 PRESENTATION_COLUMNS = ("session", "participant", "experiment", "trial", "magnitude",
                         "condition", "frames", "missed_refreshes", "dropped_frames",
@@ -97,27 +99,33 @@ def _read_database(path, include_simulated):
         stimuli = db.session_stimuli(include_simulated)
     finally:
         db.close()
-    return ([(f"{path} sheet row {n}", dict(zip(COLUMNS + ("mode",), map(str, row))))
+    return ([(f"{path} sheet row {n}", dict(zip(EXPORT_COLUMNS, map(str, row))))
              for n, row in enumerate(ratings, start=1)], record,
             [dict(zip(PRESENTATION_COLUMNS, r)) for r in presentations], stimuli)
 
 
 def check_one_stimulus_kind(stimuli):
-    """Refuse to pool, within one experiment, sessions whose protocols showed different
-    stimuli (another motion, or a control surrogate instead of the series): their ratings
-    of "condition ii" are ratings of different things. `stimuli`: session_stimuli rows."""
+    """Refuse to pool, within one experiment, sessions that showed different stimuli
+    (another motion, or a control surrogate instead of the series): their ratings of
+    "condition ii" are ratings of different things. `stimuli`: (experiment, stimulus as
+    reading.stimulus_shown words it, where it was read: a protocol or a file)."""
     kinds = defaultdict(lambda: defaultdict(set))
-    for participant, experiment, protocol, motion, control, seed in stimuli:
-        shown = f"motion {motion}" + (f", control {control}" if control else "") + (
-            f" (control seed {seed})" if seed is not None else "")
-        kinds[int(experiment)][shown].add(protocol)
+    for experiment, shown, source in stimuli:
+        kinds[int(experiment)][shown].add(source)
     for experiment, shown in sorted(kinds.items()):
         if len(shown) > 1:
-            listed = "; ".join(f"{kind}: protocol {', '.join(sorted(names))}"
-                               for kind, names in sorted(shown.items()))
+            listed = "; ".join(f"{kind}: {', '.join(sorted(sources))}"
+                               for kind, sources in sorted(shown.items()))
             raise ClapviewError(f"experiment {experiment} pools sessions that showed different "
                                 f"stimuli ({listed}): analyze each apart (its own database, "
                                 "or its protocol's `experiment export`)")
+
+
+def _stimuli_of_csv(path, rows):
+    """(experiment, stimulus, path) of a tidy CSV's rows that say what they showed (its
+    `stimulus` column; sheets typed in without one say nothing, and are not checked)."""
+    return {(row["experiment"], row["stimulus"], str(path)) for _, row in rows
+            if row.get("stimulus")}
 
 
 def _record_by_experiment(sources):
@@ -164,10 +172,12 @@ def read_inputs(paths, include_simulated=False):
         check_input(path)
         if _is_database(path):
             rows, record, shown, kinds = _read_database(path, include_simulated)
-            stimuli += kinds
+            stimuli += [(experiment, stimulus, f"protocol {name}")
+                        for _, experiment, name, stimulus in kinds if stimulus is not None]
         else:
             columns, table = _read_csv(path)
             rows = table if columns == COLUMNS else []
+            stimuli += _stimuli_of_csv(path, rows)
             record = [(r["participant"], r["experiment"], r["field"], r["value"])
                       for _, r in table] if columns == RECORD_COLUMNS else []
             shown = [r for _, r in table] if columns in TABLES[2:] else []

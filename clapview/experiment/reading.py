@@ -32,6 +32,23 @@ def stored_protocol(source):
         return None
 
 
+def stimulus_shown(source):
+    """What a session's stored protocol text showed, in words: its motion ("clap" unless
+    it names another), then its protocol-wide control surrogate and the controls' seed
+    where it has any: "clap", "nod", "clap, control phase (control seed 0)", "clap
+    (control seed 1)" (conditions of their own control, as ii:phase). None where the text
+    no longer parses."""
+    proto = stored_protocol(source)
+    if proto is None:
+        return None
+    shown = proto.motion.name if proto.motion else "clap"
+    if proto.control:
+        shown += f", control {proto.control}"
+    if proto.control or any(":" in c for c in proto.conditions):
+        shown += f" (control seed {proto.control_seed})"
+    return shown
+
+
 def now():
     return datetime.now(timezone.utc).isoformat(timespec="microseconds")
 
@@ -205,25 +222,16 @@ class _Reader:
         return rows
 
     def session_stimuli(self, include_simulated=False):
-        """What each session's protocol showed: (participant, experiment, protocol, motion,
-        control, control_seed): the motion's name ("clap" unless the protocol names
-        another), its protocol-wide control surrogate (None: the series itself, or the
-        conditions' own, as ii:phase) and the controls' seed (None where none has one)."""
-        rows = []
-        for participant, experiment, name, source in self.connection.execute(
-                "SELECT participant, experiment, protocol, protocol_source FROM sessions "
-                "WHERE simulated = 0 OR ? ORDER BY id", (int(include_simulated),)).fetchall():
-            proto = stored_protocol(source)
-            if proto is None:
-                continue  # (a session always stores a protocol that parsed)
-            controlled = proto.control or any(":" in c for c in proto.conditions)
-            rows.append((participant, experiment, name,
-                         proto.motion.name if proto.motion else "clap", proto.control,
-                         proto.control_seed if controlled else None))
-        return rows
+        """What each session's protocol showed: (participant, experiment, protocol,
+        stimulus) with `stimulus_shown`'s words (None where the text no longer parses)."""
+        return [(participant, experiment, name, stimulus_shown(source))
+                for participant, experiment, name, source in self.connection.execute(
+                    "SELECT participant, experiment, protocol, protocol_source FROM sessions "
+                    "WHERE simulated = 0 OR ? ORDER BY id", (int(include_simulated),))]
 
     def tidy_rows(self, include_simulated=False, presentations=None):
-        """SPEC section 11's tidy table, and where each session ran ('lab' or 'web', last):
+        """SPEC section 11's tidy table, then where each session ran ('lab' or 'web') and
+        what it showed (`stimulus_shown`; empty where its protocol no longer parses):
         the final single sheets, and for experiment 2 the revised ones (an item not
         revised keeps its first answer). Simulated participants'
         sessions are left out unless asked for: demos never mix with real data. A sheet
@@ -236,10 +244,11 @@ class _Reader:
         excluded = {(r[0], r[3]) for r in presentations if r[EXCLUDED]}
         mode = "mode" if self.has_column("sessions", "mode") else "'lab'"
         sessions = self.connection.execute(
-            f"SELECT id, participant, experiment, plan, {mode} FROM sessions WHERE "
-            "simulated = 0 OR ? ORDER BY id", (int(include_simulated),)).fetchall()
-        for session_id, participant, experiment, plan_text, where in sessions:
+            f"SELECT id, participant, experiment, plan, {mode}, protocol_source FROM "
+            "sessions WHERE simulated = 0 OR ? ORDER BY id", (int(include_simulated),)).fetchall()
+        for session_id, participant, experiment, plan_text, where, source in sessions:
             plan = Plan.from_json(json.loads(plan_text))
+            shown = stimulus_shown(source) or ""
             for trial in plan.trials:
                 if not self.sheet_completed(session_id, trial.index, "single"):
                     continue
@@ -247,11 +256,11 @@ class _Reader:
                     continue
                 first = self.answers(session_id, trial.index, "single")
                 rows += [(participant, experiment, trial.magnitude, trial.condition, "single",
-                          item, first[item], where) for item in sheet.ITEM_NUMBERS]
+                          item, first[item], where, shown) for item in sheet.ITEM_NUMBERS]
                 if plan.quad and self.sheet_completed(session_id, REVISION_TRIAL, "revised"):
                     revised = self.answers(session_id, trial.index, "revised")
                     rows += [(participant, experiment, trial.magnitude, trial.condition,
-                              "revised", item, revised.get(item, first[item]), where)
+                              "revised", item, revised.get(item, first[item]), where, shown)
                              for item in sheet.ITEM_NUMBERS]
         return rows
 
