@@ -83,9 +83,9 @@ def spawn():
 # The modules whose tests run longest (real sessions in windows, every frame of every
 # condition), started first: with two workers taking the next test as each finishes,
 # the short tests then fill in around them instead of one long test running alone at the end.
-LONGEST_FIRST = ("test_faults.py", "test_experiment.py", "test_body.py", "test_motions.py",
-                 "test_install.py",
-                 "test_scene.py", "test_analysis.py")
+LONGEST_FIRST = ("test_experiment.py", "test_web_page.py", "test_faults.py",
+                 "test_web_jatos.py", "test_sets.py", "test_body.py", "test_install.py",
+                 "test_analysis.py", "test_motions.py")
 
 
 def pytest_collection_modifyitems(items):

@@ -179,8 +179,14 @@ def test_the_live_page_logs_every_frames_timing(site, browser):
                      until="done")
     live = page.evaluate("window.clapviewLive")
     page.close()
-    assert live["frames"] >= 20 and len(live["intervals_ms"]) == live["frames"] - 1
-    assert 10 <= live["refresh_hz"] <= 500 and live["interval_ms_sd"] >= 0
+    assert live["frames"] >= 2 and len(live["intervals_ms"]) == live["frames"] - 1
+    # over the 1.5 s it lasts, at whatever frame rate a busy machine gives it
+    assert sum(live["intervals_ms"]) + max(live["intervals_ms"]) >= 1425, live["intervals_ms"]
+    # the refresh estimate: the median interval (load slows it, so no floor is asserted)
+    gaps = sorted(live["intervals_ms"])
+    assert live["refresh_ms"] == gaps[len(gaps) // 2] and live["interval_ms_sd"] >= 0
+    assert live["refresh_hz"] == pytest.approx(1000 / live["refresh_ms"])
+    assert live["refresh_hz"] <= 500
     threshold = 1.2 * live["refresh_ms"]  # PsychoPy's rule, as the local player counts
     assert live["dropped_frames"] == sum(g > threshold for g in live["intervals_ms"])
     assert (live["width"], live["height"]) == SIZE and live["device_pixel_ratio"] == 1
