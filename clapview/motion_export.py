@@ -246,11 +246,10 @@ def part_motion(clap_schedule, frames, fps, scale):
     colour)}."""
     from scipy.spatial.transform import Rotation
 
-    from clapview.model import body, motion
-    from clapview.scene import PART_COLOURS, to_right_handed
+    from clapview.model import motion
+    from clapview.scene import PART_COLOURS, StimulusScenes, to_right_handed
 
-    figure = body.figure(motion.motion_at(clap_schedule, motion.frame_times(frames, fps)).pose,
-                         props=clap_schedule.motion.props)
+    figure = StimulusScenes(clap_schedule).figure(motion.frame_times(frames, fps))
     colours = {**PART_COLOURS, **figure.colours}
     parts = {}
     caps = figure.capsules

@@ -95,9 +95,8 @@ RESUME_SPEED = 40
 def session_args(db, participant="f", seed=4, speed=30, protocol="exp2"):
     """`clapview experiment`'s arguments for a simulated session (give them to `run`, or to
     `spawn` through `command`)."""
-    return ("run", protocol, "--participant", participant, "--data", str(db),
-                   "--simulate", str(seed), "--speed", str(speed), "--lang", "en",
-                   "--size", SMALL_WINDOW)
+    return ("run", protocol, "--participant", participant, "--data", str(db), "--simulate",
+            str(seed), "--speed", str(speed), "--lang", "en", "--size", SMALL_WINDOW)
 
 
 def short_protocol(folder, seconds=4):
@@ -116,7 +115,8 @@ def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, tmp_path, 
                                                                  seconds, refused):
     disk = small_disk(32_000_000)
     db = disk / "d.db"
-    args = session_args(db, speed=speed, protocol=short_protocol(tmp_path, seconds))
+    protocol = short_protocol(tmp_path, seconds)
+    args = session_args(db, speed=speed, protocol=protocol)
     runner = spawn(command(*args), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                    text=True)
     wait_for(lambda: state_of(db) == moment, runner)
@@ -133,8 +133,7 @@ def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, tmp_path, 
     after = answers_of(db)
     assert after[:len(before)] == before  # nothing given before was lost or changed
     remount(disk, 96_000_000)
-    again = run(env, *session_args(db, speed=RESUME_SPEED,
-                                   protocol=short_protocol(tmp_path, seconds)))
+    again = run(env, *session_args(db, speed=RESUME_SPEED, protocol=protocol))
     assert again.returncode == 0, again.stderr
     check_session(db, 4)
     with sqlite3.connect(db) as connection:
