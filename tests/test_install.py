@@ -20,16 +20,17 @@ def installed(tmp_path_factory):
     clapview installed from a wheel built from the checkout."""
     root = tmp_path_factory.mktemp("venv")
     venv = root / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
-                   check=True, timeout=300)
+    # no pip of its own (ensurepip took ~5 s): this interpreter's pip installs into it
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip",
+                    str(venv)], check=True, timeout=300)
     python = venv / "bin" / "python"
     wheels = root / "wheels"
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
                             str(wheels), str(CHECKOUT)],  # as `pip install .` builds it
                            capture_output=True, text=True, timeout=600)
     assert build.returncode == 0, build.stderr
-    install = subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps",
-                              "--force-reinstall",
+    install = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install",
+                              "-q", "--no-deps", "--force-reinstall",
                               *map(str, wheels.glob("clapview-*.whl"))],
                              capture_output=True, text=True, timeout=600)
     assert install.returncode == 0, install.stderr
