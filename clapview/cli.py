@@ -242,7 +242,8 @@ def build_parser():
 
     p = subcommands.add_parser("analyze", help="the paper's analysis of collected ratings")
     p.add_argument("inputs", nargs="+", help="clapview databases and/or tidy CSV files")
-    types.add_out(p, "report folder")
+    types.add_out(p, "report folder (may be left out with --json: then nothing is written)",
+                  required=False)
     p.add_argument("--factors", type=types.whole(1, 19),
                    help="number of factors (default: eigenvalues >= 1)")
     p.add_argument("--method", choices=("wsd", "hsd"), default="wsd",

@@ -173,6 +173,9 @@ def cmd_experiment_status(args):
 def cmd_analyze(args):
     from clapview.analysis import report
 
+    if args.out is None and not args.json:
+        raise ClapviewError("analyze needs --out DIR for its report (or --json alone: the "
+                            "results printed, nothing written)")
     results = report.analyze(args.inputs, args.out, args.factors, args.method, args.alpha,
                              args.include_simulated, args.lang, args.names)
     if args.json:

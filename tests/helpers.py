@@ -11,8 +11,16 @@ import tempfile
 # (matplotlib does, MPLCONFIGDIR: it stays out), so a run's own env still applies.
 _PRELOAD = ["numpy", "scipy.signal", "scipy.stats", "sqlite3", "tomlkit", "moderngl",
             "clapview.cli", "clapview.commands", "clapview.lab_commands",
-            "clapview.experiment.storage", "clapview.analysis", "clapview.stimuli"]
+            "clapview.experiment.storage", "clapview.analysis", "clapview.stimuli",
+            # a session's window and sheet (~0.35 s more): none of them opens anything yet
+            "glfw", "imgui_bundle", "imgui_bundle.python_backends.glfw_backend",
+            "clapview.apps.experiment", "clapview.apps.player"]
 _forks = None
+
+# whole simulated sessions whose window size does not matter to what they test draw a
+# sixteenth of the default's pixels (each frame drawn by llvmpipe and copied to Xvfb; the
+# full size is tested by experiment 1's session, the sheet's fit at 640x480 and 800x600)
+SMALL_WINDOW = "320x256"
 
 
 def run_clapview(*args, env=None, cwd=None, timeout=600, fresh=False, umask=None):

@@ -197,6 +197,9 @@ def test_the_report_and_its_json(tmp_path):
         assert (out / name).exists(), name
     for caption in ("表 2 (a)", "表 2 (b)", "表 2 (c)", "表 3", "表 5", "表 6 (a)"):
         assert caption in page
+    # --json alone: the same results, and no report
+    alone = clapview("analyze", str(exp2), "--json")
+    assert alone.returncode == 0 and json.loads(alone.stdout) == data[4:], alone.stderr
 
 
 @pytest.mark.parametrize("mutate, words", [
@@ -221,10 +224,9 @@ def test_bad_input_names_the_first_offending_rows(tmp_path, mutate, words):
 
 def test_a_zero_variance_item_is_left_out_with_a_warning(tmp_path):
     rows = [r[:6] + [1] if r[5] == 7 else r for r in synthetic_rows()]
-    out = tmp_path / "report"
-    result = clapview("analyze", str(write_csv(tmp_path / "z.csv", rows)), "--out", str(out),
-                      "--json")
+    result = clapview("analyze", str(write_csv(tmp_path / "z.csv", rows)), "--json")
     assert result.returncode == 0, result.stderr
+    assert [p.name for p in tmp_path.iterdir()] == ["z.csv"]  # --json alone writes nothing
     assert "item 7 has zero variance" in result.stderr
     data = json.loads(result.stdout)[0]
     assert 7 not in data["items_analysed"] and str(7) not in data["loadings"]
@@ -244,7 +246,7 @@ def test_a_heywood_case_is_flagged_and_named(tmp_path):
     assert "Heywood case" in result.stderr and "--factors" in result.stderr
     assert "Heywood case" in (out / "report.md").read_text()
     assert "Heywood case" in (out / "report.html").read_text()
-    proper = clapview("analyze", str(data_file), "--out", str(tmp_path / "r2"), "--json")
+    proper = clapview("analyze", str(data_file), "--json")
     assert json.loads(proper.stdout)[0]["heywood"] == [] and "Heywood" not in proper.stderr
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import run_clapview
+from helpers import SMALL_WINDOW, run_clapview
 
 from clapview.experiment.session import SimulatedParticipant
 from clapview.experiment import protocol, sheet
@@ -27,11 +27,6 @@ pytestmark = pytest.mark.usefixtures("virtual_display")
 @pytest.fixture
 def env(virtual_display):
     return dict(os.environ, DISPLAY=virtual_display)
-
-
-# whole simulated sessions whose window size does not matter to what they test draw a
-# quarter of the default's pixels (the full size is tested by experiment 1's session)
-SMALL_WINDOW = "640x512"
 
 
 def command(*args):

@@ -12,8 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import run_clapview
-from helpers import start_xvfb
+from helpers import SMALL_WINDOW, run_clapview, start_xvfb
 from test_experiment import answers_of, check_session, command, integrity, run, state_of
 
 pytestmark = pytest.mark.usefixtures("virtual_display")
@@ -86,7 +85,6 @@ SHORT_EXP2 = ('name = "short2"\nexperiment = 2\npresentation_s = {seconds}\nblin
               'conditions = ["i", "ii", "iii", "x"]\nrevision = true\n')
 
 
-SMALL_WINDOW = "640x512"  # a quarter of the pixels to draw and copy to Xvfb each frame
 # a resumed session runs on quicker than the run a fault cut: what it must show (nothing
 # lost, the rest completed, its own options stored) does not depend on its pace
 RESUME_SPEED = 40

@@ -354,6 +354,8 @@ CASES = [
     (["analyze", "ratings.csv", "--out", "rep", "--names", "notes.txt"], "--names notes.txt"),
     (["analyze", "ratings.csv", "--out", "rep", "--names", "dir"], "is a folder"),
     (["analyze", "ratings.csv", "--out", "rep", "--lang", "fr"], "invalid choice"),
+    (["analyze", "ratings.csv"], "needs --out DIR"),
+    (["analyze", "ratings.csv", "nods.csv", "--json"], "showed different stimuli"),
     # monitor profiles, visual angle, the photodiode patch's options
     (SAVE + ["paper"], "built-in profile"),
     (SAVE + ["lab"], "already saved"),

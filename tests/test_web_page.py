@@ -295,9 +295,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     # nine more (through the API, as fast) and the paper's analysis runs on all ten
     for k in range(9):
         complete(server, f"A{k}", seed=k)
-    done = run_clapview("analyze", str(database),
-                           "--out", str(database.parent / "report"), "--json", "--lang",
-                           "en", timeout=300)
+    done = run_clapview("analyze", str(database), "--json", timeout=300)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)[0]["n_sheets"] == 40
 

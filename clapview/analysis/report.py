@@ -346,11 +346,13 @@ def _move_into_place(staging, out_dir, inputs):
 
 def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_simulated=False,
             lang="ja", names_path=None):
-    """Read, analyse and report; returns the list of analyses (one object each)."""
+    """Read, analyse and report into `out_dir` (None: no report, nothing written); returns
+    the list of analyses (one object each)."""
     if not 0 < alpha < 1:
         raise ClapviewError(f"--alpha must lie between 0 and 1, got {alpha}")
     inputs = list(paths) + ([names_path] if names_path else [])
-    check_output_folder(out_dir, "--out", inputs)
+    if out_dir is not None:
+        check_output_folder(out_dir, "--out", inputs)
     names = load_names(names_path)
 
     def warn(message):
@@ -369,6 +371,7 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_si
         raise ClapviewError(f"--names {names_path}: no analysis named "
                             f"{', '.join(sorted(unknown))} (these are: "
                             f"{', '.join(label(r) for r in results)})")
-    write_report(results, out_dir, inputs, lang, names, flagged)
+    if out_dir is not None:
+        write_report(results, out_dir, inputs, lang, names, flagged)
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]
 
