@@ -24,14 +24,8 @@ def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None, r
     `modes`: where each participant's sessions ran ({experiment: {participant: mode}})."""
     out = []
     for sheets in experiments.values():
-        magnitudes = [m for m in MAGNITUDES if m in set(sheets.magnitudes)]
-        if sheets.experiment == 2 or len(magnitudes) == 1:
-            group = [analyse(sheets, None if sheets.experiment == 2 else magnitudes[0],
-                             False, n_factors, method, alpha, warn)]
-        else:
-            group = [analyse(sheets.at(m), m, False, n_factors, method, alpha, warn)
-                     for m in magnitudes]
-            group.append(analyse(sheets, None, True, n_factors, method, alpha, warn))
+        group = [analyse(part, magnitude, pooled, n_factors, method, alpha, warn)
+                 for part, magnitude, pooled in _parts(sheets)]
         choose_key_items(group)
         summary = record_summary(sheets, (record or {}).get(sheets.experiment, {}),
                                  (modes or {}).get(sheets.experiment, {}))
@@ -39,6 +33,22 @@ def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None, r
             result["participant_record"] = summary
         out += group
     return out
+
+
+def _parts(sheets):
+    """What one experiment's analyses are of: (sheets, magnitude, pooled) each; experiment
+    1 per magnitude, pooled as a supplement where there are several."""
+    magnitudes = [m for m in MAGNITUDES if m in set(sheets.magnitudes)]
+    if sheets.experiment == 2 or len(magnitudes) == 1:
+        return [(sheets, None if sheets.experiment == 2 else magnitudes[0], False)]
+    return [(sheets.at(m), m, False) for m in magnitudes] + [(sheets, None, True)]
+
+
+def analysis_labels(experiments):
+    """The names (as `label` gives them) of the analyses `analyses` makes of these
+    experiments, in its order, without making them."""
+    return [label({"experiment": sheets.experiment, "magnitude": magnitude, "pooled": pooled})
+            for sheets in experiments.values() for _, magnitude, pooled in _parts(sheets)]
 
 
 def record_summary(sheets, record, modes=None):

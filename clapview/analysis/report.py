@@ -9,7 +9,8 @@ import sys
 import tomllib
 
 from clapview.analysis import ratings
-from clapview.analysis.analyses import KEY_LOADING, analyses, heywood_text, label
+from clapview.analysis.analyses import (KEY_LOADING, analyses, analysis_labels, heywood_text,
+                                         label)
 from clapview.analysis.paper_tables import WORDS, Table, factor_groups, loadings_table, number, \
     paper_tables, plus_side
 from clapview.analysis.report_figures import figures
@@ -359,6 +360,11 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_si
         print(f"clapview: warning: {message}", file=sys.stderr)
 
     inputs_read = ratings.read_inputs(paths, include_simulated)
+    unknown = set(names) - set(analysis_labels(inputs_read.sheets))
+    if unknown:  # before the analyses' work
+        raise ClapviewError(f"--names {names_path}: no analysis named "
+                            f"{', '.join(sorted(unknown))} (these are: "
+                            f"{', '.join(analysis_labels(inputs_read.sheets))})")
     results = analyses(inputs_read.sheets, n_factors, method, alpha, warn, inputs_read.record,
                        inputs_read.modes)
     flagged = [r for r in inputs_read.presentations if str(r["flagged"]) == "1"]
@@ -366,11 +372,6 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_si
     if excluded:
         warn(f"{excluded} presentation(s) dropped more frames than their protocol allows "
              "(exclude_dropped_above): their sheets are left out")
-    unknown = set(names) - {label(r) for r in results}
-    if unknown:
-        raise ClapviewError(f"--names {names_path}: no analysis named "
-                            f"{', '.join(sorted(unknown))} (these are: "
-                            f"{', '.join(label(r) for r in results)})")
     if out_dir is not None:
         write_report(results, out_dir, inputs, lang, names, flagged)
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]
