@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import SMALL_WINDOW
 from helpers import run_clapview as clapview
 
 from clapview.apps import window as window_module
@@ -26,7 +27,7 @@ IFI = 1 / 75
 
 def start(spawn, display, log, *args):
     env = dict(os.environ, DISPLAY=display)
-    return spawn([sys.executable, "-m", "clapview", "play", "--size", "480x384",
+    return spawn([sys.executable, "-m", "clapview", "play", "--size", SMALL_WINDOW,
                              "--frame-log", str(log), *args], env=env, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 

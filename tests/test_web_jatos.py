@@ -131,7 +131,7 @@ def test_a_participant_on_jatos_completes_and_the_export_imports_once(jatos_site
         context = browser.new_context(viewport={"width": 800, "height": 640})
         context.route("**/jatos.js", lambda route: route.fulfill(
             body=FAKE_JATOS, content_type="application/javascript"))
-        url = f"http://127.0.0.1:{server.server_address[1]}/jatos.html?PROLIFIC_PID=P7&speed=90"
+        url = f"http://127.0.0.1:{server.server_address[1]}/jatos.html?PROLIFIC_PID=P7&speed=180"
         page = context.new_page()
         page.goto(url)
         answer_record(page, "31", "Other")

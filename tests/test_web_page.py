@@ -180,8 +180,9 @@ def test_the_live_page_logs_every_frames_timing(site, browser):
     live = page.evaluate("window.clapviewLive")
     page.close()
     assert live["frames"] >= 2 and len(live["intervals_ms"]) == live["frames"] - 1
-    # over the 1.5 s it lasts, at whatever frame rate a busy machine gives it
-    assert sum(live["intervals_ms"]) + max(live["intervals_ms"]) >= 1425, live["intervals_ms"]
+    # the 1.5 s it lasts, whatever frame rate a busy machine gives it: the last interval ends
+    # at the refresh it stopped at
+    assert sum(live["intervals_ms"]) >= 1500 - 1e-3, live["intervals_ms"]
     # the refresh estimate: the median interval (load slows it, so no floor is asserted)
     gaps = sorted(live["intervals_ms"])
     assert live["refresh_ms"] == gaps[len(gaps) // 2] and live["interval_ms_sd"] >= 0
@@ -242,7 +243,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     base, database, server = served_site
     context = browser.new_context(viewport={"width": 800, "height": 640})
     page = context.new_page()
-    page.goto(f"{base}/index.html?participant=B1&speed=90")  # 1 s presentations
+    page.goto(f"{base}/index.html?participant=B1&speed=180")  # 0.5 s presentations
     answer_record(page, "23", "Female")
     page.wait_for_selector(".clapview-sheet", timeout=120_000)
     page.set_viewport_size({"width": 360, "height": 740})  # a phone's width: no sideways scroll
@@ -255,7 +256,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     with sqlite3.connect(database) as connection:
         assert connection.execute("SELECT COUNT(*) FROM sheets").fetchone()[0] == 2
     page = context.new_page()  # and opened again: its token is in the browser's storage
-    page.goto(f"{base}/index.html?participant=B1&speed=90")
+    page.goto(f"{base}/index.html?participant=B1&speed=180")
     page.get_by_role("button", name="Start").click()
     _sheets(page, 2)
     page.wait_for_selector(".clapview-finish", timeout=120_000)
@@ -286,8 +287,9 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
         rows = list(csv.DictReader(open(log)))
         intervals = [float(row["interval_ms"]) for row in rows[1:]]
         assert frames >= 2 and len(rows) == frames
-        # over the 1 s it lasts, at whatever frame rate a busy machine gives it
-        assert sum(intervals) + max(intervals) >= 950, intervals
+        # the 0.5 s it lasts, whatever frame rate a busy machine gives it: the last interval
+        # ends at the refresh it ended at
+        assert sum(intervals) >= 500 - 1e-3, intervals
     assert finished[0] is not None and finished[1] == "web"
     assert record == [("age", "23"), ("sex", "female")]
     second = [k for k, (_, c) in enumerate(plan["trials"]) if c == plan["quad"][1]][0]
@@ -337,7 +339,7 @@ def test_a_fullscreen_protocol_is_presented_full_screen_and_its_screen_kept(brow
     server = _protocol_site(tmp_path, "fullscreen = true\n")
     try:
         page = browser.new_page(viewport={"width": 800, "height": 640})
-        page.goto(f"http://127.0.0.1:{server.port}/index.html?participant=F1&speed=45")
+        page.goto(f"http://127.0.0.1:{server.port}/index.html?participant=F1&speed=180")
         page.get_by_role("button", name="Start").click()
         page.locator("input.clapview-number").fill("30")
         page.keyboard.press("Enter")

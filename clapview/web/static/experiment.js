@@ -80,6 +80,9 @@
         if (start === null) start = stamp;
         const elapsed = stamp - start;
         if (elapsed >= durationMs || done()) {
+          // the refresh it ended at is logged: the last frame's time on screen (a stall just
+          // before the end, the page busy, is an interval like any other)
+          times.add(stamp);
           document.removeEventListener("visibilitychange", onVisibility);
           gl.finish();
           const timing = times.summary();

@@ -121,6 +121,7 @@
       if (start === null) start = stamp;
       const elapsed = stamp - start;
       if (elapsed > duration) {
+        times.add(stamp);  // the refresh it ended at: the last frame's time on screen, logged
         root.clapviewLive = times.summary();
         root.clapviewLive.width = width;
         root.clapviewLive.height = height;
