@@ -73,6 +73,15 @@ def spawn():
         started.append(process)
         return process
 
+    def clapview(*args, env=None):
+        """`python -m clapview ARGS` forked from the preloaded server (helpers.Forked)."""
+        from helpers import Forked
+
+        process = Forked(args, env)
+        started.append(process)
+        return process
+
+    start.clapview = clapview
     yield start
     for process in started:
         if process.poll() is None:

@@ -1,5 +1,6 @@
 """What several test modules share."""
 
+import io
 import multiprocessing
 import os
 import subprocess
@@ -35,25 +36,68 @@ def run_clapview(*args, env=None, cwd=None, timeout=600, fresh=False, umask=None
         return subprocess.run([sys.executable, "-m", "clapview", *args], capture_output=True,
                               text=True, env=env, cwd=cwd, timeout=timeout,
                               preexec_fn=None if umask is None else lambda: os.umask(umask))
-    global _forks
-    if _forks is None:
-        _forks = multiprocessing.get_context("forkserver")
-        _forks.set_forkserver_preload(_PRELOAD)
-    with tempfile.TemporaryDirectory(prefix="clapview-run-") as folder:
-        out, err = os.path.join(folder, "stdout"), os.path.join(folder, "stderr")
-        child = _forks.Process(target=_clapview_main, args=(
+    child = Forked(args, env, cwd, umask)
+    try:
+        out, err = child.communicate(timeout)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
+        raise
+    return subprocess.CompletedProcess(["clapview", *args], child.returncode, out, err)
+
+
+class Forked:
+    """`python -m clapview ARGS` started in a child forked from the preloaded server, used
+    as tests use subprocess.Popen: pid, poll, wait, kill, send_signal, communicate,
+    returncode. A real process of its own (signals, its pid's windows and holds); its
+    stdout and stderr go to files, read as it runs (`stderr.read()`) or when it ends."""
+
+    def __init__(self, args, env=None, cwd=None, umask=None):
+        global _forks
+        if _forks is None:
+            _forks = multiprocessing.get_context("forkserver")
+            _forks.set_forkserver_preload(_PRELOAD)
+        self.args = ["clapview", *args]
+        self._folder = tempfile.TemporaryDirectory(prefix="clapview-run-")
+        self._out = os.path.join(self._folder.name, "stdout")
+        self._err = os.path.join(self._folder.name, "stderr")
+        self._child = _forks.Process(target=_clapview_main, args=(
             list(args), os.fspath(cwd or os.getcwd()), dict(os.environ if env is None else env),
-            umask, out, err))
-        child.start()
-        child.join(timeout)
-        if child.exitcode is None:
-            child.kill()
-            child.join()
-            raise subprocess.TimeoutExpired(["clapview", *args], timeout)
-        with open(out, encoding="utf-8", errors="replace") as o, \
-                open(err, encoding="utf-8", errors="replace") as e:
-            return subprocess.CompletedProcess(["clapview", *args], child.exitcode, o.read(),
-                                               e.read())
+            umask, self._out, self._err))
+        self._child.start()
+        self.pid = self._child.pid
+        self.returncode = None
+
+    def poll(self):
+        self.returncode = self._child.exitcode
+        return self.returncode
+
+    def wait(self, timeout=None):
+        self._child.join(timeout)
+        if self.poll() is None:
+            raise subprocess.TimeoutExpired(self.args, timeout)
+        return self.returncode
+
+    def kill(self):
+        self._child.kill()
+
+    def send_signal(self, signum):
+        os.kill(self.pid, signum)
+
+    def _text(self, path):
+        try:
+            with open(path, encoding="utf-8", errors="replace") as stream:
+                return stream.read()
+        except FileNotFoundError:  # the child has not opened it yet
+            return ""
+
+    @property
+    def stderr(self):
+        return io.StringIO(self._text(self._err))
+
+    def communicate(self, timeout=None):
+        self.wait(timeout)
+        return self._text(self._out), self._text(self._err)
 
 
 def as_from_a_shell():

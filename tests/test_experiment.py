@@ -7,7 +7,6 @@ import random
 import signal
 import sqlite3
 import subprocess
-import sys
 import time
 from importlib import resources
 from pathlib import Path
@@ -27,10 +26,6 @@ pytestmark = pytest.mark.usefixtures("virtual_display")
 @pytest.fixture
 def env(virtual_display):
     return dict(os.environ, DISPLAY=virtual_display)
-
-
-def command(*args):
-    return [sys.executable, "-m", "clapview", "experiment", *args]
 
 
 def run(env, *args, timeout=300):
@@ -183,14 +178,13 @@ def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_p
     # caught and cut in) and a sheet 19 frames (one answer a frame)
     short = tmp_path / "kill2.toml"
     short.write_text(EXP2.replace("presentation_s = 90.0", "presentation_s = 3.0"))
-    args = command("run", str(short), "--participant", "k", "--data", str(db), "--simulate",
-                   "9", "--speed", "3", "--lang", "en", "--size", SMALL_WINDOW)
+    args = ("run", str(short), "--participant", "k", "--data", str(db), "--simulate",
+            "9", "--speed", "3", "--lang", "en", "--size", SMALL_WINDOW)
     targets = ["presentation", "sheet", "presentation", "sheet", "revision", "sheet"]
     rng = random.Random(1)
     before, kills, cut = [], [], set()
     for target in targets + [None] * 3:
-        player = spawn(args, env=env, stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.PIPE, text=True)
+        player = spawn.clapview("experiment", *args, env=env)
         deadline = time.monotonic() + 60
         while player.poll() is None and time.monotonic() < deadline:
             if target and state_of(db) == target:
@@ -223,10 +217,9 @@ def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_p
 
 def test_two_sessions_write_one_database_at_once(env, tmp_path, spawn):
     db = tmp_path / "shared.db"
-    runs = [spawn(command("run", "exp2", "--participant", name, "--data", str(db),
-                                     "--simulate", str(seed), "--speed", "100", "--lang", "en",
-                                     "--size", SMALL_WINDOW),
-                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    runs = [spawn.clapview("experiment", "run", "exp2", "--participant", name, "--data",
+                           str(db), "--simulate", str(seed), "--speed", "100", "--lang", "en",
+                           "--size", SMALL_WINDOW, env=env)
             for name, seed in (("a", 21), ("b", 22))]
     for process in runs:
         _, err = process.communicate(timeout=300)
@@ -258,10 +251,9 @@ def a_person(env, tmp_path, spawn, size, lang="ja"):
     quick.write_text(QUICK_PROTOCOL)
     db, layout = tmp_path / "q.db", tmp_path / "layout.json"
     layout.unlink(missing_ok=True)
-    process = spawn(command("run", str(quick), "--participant", "human", "--lang", lang,
-                            "--data", str(db), "--size", size),
-                    env=dict(env, CLAPVIEW_LAYOUT_FILE=str(layout)),
-                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = spawn.clapview("experiment", "run", str(quick), "--participant", "human",
+                             "--lang", lang, "--data", str(db), "--size", size,
+                             env=dict(env, CLAPVIEW_LAYOUT_FILE=str(layout)))
 
     def xdotool(*args):
         subprocess.run(["xdotool", *args], env=env, check=True)
@@ -358,9 +350,9 @@ def test_the_whole_sheet_fits_a_small_window_and_waits_idle(env, tmp_path, spawn
 
     width, height = map(int, size.split("x"))
     process, _, _, _ = a_person_at_the_sheet(env, tmp_path, spawn, size, lang)
-    time.sleep(1.5)  # the text size settles within a few frames
+    time.sleep(1.0)  # the text size settles within a few frames
     start, cpu = time.monotonic(), cpu_seconds(process.pid)
-    time.sleep(3)
+    time.sleep(2)  # drawing as fast as it could, it took 1.5 cores
     share = (cpu_seconds(process.pid) - cpu) / (time.monotonic() - start)
     places = json.loads((tmp_path / "layout.json").read_text())
     screen = screenshot(env["DISPLAY"]).astype(int)

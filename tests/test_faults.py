@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 from helpers import SMALL_WINDOW, run_clapview, start_xvfb
-from test_experiment import answers_of, check_session, command, integrity, run, state_of
+from test_experiment import answers_of, check_session, integrity, run, state_of
 
 pytestmark = pytest.mark.usefixtures("virtual_display")
 
@@ -92,7 +92,7 @@ RESUME_SPEED = 40
 
 def session_args(db, participant="f", seed=4, speed=30, protocol="exp2"):
     """`clapview experiment`'s arguments for a simulated session (give them to `run`, or to
-    `spawn` through `command`)."""
+    `spawn.clapview` after "experiment")."""
     return ("run", protocol, "--participant", participant, "--data", str(db), "--simulate",
             str(seed), "--speed", str(speed), "--lang", "en", "--size", SMALL_WINDOW)
 
@@ -115,8 +115,7 @@ def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, tmp_path, 
     db = disk / "d.db"
     protocol = short_protocol(tmp_path, seconds)
     args = session_args(db, speed=speed, protocol=protocol)
-    runner = spawn(command(*args), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                   text=True)
+    runner = spawn.clapview("experiment", *args, env=env)
     wait_for(lambda: state_of(db) == moment, runner)
     if moment == "sheet":
         time.sleep(0.05)
@@ -190,16 +189,14 @@ def test_a_report_or_reference_batch_on_a_full_disk_is_one_line(small_disk, tmp_
 
 def test_the_same_participant_twice_the_second_refuses(env, tmp_path, spawn):
     db, protocol = tmp_path / "twice.db", short_protocol(tmp_path)
-    first = spawn(command(*session_args(db, "D1", 5, 8, protocol)), env=env,
-                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = spawn.clapview("experiment", *session_args(db, "D1", 5, 8, protocol), env=env)
     wait_for(lambda: state_of(db) == "presentation", first)
     second = run(env, *session_args(db, "D1", 6, 8, protocol), timeout=120)
     assert second.returncode == 2, second.stderr
     line = one_error_line(second.stderr)
     assert "open in another clapview" in line and f"pid {first.pid}" in line, line
     # another participant is not held up: side by side with the first
-    other = spawn(command(*session_args(db, "D2", 7, 8, protocol)), env=env,
-                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    other = spawn.clapview("experiment", *session_args(db, "D2", 7, 8, protocol), env=env)
     for process in (first, other):
         _, err = process.communicate(timeout=300)
         assert process.returncode == 0, err
@@ -217,8 +214,7 @@ def test_the_same_participant_twice_the_second_refuses(env, tmp_path, spawn):
 def test_a_killed_runners_hold_is_taken_over(env, tmp_path, spawn):
     db, protocol = tmp_path / "killed.db", short_protocol(tmp_path)
     args = session_args(db, "K", 8, 4, protocol)
-    runner = spawn(command(*args), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                   text=True)
+    runner = spawn.clapview("experiment", *args, env=env)
     wait_for(lambda: state_of(db) == "sheet", runner)
     runner.send_signal(signal.SIGKILL)
     runner.wait(timeout=30)
@@ -236,8 +232,7 @@ def test_the_display_lost_mid_presentation_is_one_line_and_resumes(env, tmp_path
     server, display = start_xvfb(spawn)
     db, protocol = tmp_path / "lost.db", short_protocol(tmp_path)
     args = session_args(db, "L", 9, 2, protocol)
-    runner = spawn(command(*args), env=dict(env, DISPLAY=display), stdout=subprocess.PIPE,
-                   stderr=subprocess.PIPE, text=True)
+    runner = spawn.clapview("experiment", *args, env=dict(env, DISPLAY=display))
     wait_for(lambda: state_of(db) == "presentation", runner)
     time.sleep(0.5)
     server.kill()
