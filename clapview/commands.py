@@ -180,9 +180,9 @@ def cmd_stimuli_check(args):
 
 
 def cmd_plot(args):
+    check_out(args.out)  # before matplotlib's import (and, the first time, its font cache)
     from clapview import plots
 
-    check_out(args.out)
     write_output(args.out, plots.plot(args.kind))
 
 
