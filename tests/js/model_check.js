@@ -4,23 +4,23 @@
 const fs = require("fs");
 const path = require("path");
 const model = require(path.join(process.argv[2], "model.js"));
-// Python writes its arrays as {shape, float64: base64 of the little-endian bytes}: nested
-// arrays again here, exactly the numbers Python had.
-function nested(values, shape, offset = 0) {
-  if (shape.length === 0) return values[offset];
-  const step = shape.slice(1).reduce((a, b) => a * b, 1);
-  return Array.from({ length: shape[0] }, (_, i) => nested(values, shape.slice(1), offset + i * step));
-}
+// Python writes its arrays as {shape, float64: base64 of the little-endian bytes}: read
+// here as a Float64Array with its shape (exactly the numbers Python had); `row(a, k)` is
+// a[k] of the first axis, flat.
 const cases = JSON.parse(fs.readFileSync(process.argv[3], "utf8"), (key, value) => {
   if (value === null || typeof value !== "object" || !("float64" in value)) return value;
   const bytes = Buffer.from(value.float64, "base64");
-  const values = new Float64Array(bytes.buffer.slice(bytes.byteOffset, bytes.byteOffset + bytes.length));
-  return nested(values, value.shape);
+  return { shape: value.shape,
+           values: new Float64Array(bytes.buffer, bytes.byteOffset, bytes.length / 8) };
 });
+function row(array, k) {
+  const size = array.shape.slice(1).reduce((a, b) => a * b, 1);
+  return array.values.subarray(k * size, (k + 1) * size);
+}
 const worst = { wrists: 0, elbows: 0, wrist_joints: 0, hands: 0, capsules: 0,
                 slab_centres: 0, claps: 0, onsets: 0, matrices: 0, pixels: 0 };
-function gap(a, b) {  // the largest absolute difference of two nested arrays of one shape
-  const x = [a].flat(Infinity), y = [b].flat(Infinity);
+function gap(a, b) {  // the largest absolute difference of a nested array and a flat one
+  const x = [a].flat(Infinity), y = ArrayBuffer.isView(b) ? b : [b].flat(Infinity);
   if (x.length !== y.length) throw new Error(`shapes differ: ${x.length} and ${y.length}`);
   let worst = 0;
   for (let i = 0; i < x.length; i++) worst = Math.max(worst, Math.abs(x[i] - y[i]));
@@ -29,21 +29,22 @@ function gap(a, b) {  // the largest absolute difference of two nested arrays of
 for (const c of cases.schedules) {
   const s = c.motion ? model.schedule(c.periods, c.amplitudes, c.motion)
     : model.schedule(c.periods, c.amplitudes);
-  c.times.forEach((t, k) => {
+  c.times.values.forEach((t, k) => {
     const at = model.at(s, t);
-    worst.wrists = Math.max(worst.wrists, gap(at.pose.wrists, c.wrists[k]));
-    worst.elbows = Math.max(worst.elbows, gap(at.pose.elbows, c.elbows[k]));
-    worst.wrist_joints = Math.max(worst.wrist_joints, gap(at.pose.wristJoints, c.wrist_joints[k]));
+    worst.wrists = Math.max(worst.wrists, gap(at.pose.wrists, row(c.wrists, k)));
+    worst.elbows = Math.max(worst.elbows, gap(at.pose.elbows, row(c.elbows, k)));
+    worst.wrist_joints = Math.max(worst.wrist_joints, gap(at.pose.wristJoints,
+                                                          row(c.wrist_joints, k)));
     const hands = at.figure.slabs.slice(1, 3).map((h) => [h.centre, h.axes]);
     const capsules = at.figure.capsules.map((p) => [p.slice(0, 3), p.slice(4, 7)]);
     // Python's (frames, parts, 6): each part's start then end
-    worst.capsules = Math.max(worst.capsules, gap(capsules.map((p) => p.flat()), c.capsules[k]));
+    worst.capsules = Math.max(worst.capsules, gap(capsules.map((p) => p.flat()), row(c.capsules, k)));
     worst.slab_centres = Math.max(worst.slab_centres,
-                                  gap(at.figure.slabs.map((p) => p.centre), c.slab_centres[k]));
-    worst.hands = Math.max(worst.hands, gap(hands, c.hands[k]));
-    worst.claps = Math.max(worst.claps, Math.abs(at.clap - c.claps[k]));
+                                  gap(at.figure.slabs.map((p) => p.centre), row(c.slab_centres, k)));
+    worst.hands = Math.max(worst.hands, gap(hands, row(c.hands, k)));
+    worst.claps = Math.max(worst.claps, Math.abs(at.clap - c.claps.values[k]));
     worst.onsets = Math.max(worst.onsets,
-                            Number(model.contactOnset(s, t, 1 / 75) !== (c.onsets[k] === 1)));
+                            Number(model.contactOnset(s, t, 1 / 75) !== (c.onsets.values[k] === 1)));
   });
 }
 for (const v of cases.views) {
