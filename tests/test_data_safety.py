@@ -4,6 +4,7 @@ cleans up as Ctrl-C does. Window-free: these run without a display."""
 
 import csv
 import hashlib
+import json
 import os
 import signal
 import sqlite3
@@ -99,9 +100,9 @@ def test_an_immutable_database_in_an_immutable_folder_is_read_unchanged(tmp_path
         assert result.returncode == 0, result.stderr
         with open(out, newline="") as stream:
             assert len(list(csv.DictReader(stream))) == len(rows)
-        result = clapview("analyze", str(db), "--out", str(tmp_path / "report"))
+        result = clapview("analyze", str(db), "--json")  # the analysis reads it, as export
         assert result.returncode == 0, result.stderr
-        assert "experiment 2: 32 sheets" in result.stdout
+        assert json.loads(result.stdout)[0]["n_sheets"] == 32
         assert sorted(p.name for p in folder.iterdir()) == ["study.db"]
         assert db.read_bytes() == data
     finally:
