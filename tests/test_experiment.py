@@ -81,7 +81,7 @@ def check_session(db_path, seed, session_id=1):
 def test_a_simulated_experiment_2_completes(env, tmp_path):
     db = tmp_path / "e2.db"
     result = run(env, "run", "exp2", "--participant", "p1", "--data", str(db),
-                 "--simulate", "3", "--speed", "100", "--seed", "42", "--lang", "en",
+                 "--simulate", "3", "--speed", "300", "--seed", "42", "--lang", "en",
                  "--size", SMALL_WINDOW)
     assert result.returncode == 0, result.stderr
     info = check_session(db, 3)
@@ -218,7 +218,7 @@ def test_sigkill_at_any_moment_loses_duplicates_and_changes_no_answer(env, tmp_p
 def test_two_sessions_write_one_database_at_once(env, tmp_path, spawn):
     db = tmp_path / "shared.db"
     runs = [spawn.clapview("experiment", "run", "exp2", "--participant", name, "--data",
-                           str(db), "--simulate", str(seed), "--speed", "100", "--lang", "en",
+                           str(db), "--simulate", str(seed), "--speed", "300", "--lang", "en",
                            "--size", SMALL_WINDOW, env=env)
             for name, seed in (("a", 21), ("b", 22))]
     for process in runs:
