@@ -7,15 +7,20 @@ import subprocess
 import sys
 import tempfile
 
-# What a command imports before it reads its arguments, loaded once in a fork server so that
-# each run_clapview skips ~0.4 s of imports. Nothing here reads the environment at import
-# (matplotlib does, MPLCONFIGDIR: it stays out), so a run's own env still applies.
+# What commands import, loaded once in a fork server so that each run_clapview skips it
+# (~0.4 s for every command, ~0.35 s more for a session's window and sheet, ~1 s more for
+# an analysis). Only matplotlib reads the environment at import (its config and cache
+# folders, MPLCONFIGDIR): preloaded, they are this process's, whatever a run's env says
+# (a run whose MPLCONFIGDIR must apply passes fresh=True; none here needs it).
 _PRELOAD = ["numpy", "scipy.signal", "scipy.stats", "sqlite3", "tomlkit", "moderngl",
             "clapview.cli", "clapview.commands", "clapview.lab_commands",
             "clapview.experiment.storage", "clapview.analysis", "clapview.stimuli",
-            # a session's window and sheet (~0.35 s more): none of them opens anything yet
+            # none of these opens a window or a context yet
             "glfw", "imgui_bundle", "imgui_bundle.python_backends.glfw_backend",
-            "clapview.apps.experiment", "clapview.apps.player"]
+            "clapview.apps.experiment", "clapview.apps.player",
+            # the analysis: Agg chosen (clapview.figures) before pyplot is imported
+            "clapview.figures", "matplotlib.pyplot", "pandas", "pingouin",
+            "statsmodels.multivariate.factor", "statsmodels.multivariate.factor_rotation"]
 _forks = None
 
 # whole simulated sessions whose window size does not matter to what they test draw a
