@@ -89,8 +89,19 @@ def spawn():
             process.wait()
 
 
+def pytest_xdist_auto_num_workers(config):
+    """`-n auto` (pyproject's addopts): one worker more than the cores this process may use
+    (PYTEST_XDIST_AUTO_NUM_WORKERS overrides). Most tests wait on real time somewhere
+    (windows at 75 Hz, a browser's frames, POV-Ray, an idle sheet watched), and a third
+    worker on two cores fills that time: paired on the 2-core CI VM, 187-199 s against
+    205-217 s with two (BENCHMARKS.md)."""
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return int(os.environ["PYTEST_XDIST_AUTO_NUM_WORKERS"])
+    return len(os.sched_getaffinity(0)) + 1
+
+
 # The modules whose tests run longest (real sessions in windows, every frame of every
-# condition), started first: with two workers taking the next test as each finishes,
+# condition), started first: with the workers taking the next test as each finishes,
 # the short tests then fill in around them instead of one long test running alone at the end.
 LONGEST_FIRST = ("test_experiment.py", "test_web_page.py", "test_faults.py",
                  "test_web_jatos.py", "test_sets.py", "test_body.py", "test_install.py",
