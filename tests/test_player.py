@@ -2,7 +2,7 @@
 
 This VM's host stalls every process now and then (a bare sleep-then-spin pacing loop
 misses refreshes here too: 11 stalls in 6 s once), so these tests pin exact bookkeeping
-and the skip-not-slow rule, and bound the late frames (15%) far below what a player too
+and the skip-not-slow rule, and bound the late frames (half) far below what a player too
 slow for 75 Hz would show (nearly all); BENCHMARKS.md records the measured counts.
 """
 
