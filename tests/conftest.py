@@ -97,7 +97,8 @@ def pytest_xdist_auto_num_workers(config):
     205-217 s with two (BENCHMARKS.md)."""
     if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
         return int(os.environ["PYTEST_XDIST_AUTO_NUM_WORKERS"])
-    return len(os.sched_getaffinity(0)) + 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return (cores or 1) + 1
 
 
 # The modules whose tests run longest (real sessions in windows, every frame of every
