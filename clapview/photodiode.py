@@ -43,20 +43,25 @@ class Patch:
         if not 1 <= self.size_px <= 1000:
             raise ClapviewError(f"the photodiode patch is 1 to 1000 px, not {self.size_px:g}")
 
-    def lit(self, animations, time_s, frame_s, frame_index):
+    def lit(self, animations, time_s, frame_s, frame_index, since_s=None):
         """Which patches are white on this frame: one per view, or one for the frame
-        (white where any view's contact begins)."""
+        (white where any view's contact begins). `since_s`: the stimulus time since the
+        frame shown before this one, where a live player skipped frames (skip, not slow):
+        a contact that began in them lights this frame, the first to show it; 0 (paused:
+        the pose of the frame before) lights nothing; None or below 0 (the first frame, a
+        restart): one frame_s."""
+        since = frame_s if since_s is None or since_s < 0 else since_s
         if self.mode == "alternate":
             on = [frame_index % 2 == 0] * len(animations)
         else:
-            on = [bool(contact_onsets(animation.clap_schedule, [time_s], frame_s)[0])
+            on = [bool(contact_onsets(animation.clap_schedule, [time_s], since)[0])
                   for animation in animations]
         return on if self.layout == "views" else [any(on)]
 
-    def draw(self, renderer, animations, time_s, frame_s, frame_index):
-        """Draw the patches of the frame `frame_index` (stimulus time `time_s`); returns
-        which are lit."""
-        lit = self.lit(animations, time_s, frame_s, frame_index)
+    def draw(self, renderer, animations, time_s, frame_s, frame_index, since_s=None):
+        """Draw the patches of the frame `frame_index` (stimulus time `time_s`, `since_s`
+        as `lit` takes it); returns which are lit."""
+        lit = self.lit(animations, time_s, frame_s, frame_index, since_s)
         rects = (renderer.view_rects(len(animations)) if self.layout == "views"
                  else [(0, 0, *renderer.size)])
         renderer.frame.use()

@@ -104,9 +104,10 @@ def pytest_xdist_auto_num_workers(config):
 # The modules whose tests run longest (real sessions in windows, every frame of every
 # condition), started first: with the workers taking the next test as each finishes,
 # the short tests then fill in around them instead of one long test running alone at the end.
-LONGEST_FIRST = ("test_experiment.py", "test_web_page.py", "test_faults.py",
-                 "test_web_jatos.py", "test_sets.py", "test_body.py", "test_install.py",
-                 "test_analysis.py", "test_motions.py")
+LONGEST_FIRST = ("test_experiment.py", "test_web_page.py", "test_sets.py", "test_faults.py",
+                 "test_web_jatos.py", "test_analysis.py", "test_player.py",
+                 "test_report_render.py", "test_povray.py", "test_paper_tables.py",
+                 "test_install.py", "test_body.py", "test_motions.py")
 
 
 def pytest_collection_modifyitems(items):

@@ -105,6 +105,19 @@ class Forked:
         return self._text(self._out), self._text(self._err)
 
 
+def logged_contact_onsets(clap_schedule, rows, ifi):
+    """Which rows of a live frame log should have the photodiode lit: contact_onsets at
+    each frame's stimulus time (on the refresh grid; the log keeps six decimals), measured
+    since the frame shown before it (a skipped frame's contact lights the next one)."""
+    import numpy as np
+
+    from clapview.model.motion import contact_onsets
+
+    times = np.round(np.array([float(r["stimulus_time"]) for r in rows]) / ifi) * ifi
+    since = np.diff(times, prepend=times[0] - ifi)
+    return contact_onsets(clap_schedule, times, np.where(since < 0, ifi, since))
+
+
 def as_from_a_shell():
     """A child's signals as a shell starts a command (for Popen's preexec_fn): SIGINT and
     SIGTERM at their defaults and none blocked, whatever the test process inherited or

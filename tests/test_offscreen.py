@@ -281,6 +281,36 @@ def patch_levels(out, size, corner_box):
             for f in reader]
 
 
+def test_a_contact_whose_frame_a_live_player_skipped_lights_the_next_frame_shown():
+    """Patch.lit: frames one refresh apart are lit on a contact's first frame; where the
+    frame before was skipped, the first frame shown after the contact began is; a paused
+    stimulus (no time since the frame before) lights nothing."""
+    from types import SimpleNamespace
+
+    from clapview import stimuli
+    from clapview.model.motion import contact_onsets
+    from clapview.photodiode import Patch
+
+    ifi = 1 / 75
+    animation = SimpleNamespace(clap_schedule=stimuli.schedule_for("ii", "medium"))
+    frames = np.arange(300) * ifi
+    onsets = np.flatnonzero(contact_onsets(animation.clap_schedule, frames, ifi))
+    assert len(onsets) >= 5 and onsets[0] == 0
+    patch = Patch("top-left")
+
+    def lit(k, since=None):
+        return patch.lit([animation], frames[k], ifi, k, since)[0]
+
+    for k in onsets[1:]:
+        assert lit(k) and lit(k, ifi) and not lit(k + 1) and not lit(k - 1)
+        assert lit(k + 1, 2 * ifi)  # the contact's first frame skipped: the next one shown
+        assert lit(k + 2, 4 * ifi)  # and after a longer stall
+        assert not lit(k + 2, ifi)  # shown one refresh after a frame that showed it
+        assert not lit(k, 0.0)  # paused on it: lit once, not every frame of the pause
+        assert lit(k, -frames[k])  # a restart: the frame's own rule
+    assert lit(0) and not lit(0, 0.0)
+
+
 def test_the_photodiode_patch_lights_exactly_on_contact_frames(tmp_path):
     out = tmp_path / "pd.mp4"
     assert clapview("export", "--condition", "ii", "--duration", "1", "--size", "160x128",

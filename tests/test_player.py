@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import SMALL_WINDOW
+from helpers import SMALL_WINDOW, logged_contact_onsets
 from helpers import run_clapview as clapview
 
 from clapview.apps import window as window_module
@@ -113,10 +113,12 @@ def test_a_presentation_logs_every_frame_on_the_75_hz_grid(virtual_display, tmp_
     assert late <= max(3, 0.5 * len(rows)), f"{late} late frames of {len(rows)} ({missed} missed)"
     assert {r["pacing"] for r in rows} == {"self"}
     # PsychoPy's drop rule, row by row: an interval over 1.2 x the frame's (the first frame's
-    # from the grid's origin, a flip at time 0)
+    # from the grid's origin, a flip at time 0); the log keeps microseconds, so an interval
+    # within 2 us of the threshold is the player's own call (seen once: 0 against 1)
     flips = [0.0] + [float(r["flip_time"]) for r in rows]
-    assert [int(r["dropped"]) for r in rows] == [
-        int(b - a > 1.2 * IFI) for a, b in zip(flips, flips[1:])]
+    for row, a, b in zip(rows, flips, flips[1:]):
+        if abs(b - a - 1.2 * IFI) > 2e-6:
+            assert int(row["dropped"]) == int(b - a > 1.2 * IFI), (row, b - a)
     assert f"dropped frames {sum(int(r['dropped']) for r in rows)} " in out
     assert all(float(r["draw_ms"]) > 0 for r in rows)  # each frame's drawing time, logged
 
@@ -269,20 +271,17 @@ def test_mode_choice_for_a_requested_refresh():
 def test_the_players_photodiode_patch_is_logged_on_contact_frames(virtual_display, tmp_path,
                                                                   spawn):
     from clapview import stimuli
-    from clapview.model.motion import contact_onsets
 
     log = tmp_path / "pd.csv"
     player = start(spawn, virtual_display, log, "--duration", "2", "--photodiode", "top-right")
     _, err = player.communicate(timeout=60)
     assert player.returncode == 0, err
     rows = frames_of(log)
-    # stimulus times lie on the refresh grid; the log keeps six decimals (0.013333 for one
-    # refresh, a hair under it: its frame before would fall before t = 0)
-    times = np.round(np.array([float(r["stimulus_time"]) for r in rows]) / IFI) * IFI
-    expected = contact_onsets(stimuli.schedule_for("ii", "medium"), times, IFI)
+    expected = logged_contact_onsets(stimuli.schedule_for("ii", "medium"), rows, IFI)
     assert [r["photodiode"] for r in rows] == ["1" if on else "0" for on in expected]
-    # 2 s of claps at ~0.28 s: about seven contacts, but one whose frame a busy machine
-    # made the player skip (skip, not slow) has no frame to light (3 once, at -n 3)
+    # 2 s of claps at ~0.28 s: about seven contacts, each lit on its first frame shown
+    # (where the player skipped its frame, the next); one is enough to make the comparison
+    # above mean something, and a stall longer than a contact leaves that one unlit
     assert expected.sum() >= 1
     # and without the option the column is empty
     plain = tmp_path / "plain.csv"
@@ -304,7 +303,6 @@ def test_a_motion_plays_named_and_lights_the_photodiode_at_each_cycle(virtual_di
     """The drum has no hold: the patch lights on the first frame of each cycle (a left
     strike), as contact_onsets says, and the summary names the motion."""
     from clapview import motion_library, stimuli
-    from clapview.model.motion import contact_onsets
 
     log = tmp_path / "drum.csv"
     player = start(spawn, virtual_display, log, "--duration", "2", "--motion", "drum",
@@ -313,8 +311,7 @@ def test_a_motion_plays_named_and_lights_the_photodiode_at_each_cycle(virtual_di
     assert player.returncode == 0, err
     assert "motion drum" in out
     rows = frames_of(log)
-    times = np.round(np.array([float(r["stimulus_time"]) for r in rows]) / IFI) * IFI
     drum = stimuli.schedule_for("ii", "medium", motion=motion_library.load("drum"))
-    expected = contact_onsets(drum, times, IFI)
+    expected = logged_contact_onsets(drum, rows, IFI)
     assert [r["photodiode"] for r in rows] == ["1" if on else "0" for on in expected]
     assert 3 <= expected.sum() <= 5  # 2 s of 0.5 s cycles

@@ -199,14 +199,14 @@ def test_a_session_records_the_figures_visual_angle_per_presentation(virtual_dis
     assert options["photodiode"] == {"corner": "top-right", "size_px": 40, "mode": "contact",
                                      "layout": "views"}
     # the protocol's patch is drawn in every presentation and logged per frame
+    from helpers import logged_contact_onsets
+
     from clapview import stimuli
-    from clapview.model.motion import contact_onsets
 
     for log in logs:
         rows = list(csv.DictReader(open(log)))
-        ifi = 1 / 75
-        times = np.round(np.array([float(r["stimulus_time"]) for r in rows]) / ifi) * ifi
-        lit = contact_onsets(stimuli.schedule_for(rows[0]["condition"], "medium"), times, ifi)
+        lit = logged_contact_onsets(stimuli.schedule_for(rows[0]["condition"], "medium"),
+                                    rows, 1 / 75)
         assert [r["photodiode"] for r in rows] == ["1" if on else "0" for on in lit]
         assert lit.sum() >= 1
     # the export's presentations table carries it

@@ -46,6 +46,7 @@ class FrameLoop:
         to show now; `label()`: the (condition, magnitude) the log gives them."""
         end = None if duration_s is None else \
             self.pacer.last_refresh + round(duration_s / self.check.ifi_s)
+        shown_time = None  # the stimulus time of the frame flipped before
         while not stop():
             refresh = self.pacer.next_refresh()
             if end is not None and refresh > end:
@@ -57,7 +58,9 @@ class FrameLoop:
             done = bool(over(stimulus_time)) if over else False
             if self.patch:  # over everything: nothing may cover the sensor's square
                 lit = self.patch.draw(self.renderer, animations(), stimulus_time,
-                                      self.check.ifi_s, self.frame)
+                                      self.check.ifi_s, self.frame,
+                                      None if shown_time is None else
+                                      stimulus_time - shown_time)
                 if self.log:
                     self.log.mark("photodiode", ",".join(str(int(on)) for on in lit))
             flip, shown, lost, drawn = flip_on_grid(
@@ -67,6 +70,7 @@ class FrameLoop:
             previous = self.flips[-1] if self.flips else self.pacer.origin
             drop = pacing.dropped(flip - previous, self.check.ifi_s, self.drop_threshold)
             self.flips.append(flip)
+            shown_time = stimulus_time
             self.missed += lost
             self.dropped += drop
             if self.log:
