@@ -128,7 +128,8 @@ def test_a_participant_on_jatos_completes_and_the_export_imports_once(jatos_site
                                                                       tmp_path):
     server = served(jatos_site / "site")
     try:
-        context = browser.new_context(viewport={"width": 800, "height": 640})
+        # a small window (the canvas is the viewport: SwiftShader's cost is its pixels)
+        context = browser.new_context(viewport={"width": 480, "height": 400})
         context.route("**/jatos.js", lambda route: route.fulfill(
             body=FAKE_JATOS, content_type="application/javascript"))
         url = f"http://127.0.0.1:{server.server_address[1]}/jatos.html?PROLIFIC_PID=P7&speed=180"

@@ -241,7 +241,8 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     from web_client import complete
 
     base, database, server = served_site
-    context = browser.new_context(viewport={"width": 800, "height": 640})
+    # a small window: the stimulus canvas is the viewport, SwiftShader's cost its pixels
+    context = browser.new_context(viewport={"width": 480, "height": 400})
     page = context.new_page()
     page.goto(f"{base}/index.html?participant=B1&speed=180")  # 0.5 s presentations
     answer_record(page, "23", "Female")
@@ -250,7 +251,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     assert page.evaluate("document.documentElement.scrollWidth") <= 360
     assert page.locator(".clapview-row input").count() == 19 * 5
     page.screenshot(path=str(database.parent / "phone.png"))
-    page.set_viewport_size({"width": 800, "height": 640})
+    page.set_viewport_size({"width": 480, "height": 400})
     _sheets(page, 2)
     page.close()  # the page closed after the second sheet
     with sqlite3.connect(database) as connection:
