@@ -360,11 +360,11 @@ def analyze(paths, out_dir, n_factors=None, method="wsd", alpha=0.01, include_si
         print(f"clapview: warning: {message}", file=sys.stderr)
 
     inputs_read = ratings.read_inputs(paths, include_simulated)
-    unknown = set(names) - set(analysis_labels(inputs_read.sheets))
+    named = analysis_labels(inputs_read.sheets)
+    unknown = set(names) - set(named)
     if unknown:  # before the analyses' work
         raise ClapviewError(f"--names {names_path}: no analysis named "
-                            f"{', '.join(sorted(unknown))} (these are: "
-                            f"{', '.join(analysis_labels(inputs_read.sheets))})")
+                            f"{', '.join(sorted(unknown))} (these are: {', '.join(named)})")
     results = analyses(inputs_read.sheets, n_factors, method, alpha, warn, inputs_read.record,
                        inputs_read.modes)
     flagged = [r for r in inputs_read.presentations if str(r["flagged"]) == "1"]
