@@ -72,6 +72,23 @@ def wait_for(predicate, process, timeout=120, step=0.005):
         time.sleep(step)
 
 
+def frame_logged(db):
+    """Whether the open presentation's frame log is named in the database and holds a
+    frame's row: its start's writes are done (a disk filled between the presentation's row
+    and its log's name refuses the database, not the log, and a busy machine widens that
+    gap)."""
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5) as connection:
+            row = connection.execute("SELECT frame_log FROM presentations WHERE finished_at "
+                                     "IS NULL AND interrupted = 0").fetchone()
+    except sqlite3.OperationalError:
+        return False
+    try:
+        return bool(row and row[0]) and Path(row[0]).read_text().count("\n") >= 2
+    except OSError:
+        return False
+
+
 def one_error_line(stderr):
     lines = [line for line in stderr.splitlines() if line.startswith("clapview: error")]
     assert len(lines) == 1 and "Traceback" not in stderr, stderr
@@ -116,7 +133,8 @@ def test_a_disk_that_fills_mid_session_loses_nothing_and_resumes(env, tmp_path, 
     protocol = short_protocol(tmp_path, seconds)
     args = session_args(db, speed=speed, protocol=protocol)
     runner = spawn.clapview("experiment", *args, env=env)
-    wait_for(lambda: state_of(db) == moment, runner)
+    wait_for(lambda: state_of(db) == moment and (moment != "presentation" or frame_logged(db)),
+             runner)
     if moment == "sheet":
         time.sleep(0.05)
     before = answers_of(db)

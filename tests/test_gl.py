@@ -463,15 +463,23 @@ def test_the_command_line_names_the_anti_aliasing_modes_without_importing_gl():
                   for mode in antialiasing.MODES) == sorted(antialiasing.MODES)
 
 
+# Each rasterizer thread names itself once it first runs, which on a busy machine can be a
+# while after the context is made: counted until EXPECTED are named or 20 s have passed.
 LLVMPIPE_THREADS = """
-import os, sys
+import os, sys, time
 from pathlib import Path
 from clapview.render.context import create_context
 ctx = create_context()
 if "llvmpipe" not in ctx.info["GL_RENDERER"]:
     print("not llvmpipe"); sys.exit(0)
-names = [(task / "comm").read_text().strip() for task in Path("/proc/self/task").iterdir()]
-print(sum(name.startswith("llvmpipe-") for name in names))
+def named():
+    names = [(task / "comm").read_text().strip() for task in Path("/proc/self/task").iterdir()]
+    return sum(name.startswith("llvmpipe-") for name in names)
+deadline = time.monotonic() + 20
+while named() < int(sys.argv[1]) and time.monotonic() < deadline:
+    time.sleep(0.05)
+time.sleep(0.2)  # one more thread than expected would be named by now
+print(named())
 """
 
 
@@ -487,11 +495,11 @@ def test_llvmpipe_gets_its_rasterizer_threads_before_the_context_is_made(gl_cont
     env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
     if preset:
         env["LP_NUM_THREADS"] = preset  # a user's own setting is kept
-    result = subprocess.run([sys.executable, "-c", LLVMPIPE_THREADS], env=env,
-                            capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0, result.stderr
     expected = int(preset) if preset else min(llvmpipe.THREADS_PER_CPU * os.cpu_count(),
                                               32)  # Mesa 22.3 caps its threads at 32
+    result = subprocess.run([sys.executable, "-c", LLVMPIPE_THREADS, str(expected)], env=env,
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
     assert int(result.stdout) == expected
 
 
