@@ -23,13 +23,31 @@ def needs_povray():
         pytest.skip("povray is not on PATH (Debian: apt-get install povray)")
 
 
-def test_a_small_set_builds_verifies_resumes_and_names_bad_files(tmp_path):
+@pytest.fixture(scope="module")
+def scheduler():
+    """A running cluster's address (two worker processes on loopback), as a lab's cluster
+    started elsewhere is given: `build-set --scheduler ADDRESS`. One for the module: its
+    workers, once started, serve every build given it."""
+    import logging
+
+    from dask.distributed import LocalCluster
+
+    # its HTTP server (on without a dashboard) on a free port: not the 8787 that the kill
+    # test's own cluster then asks for
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as cluster:
+        yield cluster.scheduler_address
+
+
+def test_a_small_set_builds_verifies_resumes_and_names_bad_files(tmp_path, scheduler):
+    """Built first on a cluster of its own (`--workers`), then, changed and mended, on a
+    running cluster (`--scheduler`): the same set either way."""
     needs_povray()
     (tmp_path / "small.toml").write_text(SMALL)
     out = tmp_path / "set"
     build = ("stimuli", "build-set", str(tmp_path / "small.toml"), "--out", str(out),
-             "--duration", "1", "--workers", "2", "--quiet")
-    done = run_clapview(*build)
+             "--duration", "1", "--quiet")
+    done = run_clapview(*build, "--workers", "2")
     assert done.returncode == 0, done.stderr
     assert "2 items, 12 tasks: 12 run" in done.stdout, done.stdout
     manifest = json.loads((out / "manifest.json").read_text())
@@ -56,8 +74,9 @@ def test_a_small_set_builds_verifies_resumes_and_names_bad_files(tmp_path):
     verified = run_clapview("stimuli", "verify-set", str(out))
     assert verified.returncode == 0 and "all 16 files" in verified.stdout, verified.stdout
     # a second build does no work
-    again = run_clapview(*build)
+    again = run_clapview(*build, "--workers", "2")
     assert again.returncode == 0 and "0 run (0 frames), 12 finished before" in again.stdout
+    build = (*build, "--scheduler", scheduler)
     # one parameter changed (a second magnitude): only the new items are built
     (tmp_path / "small.toml").write_text(SMALL.replace('["medium"]', '["medium", "large"]'))
     more = run_clapview(*build)
@@ -195,7 +214,7 @@ def test_a_dry_run_lists_the_work_and_makes_nothing(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["small.toml"]
 
 
-def test_a_video_encoded_in_pieces_and_joined_is_frame_exact(tmp_path):
+def test_a_video_encoded_in_pieces_and_joined_is_frame_exact(tmp_path, scheduler):
     """video_chunk: a video's frames in tasks of their own, the pieces' streams joined
     without encoding again; the joined video's frame k is the item's PNG of frame k within
     what H.264 changes (PSNR >= 40 dB), at the pieces' seams too."""
@@ -208,7 +227,7 @@ def test_a_video_encoded_in_pieces_and_joined_is_frame_exact(tmp_path):
         'png_frames = [0, 24, 25, 49, 50, 74]\nvideo_chunk = 25\n')
     out = tmp_path / "set"
     done = run_clapview("stimuli", "build-set", str(tmp_path / "pieces.toml"), "--out",
-                        str(out), "--duration", "1", "--workers", "2", "--quiet")
+                        str(out), "--duration", "1", "--scheduler", scheduler, "--quiet")
     assert done.returncode == 0, done.stderr
     assert "10 tasks: 10 run" in done.stdout, done.stdout  # 3 pieces, the join, 6 PNGs
     (item,) = json.loads((out / "manifest.json").read_text())["items"]
@@ -225,7 +244,7 @@ def test_a_video_encoded_in_pieces_and_joined_is_frame_exact(tmp_path):
                 for j in {k, max(k - 1, 0), min(k + 1, 74)}}
         assert psnr[k] >= 40 and psnr[k] == max(psnr.values()), (k, psnr)
     again = run_clapview("stimuli", "build-set", str(tmp_path / "pieces.toml"), "--out",
-                         str(out), "--duration", "1", "--workers", "2", "--quiet")
+                         str(out), "--duration", "1", "--scheduler", scheduler, "--quiet")
     assert again.returncode == 0 and "0 run" in again.stdout, again.stdout
 
 
