@@ -19,7 +19,7 @@ def pytest_runtest_makereport(item, call):
 
 
 @pytest.fixture(scope="session")
-def gl_context():
+def session_gl_context():
     """The one headless GL context of the test session (Mesa llvmpipe through EGL here)."""
     from clapview.errors import ClapviewError
     from clapview.render.context import create_context
@@ -30,6 +30,16 @@ def gl_context():
         pytest.skip(f"no headless OpenGL 3.3 (install libegl1 libgl1-mesa-dri): {error}")
     yield ctx
     ctx.release()
+
+
+@pytest.fixture
+def gl_context(session_gl_context):
+    """The session's context, made current for the test (and the one current before it
+    restored after): a test before it in this process may have made a context of its own
+    (an export or snapshot run in-process), and GL calls go to whichever is current (GL's
+    INVALID_OPERATION where it is gone, seen once a module ran after another's export)."""
+    with session_gl_context as ctx:
+        yield ctx
 
 
 @pytest.fixture(scope="session")
