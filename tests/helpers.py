@@ -20,8 +20,7 @@ _PRELOAD = ["numpy", "scipy.signal", "scipy.stats", "sqlite3", "tomlkit", "moder
             "clapview.apps.experiment", "clapview.apps.player",
             # the analysis: Agg chosen (clapview.figures) before pyplot is imported
             "clapview.figures", "matplotlib.pyplot", "pandas", "pingouin",
-            "statsmodels.multivariate.factor", "statsmodels.multivariate.factor_rotation",
-            "frozen_heap"]  # last: the heap loaded so far kept from the forks' collections
+            "statsmodels.multivariate.factor", "statsmodels.multivariate.factor_rotation"]
 _forks = None
 
 # whole simulated sessions whose window size does not matter to what they test draw a
