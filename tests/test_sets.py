@@ -7,6 +7,8 @@ import json
 import os
 import shutil
 import signal
+import socket
+from contextlib import contextmanager
 
 import pytest
 from helpers import run_clapview
@@ -23,20 +25,26 @@ def needs_povray():
         pytest.skip("povray is not on PATH (Debian: apt-get install povray)")
 
 
+@contextmanager
+def dask_default_port_taken():
+    """Dask's default HTTP port (8787) held, as a cluster already running here holds it."""
+    with socket.socket() as holder:
+        holder.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            holder.bind(("127.0.0.1", 8787))
+            holder.listen()
+        except OSError:
+            pass  # taken already
+        yield
+
+
 @pytest.fixture(scope="module")
 def scheduler():
     """A running cluster's address (two worker processes on loopback), as a lab's cluster
     started elsewhere is given: `build-set --scheduler ADDRESS`. One for the module: its
     workers, once started, serve every build given it."""
-    import logging
-
-    from dask.distributed import LocalCluster
-
-    # its HTTP server (on without a dashboard) on a free port: not the 8787 that the kill
-    # test's own cluster then asks for
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as cluster:
-        yield cluster.scheduler_address
+    with run.dask_client(workers=2) as client:
+        yield client.scheduler.address
 
 
 def test_a_small_set_builds_verifies_resumes_and_names_bad_files(tmp_path, scheduler):
@@ -47,8 +55,9 @@ def test_a_small_set_builds_verifies_resumes_and_names_bad_files(tmp_path, sched
     out = tmp_path / "set"
     build = ("stimuli", "build-set", str(tmp_path / "small.toml"), "--out", str(out),
              "--duration", "1", "--quiet")
-    done = run_clapview(*build, "--workers", "2")
-    assert done.returncode == 0, done.stderr
+    with dask_default_port_taken():  # another cluster on the machine: not a word of it
+        done = run_clapview(*build, "--workers", "2")
+    assert done.returncode == 0 and done.stderr == "", done.stderr
     assert "2 items, 12 tasks: 12 run" in done.stdout, done.stdout
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["clapview"] and [i["params"]["condition"] for i in manifest["items"]] == \
@@ -103,8 +112,6 @@ def test_a_small_set_builds_verifies_resumes_and_names_bad_files(tmp_path, sched
 
 def test_a_worker_killed_during_the_build_still_completes_the_set(tmp_path):
     needs_povray()
-    from dask.distributed import Client, LocalCluster
-
     chosen = spec.parse(SMALL.replace('"0:4"', '"0:12"').replace("reference_chunk = 2",
                                                                   "reference_chunk = 1"),
                         "kill", duration_s=1)
@@ -116,8 +123,7 @@ def test_a_worker_killed_during_the_build_still_completes_the_set(tmp_path):
             os.kill(pid, signal.SIGKILL)
             killed.append(pid)
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster, Client(cluster) as client:
+    with run.dask_client(workers=2) as client:  # a cluster of its own: one worker dies
         done = run.build_set(chosen, tmp_path / "set", client=client, progress=False,
                              on_finished=kill_one)
     assert killed and done["run"] == done["tasks"] == 2 * (1 + 1 + 2 + 12)

@@ -61,7 +61,10 @@ def finished(root, task):
 def dask_client(workers=None, scheduler=None):
     """A client of the cluster at `scheduler`, or of a new LocalCluster of `workers`
     processes (one per core by default), one thread each (POV-Ray and the rasterizer
-    bring their own threads), on loopback, without its dashboard."""
+    bring their own threads), on loopback, without its dashboard. The scheduler's HTTP
+    server (health and metrics, on even without a dashboard) takes a free port: on its
+    default 8787, a second cluster on the machine printed Python's warning that the port
+    was taken."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
@@ -77,6 +80,7 @@ def dask_client(workers=None, scheduler=None):
         return
     cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                            processes=True, host="127.0.0.1", dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                            silence_logs=logging.ERROR)
     client = Client(cluster)
     try:
