@@ -38,9 +38,10 @@ def with_threads(*args, **kwargs):
     return original(*args, **kwargs)
 imageio_ffmpeg.write_frames = with_threads
 from clapview.apps import offscreen
+from clapview.stimulus import schedules
 offscreen.INCREMENTAL = incremental
 ids = ["i", "ii", "iii", "x"] if quad else ["ii"]
-animations = offscreen.stimulus_animations(ids)
+animations = schedules.animations([schedules.Stimulus(c) for c in ids])
 peak_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 start = time.perf_counter()
 frames = offscreen.export(animations, sys.argv[2], (width, height),
@@ -59,9 +60,10 @@ import json, sys, time
 import numpy as np
 from clapview import defaults
 from clapview.apps import offscreen
+from clapview.stimulus import schedules
 width, height, quad = json.loads(sys.argv[1])
 ids = ["i", "ii", "iii", "x"] if quad else ["ii"]
-animations = offscreen.stimulus_animations(ids)
+animations = schedules.animations([schedules.Stimulus(c) for c in ids])
 renderer = offscreen.open_renderer((width, height), defaults.SAMPLES, defaults.ANTIALIAS, None)
 n = 300
 def timed(step):

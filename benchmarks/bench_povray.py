@@ -11,13 +11,14 @@ import time
 
 from clapview.apps import offscreen
 from clapview.render import povray
+from clapview.stimulus.schedules import Stimulus
 
 
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--frames", type=int, default=3)
     args = parser.parse_args()
-    animations = offscreen.stimulus_animations(["ix"], "large")
+    animations = [Stimulus("ix", "large").animation()]
     times = [k * 0.37 for k in range(args.frames)]
     scenes = [offscreen.scenes_at(animations, t)[0] for t in times]
     for size in ((640, 480), (1280, 1024)):

@@ -16,6 +16,7 @@ import tempfile
 import time
 
 from clapview.apps import offscreen
+from clapview.stimulus.schedules import Stimulus
 
 
 def null_frames(frames, length_ms):
@@ -76,7 +77,7 @@ MODES = ("analytic", "msaa", "none")  # the default, 4x MSAA, and no anti-aliasi
 
 def export_rate(seconds, antialias):
     with tempfile.TemporaryDirectory() as folder:
-        animations = offscreen.stimulus_animations(["ii"], "medium")
+        animations = [Stimulus("ii", "medium").animation()]
         start = time.perf_counter()
         frames = offscreen.export(animations, os.path.join(folder, "b.mp4"), (1280, 1024),
                                   seconds, progress=False, antialias=antialias)

@@ -8,12 +8,12 @@ import time
 
 import numpy as np
 
-from clapview import stimuli
 from clapview.model import motion, schedule
+from clapview.stimulus.schedules import Stimulus
 
 
 def main(repeats=50):
-    clap_schedule = stimuli.schedule_for("ix", "large")
+    clap_schedule = Stimulus("ix", "large").schedule()
     frames = np.arange(schedule.frame_count(clap_schedule.duration_s, 75))
     timings = []
     for _ in range(repeats):

@@ -278,7 +278,10 @@ def add_window(parser):
     """The presentation window's options, as `play` and `experiment run` share them."""
     from clapview import defaults
 
-    add_size(parser, "window")
+    parser.add_argument("--size", type=size, metavar="WxH",
+                        help=f"window size WIDTHxHEIGHT, refused where the screen cannot "
+                             f"hold it (default {_size_text(defaults.SIZE)}, or as much of it "
+                             "as the screen holds)")
     parser.add_argument("--fullscreen", action="store_true", help="fullscreen on --monitor")
     parser.add_argument("--monitor", type=whole(0, MAX_MONITOR), default=0,
                         help="monitor index (default 0)")

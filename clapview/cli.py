@@ -199,8 +199,9 @@ def build_parser():
                    help="a simulated participant answers from this seed (marked simulated)")
     p.add_argument("--speed", type=types.positive(types.MAX_SPEED),
                    help="presentations shortened this many times (only with --simulate)")
-    p.add_argument("--lang", choices=("ja", "en"), default="ja",
-                   help="sheet labels: ja (as in the paper) or en")
+    p.add_argument("--lang", choices=("ja", "en"),
+                   help="the screens' and sheet's language: ja (as in the paper, a new "
+                        "session's default) or en; a session resumes in its own")
     p.add_argument("--seed", type=types.SEED, help="order seed (default: drawn and recorded)")
     types.add_flag(p, "--force-new-session",
                    "a new session for a participant who already finished")
@@ -283,9 +284,11 @@ def build_parser():
     actions = web.add_subparsers(dest="action", required=True, parser_class=_Parser)
     p = actions.add_parser("build", help="a protocol's self-contained static site (WebGL2)")
     p.add_argument("protocol", help="exp1, exp2, or a protocol TOML file")
-    types.add_out(p, "the site's folder (new, or empty)")
+    types.add_out(p, "the site's folder (new, empty, or a site built before)")
     p.add_argument("--lang", choices=("ja", "en"), default="ja", help="the page's language")
     types.add_flag(p, "--jatos", "also jatos.html and PROTOCOL.jzip, a JATOS study archive")
+    types.add_flag(p, "--new-study", "with --jatos: new study uuids, a study of its own on "
+                                     "JATOS (by default a rebuild keeps the folder's)")
     types.add_stimuli_folder(p)
     p.set_defaults(run=lab_commands.cmd_web_build)
     p = actions.add_parser("serve", help="serve a site and store each participant's trials "
@@ -303,6 +306,12 @@ def build_parser():
                                    "it unpacks to, or its data-only text file")
     p.add_argument("--data", required=True, help="the SQLite database (made if missing)")
     p.set_defaults(run=lab_commands.cmd_web_import)
+    p = actions.add_parser("release", help="let a participant locked out of a web session go "
+                                           "on in another browser")
+    p.add_argument("db", help="the database `web serve` stores the session in")
+    p.add_argument("who", metavar="PARTICIPANT", type=types.participant,
+                   help="the participant's id, or the code their locked-out page shows")
+    p.set_defaults(run=lab_commands.cmd_web_release)
 
     p = subcommands.add_parser("plot", help="the paper's figures 3-5 as PNG")
     p.add_argument("kind", choices=("waveform", "series", "spectrum"))
@@ -342,8 +351,11 @@ def main(argv=None):
         return 0
     except KeyboardInterrupt as interrupt:
         signum = getattr(interrupt, "signum", signal.SIGINT)
-        print(f"clapview: interrupted ({signal.Signals(signum).name}); nothing half-written "
-              "was left", file=sys.stderr)
+        # what the command kept and how to go on, where it added them (PEP 678's notes)
+        kept = "; ".join(getattr(interrupt, "__notes__", ())) or \
+            "nothing half-written was left"
+        print(f"clapview: interrupted ({signal.Signals(signum).name}); {kept}",
+              file=sys.stderr)
         return 128 + signum
     return 0
 

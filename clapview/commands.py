@@ -3,6 +3,7 @@ call one library function, print (SPEC section 11). The parser is clapview.cli's
 
 import json
 import sys
+import time
 
 import numpy as np
 
@@ -28,12 +29,17 @@ def _motion(args):
     return motion_library.load(args.motion)
 
 
-def _schedule(args):
-    from clapview import stimuli
+def _stimuli(args, condition_ids):
+    """The stimulus of the command's options for each of `condition_ids`."""
+    from clapview.stimulus.schedules import Stimulus
 
-    return stimuli.schedule_for(args.condition, args.magnitude, args.cf, args.beta,
-                                control=args.control, control_seed=args.control_seed,
-                                motion=_motion(args))
+    motion = _motion(args)
+    return [Stimulus(cid, args.magnitude, args.cf, args.beta, control=args.control,
+                     control_seed=args.control_seed, motion=motion) for cid in condition_ids]
+
+
+def _schedule(args):
+    return _stimuli(args, [args.condition])[0].schedule()
 
 
 def check_out(path, inputs=()):
@@ -202,13 +208,14 @@ def _animations(args, viewing=None):
     figure's visual angle where --figure-deg asks, refused where the frame's views
     cannot hold it."""
     from clapview.apps import offscreen
+    from clapview.scene import Camera
+    from clapview.stimulus import schedules
 
     ids = offscreen.parse_quad(args.quad) if args.quad else [args.condition]
-    camera = viewing.camera() if viewing else offscreen.Camera()
+    camera = viewing.camera() if viewing else Camera()
     if viewing and hasattr(args, "size"):
         viewing.check_frame(camera, args.size, len(ids))
-    return offscreen.stimulus_animations(ids, args.magnitude, args.cf, args.beta, camera,
-                                         args.control, args.control_seed, _motion(args))
+    return schedules.animations(_stimuli(args, ids), camera)
 
 
 def cmd_snapshot(args):
@@ -244,12 +251,14 @@ def cmd_export(args):
         check_output_folder(args.png_dir, "--png-dir")
     samples = _samples(args)
     viewing, patch = _display(args)
+    started = time.monotonic()
     frames = offscreen.export(_animations(args, viewing), args.out, args.size, args.duration,
                               args.fps, args.png_dir, progress=not args.quiet,
                               samples=samples, antialias=args.antialias,
                               gl_backend=args.gl_backend, codec=args.codec, crf=args.crf,
                               preset=args.preset, patch=patch)
-    print(f"{args.out}: {frames} frames at {args.fps:g} fps")
+    print(f"{args.out}: " + offscreen.export_summary(frames, args.fps,
+                                                     time.monotonic() - started))
 
 
 def cmd_reference(args):

@@ -4,6 +4,7 @@ REFRESH_HZ = 75.0  # the display rate and every stimulus's frame rate (SPEC sect
 SIZE = (1280, 1024)  # a window or frame, in pixels
 CONDITION = "ii"  # 1/f noise on the amplitude: the paper's most human-like condition
 MAGNITUDE = "medium"  # c_f = 10.6
+LANG = "ja"  # a new session's screens and sheet: Japanese, as in the paper
 QUAD = ("i", "ii", "iii", "x")  # the 2x2: experiment 2's four
 ANTIALIAS = "analytic"  # exact edge coverage (README: Rendering)
 SAMPLES = 4  # MSAA samples with --antialias msaa; the driver's maximum is checked

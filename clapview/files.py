@@ -164,6 +164,13 @@ def check_input(path, what="input", folder=False):
     return source
 
 
+def not_text(path, expected):
+    """The one line for a binary file (a video, say) given where text was expected: what
+    it is not and what `expected` says the input should be, no decoder's jargon."""
+    return ClapviewError(f"{path} is not a text file (it holds binary data, not UTF-8 "
+                         f"text); {expected}")
+
+
 def make_folder(path):
     """Make a folder (not its parents) if it is missing; True if it was made here."""
     folder = Path(path)

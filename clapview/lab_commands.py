@@ -3,6 +3,7 @@ check and status, analyze, and the monitor profiles (SPEC section 11); the rende
 and model commands are clapview.commands'."""
 
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -29,7 +30,12 @@ def cmd_experiment_run(args):
         if any(value is not None for value in (args.photodiode, args.photodiode_size,
                                                args.photodiode_mode, args.photodiode_layout))
         else None)
-    answers = experiment.run(options)
+    try:
+        answers = experiment.run(options)
+    except KeyboardInterrupt as interrupt:  # SIGTERM, SIGHUP, Ctrl-C: the way back in
+        interrupt.add_note("rerun the same command to resume: "
+                           + shlex.join(["clapview", *sys.argv[1:]]))
+        raise
     print(f"{args.participant}: session complete, {answers} answers in {args.data}")
 
 
@@ -56,6 +62,10 @@ def cmd_experiment_export(args):
         left_out = 0 if args.include_simulated else db.simulated_sessions()
     finally:
         db.close()
+    if not rows and left_out:  # a header alone would read as a study with no answers
+        raise ClapviewError(f"{args.db}: no ratings to export but those of {left_out} "
+                            "simulated session(s), left out by default: add "
+                            "--include-simulated to export them")
     from clapview.analysis.ratings import EXPORT_COLUMNS, PRESENTATION_COLUMNS
 
     write_output(args.out, csv_bytes(list(EXPORT_COLUMNS), rows))
@@ -244,7 +254,9 @@ def cmd_monitors_remove(args):
 def cmd_web_build(args):
     from clapview.web import build
 
-    files = build.build_site(args.protocol, args.out, args.lang, args.jatos)
+    if args.new_study and not args.jatos:
+        raise ClapviewError("--new-study gives a JATOS study new uuids: use it with --jatos")
+    files = build.build_site(args.protocol, args.out, args.lang, args.jatos, args.new_study)
     print(f"{args.out}: the site of {args.protocol} ({', '.join(files)}); serve the folder "
           "over HTTP and open index.html (index.html?preview=1&condition=ii&time=1 draws "
           "one frame)" + ("; import the .jzip into JATOS (Import study)" if args.jatos else
@@ -262,6 +274,16 @@ def cmd_web_import(args):
     print(f"{args.data}: {counts['participants']} participants from {args.results} "
           f"({counts['finished']} finished): {counts['stored']} steps stored, "
           f"{counts['repeated']} held already")
+
+
+def cmd_web_release(args):
+    from clapview.web import release
+
+    session = release.release(args.db, args.who)
+    print(f"{args.db}: session {session['id']} ({session['participant']}, "
+          f"{session['protocol']}) released at {session['sheets_completed']} of "
+          f"{session['sheets_planned']} sheets: the next browser that opens its link goes on "
+          "there (the page it was on can no longer save)")
 
 
 def cmd_web_serve(args):

@@ -13,6 +13,7 @@ from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 
+from clapview import toml_values
 from clapview.errors import ClapviewError
 from clapview.model import rhythm
 
@@ -52,12 +53,14 @@ def load(name_or_path):
     if path.suffix.lower() != ".toml":
         raise ClapviewError(f"unknown motion {key!r}: use one of {', '.join(BUILT_IN)} "
                             "or a motion's .toml file")
-    from clapview.files import check_input
+    from clapview.files import check_input, not_text
 
     check_input(path, "motion file")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as error:
+    except UnicodeDecodeError:
+        raise not_text(path, "a motion file is TOML") from None
+    except OSError as error:
         raise ClapviewError(f"cannot read the motion file {path}: {error}") from None
     except tomllib.TOMLDecodeError as error:
         raise ClapviewError(f"the motion file {path} is not valid TOML: {error}") from None
@@ -70,23 +73,27 @@ def _fail(source, key, what):
 
 def _value(source, key, value, kind):
     if kind == "vector":
-        if (not isinstance(value, list) or len(value) != 3
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                           and math.isfinite(v) for v in value)):
+        if not isinstance(value, list):
+            _fail(source, key, f"must be an array of three numbers [x, y, z], got "
+                               f"{toml_values.given(value)}")
+        if len(value) != 3 or not all(toml_values.is_a(v, float) and math.isfinite(v)
+                                      for v in value):
             _fail(source, key, "must be three finite numbers [x, y, z]")
         return tuple(float(v) for v in value)
+    if not toml_values.is_a(value, kind):
+        _fail(source, key, f"must be {toml_values.wanted(kind)}, got "
+                           f"{toml_values.given(value)}")
     if kind is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if not math.isfinite(value):
             _fail(source, key, "must be a finite number")
         return float(value)
-    if not isinstance(value, kind):
-        _fail(source, key, f"must be a {kind.__name__}")
     return value
 
 
 def _table(source, prefix, data, keys, required):
     if not isinstance(data, dict):
-        _fail(source, prefix, "must be a table")
+        _fail(source, prefix.rstrip(".") or "the file", f"must be a table, got "
+                                                         f"{toml_values.given(data)}")
     unknown = sorted(set(data) - set(keys))
     if unknown:
         _fail(source, f"{prefix}{unknown[0]}", f"unknown key (use {', '.join(keys)})")
@@ -212,9 +219,9 @@ def check_report(motion, magnitude="large", phases=24):
 def check(motion, magnitude="large", phases=24):
     """model.motion_check.check of `motion` over every table-1 condition at `magnitude`,
     driven by the shipped series."""
-    from clapview import stimuli
     from clapview.model import conditions, motion_check
+    from clapview.stimulus.schedules import Stimulus
 
-    sequences = [stimuli.schedule_for(c, magnitude, motion=motion).amplitudes
+    sequences = [Stimulus(c, magnitude, motion=motion).schedule().amplitudes
                  for c in conditions.CONDITION_IDS]
     return motion_check.check(motion, sequences, phases)

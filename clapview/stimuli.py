@@ -7,7 +7,6 @@ verifies the files (SPEC section 3).
 
 import hashlib
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +14,7 @@ import numpy as np
 from clapview import shipped
 from clapview.errors import ClapviewError
 from clapview.files import check_output_file, make_folder, write_atomic
-from clapview.model import conditions, noise
-from clapview.model.motion import clap_schedule
+from clapview.model import noise
 
 BASE_SEED = 20090  # recorded base seed; each series takes the first passing seed from here
 SHIPPED_BETAS = (0.0, 1.0, 2.0)
@@ -243,30 +241,3 @@ def check(directory=None):
         results.append(result)
     return results
 
-
-def schedule_for(condition_id, magnitude_name="medium", c_f=None, beta=None, directory=None,
-                 control=None, control_seed=0, motion=None):
-    """The clap schedule of a table-1 condition at a named magnitude, from the shipped
-    series; `c_f` and `beta` override the magnitude and the condition's exponent;
-    `control` (phase, shuffle, white) drives it by that surrogate of the series instead,
-    drawn with `control_seed` (clapview.model.surrogates); `motion` (a
-    rhythm.RhythmicMotion, or None for the paper's clap) is what the schedule drives."""
-    chosen = conditions.condition(condition_id)
-    strength = conditions.magnitude(magnitude_name) if c_f is None else float(c_f)
-    if not np.isfinite(strength) or strength < 0:
-        raise ClapviewError(f"c_f must be a finite number >= 0, got {c_f}")
-    if beta is not None:
-        if chosen.beta is None:
-            raise ClapviewError("condition x has no noise, so --beta does not apply to it")
-        chosen = replace(chosen, beta=float(beta))
-        noise.check_beta(chosen.beta)
-    series = series_for(chosen.beta, directory)
-    if control is not None:
-        from clapview.model import surrogates
-
-        if chosen.beta is None:
-            raise ClapviewError("condition x has no noise, so a control does not apply to it")
-        series = surrogates.surrogate(series, control, control_seed)
-    from clapview.model import rhythm
-
-    return clap_schedule(chosen, strength, series, motion or rhythm.CLAP)

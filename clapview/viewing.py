@@ -24,6 +24,7 @@ import re
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+from clapview import toml_values
 from clapview.errors import ClapviewError
 from clapview.scene import Camera, shoulder_pixels
 
@@ -103,7 +104,8 @@ def _parse(name, table, where):
         raise ClapviewError(f"{where}: {name!r} is not a monitor name (letters, digits, "
                             "'_', '-', '.'; at most 64)")
     if not isinstance(table, dict):
-        raise ClapviewError(f"{where}: [{name}] must be a table of {', '.join(FIELDS)}")
+        raise ClapviewError(f"{where}: [{name}] must be a table of {', '.join(FIELDS)}, got "
+                            f"{toml_values.given(table)}")
     missing = [key for key in FIELDS if key not in table]
     unknown = sorted(set(table) - set(FIELDS))
     if missing or unknown:
@@ -114,17 +116,20 @@ def _parse(name, table, where):
     for key, low, high in (("width_cm", 1.0, 1000.0), ("distance_cm", 1.0, 10000.0),
                            ("refresh_hz", 1.0, 1000.0)):
         value = table[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-                not low <= value <= high:
+        if not toml_values.is_a(value, float) or not low <= value <= high:
+            got = f"{value!r}" if toml_values.is_a(value, float) else \
+                toml_values.given(value)
             raise ClapviewError(f"{where}: [{name}] {key} must be a number from {low:g} to "
-                                f"{high:g}, not {value!r}")
+                                f"{high:g}, got {got}")
         numbers[key] = float(value)
     resolution = table["resolution"]
     if not (isinstance(resolution, list) and len(resolution) == 2 and
             all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 100000
                 for v in resolution)):
+        got = f"{resolution!r}" if isinstance(resolution, list) else \
+            toml_values.given(resolution)
         raise ClapviewError(f"{where}: [{name}] resolution must be [width, height] in "
-                            f"pixels, not {resolution!r}")
+                            f"pixels, got {got}")
     return Profile(name, numbers["width_cm"], numbers["distance_cm"], tuple(resolution),
                    numbers["refresh_hz"])
 

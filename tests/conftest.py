@@ -115,8 +115,9 @@ def pytest_xdist_auto_num_workers(config):
 # takes the next module in this order when it is done: the longest first (each module's
 # tests' wall time, run serially, BENCHMARKS.md "Session 13"), so that the short ones fill in
 # around them at the end instead of one long module running alone.
-LONGEST_FIRST = ("test_experiment.py", "test_web_page.py", "test_sets.py", "test_faults.py",
-                 "test_hostile.py", "test_player.py", "test_analysis.py", "test_povray.py",
+LONGEST_FIRST = ("test_experiment.py", "test_docs.py", "test_web_page.py", "test_sets.py",
+                 "test_faults.py", "test_hostile.py", "test_player.py", "test_analysis.py",
+                 "test_povray.py",
                  "test_web_jatos.py", "test_offscreen.py", "test_report_render.py",
                  "test_data_safety.py", "test_web_server.py", "test_motions.py",
                  "test_install.py", "test_paper_tables.py", "test_gl.py", "test_body.py",

@@ -187,9 +187,10 @@ def test_the_report_and_its_json(tmp_path):
     page = (out / "report.html").read_text()
     pngs = sorted(out.glob("*.png"))
     assert len(pngs) == 3 * 4 + 2  # scree, loadings, means per analysis; pooled: no means
-    embedded = dict(re.findall(r'title="([^"]+)" src="data:image/png;base64,([^"]+)"', page))
+    embedded = [base64.b64decode(data)
+                for data in re.findall(r'src="data:image/png;base64,([^"]+)"', page)]
+    assert sorted(embedded) == sorted(png.read_bytes() for png in pngs)  # each file, once
     for png in pngs:
-        assert png.name in embedded and base64.b64decode(embedded[png.name]) == png.read_bytes()
         Image.open(png).verify()
     for name in ("report.md", "table2a.csv", "table2b.csv", "table2c.csv", "table3.csv",
                  "table3_all.csv", "table5.csv", "exp1_medium_loadings.csv",
@@ -258,3 +259,29 @@ def test_final_sheets_prefer_the_revised_one(tmp_path):
              if p == "p0" and c == "ii"][0]
     assert read.scores[index].tolist() == [r[6] for r in revised]
     assert len(read.scores) == 16
+
+
+@pytest.mark.parametrize("participants, refused", [(4, True), (5, False)])
+def test_too_few_sheets_are_refused_with_the_participants_needed_before_any_work(
+        tmp_path, monkeypatch, participants, refused):
+    """Experiment 2 rates four conditions a participant: 19 items need 20 sheets, five
+    participants. Refused before the first analysis (experiment 1's, enough) starts."""
+    from clapview.analysis import analyses as module
+    from clapview.errors import ClapviewError
+
+    rows = synthetic_rows(experiment=1, participants=3, conditions=CONDITION_IDS) + \
+        synthetic_rows(participants=participants)
+    sheets = ratings.read([write_csv(tmp_path / "r.csv", rows)])
+    analysed = []
+    monkeypatch.setattr(module, "analyse", lambda *args, **kwargs: analysed.append(args) or {})
+    monkeypatch.setattr(module, "choose_key_items", lambda group: None)
+    if not refused:
+        module.analyses(sheets)
+        assert len(analysed) == 2
+        return
+    with pytest.raises(ClapviewError) as raised:
+        module.analyses(sheets)
+    assert str(raised.value) == (
+        "experiment 2: the factor analysis needs more sheets than its 19 adjective pairs, "
+        "so at 4 sheets a participant at least 5 participants; the inputs hold 4 (16 sheets)")
+    assert analysed == []

@@ -151,6 +151,7 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
         connection.execute("DROP TABLE web_tokens")
         connection.execute("ALTER TABLE presentations DROP COLUMN control")
         connection.execute("ALTER TABLE presentations DROP COLUMN control_seed")
+        connection.execute("ALTER TABLE sessions DROP COLUMN lang")
         connection.execute("PRAGMA user_version = 1")
     rows = tidy(db)
     assert len(rows) == 4 * 19 * 2
@@ -163,6 +164,7 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
         connection.execute("SELECT mode FROM sessions")
         connection.execute("SELECT session_id, token_sha256 FROM web_tokens")
         connection.execute("SELECT control, control_seed FROM presentations")
+        assert connection.execute("SELECT DISTINCT lang FROM sessions").fetchall() == [(None,)]
     assert tidy(db) == rows
     with sqlite3.connect(db) as connection:
         connection.execute(f"PRAGMA user_version = {schema.SCHEMA_VERSION + 1}")

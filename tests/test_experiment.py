@@ -88,9 +88,9 @@ def test_a_simulated_experiment_2_completes(env, tmp_path):
     assert info["simulated"] and info["finished"] and info["seed"] == 42
     assert info["plan"] == protocol.plan(protocol.load("exp2"), 42)
     out = tmp_path / "e2.csv"
-    plain = run(env, "export", str(db), "--out", str(out))
-    assert plain.returncode == 0 and "1 simulated session(s) left out" in plain.stderr
-    assert list(csv.DictReader(open(out))) == []  # demos never mix with real data
+    plain = run(env, "export", str(db), "--out", str(out))  # demos never mix with real data
+    assert plain.returncode == 2 and "1 simulated session(s)" in plain.stderr
+    assert "--include-simulated" in plain.stderr and not out.exists()
     assert run(env, "export", str(db), "--out", str(out), "--include-simulated").returncode == 0
     rows = list(csv.DictReader(open(out)))
     assert len(rows) == 4 * 19 + 4 * 19
@@ -126,7 +126,8 @@ def test_a_simulated_experiment_1_completes_fast(env, tmp_path):
     options = json.loads(runs[0][0])
     assert options["speed"] == 1000 and options["simulate"] == 5 and options["lang"] == "en"
     assert options["presentation_s"] == pytest.approx(90 / 1000)
-    assert options["size"] == [1280, 1024] and options["framebuffer_size"] == [1280, 1024]
+    # no --size: the default, whole on the 1280x1024 screen
+    assert options["size"] is None and options["framebuffer_size"] == [1280, 1024]
     assert options["refresh_hz"] == 75 and options["vsync"] is False
     with sqlite3.connect(db) as connection:
         counted = dict(connection.execute("SELECT id, frames FROM presentations"))
@@ -252,7 +253,8 @@ def a_person(env, tmp_path, spawn, size, lang="ja"):
     db, layout = tmp_path / "q.db", tmp_path / "layout.json"
     layout.unlink(missing_ok=True)
     process = spawn.clapview("experiment", "run", str(quick), "--participant", "human",
-                             "--lang", lang, "--data", str(db), "--size", size,
+                             "--lang", lang, "--data", str(db),
+                             *(["--size", size] if size else []),
                              env=dict(env, CLAPVIEW_LAYOUT_FILE=str(layout)))
 
     def xdotool(*args):
@@ -368,6 +370,50 @@ def test_the_whole_sheet_fits_a_small_window_and_waits_idle(env, tmp_path, spawn
     assert blue > red + 20, screen[y, x]
     point_x, point_y = map(int, places["19:2"])
     assert np.abs(screen[point_y, point_x] - screen[y, point_x]).sum() > 30  # not bare sheet
+
+
+@pytest.mark.parametrize("screen, window, lang", [("800x600", (800, 600), "en"),
+                                                  ("1920x1080", (1280, 1024), "ja")])
+def test_without_size_the_window_fits_its_screen_and_the_screens_their_window(
+        env, tmp_path, spawn, screen, window, lang):
+    """No --size: the default 1280x1024 where the screen holds it, the screen's size where
+    it does not; the record's column away from the left edge, the sheet whole in the
+    window (the adjectives on both sides, row 19, Next), each point label over its
+    point."""
+    from helpers import start_xvfb
+
+    server, display = start_xvfb(size=screen)
+    try:
+        own = dict(env, DISPLAY=display)
+        process, xdotool, wait_for_layout, window_id = a_person(own, tmp_path, spawn, None, lang)
+        record = wait_for_layout("number")
+        geometry = subprocess.run(["xdotool", "getwindowgeometry", "--shell", window_id()],
+                                  env=own, capture_output=True, text=True, check=True).stdout
+        shown = dict(line.split("=") for line in geometry.split())
+        assert (int(shown["WIDTH"]), int(shown["HEIGHT"])) == window
+        assert (int(shown["X"]), int(shown["Y"])) == (0, 0)
+        assert record["next"][0] > 0.1 * window[0]  # a centred column, not the left edge
+        xdotool("type", "23")
+        xdotool("key", "Return")
+        click(xdotool, window_id(), wait_for_layout("choice:male")["choice:male"])
+        time.sleep(0.2)
+        xdotool("key", "Return")
+        wait_for_layout("button")
+        xdotool("key", "Return")
+        wait_for_layout("1:-1")
+        time.sleep(1.0)  # the text size settles within a few frames
+        places = json.loads((tmp_path / "layout.json").read_text())
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+    width, height = window
+    for item in sheet.ITEM_NUMBERS:
+        x0, y0, x1, y1 = places[f"{item}:right"]
+        assert 0 < x0 < x1 < width and 0 < y0 < y1 < height, (item, places[f"{item}:right"])
+    assert 0 < places["next"][1] < height - 4
+    for score in sheet.SCORES:
+        head = f"{score:+d}" if score else "0"
+        assert abs(places[f"head:{head}"][0] - places[f"19:{score}"][0]) <= 1.0, head
 
 
 def test_the_sheet_answers_real_keyboard_and_mouse_events(env, tmp_path, spawn):

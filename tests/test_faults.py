@@ -4,6 +4,7 @@ processes, real windows on Xvfb, real (small) file systems: tmpfs mounted by the
 
 import json
 import os
+import shlex
 import shutil
 import signal
 import sqlite3
@@ -213,6 +214,7 @@ def test_the_same_participant_twice_the_second_refuses(env, tmp_path, spawn):
     assert second.returncode == 2, second.stderr
     line = one_error_line(second.stderr)
     assert "open in another clapview" in line and f"pid {first.pid}" in line, line
+    assert "the short2 session of participant 'D1' is open" in line, line  # not 'D1''s
     # another participant is not held up: side by side with the first
     other = spawn.clapview("experiment", *session_args(db, "D2", 7, 8, protocol), env=env)
     for process in (first, other):
@@ -242,6 +244,29 @@ def test_a_killed_runners_hold_is_taken_over(env, tmp_path, spawn):
     with sqlite3.connect(db) as connection:
         ended = connection.execute("SELECT pid, ended_how FROM runs ORDER BY id").fetchall()
     assert ended[0] == (runner.pid, "taken over") and ended[1][1] == "finished"
+
+
+def test_a_session_ended_by_sigterm_says_the_command_that_resumes_it(env, tmp_path, spawn):
+    db, protocol = tmp_path / "term.db", short_protocol(tmp_path)
+    args = session_args(db, "T 1", 3, 8, protocol)  # a name the command must quote
+    runner = spawn.clapview("experiment", *args, env=env)
+    wait_for(lambda: state_of(db) == "presentation", runner)
+    runner.send_signal(signal.SIGTERM)
+    _, err = runner.communicate(timeout=60)
+    assert runner.returncode == 128 + signal.SIGTERM, err
+    lines = [line for line in err.splitlines() if line.startswith("clapview: interrupted")]
+    assert len(lines) == 1 and err.endswith(lines[0] + "\n") and "Traceback" not in err, err
+    saved, command = lines[0].split("; rerun the same command to resume: ")
+    assert saved.startswith("clapview: interrupted (SIGTERM); every answer given before it "
+                            "is saved (") and f"in this session, in {db})" in saved, saved
+    words = shlex.split(command)
+    assert words == ["clapview", "experiment", *args]
+    again = run_clapview(*words[1:], env=env, timeout=300)  # the command as it was printed
+    assert again.returncode == 0, again.stderr
+    check_session(db, 3)
+    with sqlite3.connect(db) as connection:
+        sessions = connection.execute("SELECT COUNT(*) FROM sessions").fetchone()[0]
+    assert sessions == 1  # resumed, not begun again
 
 
 def test_the_display_lost_mid_presentation_is_one_line_and_resumes(env, tmp_path, spawn):

@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from clapview import defaults, scene, stimuli
+from clapview import defaults, scene
 from clapview.errors import ClapviewError
 from clapview.render import antialiasing, gl, templates
+from clapview.stimulus.schedules import Stimulus
 
 GOLDEN = Path(__file__).parent / "golden"
 FAILURES = Path(__file__).parent / "failures"
@@ -52,7 +53,7 @@ def lone_primitive_scene(capsules=(), slabs=(), background=(0.1, 0.2, 0.3)):
 
 
 def figure_scenes(condition="ii", magnitude="medium", times=(0.1,), **changes):
-    animation = scene.StimulusScenes(stimuli.schedule_for(condition, magnitude))
+    animation = scene.StimulusScenes(Stimulus(condition, magnitude).schedule())
     return [replace(s, **changes) for s in animation.at(list(times))]
 
 
@@ -612,7 +613,7 @@ def test_frames_drawn_only_where_something_moved_equal_whole_frames(gl_context, 
     the hands opening, meeting and the rest between)."""
     times = [k / 75 for k in range(0, 150, 3)]
     for ids, size in ((["ii"], (320, 256)), (["i", "ii", "iii", "x"], (480, 384))):
-        animations = [scene.StimulusScenes(stimuli.schedule_for(c, "large")) for c in ids]
+        animations = [scene.StimulusScenes(Stimulus(c, "large").schedule()) for c in ids]
         whole = gl.GLRenderer(gl_context, size, antialias=antialias)
         anew = gl.GLRenderer(gl_context, size, antialias=antialias)
         redrawn = 0

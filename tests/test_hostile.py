@@ -6,7 +6,9 @@ import csv
 import hashlib
 import json
 import os
+import shutil
 import subprocess
+import uuid
 from pathlib import Path
 
 import pytest
@@ -38,6 +40,28 @@ def make_database(path, participants=1, simulated=False):
     db.close()
 
 
+def make_web_database(path):
+    """Sessions `web release` has nothing to do with: WF's web session finished, WR's
+    released already (no browser holds it), LAB1's a lab session, and WM with sessions of
+    two protocols (which one is meant?)."""
+    db = Database(path)
+    sessions = {}
+    for participant, name in (("WF", "exp2"), ("WR", "exp2"), ("LAB1", "exp2"),
+                              ("WM", "exp1"), ("WM", "exp2")):
+        proto = protocol.load(name)
+        sessions[participant] = db.new_session(participant, proto, 1, protocol.plan(proto, 1),
+                                               False)
+        if participant != "LAB1":
+            with db.transaction() as connection:
+                connection.execute("UPDATE sessions SET mode = 'web' WHERE id = ?",
+                                   (sessions[participant],))
+                if participant != "WR":
+                    connection.execute("INSERT INTO web_tokens VALUES (?, ?, 0)",
+                                       (sessions[participant], f"hash{sessions[participant]}"))
+    db.finish_session(sessions["WF"])
+    db.close()
+
+
 def clapview(*args, cwd, env=None):
     return run_clapview(*args, cwd=cwd, env=env, timeout=120)
 
@@ -53,6 +77,11 @@ def sandbox(tmp_path_factory):
     that cannot be written (immutable: even root cannot write it)."""
     folder = tmp_path_factory.mktemp("lab")
     make_database(folder / "good.db")
+    english = Database(folder / "english.db")  # P2's session, begun in English, unfinished
+    english.new_session("P2", protocol.load("exp2"), 2, protocol.plan(protocol.load("exp2"), 2),
+                        False, "en")
+    english.close()
+    make_database(folder / "sim.db", simulated=True)  # a demo's, no real participant
     assert clapview("experiment", "export", "good.db", "--out", "ratings.csv",
                     cwd=folder).returncode == 0
     (folder / "empty.csv").write_bytes(b"")
@@ -78,6 +107,7 @@ def sandbox(tmp_path_factory):
     (folder / "fullscreen.toml").write_text(base + 'fullscreen = true\n')
     (folder / "refresh.toml").write_text(base + 'min_refresh_hz = 5000\n')
     (folder / "degrees.toml").write_text(base + 'figure_deg = 3\n')  # and no monitor
+    (folder / "big-figure.toml").write_text(base + 'monitor = "paper"\nfigure_deg = 6\n')
     (folder / "unknown-monitor.toml").write_text(base + 'monitor = "crt"\n')
     (folder / "bad-motion.toml").write_text(base + 'motion = "juggle"\n')
     (folder / "juggling-set.toml").write_text('conditions = ["ii"]\nmotions = ["juggle"]\n')
@@ -89,6 +119,13 @@ def sandbox(tmp_path_factory):
     (folder / "phase.toml").write_text(clap.replace("hold = 0.0125", "phase = 1.5", 1))
     (folder / "extra.toml").write_text(clap.replace("hold = 0.0125", "speed = 2", 1))
     (folder / "broken.toml").write_text(clap.replace("[hand_r]", "[hand_r", 1))
+    (folder / "period.toml").write_text(clap.replace("period_s = 0.28", 'period_s = "0.28"', 1))
+    (folder / "typed-set.toml").write_text('duration_s = "2"\n')
+    (folder / "typed-names.toml").write_text('exp2 = "自然さ"\n')
+    # a video (an MP4's header, NULs and all) and bytes that are not UTF-8 (no NUL)
+    (folder / "video.mp4").write_bytes(b"\0\0\0 ftypisom\0\0\2\0" + bytes(range(256)) * 4)
+    (folder / "video.toml").write_bytes((folder / "video.mp4").read_bytes())
+    (folder / "bytes.csv").write_bytes(bytes([0xaa, 0x10, 0xff]) * 100)
     (folder / "crossing.toml").write_text(  # the right hand drawn through the left
         clap.replace("axis = [0.0, 0.0, -1.0]", "axis = [0.0, 0.0, 1.0]"))
     (folder / "config" / "clapview").mkdir(parents=True)  # $XDG_CONFIG_HOME: a lab's profile
@@ -96,6 +133,20 @@ def sandbox(tmp_path_factory):
         '# the lab\'s monitor\n[lab]\nwidth_cm = 53.1\ndistance_cm = 57\n'
         'resolution = [1920, 1080]\nrefresh_hz = 120\n')
     assert clapview("web", "build", "exp2", "--out", "built-site", cwd=folder).returncode == 0
+    # sites built before: one with a file of the lab's, and JATOS study-id files that are
+    # not clapview's (damaged; the old name-derived uuid5s) or keep another protocol's study
+    for name in ("site-plus", "ids-broken", "ids-uuid5", "ids-exp1"):
+        shutil.copytree(folder / "built-site", folder / name)
+    (folder / "site-plus" / "consent.html").write_text("<p>the lab's consent form</p>\n")
+    (folder / "ids-broken" / "jatos-study.json").write_text('{"format": "clapview-jatos-st')
+    ids = {"format": "clapview-jatos-study/1", "protocol": "exp2",
+           **{part: str(uuid.uuid5(uuid.NAMESPACE_URL, part))
+              for part in ("study", "component", "batch")}}
+    (folder / "ids-uuid5" / "jatos-study.json").write_text(json.dumps(ids))
+    ids.update({"protocol": "exp1", **{part: str(uuid.uuid4())
+                                       for part in ("study", "component", "batch")}})
+    (folder / "ids-exp1" / "jatos-study.json").write_text(json.dumps(ids))
+    make_web_database(folder / "web.db")
     (folder / "ro").mkdir()
     (folder / "ro" / "old.md").write_text("an earlier report\n")
     # a JATOS results export whose participant's plan is not one of exp2's
@@ -139,6 +190,8 @@ CASES = [
     (["motions", "phase.toml"], "hand_l.phase"),
     (["motions", "extra.toml"], "hand_l.speed: unknown key"),
     (["motions", "broken.toml"], "not valid TOML"),
+    (["motions", "period.toml"], "period_s: must be a number, got a string"),
+    (["motions", "video.toml"], "video.toml is not a text file"),
     (["motions", "--check", "--magnitude", "huge"], "unknown magnitude"),
     (["motions", "--check", "--phases", "4", "crossing.toml"], "motion check failed: clap"),
     (["motions", "--check", "--phases", "2"], "--phases"),
@@ -266,7 +319,8 @@ CASES = [
     (["experiment", "export", "link.db", "--out", "./good.db"], "replaces an input"),
     (["experiment", "export", "empty.csv", "--out", "x.csv"], "an empty file"),
     (["experiment", "check", "exp9"], "no protocol"),
-    (["experiment", "check", "breaks.toml"], "line 9: break_every has the wrong type"),
+    (["experiment", "check", "breaks.toml"],
+     "line 9: break_every must be a whole number, got a string"),
     (["experiment", "check", "exp1", "--participant-index", "-1"], "--participant-index"),
     (["snapshot", "--condition", "ii", "--frame", "1", "--photodiode", "middle", "--out",
       "x.png"], "invalid choice"),
@@ -312,6 +366,10 @@ CASES = [
     (["experiment", "export", "missing.db", "--out", "x.csv"], "no such database"),
     (["experiment", "export", "good.db", "--out", "dir"], "is a folder"),
     (["experiment", "export", "good.db", "--out", ""], "--out is empty"),
+    (["experiment", "export", "sim.db", "--out", "x.csv"], "add --include-simulated"),
+    (["experiment", "export", "sim.db", "--out", "x.csv", "--participants", "p.csv"],
+     "add --include-simulated"),
+    (["experiment", "check", "video.mp4"], "video.mp4 is not a text file"),
     # experiment run
     (RUN + ["--data", "new.db", "--speed", "90"], "--simulate"),
     (RUN + ["--data", "new.db", "--simulate", "1", "--speed", "nan"], "--speed"),
@@ -322,6 +380,7 @@ CASES = [
     (RUN + ["--data", "new.db", "--monitor", "-1"], "--monitor"),
     (RUN + ["--data", "new.db", "--size", "99999x99999"], "limit of 8192"),
     (RUN + ["--data", "new.db", "--lang", "fr"], "--lang"),
+    (RUN + ["--data", "english.db", "--lang", "ja"], "begun in English"),
     (RUN + ["--data", "new.db", "--take-over", "--speed", "5"], "--simulate"),
     (RUN + ["--data", "/nonexistent/x.db"], "does not exist"),
     (RUN + ["--data", "dir"], "is a folder"),
@@ -356,6 +415,13 @@ CASES = [
     (["analyze", "ratings.csv", "--out", "rep", "--lang", "fr"], "invalid choice"),
     (["analyze", "ratings.csv"], "needs --out DIR"),
     (["analyze", "ratings.csv", "nods.csv", "--json"], "showed different stimuli"),
+    (["analyze", "good.db", "--out", "rep"], "at least 5 participants"),
+    (["analyze", "ratings.csv", "--json"], "at least 5 participants"),
+    (["analyze", "video.mp4", "--out", "rep"], "video.mp4 is not a text file"),
+    (["analyze", "bytes.csv", "--out", "rep"], "bytes.csv is not a text file"),
+    (["analyze", "ratings.csv", "--out", "rep", "--names", "video.mp4"], "not a text file"),
+    (["analyze", "ratings.csv", "--out", "rep", "--names", "typed-names.toml"],
+     "got a string"),
     # monitor profiles, visual angle, the photodiode patch's options
     (SAVE + ["paper"], "built-in profile"),
     (SAVE + ["lab"], "already saved"),
@@ -429,11 +495,30 @@ CASES = [
     (["web", "import", "jatos-bad.txt", "--data", "dir"], "is a folder"),
     (["web", "import", "jatos-bad.txt", "--data", "ro/new.db"], "cannot be written"),
     (["web", "import", "jatos-bad.txt"], "required"),
-    (["web", "build", "exp2", "--out", "built-site", "--jatos"], "not empty"),
+    (["web", "release", "missing.db", "WF"], "no such database"),
+    (["web", "release", "notes.txt", "WF"], "not a clapview database"),
+    (["web", "release", "dir", "WF"], "is a folder"),
+    (["web", "release", "web.db", "NOBODY"], "holds no session of participant 'NOBODY'"),
+    (["web", "release", "web.db", "WF"], "has finished"),
+    (["web", "release", "web.db", "WR"], "released already"),
+    (["web", "release", "web.db", "LAB1"], "is a lab session"),
+    (["web", "release", "web.db", "WM"], "sessions of 2 protocols"),
+    (["web", "release", "web.db", "1-III"], "no session's code"),  # no I in a code
+    (["web", "release", "web.db", "99-ABC"], "no session's code"),
+    (["web", "release", "web.db", ""], "must not be empty"),
+    (["web", "release", "web.db"], "required"),
+    (["web", "build", "exp2", "--out", "site-plus", "--jatos"], "holds consent.html"),
+    (["web", "build", "exp2", "--out", "ids-broken", "--jatos"], "not a study-id file"),
+    (["web", "build", "exp2", "--out", "ids-uuid5", "--jatos"], "three different random"),
+    (["web", "build", "exp2", "--out", "ids-exp1", "--jatos"], "protocol 'exp1'"),
+    (["web", "build", "exp2", "--out", "ids-exp1", "--new-study"], "use it with --jatos"),
     (["stimuli", "build-set", "nope.toml", "--out", "set"], "no such stimulus set"),
     (["stimuli", "build-set", "nan.toml", "--out", "set"], "unknown keys"),
     (["stimuli", "build-set", "notes.txt", "--out", "set"], "not valid TOML"),
     (["stimuli", "build-set", "juggling-set.toml", "--out", "set"], "not a built-in motion"),
+    (["stimuli", "build-set", "typed-set.toml", "--out", "set"],
+     "duration_s must be a number, got a string"),
+    (["stimuli", "build-set", "video.mp4", "--out", "set"], "not a text file"),
     (["motions", "nod", "--json", "--check", "--phases", "x"], "--phases"),
     (["stimuli", "build-set", "paper", "--out", "set", "--dry-run", "--size", "0x0"],
      "must be positive"),
@@ -470,10 +555,16 @@ def test_hostile_input_is_one_line_exit_2_and_changes_nothing(sandbox, args, wor
         if not locked:
             pytest.skip("chattr +i is not allowed here (needs root and a file system "
                         "with attributes)")
+    refused(folder, args, words, without_display())
+
+
+def refused(folder, args, words, env):
+    """Run clapview ARGS in the sandbox `folder`: exit 2, one line holding `words`, every
+    file as it was."""
     before = state(folder)
     # the lab's monitor profiles in the sandbox (matplotlib's cache, also under the config
     # folder by default, kept outside it)
-    result = clapview(*args, cwd=folder, env=without_display() |
+    result = clapview(*args, cwd=folder, env=env |
                       {"XDG_CONFIG_HOME": str(folder / "config"),
                        "MPLCONFIGDIR": str(folder.parent / "matplotlib")})
     assert result.returncode == 2, (result.returncode, result.stderr)
@@ -483,6 +574,43 @@ def test_hostile_input_is_one_line_exit_2_and_changes_nothing(sandbox, args, wor
     assert words in lines[0], lines[0]
     assert state(folder) == before  # every file byte-identical, nothing new, nothing gone
     assert not Path("/nonexistent").exists()
+
+
+@pytest.fixture(scope="module")
+def small_screen():
+    """An 800x600 Xvfb screen of its own: smaller than the default window (1280x1024)."""
+    import shutil
+
+    from helpers import start_xvfb
+
+    if not shutil.which("Xvfb"):
+        pytest.skip("Xvfb is not installed (Debian: apt-get install xvfb)")
+    server, display = start_xvfb(size="800x600")
+    yield display
+    server.terminate()
+    server.wait(timeout=10)
+
+
+# on the 800x600 screen: a window, or a figure fixed in degrees, the screen cannot hold
+ON_A_SMALL_SCREEN = [
+    (RUN + ["--data", "new.db", "--size", "1280x1024"],
+     "--size 1280x1024 does not fit monitor 0's screen, which holds a window of 800x600"),
+    (["experiment", "run", "big-figure.toml", "--participant", "P", "--data", "new.db",
+      "--lang", "en"], "does not fit a view of 800x600 px on monitor paper"),
+    (RUN + ["--data", "new.db", "--size", "700x500", "--monitor-profile", "paper",
+            "--figure-deg", "6"], "the window is 700x500 (--size), and monitor 0's screen "
+                                  "holds 800x600"),
+    (["play", "--size", "801x600", "--duration", "1"], "--size 801x600 does not fit"),
+    (["play", "--monitor-profile", "paper", "--figure-deg", "6", "--duration", "1"],
+     "monitor 0's screen holds 800x600 at most"),
+]
+
+
+@pytest.mark.parametrize("args, words", ON_A_SMALL_SCREEN,
+                         ids=[" ".join(a) for a, _ in ON_A_SMALL_SCREEN])
+def test_what_the_screen_cannot_hold_is_one_line_and_changes_nothing(sandbox, small_screen,
+                                                                     args, words):
+    refused(sandbox[0], args, words, without_display() | {"DISPLAY": small_screen})
 
 
 def test_the_table_covers_every_command():

@@ -3,6 +3,7 @@ package) survives `pip install .`: a wheel installed into a fresh virtual enviro
 from a folder outside the checkout, with its own copy of the shaders and stimuli."""
 
 import os
+import site
 import subprocess
 import sys
 from pathlib import Path
@@ -21,9 +22,16 @@ def installed(tmp_path_factory):
     root = tmp_path_factory.mktemp("venv")
     venv = root / "venv"
     # no pip of its own (ensurepip took ~5 s): this interpreter's pip installs into it
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip",
-                    str(venv)], check=True, timeout=300)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True,
+                   timeout=300)
     python = venv / "bin" / "python"
+    # this interpreter's site-packages after the venv's own, by a .pth: where this one is
+    # itself a venv (README's commands make one), --system-site-packages would reach past it
+    # to a base Python that has none of the dependencies
+    own = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_path("
+                          "'purelib'))"], capture_output=True, text=True, check=True,
+                         timeout=60).stdout.strip()
+    Path(own, "outer-site-packages.pth").write_text("\n".join(site.getsitepackages()) + "\n")
     wheels = root / "wheels"
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
                             str(wheels), str(CHECKOUT)],  # as `pip install .` builds it

@@ -14,9 +14,10 @@ from helpers import run_clapview as clapview
 from PIL import Image
 from test_gl import GOLDEN, compare_to_golden, render
 
-from clapview import motion_library, scene, stimuli
+from clapview import motion_library, scene
 from clapview.model import body, conditions, joints, motion, rhythm, schedule
 from clapview.model.noise import CLAP_COUNT
+from clapview.stimulus.schedules import Stimulus
 
 NEW = ("wave", "drum", "nod")
 
@@ -33,8 +34,8 @@ def test_clap_toml_describes_the_built_in_clap():
     assert motion_library.load("clap") is rhythm.CLAP
     # and drives the very same bytes: trajectory and every part of the figure
     for cid in ("ii", "vii", "x"):
-        built_in = stimuli.schedule_for(cid, "large")
-        from_file = stimuli.schedule_for(cid, "large", motion=parsed)
+        built_in = Stimulus(cid, "large").schedule()
+        from_file = Stimulus(cid, "large", motion=parsed).schedule()
         frames, times = frames_of(built_in)
         assert (motion.trajectory_data(built_in, frames, 75)
                 == motion.trajectory_data(from_file, frames, 75))
@@ -48,7 +49,7 @@ def test_clap_toml_describes_the_built_in_clap():
 def test_the_clap_is_the_papers_equations_bit_for_bit():
     """rhythm's general path, given the clap, is eq. 1-4 exactly (schedule.py's own form)."""
     for cid in conditions.CONDITION_IDS:
-        s = stimuli.schedule_for(cid, "large")
+        s = Stimulus(cid, "large").schedule()
         frames, times = frames_of(s)
         moved = motion.motion_at(s, times)
         paper = schedule.wrist_targets(moved.t_in_clap, moved.periods, moved.amplitudes)
@@ -90,7 +91,7 @@ def test_each_waveform_follows_its_toml_at_sampled_times(name):
     described = tomllib.loads(motion_library.builtin_text(name))
     assert described["period_s"] == motion_library.load(name).mean_period_s
     for cid in ("vii", "x"):  # period and amplitude fluctuating, and neither
-        s = stimuli.schedule_for(cid, "large", motion=motion_library.load(name))
+        s = Stimulus(cid, "large", motion=motion_library.load(name)).schedule()
         starts = schedule.clap_starts(s.periods)
         rng = np.random.default_rng(7)
         times = np.sort(rng.uniform(0, s.duration_s, 300))
@@ -109,7 +110,7 @@ def test_each_waveform_follows_its_toml_at_sampled_times(name):
 
 def test_drum_hands_alternate_and_stay_continuous():
     drum = motion_library.load("drum")
-    s = stimuli.schedule_for("x", "large", motion=drum)  # every cycle alike: 0.5 s
+    s = Stimulus("x", "large", motion=drum).schedule()  # every cycle alike: 0.5 s
     _, times = frames_of(s, 750)
     left = motion.motion_at(s, times).pose.wrists[:, 0]
     right_later = motion.motion_at(s, times + drum.mean_period_s / 2).pose.wrists[:, 1]
@@ -117,7 +118,7 @@ def test_drum_hands_alternate_and_stay_continuous():
     assert np.allclose(right_later, left * mirror, atol=1e-12)  # half a cycle behind
     # every path continuous where its cycles meet, though A(n) changes there
     for cid in ("ii", "vii"):
-        s = stimuli.schedule_for(cid, "large", motion=drum)
+        s = Stimulus(cid, "large", motion=drum).schedule()
         seams = schedule.clap_starts(s.periods)[1:-1]
         before = motion.motion_at(s, seams - 1e-9).pose.wrists
         after = motion.motion_at(s, seams + 1e-9).pose.wrists
@@ -131,7 +132,7 @@ def test_the_claps_joints_stay_in_their_ranges_at_the_large_magnitude():
     clap = rhythm.CLAP
     facings = np.array([hand.facing for hand in clap.hands])
     for cid in ("i", "ii", "iii", "x"):  # every amplitude sequence table 1 makes
-        amplitudes = stimuli.schedule_for(cid, "large").amplitudes
+        amplitudes = Stimulus(cid, "large").schedule().amplitudes
         pose, head = motion.pose_of(clap, motion_check.sampled_clock(clap, amplitudes))
         hand_axes = body.hand_frames(pose)[1][:, :, 0]
         angles = joints.joint_angles(pose, hand_axes, facings, head)
@@ -176,7 +177,7 @@ def test_the_check_finds_a_hand_through_another_and_an_elbow_past_its_range():
 
 def test_nod_turns_the_head_forward_about_the_neck_base():
     nod = motion_library.load("nod")
-    s = stimuli.schedule_for("x", "large", motion=nod)
+    s = Stimulus("x", "large", motion=nod).schedule()
     moved = motion.motion_at(s, [0.0, nod.mean_period_s / 2])
     neck, head = moved.pose.neck, moved.pose.head
     assert np.array_equal(neck[0, 0], neck[1, 0])  # the base stays
@@ -195,7 +196,7 @@ GOLDEN_PHASES = (0.0, 0.25, 0.5)  # of the motion's mean cycle, condition x (all
 @pytest.mark.parametrize("name", NEW)
 def test_golden_images_of_each_motion_at_three_phases(gl_context, name, phase):
     moving = motion_library.load(name)
-    animation = scene.StimulusScenes(stimuli.schedule_for("x", "large", motion=moving))
+    animation = scene.StimulusScenes(Stimulus("x", "large", motion=moving).schedule())
     image = render(gl_context, animation.at([phase * moving.mean_period_s]), (320, 256))
     golden = f"motion_{name}_{phase:g}"
     if os.environ.get("CLAPVIEW_BLESS") == "1":
@@ -240,11 +241,11 @@ def test_a_snapshot_of_a_motion_is_its_scene(gl_context, tmp_path):
     assert result.returncode == 0, result.stderr
     written = np.asarray(Image.open(out).convert("RGB"))
     drum = motion_library.load("drum")
-    scenes = scene.StimulusScenes(stimuli.schedule_for("ii", "medium", motion=drum)).at([0.2])
+    scenes = scene.StimulusScenes(Stimulus("ii", "medium", motion=drum).schedule()).at([0.2])
     assert len(scenes[0].slab_centres) == 4  # torso, two hands, the surface
     expected = render(gl_context, scenes, (160, 128))
     assert np.abs(written.astype(int) - expected.astype(int)).max() <= 2
-    clap = render(gl_context, scene.StimulusScenes(stimuli.schedule_for("ii", "medium"))
+    clap = render(gl_context, scene.StimulusScenes(Stimulus("ii", "medium").schedule())
                   .at([0.2]), (160, 128))
     assert (np.abs(written.astype(int) - clap.astype(int)).max(axis=2) > 30).mean() > 0.05
 
@@ -356,7 +357,7 @@ def test_every_motion_stays_in_view_at_every_size(name):
     condition fluctuating in both T and A and of one fluctuating in A."""
     moving = motion_library.load(name)
     for cid in ("vii", "ii"):
-        animation = scene.StimulusScenes(stimuli.schedule_for(cid, "large", motion=moving))
+        animation = scene.StimulusScenes(Stimulus(cid, "large", motion=moving).schedule())
         times = np.linspace(0, animation.duration_s, 2000)
         points = animation.hull_points(times).reshape(-1, 3)
         for width, height in ((1280, 1024), (960, 540), (640, 480), (512, 512)):

@@ -4,6 +4,7 @@ import csv
 import io
 import json
 import os
+import re
 import subprocess
 import time
 
@@ -13,6 +14,7 @@ import pytest
 from helpers import run_clapview as clapview
 
 from clapview import viewing
+from clapview.stimulus.schedules import Stimulus
 from PIL import Image
 
 
@@ -63,6 +65,24 @@ def test_exported_clip_has_75_frames_a_second_exactly(tmp_path):
     pngs = sorted(frames.glob("frame_*.png"))
     assert len(pngs) == 150 and pngs[-1].name == "frame_000149.png"
     assert not list(tmp_path.glob(".clip.mp4*"))  # no temporary left behind
+
+
+def test_export_prints_its_own_speed(tmp_path):
+    out = tmp_path / "clip.mp4"
+    result = clapview("export", "--condition", "ii", "--duration", "1", "--size", "64x48",
+                      "--quiet", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    last = result.stdout.strip().splitlines()[-1]
+    found = re.fullmatch(rf"{re.escape(str(out))}: 75 frames at 75 fps: (\d+\.\d) s of video "
+                         r"in (\d+\.(\d+)) s, (\d+\.\d\d)x real time", last)
+    assert found, last
+    video_s, elapsed_s, ratio = (float(found[k]) for k in (1, 2, 4))
+    assert imageio_ffmpeg.count_frames_and_secs(str(out)) == (75, video_s)
+    # the ratio is the video's length over the elapsed time, each as printed (rounded)
+    half = 0.5 * 10.0 ** -len(found[3])
+    low = video_s / (elapsed_s + half) - 0.005
+    high = video_s / max(elapsed_s - half, 1e-9) + 0.005
+    assert elapsed_s > 0 and low <= ratio <= high, (video_s, elapsed_s, ratio)
 
 
 def test_quad_export(tmp_path):
@@ -160,7 +180,7 @@ def test_an_encoder_that_stops_fails_the_export_cleanly(tmp_path, monkeypatch):
     monkeypatch.setattr(imageio_ffmpeg, "write_frames", failing_writer)
     out = tmp_path / "clip.mp4"
     out.write_bytes(b"an earlier export")
-    animations = offscreen.stimulus_animations(["ii"])
+    animations = [Stimulus("ii").animation()]
     with pytest.raises(ClapviewError, match=r"encoder \(ffmpeg\) stopped: \[Errno 32\] Broken pipe$"):
         offscreen.export(animations, out, (64, 48), 1.0, progress=False)
     assert out.read_bytes() == b"an earlier export"  # untouched
@@ -287,12 +307,11 @@ def test_a_contact_whose_frame_a_live_player_skipped_lights_the_next_frame_shown
     stimulus (no time since the frame before) lights nothing."""
     from types import SimpleNamespace
 
-    from clapview import stimuli
     from clapview.model.motion import contact_onsets
     from clapview.photodiode import Patch
 
     ifi = 1 / 75
-    animation = SimpleNamespace(clap_schedule=stimuli.schedule_for("ii", "medium"))
+    animation = SimpleNamespace(clap_schedule=Stimulus("ii", "medium").schedule())
     frames = np.arange(300) * ifi
     onsets = np.flatnonzero(contact_onsets(animation.clap_schedule, frames, ifi))
     assert len(onsets) >= 5 and onsets[0] == 0

@@ -6,11 +6,11 @@ import statistics
 import numpy as np
 import pytest
 
-from clapview import stimuli
 from clapview.apps import pacing
 from clapview.apps.presentation import ScenesAhead
 from clapview.errors import ClapviewError
 from clapview.scene import StimulusScenes
+from clapview.stimulus.schedules import Stimulus
 
 IFI = 1 / 75
 
@@ -279,7 +279,7 @@ class CountingAnimation:
     """A StimulusScenes that counts the model's batched evaluations."""
 
     def __init__(self, condition="ii"):
-        self.animation = StimulusScenes(stimuli.schedule_for(condition, "medium"))
+        self.animation = StimulusScenes(Stimulus(condition, "medium").schedule())
         self.calls = 0
         self.last_times = None
 

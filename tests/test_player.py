@@ -21,6 +21,7 @@ from helpers import run_clapview as clapview
 
 from clapview.apps import window as window_module
 from clapview.errors import ClapviewError
+from clapview.stimulus.schedules import Stimulus
 
 IFI = 1 / 75
 
@@ -254,6 +255,19 @@ class Mode:
         self.refresh_rate = rate
 
 
+def test_a_window_is_the_default_cut_to_its_screen_or_a_size_the_screen_holds():
+    from clapview.apps.window import fitted_size
+
+    assert fitted_size(None, (800, 600)) == (800, 600)
+    assert fitted_size(None, (1920, 1080)) == (1280, 1024)
+    assert fitted_size(None, (1920, 1000)) == (1280, 1000)  # a panel's height less
+    assert fitted_size((1000, 800), (1920, 1080)) == (1000, 800)
+    assert fitted_size((800, 600), (800, 600)) == (800, 600)
+    with pytest.raises(ClapviewError, match="--size 1280x1024 does not fit monitor 1's "
+                                            "screen, which holds a window of 800x600"):
+        fitted_size((1280, 1024), (800, 600), 1)
+
+
 def test_mode_choice_for_a_requested_refresh():
     at60, at75, at75_small = Mode(1920, 1080, 60), Mode(1920, 1080, 75), Mode(1280, 1024, 75)
     modes = [at60, at75, at75_small]
@@ -270,14 +284,13 @@ def test_mode_choice_for_a_requested_refresh():
 
 def test_the_players_photodiode_patch_is_logged_on_contact_frames(virtual_display, tmp_path,
                                                                   spawn):
-    from clapview import stimuli
-
+    
     log = tmp_path / "pd.csv"
     player = start(spawn, virtual_display, log, "--duration", "2", "--photodiode", "top-right")
     _, err = player.communicate(timeout=60)
     assert player.returncode == 0, err
     rows = frames_of(log)
-    expected = logged_contact_onsets(stimuli.schedule_for("ii", "medium"), rows, IFI)
+    expected = logged_contact_onsets(Stimulus("ii", "medium").schedule(), rows, IFI)
     assert [r["photodiode"] for r in rows] == ["1" if on else "0" for on in expected]
     # 2 s of claps at ~0.28 s: about seven contacts, each lit on its first frame shown
     # (where the player skipped its frame, the next); one is enough to make the comparison
@@ -302,7 +315,7 @@ def test_a_motion_plays_named_and_lights_the_photodiode_at_each_cycle(virtual_di
                                                                       tmp_path, spawn):
     """The drum has no hold: the patch lights on the first frame of each cycle (a left
     strike), as contact_onsets says, and the summary names the motion."""
-    from clapview import motion_library, stimuli
+    from clapview import motion_library
 
     log = tmp_path / "drum.csv"
     player = start(spawn, virtual_display, log, "--duration", "2", "--motion", "drum",
@@ -311,7 +324,21 @@ def test_a_motion_plays_named_and_lights_the_photodiode_at_each_cycle(virtual_di
     assert player.returncode == 0, err
     assert "motion drum" in out
     rows = frames_of(log)
-    drum = stimuli.schedule_for("ii", "medium", motion=motion_library.load("drum"))
+    drum = Stimulus("ii", "medium", motion=motion_library.load("drum")).schedule()
     expected = logged_contact_onsets(drum, rows, IFI)
     assert [r["photodiode"] for r in rows] == ["1" if on else "0" for on in expected]
     assert 3 <= expected.sum() <= 5  # 2 s of 0.5 s cycles
+
+
+@pytest.mark.parametrize("lines", [["condition ii medium", "time 12.3 s", "missed refreshes 46"],
+                                   ["WWWWWWWWWWWWWWWWWWWW", "i"]])
+def test_the_huds_text_has_as_much_room_right_as_left(lines):
+    from clapview.apps.player import hud_image
+
+    image = hud_image(lines)
+    ink = np.argwhere(image[..., :3].min(axis=2) > 128)  # the white glyphs' pixels
+    height, width = image.shape[:2]
+    left, right = ink[:, 1].min(), width - 1 - ink[:, 1].max()
+    top, bottom = ink[:, 0].min(), height - 1 - ink[:, 0].max()
+    assert left >= 10 and abs(left - right) <= 2, (left, right)
+    assert top >= 10 and bottom >= 10, (top, bottom)

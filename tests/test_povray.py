@@ -11,10 +11,11 @@ import pytest
 from helpers import run_clapview as clapview
 from PIL import Image
 
-from clapview import scene, stimuli
+from clapview import scene
 from clapview.errors import ClapviewError
 from clapview.model import motion
 from clapview.render import gl, povray
+from clapview.stimulus.schedules import Stimulus
 
 pytestmark = pytest.mark.usefixtures("povray_installed")
 SIZE = (640, 480)
@@ -49,7 +50,7 @@ FRAMES = {
 @pytest.mark.parametrize("name", sorted(FRAMES))
 def test_silhouettes_match_the_gl_renderer(gl_context, name):
     condition, magnitude, time_s = FRAMES[name]
-    s = scene.StimulusScenes(stimuli.schedule_for(condition, magnitude)).at([time_s])[0]
+    s = scene.StimulusScenes(Stimulus(condition, magnitude).schedule()).at([time_s])[0]
     a, b = mask(gl_image(gl_context, s), s.background), mask(pov_image(s), s.background)
     iou = (a & b).sum() / (a | b).sum()
     assert iou >= 0.97, f"IoU {iou:.4f}"
@@ -62,7 +63,7 @@ def test_each_motions_silhouette_matches_the_gl_renderer(gl_context, name):
     from clapview import motion_library
 
     moving = motion_library.load(name)
-    s = scene.StimulusScenes(stimuli.schedule_for("ii", "large", motion=moving)).at(
+    s = scene.StimulusScenes(Stimulus("ii", "large", motion=moving).schedule()).at(
         [0.3 * moving.mean_period_s])[0]
     size = (320, 256)
     a, b = mask(gl_image(gl_context, s, size), s.background), mask(pov_image(s, size),
@@ -88,7 +89,7 @@ def centroid(image):
 
 
 def test_each_wrist_lands_on_the_same_pixel_in_both(gl_context):
-    animation = scene.StimulusScenes(stimuli.schedule_for("ii", "large"))
+    animation = scene.StimulusScenes(Stimulus("ii", "large").schedule())
     s = animation.at([0.2])[0]
     wrists = motion.motion_at(animation.clap_schedule, [0.2]).pose.wrists[0]  # W_L, W_R
     for wrist in wrists:
@@ -101,7 +102,7 @@ def test_each_wrist_lands_on_the_same_pixel_in_both(gl_context):
 
 
 def test_the_pov_file_is_self_contained():
-    s = scene.StimulusScenes(stimuli.schedule_for("ii")).at([0.3])[0]
+    s = scene.StimulusScenes(Stimulus("ii").schedule()).at([0.3])[0]
     source = povray.scene_to_pov(s, *SIZE)
     assert "#include" not in source and "#version 3.7;" in source
     assert source.count("cone {") == len(s.capsules)  # every capsule here has length

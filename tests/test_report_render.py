@@ -97,3 +97,41 @@ def test_the_figures_draw_their_japanese_labels(tmp_path):
     missing = [str(w.message) for w in caught if "missing from" in str(w.message)]
     assert not missing, missing[:3]
     assert set(pngs) == {"scree", "loadings", "means"}
+
+
+def test_the_means_figure_shows_every_interval_whole(tmp_path):
+    """Five participants, four of whom rate item 11 of condition x +2 and one -2: its
+    interval reaches to about +3.4, past the scale's ±2 (the axis once stopped at ±2.2 and
+    cut it); the shared axis holds every interval whole, the scale's ends marked."""
+    from clapview.analysis import ratings
+    from clapview.analysis.analyses import analyses
+    from clapview.analysis.report_figures import SCALE_END, means_figure
+
+    rows = [r[:6] + [(-2 if r[0] == "q0" else 2) if (r[3], r[5]) == ("x", 11) else r[6]]
+            for r in exp2_rows(participants=5)]
+    [result] = analyses(ratings.read([write_csv(tmp_path / "e2.csv", rows)]))
+    figure = means_figure(result, "Experiment 2", "en")
+    ends = []
+    for ax in figure.axes[:19]:
+        low, high = ax.get_ylim()
+        (segments,) = [c.get_segments() for c in ax.containers[0].lines[2]]
+        for (_, bottom), (_, top) in segments:
+            ends += [bottom, top]
+            assert low < bottom and top < high
+        assert {line.get_ydata()[0] for line in ax.get_lines()
+                if line.get_linestyle() == "--"} == {-SCALE_END, SCALE_END}
+    assert max(ends) > 3.3  # the case that was cut
+    import matplotlib.pyplot as plt
+
+    plt.close(figure)
+
+
+def test_the_reports_figures_have_captions_not_file_names(reports):
+    import re
+
+    _, pages = reports
+    for lang, words in (("en", "95% confidence interval"), ("ja", "95% 信頼区間")):
+        text = pages[lang].read_text(encoding="utf-8")
+        captions = re.findall(r"<figcaption>(.*?)</figcaption>", text)
+        assert len(captions) == 3 and not any(".png" in c for c in captions), captions
+        assert words in captions[2] and 'alt="exp2' not in text

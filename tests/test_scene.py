@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from clapview import scene, stimuli
+from clapview import scene
 from clapview.model import conditions, schedule
+from clapview.stimulus.schedules import Stimulus
 
 FRONT = scene.Camera(position=(5.0, 0.0, 0.0), target=(0.0, 0.0, 0.0), fov_y_deg=90.0,
                      half_width_needed=0.0)
@@ -36,7 +37,7 @@ def large_hulls():
     built once (about 112,000 frames), projected at each size."""
     hulls = {}
     for c in conditions.CONDITIONS:
-        animation = scene.StimulusScenes(stimuli.schedule_for(c.id, "large"))
+        animation = scene.StimulusScenes(Stimulus(c.id, "large").schedule())
         frames = np.arange(schedule.frame_count(animation.duration_s, 75))
         hulls[c.id] = animation.camera, animation.hull_points(frames / 75).reshape(-1, 3)
     return hulls
@@ -53,7 +54,7 @@ def test_the_whole_figure_is_in_view_at_every_frame_of_the_large_magnitude(size,
 
 
 def test_screen_box_holds_the_figure_and_the_crop_keeps_the_pixel_grid():
-    s = scene.StimulusScenes(stimuli.schedule_for("ix", "large")).at([0.1])[0]
+    s = scene.StimulusScenes(Stimulus("ix", "large").schedule()).at([0.1])[0]
     width, height = 640, 480
     x0, y0, x1, y1 = scene.screen_box(s, width, height)
     pixels, _ = scene.project(s.camera, s.hull_points(), width, height)
@@ -70,7 +71,7 @@ def test_screen_box_holds_the_figure_and_the_crop_keeps_the_pixel_grid():
 
 
 def test_scenes_carry_every_part_with_its_colour():
-    s = scene.StimulusScenes(stimuli.schedule_for("ii")).at([0.0, 0.1])
+    s = scene.StimulusScenes(Stimulus("ii").schedule()).at([0.0, 0.1])
     assert len(s) == 2
     assert s[0].capsules.shape == (6, 8) and s[0].slab_centres.shape == (3, 3)
     assert tuple(s[0].slab_colours[1]) == scene.SKIN and tuple(s[0].slab_colours[0]) == scene.SHIRT
@@ -78,7 +79,7 @@ def test_scenes_carry_every_part_with_its_colour():
 
 
 def test_hull_points_at_many_times_are_each_scenes_own():
-    animation = scene.StimulusScenes(stimuli.schedule_for("vii", "large"))
+    animation = scene.StimulusScenes(Stimulus("vii", "large").schedule())
     times = np.linspace(0, animation.duration_s, 97)
     together = animation.hull_points(times)
     assert together.shape[0] == len(times)

@@ -1,6 +1,7 @@
 """The experiment's session logic without a window or a display (issue 16): protocols,
 the steps of a session and their resume, storage. The window's side is test_experiment's."""
 
+import json
 import os
 import sqlite3
 
@@ -26,8 +27,8 @@ class Options:
     """What runs.open_run reads of the command line's options."""
 
     def __init__(self, participant, seed=None, force_new_session=False, take_over=False,
-                 simulate=None):
-        self.participant, self.seed, self.simulate = participant, seed, simulate
+                 simulate=None, lang=None):
+        self.participant, self.seed, self.simulate, self.lang = participant, seed, simulate, lang
         self.force_new_session, self.take_over = force_new_session, take_over
 
 
@@ -502,14 +503,21 @@ def test_practice_comes_first_breaks_between_and_neither_is_data(tmp_path):
         protocol.parse(source.replace("break_every = 2", "break_every = 0"), "p.toml")
 
 
-@pytest.mark.parametrize("line", ['break_every = "x"', 'break_s = "a"', "instructions_ja = 3",
-                                  "exclude_dropped_above = 1.5", "drop_threshold = true",
-                                  "practice = 2", "counterbalance = 1"])
-def test_an_optional_field_of_the_wrong_type_is_named_with_its_line(line):
+@pytest.mark.parametrize("line, words", [
+    ('break_every = "x"', "break_every must be a whole number, got a string"),
+    ('break_s = "a"', "break_s must be a number, got a string"),
+    ("instructions_ja = 3", "instructions_ja must be a string, got a whole number"),
+    ("exclude_dropped_above = 1.5",
+     "exclude_dropped_above must be a whole number, got a decimal number"),
+    ("drop_threshold = true", "drop_threshold must be a number, got true or false"),
+    ("practice = 2", "practice must be a string, got a whole number"),
+    ("counterbalance = [1]", "counterbalance must be a string, got an array"),
+    ("motion = 1979-05-27", "motion must be a string or a table, got a date")])
+def test_an_optional_field_of_the_wrong_type_is_named_with_its_line_and_type(line, words):
     source = protocol.load("exp2").source + line + "\n"
-    with pytest.raises(ClapviewError, match="has the wrong type") as raised:
+    with pytest.raises(ClapviewError) as raised:
         protocol.parse(source, "p.toml")
-    assert f"p.toml line {source.count(chr(10))}:" in str(raised.value)
+    assert str(raised.value) == f"p.toml line {source.count(chr(10))}: {words}"
 
 
 def test_a_quick_simulated_participant_fills_a_sheet_in_few_frames():
@@ -523,3 +531,53 @@ def test_a_quick_simulated_participant_fills_a_sheet_in_few_frames():
     slow = SimulatedParticipant(4)  # one every third frame
     todo = slow.order(trial.index)
     assert [len(slow.sheet_steps(trial, todo)) for _ in range(6)] == [0, 0, 1, 0, 0, 1]
+
+
+def test_a_session_resumes_in_the_language_it_was_begun_in(tmp_path):
+    db = Database(tmp_path / "lang.db")
+    proto = protocol.load("exp2")
+    session_id, first = runs.open_run(db, proto, Options("p", 3, lang="en"), {})
+    db.end_run(first, "stopped")
+    assert db.session_lang(session_id) == "en"
+    again, second = runs.open_run(db, proto, Options("p"), {})  # no --lang: its own
+    db.end_run(second, "stopped")
+    assert again == session_id
+    with pytest.raises(ClapviewError, match="begun in English .* give --lang en"):
+        runs.open_run(db, proto, Options("p", lang="ja"), {})
+    assert runs.language_of(tmp_path / "lang.db", "p", "exp2", None) == "en"
+    with pytest.raises(ClapviewError, match="--lang en"):
+        runs.language_of(tmp_path / "lang.db", "p", "exp2", "ja")
+    assert runs.language_of(tmp_path / "lang.db", "new", "exp2", None) == "ja"
+    assert runs.language_of(tmp_path / "none.db", "p", "exp2", "en") == "en"
+    languages = [json.loads(options)["lang"] for (options,) in db.connection.execute(
+        "SELECT options FROM runs WHERE session_id = ? ORDER BY id", (session_id,))]
+    assert languages == ["en", "en"]  # the refused run left nothing
+    db.close()
+
+
+def test_an_older_database_takes_each_sessions_language_from_its_first_run(tmp_path):
+    from clapview.experiment.reading import ReadOnlyDatabase
+    from clapview.experiment.schema import SCHEMA_VERSION
+
+    path = tmp_path / "old.db"
+    db = Database(path)
+    proto = protocol.load("exp2")
+    english, run_id = runs.open_run(db, proto, Options("e", 1, lang="en"), {})
+    db.end_run(run_id)
+    unknown = db.new_session("u", proto, 2, protocol.plan(proto, 2), False)  # no run
+    db.close()
+    with sqlite3.connect(path) as connection:  # as schema 7 kept it: no language column
+        connection.execute("ALTER TABLE sessions DROP COLUMN lang")
+        connection.execute("PRAGMA user_version = 7")
+    old = ReadOnlyDatabase(path)
+    assert (old.session_lang(english), old.session_lang(unknown)) == ("en", None)
+    old.close()
+    assert runs.language_of(path, "e", "exp2", None) == "en"
+    db = Database(path)  # brought up to date: the column filled from the runs
+    assert db.connection.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+    assert (db.session_lang(english), db.session_lang(unknown)) == ("en", None)
+    with pytest.raises(ClapviewError, match="begun in English"):
+        runs.open_run(db, proto, Options("e", lang="ja"), {})
+    runs.open_run(db, proto, Options("u", lang="en"), {})  # unknown: the one resumed in
+    assert db.session_lang(unknown) == "en"
+    db.close()

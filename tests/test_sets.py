@@ -154,7 +154,11 @@ def test_the_shipped_sets_are_the_papers():
     ('sizes = ["0x10"]', "size must be positive"),
     ('antialias = ["ssaa"]', "anti-aliasing"),
     ('betas = [-1]', "exponents"),
-    ('seeds = [1.5]', "seeds is a list"),
+    ('seeds = [1.5]', "seeds must be an array of whole numbers, got a decimal number in it"),
+    ('conditions = "ii"', "conditions must be an array of strings, got a string"),
+    ('duration_s = "2"', "duration_s must be a number, got a string"),
+    ('video_chunk = true', "video_chunk must be a whole number, got true or false"),
+    ('name = 3', "name must be a string, got a whole number"),
     ('colour = "red"', "unknown keys"),
     ('reference_frames = "a:b"', "reference_frames"),
     ('conditions = []', "no item"),
@@ -175,16 +179,16 @@ def test_seeds_and_betas_sweep_the_noisy_conditions_only():
     assert ids == [("ii", 0.5, 1), ("ii", 0.5, 2), ("ii", 1.5, 1), ("ii", 1.5, 2),
                    ("x", None, None)]
     from clapview.model import noise
-    from clapview.sets.tasks import clap_schedule, series_of
 
-    beta, seed, series = series_of(chosen.items[1])
-    assert (beta, seed) == (0.5, 2) and (series == noise.noise_series(0.5, 2)).all()
-    assert clap_schedule(chosen.items[0]).amplitudes.std() > 0
+    driven = chosen.items[1].stimulus()
+    seed, series = driven.series()
+    assert (driven.exponent, seed) == (0.5, 2) and (series == noise.noise_series(0.5, 2)).all()
+    assert chosen.items[0].stimulus().schedule().amplitudes.std() > 0
 
 
 def test_motions_sweep_every_condition_and_the_claps_ids_stay(tmp_path):
     from clapview.model import motion
-    from clapview.sets.tasks import clap_schedule, describe, run_task
+    from clapview.sets.tasks import describe, run_task
 
     plain = spec.parse('conditions = ["ii", "x"]\noutputs = ["trajectory"]\n', "s")
     swept = spec.parse('conditions = ["ii", "x"]\noutputs = ["trajectory"]\n'
@@ -193,8 +197,9 @@ def test_motions_sweep_every_condition_and_the_claps_ids_stay(tmp_path):
     nod = swept.items[2]
     assert nod.motion == "nod" and nod.id.startswith("nod-ii-medium-")
     assert nod.params()["motion"] == "nod" and "motion" not in swept.items[0].params()
-    assert clap_schedule(nod).motion.name == "nod"
-    assert describe(nod, 10)["duration_s"] == pytest.approx(clap_schedule(nod).duration_s)
+    assert nod.stimulus().schedule().motion.name == "nod"
+    assert describe(nod, 10)["duration_s"] == pytest.approx(
+        nod.stimulus().schedule().duration_s)
     task = next(t for t in swept.tasks() if t.item == nod)
     (record,) = run_task(spec.Task(replace_duration(nod), "trajectory"), tmp_path)
     header = (tmp_path / record["path"]).read_text().splitlines()[0].split(",")

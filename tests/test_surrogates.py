@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from helpers import run_clapview
 
-from clapview import stimuli
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
 from clapview.model import noise, surrogates
+from clapview.stimulus.schedules import Stimulus
 
 
 @pytest.mark.parametrize("beta", [0.0, 1.0, 2.0])
@@ -55,13 +55,13 @@ def test_a_bad_control_is_refused(control, seed, words):
 
 
 def test_a_control_drives_the_schedule_and_not_condition_x():
-    plain = stimuli.schedule_for("ii", "medium")
-    phase = stimuli.schedule_for("ii", "medium", control="phase", control_seed=2)
+    plain = Stimulus("ii", "medium").schedule()
+    phase = Stimulus("ii", "medium", control="phase", control_seed=2).schedule()
     assert np.array_equal(phase.periods, plain.periods)  # (ii): the period stays constant
     assert not np.allclose(phase.amplitudes, plain.amplitudes)
     assert phase.amplitudes.std() == pytest.approx(plain.amplitudes.std(), abs=1e-12)
     with pytest.raises(ClapviewError, match="no noise"):
-        stimuli.schedule_for("x", "medium", control="phase")
+        Stimulus("x", "medium", control="phase").schedule()
 
 
 def test_the_command_line_takes_a_control_and_reproduces_it(tmp_path):
@@ -91,10 +91,10 @@ def test_a_protocols_control_is_shown_and_recorded_with_every_presentation(tmp_p
 
     proto = protocols.parse(CONTROLLED, "c")
     assert proto.control == "shuffle" and proto.control_seed == 5
-    assert np.array_equal(proto.schedule("ii", "medium").amplitudes, stimuli.schedule_for(
-        "ii", "medium", control="shuffle", control_seed=5).amplitudes)
+    assert np.array_equal(proto.schedule("ii", "medium").amplitudes, Stimulus(
+        "ii", "medium", control="shuffle", control_seed=5).schedule().amplitudes)
     assert np.array_equal(proto.schedule("x", "medium").amplitudes,
-                          stimuli.schedule_for("x", "medium").amplitudes)
+                          Stimulus("x", "medium").schedule().amplitudes)
     (tmp_path / "c.toml").write_text(CONTROLLED)
     build.build_site(str(tmp_path / "c.toml"), tmp_path / "site", "en")
     data = (tmp_path / "site" / "clapview-data.js").read_text()
@@ -148,7 +148,7 @@ def test_conditions_of_their_own_control_are_compared_within_one_protocol(tmp_pa
 
     proto = protocols.parse(WITHIN, "w")
     for token, control in (("ii", None), ("ii:phase", "phase"), ("ii:shuffle", "shuffle")):
-        made = stimuli.schedule_for("ii", "medium", control=control, control_seed=3)
+        made = Stimulus("ii", "medium", control=control, control_seed=3).schedule()
         assert np.array_equal(proto.schedule(token, "medium").amplitudes, made.amplitudes)
         assert proto.control_of([token]) == ((control, 3) if control else (None, None))
     (tmp_path / "w.toml").write_text(WITHIN)

@@ -15,6 +15,7 @@ from PIL import Image
 from clapview import viewing
 from clapview.errors import ClapviewError
 from clapview.scene import BACKGROUND, SHOULDER_JOINTS, Camera, project, shoulder_pixels
+from clapview.stimulus.schedules import Stimulus
 
 
 def clapview(*args, env=None, cwd=None):
@@ -143,6 +144,10 @@ def test_profiles_are_saved_listed_and_removed_keeping_the_files_comments(config
      "gamma = 2.2\n", "unknown fields gamma"),
     ("[lab]\nwidth_cm = -1\ndistance_cm = 57\nresolution = [1920, 1080]\nrefresh_hz = 60\n",
      "width_cm must be a number"),
+    ('[lab]\nwidth_cm = "53"\ndistance_cm = 57\nresolution = [1920, 1080]\nrefresh_hz = 60\n',
+     "width_cm must be a number from 1 to 1000, got a string"),
+    ('[lab]\nwidth_cm = 53\ndistance_cm = 57\nresolution = "1920x1080"\nrefresh_hz = 60\n',
+     "resolution must be [width, height] in pixels, got a string"),
     ("[lab]\nwidth_cm = 50\ndistance_cm = 57\nresolution = [1920]\nrefresh_hz = 60\n",
      "resolution must be [width, height]"),
     ("[paper]\nwidth_cm = 50\ndistance_cm = 57\nresolution = [1920, 1080]\nrefresh_hz = 60\n",
@@ -201,11 +206,10 @@ def test_a_session_records_the_figures_visual_angle_per_presentation(virtual_dis
     # the protocol's patch is drawn in every presentation and logged per frame
     from helpers import logged_contact_onsets
 
-    from clapview import stimuli
-
+    
     for log in logs:
         rows = list(csv.DictReader(open(log)))
-        lit = logged_contact_onsets(stimuli.schedule_for(rows[0]["condition"], "medium"),
+        lit = logged_contact_onsets(Stimulus(rows[0]["condition"], "medium").schedule(),
                                     rows, 1 / 75)
         assert [r["photodiode"] for r in rows] == ["1" if on else "0" for on in lit]
         assert lit.sum() >= 1

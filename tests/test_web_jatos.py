@@ -8,10 +8,14 @@ import csv
 import functools
 import hashlib
 import http.server
+import io
 import json
+import re
 import sqlite3
 import threading
+import uuid
 import zipfile
+from pathlib import Path
 
 import pytest
 from helpers import run_clapview
@@ -51,6 +55,68 @@ def jatos_site(tmp_path_factory):
     return folder
 
 
+# JATOS 3.10's rules for an imported study (ImportExportService.importStudy and
+# deserializeStudy; StudyProperties, ComponentProperties and BatchProperties.validate;
+# IOUtils.REGEX_ILLEGAL_IN_FILENAME), as its code checks them
+JATOS_ILLEGAL_IN_FILENAME = re.compile(r"[\s\n\r\t\f*?\"\\\0/,`<>|:~!§$%&^°]")
+JATOS_INVALID_DIR_NAMES = {"jatos", "publix", "public", "assets", "study_assets_root",
+                           "study_assets"}
+JATOS_HTML_FILE_PATH = re.compile(r"^[\w\d_-][\w\d/_-]*\.[\w\d_-]+$", re.ASCII)
+JATOS_WORKER_TYPES = {"Jatos", "PersonalSingle", "PersonalMultiple", "GeneralSingle",
+                      "GeneralMultiple", "MTurk", "MTurkSandbox"}
+
+
+def jatos_would_import(archive_bytes):
+    """The study an archive describes, where JATOS 3.10 would import it: one .jas
+    (findFiles(tempDir, "", "jas") must find exactly one), at most one directory
+    (moveStudyAssetsDir), the .jas's version 3 (StudyDeserializer: a newer one is refused),
+    and the study, each component and each batch valid by JATOS's validate()."""
+    archive = zipfile.ZipFile(io.BytesIO(archive_bytes))
+    names = archive.namelist()
+    top = {name.split("/")[0] for name in names}
+    (jas,) = [name for name in top if name.endswith(".jas")]
+    folders = {name.split("/")[0] for name in names if "/" in name}
+    assert len(folders) <= 1 and top == folders | {jas}
+    study = json.loads(archive.read(jas))
+    assert int(study["version"]) == 3
+    data = study["data"]
+
+    def plain(text):  # Jsoup.isValid(text, Safelist.none()): no HTML in it
+        return text is None or ("<" not in text and ">" not in text)
+
+    def title_ok(thing):
+        return isinstance(thing["title"], str) and thing["title"].strip() and \
+            len(thing["title"]) <= 255 and plain(thing["title"])
+
+    assert title_ok(data) and plain(data["description"]) and plain(data["comments"])
+    assert plain(data["uuid"]) and plain(data.get("endRedirectUrl"))
+    assert data["dirName"].strip() and len(data["dirName"]) <= 255 and \
+        not JATOS_ILLEGAL_IN_FILENAME.search(data["dirName"]) and \
+        data["dirName"] not in JATOS_INVALID_DIR_NAMES and folders == {data["dirName"]}
+    for component in data["componentList"]:
+        assert title_ok(component) and plain(component["uuid"])
+        assert len(component["htmlFilePath"]) <= 255 and \
+            JATOS_HTML_FILE_PATH.match(component["htmlFilePath"])
+        assert f"{data['dirName']}/{component['htmlFilePath']}" in names
+    for batch in data["batchList"]:
+        assert title_ok(batch) and plain(batch["uuid"])
+        assert set(batch["allowedWorkerTypes"]) <= JATOS_WORKER_TYPES
+        for limit in ("maxActiveMembers", "maxTotalMembers", "maxTotalWorkers"):
+            assert batch[limit] is None or batch[limit] >= 1
+    # JATOS makes its uuids with UUID.randomUUID(): a study, its components and its batches
+    # are each one of a kind on a server (the study's uuid is a unique column)
+    uuids = [data["uuid"]] + [c["uuid"] for c in data["componentList"]] + \
+        [b["uuid"] for b in data["batchList"]]
+    assert all(str(uuid.UUID(u)) == u and uuid.UUID(u).version == 4 for u in uuids)
+    assert len(set(uuids)) == len(uuids)
+    return data
+
+
+def archive_ids(site):
+    data = jatos_would_import((site / "jatos2.jzip").read_bytes())
+    return (data["uuid"], data["componentList"][0]["uuid"], data["batchList"][0]["uuid"])
+
+
 def test_the_study_archive_is_one_assets_folder_and_its_description(jatos_site, tmp_path):
     site = jatos_site / "site"
     archive = zipfile.ZipFile(site / "jatos2.jzip")
@@ -58,21 +124,48 @@ def test_the_study_archive_is_one_assets_folder_and_its_description(jatos_site, 
     assert "clapview_jatos2.jas" in names
     assets = sorted(n.split("/", 1)[1] for n in names if n.startswith("clapview_jatos2/"))
     on_disk = sorted(str(p.relative_to(site)) for p in site.rglob("*")
-                     if p.is_file() and p.suffix != ".jzip")
-    assert assets == on_disk  # the site whole, less the archive itself
+                     if p.is_file() and p.suffix != ".jzip" and p.name != jatos.STUDY_IDS)
+    assert assets == on_disk  # the site whole, less the archive and the study's ids
     assert len(names) == len(assets) + 1  # nothing else: one folder and the .jas (JATOS)
     for name in assets:
         assert archive.read(f"clapview_jatos2/{name}") == (site / name).read_bytes()
-    study = json.loads(archive.read("clapview_jatos2.jas"))
-    assert study["version"] == "3" and study["data"]["dirName"] == "clapview_jatos2"
-    (component,) = study["data"]["componentList"]
+    data = jatos_would_import((site / "jatos2.jzip").read_bytes())
+    assert data["dirName"] == "clapview_jatos2"
+    (component,) = data["componentList"]
     assert component["htmlFilePath"] == "jatos.html" and component["reloadable"]
     page = (site / "jatos.html").read_text()
     assert page.index('<script src="jatos.js">') < page.index("vendor/jspsych")
-    # built again: the same bytes (so the same ids: JATOS updates its study, no second one)
-    build.build_site(str(jatos_site / "jatos2.toml"), tmp_path / "again", "en", jatos=True)
-    assert (tmp_path / "again" / "jatos2.jzip").read_bytes() == \
-        (site / "jatos2.jzip").read_bytes()
+    kept = json.loads((site / jatos.STUDY_IDS).read_text())
+    assert (kept["study"], kept["component"], kept["batch"]) == archive_ids(site)
+
+
+def test_each_built_study_has_its_own_uuids_kept_by_its_folder(jatos_site, tmp_path):
+    toml = str(jatos_site / "jatos2.toml")
+    first, other = tmp_path / "first", tmp_path / "other"
+    build.build_site(toml, first, "en", jatos=True)
+    ids = archive_ids(first)
+    archive = (first / "jatos2.jzip").read_bytes()
+    # rebuilt in its folder: the same ids (JATOS updates its study), the same bytes
+    build.build_site(toml, first, "en", jatos=True)
+    assert archive_ids(first) == ids and (first / "jatos2.jzip").read_bytes() == archive
+    # rebuilt without --jatos, then with it: the folder still keeps the study's ids
+    build.build_site(toml, first, "en")
+    assert not (first / "jatos2.jzip").exists() and (first / jatos.STUDY_IDS).exists()
+    build.build_site(toml, first, "en", jatos=True)
+    assert archive_ids(first) == ids
+    # another folder, the same protocol: another study (another lab's, on a shared server)
+    build.build_site(toml, other, "en", jatos=True)
+    assert not set(archive_ids(other)) & set(ids)
+    # a new study on purpose, from the command line
+    done = run_clapview("web", "build", toml, "--out", str(first), "--jatos", "--new-study")
+    assert done.returncode == 0, done.stderr
+    renewed = archive_ids(first)
+    assert not set(renewed) & set(ids)
+    assert json.loads((first / jatos.STUDY_IDS).read_text())["study"] == renewed[0]
+    # and the documentation names the file that keeps them
+    root = Path(__file__).parents[1]
+    docs = "".join(p.read_text() for p in [root / "README.md", *root.glob("docs/*.md")])
+    assert jatos.STUDY_IDS in docs and "--new-study" in docs
 
 
 def test_a_browser_plan_is_accepted_only_where_the_protocol_could_have_made_it():
@@ -107,13 +200,20 @@ def served(folder):
 
 
 def results_archive(path, data, study_result=7, component_result=9):
-    """A JATOS results archive as JATOS exports it: study_result_N/comp-result_M/data.txt
-    and metadata.json."""
+    """A JATOS results archive as JATOS exports it (ResultStreamer, IOUtils,
+    JsonUtils.componentResultMetadata): study_result_N/comp-result_M/data.txt and
+    metadata.json."""
+    folder = f"study_result_{study_result}/comp-result_{component_result}"
     with zipfile.ZipFile(path, "w") as archive:
-        archive.writestr(f"study_result_{study_result}/comp-result_{component_result}/"
-                         "data.txt", data)
-        archive.writestr("metadata.json", json.dumps({"data": [{"studyResults": [
-            {"id": study_result, "componentResults": [{"id": component_result}]}]}]}))
+        archive.writestr(f"{folder}/data.txt", data)
+        archive.writestr("metadata.json", json.dumps({"data": [{
+            "studyId": 1, "studyUuid": str(uuid.uuid4()), "studyTitle": "clapview",
+            "studyResults": [{"id": study_result, "studyState": "FINISHED",
+                              "componentResults": [{
+                                  "id": component_result, "componentId": 1,
+                                  "componentUuid": str(uuid.uuid4()),
+                                  "startDate": 1766300000000, "path": f"/{folder}",
+                                  "data": {"size": len(data.encode())}}]}]}]}))
     return path
 
 
@@ -177,7 +277,7 @@ def test_a_participant_on_jatos_completes_and_the_export_imports_once(jatos_site
     assert "1 participants" in done.stdout and "(1 finished)" in done.stdout
     tables = stored(database)
     (session,) = tables["sessions"]
-    assert session[1] == "P7" and session[-1] == "web" and session[9] is not None
+    assert session[1] == "P7" and session[10] == "web" and session[9] is not None
     plan = json.loads(session[6])
     assert sorted(c for _, c in plan["trials"]) == ["i", "ii", "iii", "x"]
     sheets = sorted((trial, phase) for _, trial, phase, *_ in tables["sheets"])
@@ -223,3 +323,155 @@ def test_a_participant_on_jatos_completes_and_the_export_imports_once(jatos_site
         # the same answers (answered_at is when a line was imported)
         assert [a[:6] for a in stored(fresh)["answers"]] == \
             [a[:6] for a in tables["answers"]]
+
+
+SMALL = ('name = "small"\nexperiment = 1\npresentation_s = 2\nblind = true\n'
+         'order = "paper"\nmagnitudes = ["medium"]\nconditions = ["ii", "x"]\n'
+         'revision = false\n')
+
+
+def jatos_lines(participant, source, seed=3):
+    """A participant's lines of a session of SMALL as the page appends them, each a line
+    of JSON (the page's own are tested above; these are the same records, written here)."""
+    from web_client import presentation, sheet_of
+
+    proto = protocols.parse(source, "small")
+    plan = protocols.plan(proto, seed)
+    steps = [("start", {"protocol_source": source, "seed": seed, "row": 0,
+                        "plan": {"trials": [[t.index, t.magnitude, t.condition]
+                                            for t in plan.trials], "quad": []},
+                        "study_result": 7}),
+             ("screen", {"refresh_hz": 60.0, "width": 800, "height": 600,
+                         "device_pixel_ratio": 1.0, "fullscreen": False,
+                         "user_agent": "tests"})]
+    for field, value in (("age", "30"), ("sex", "other")):
+        steps.append(("record", {"field": field, "value": value}))
+    for trial in plan.trials:
+        steps += [("presentation", presentation(trial.index)),
+                  ("sheet", {"trial": trial.index, "answers": sheet_of(seed, trial.index)})]
+    steps.append(("finish", {}))
+    return [json.dumps({"clapview": jatos.RECORD_FORMAT, "protocol": "small",
+                        "participant": participant, "kind": kind, "body": body}) + "\n"
+            for kind, body in steps]
+
+
+def test_component_results_9_and_10_import_in_their_order_in_every_layout(tmp_path):
+    """A reload starts the next component result: the session's first lines are in
+    comp-result_9, the rest in comp-result_10 (as text, 10 sorts first)."""
+    lines = jatos_lines("R1", SMALL)
+    before, after = "".join(lines[:5]), "".join(lines[5:])
+    paths = {9: "study_result_7/comp-result_9/data.txt",
+             10: "study_result_7/comp-result_10/data.txt"}
+    metadata = json.dumps({"apiVersion": "1.0.1", "data": [{
+        "studyId": 1, "studyUuid": str(uuid.uuid4()), "studyTitle": "clapview: small",
+        "studyResults": [{"id": 7, "componentResults": [
+            {"id": 10, "startDate": 1766300000000, "path": "/study_result_7/comp-result_10"},
+            {"id": 9, "startDate": 1766290000000, "path": "/study_result_7/comp-result_9"}]}]}]})
+    archive = tmp_path / "results.jrzip"
+    with zipfile.ZipFile(archive, "w") as stream:  # 10's entry first, as text sorts it
+        stream.writestr(paths[10], after)
+        stream.writestr(paths[9], before)
+        stream.writestr("metadata.json", metadata)
+    data_only = tmp_path / "data-only.zip"  # JATOS's "data only" archive: no metadata
+    with zipfile.ZipFile(data_only, "w") as stream:
+        stream.writestr(paths[10], after)
+        stream.writestr(paths[9], before)
+    unpacked = tmp_path / "unpacked"
+    zipfile.ZipFile(archive).extractall(unpacked)
+    text = tmp_path / "data.txt"  # ResultStreamer: each result's data and a line end, by id
+    text.write_text(before + "\n" + after + "\n")
+    for source in (archive, data_only, unpacked, text):
+        database = tmp_path / f"{source.name}.db"
+        done = run_clapview("web", "import", str(source), "--data", str(database))
+        assert done.returncode == 0, (source.name, done.stderr)
+        assert "1 participants" in done.stdout and "(1 finished)" in done.stdout, done.stdout
+        tables = stored(database)
+        assert len(tables["sheets"]) == 2 and len(tables["answers"]) == 2 * 19
+    # JATOS's metadata orders a study result's component results by their start (its
+    # startDate: milliseconds, or ISO 8601 text), then by number
+    names = [paths[10], paths[9], "notes/data.txt"]
+    assert jatos.results_order(names) == [paths[9], paths[10], "notes/data.txt"]
+    later = metadata.replace("1766290000000", "1766310000000")
+    assert jatos.results_order(names, later)[:2] == [paths[10], paths[9]]
+    iso = json.dumps({"data": [{"studyResults": [{"id": 7, "componentResults": [
+        {"id": 9, "startDate": "2026-12-21T10:00:00Z"},
+        {"id": 10, "startDate": "2026-12-21T09:00:00Z"}]}]}]})
+    assert jatos.results_order(names, iso)[:2] == [paths[10], paths[9]]
+    assert jatos.results_order(names, "not json") == jatos.results_order(names)
+
+
+@pytest.mark.parametrize("hz", [500])
+def test_a_whole_session_at_500_hz_stays_well_under_jatos_limit(hz):
+    """exp1's 30 presentations of 90 s at 500 Hz, stamps coarsened to 100 µs (Chrome's timer
+    without cross-origin isolation) with 0.2 ms of jitter and 2% of refreshes missed:
+    the result data as page.js encodes it, under half JATOS's default 5 MB
+    (jatos.resultData.maxSize, which Publix checks against the component result's whole
+    data), in a browser with CompressionStream or without; and the intervals decode to
+    what the page measured."""
+    from web_client import jatos_result_size
+
+    from clapview.web import checks
+
+    measured = jatos_result_size("exp1", hz, quantum_us=100, jitter_us=200, missed=0.02)
+    if measured is None:
+        pytest.skip("Node.js is not installed (Debian: apt-get install nodejs)")
+    limit = 5 * 1000 ** 2  # HOCON's 5MB: powers of ten
+    assert measured["before"] > limit  # what the page sent before: refused (HTTP 413)
+    assert measured["bytes"] < limit / 2 and measured["bytes_without_deflate"] < 0.7 * limit
+    for sample in measured["samples"]:
+        frames = sample["frames"]
+        assert frames > 0.95 * 90 * hz * 0.98
+        decoded = checks.intervals(sample["intervals"], frames - 1)
+        assert decoded == sample["intervals_us"]
+        median = sorted(decoded)[len(decoded) // 2]
+        assert sample["dropped_frames"] == sum(d > 1.2 * median for d in decoded) > 0
+
+
+# jatos.js as FAKE_JATOS, but its first sheet line is kept and then reported failed (the
+# reply lost), and its next try refused outright: the page must try again
+FLAKY_JATOS = FAKE_JATOS.replace("""  appendResultData(text) {
+    localStorage.setItem""", """  appendResultData(text) {
+    if (text.includes('"kind":"sheet"')) {
+      const tries = Number(localStorage.getItem("jatos-sheet-tries") || "0") + 1;
+      localStorage.setItem("jatos-sheet-tries", String(tries));
+      if (tries === 2) return Promise.reject(new Error("timeout"));
+      if (tries === 1) {
+        localStorage.setItem("jatos-data", (localStorage.getItem("jatos-data") || "") + text);
+        return Promise.reject(new Error("error"));
+      }
+    }
+    localStorage.setItem""")
+
+
+def test_under_jatos_a_failed_append_is_tried_again_and_imported_once(browser, tmp_path):
+    assert FLAKY_JATOS != FAKE_JATOS
+    (tmp_path / "small.toml").write_text(SMALL)
+    build.build_site(str(tmp_path / "small.toml"), tmp_path / "site", "en", jatos=True)
+    server = served(tmp_path / "site")
+    try:
+        context = browser.new_context(viewport={"width": 480, "height": 400})
+        context.route("**/jatos.js", lambda route: route.fulfill(
+            body=FLAKY_JATOS, content_type="application/javascript"))
+        page = context.new_page()
+        page.goto(f"http://127.0.0.1:{server.server_address[1]}/jatos.html?participant=J5"
+                  "&speed=40")
+        page.get_by_role("button", name="Start").click()
+        page.locator("input.clapview-number").fill("30")
+        page.keyboard.press("Enter")
+        page.get_by_role("button", name="Other", exact=True).click()
+        _sheets(page, 2)
+        page.wait_for_function("document.title === 'finished'", timeout=120_000)
+        data = page.evaluate("localStorage.getItem('jatos-data')")
+        tries = page.evaluate("localStorage.getItem('jatos-sheet-tries')")
+        context.close()
+    finally:
+        server.shutdown()
+        server.server_close()
+    kinds = [json.loads(line)["kind"] for line in data.splitlines()]
+    assert kinds.count("sheet") == 3 and tries == "4"  # the first sheet's line twice
+    export = results_archive(tmp_path / "results.jrzip", data)
+    done = run_clapview("web", "import", str(export), "--data", str(tmp_path / "j.db"))
+    assert done.returncode == 0, done.stderr
+    assert "1 held already" in done.stdout, done.stdout
+    tables = stored(tmp_path / "j.db")
+    assert len(tables["sheets"]) == 2 and len(tables["answers"]) == 2 * 19

@@ -12,11 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clapview import motion_library, stimuli
+from clapview import motion_library
 from clapview.model import body, motion
 from clapview.web import build
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 from clapview.scene import Camera, project
+from clapview.model.rhythm import CLAP
+from clapview.stimulus.schedules import Stimulus
 
 STATIC = Path(__file__).parents[1] / "clapview" / "web" / "static"
 CHECK = Path(__file__).parent / "js" / "model_check.js"
@@ -42,7 +44,7 @@ def test_the_javascript_model_equals_the_python_one(tmp_path):
         if name is not None:
             moving = motion_library.load(name)
             motion_data = build.motion_data(moving)
-        s = stimuli.schedule_for(condition, magnitude, motion=moving)
+        s = Stimulus(condition, magnitude, motion=moving or CLAP).schedule()
         # 2,000 times over two loops of the stimulus, the first clap's start among them
         times = np.sort(np.concatenate([[0.0, s.duration_s, 1 / 75],
                                         rng.uniform(0, 2 * s.duration_s, 1997)]))

@@ -15,8 +15,9 @@ import pytest
 from helpers import run_clapview
 from PIL import Image
 
-from clapview import stimuli
+from clapview.model.rhythm import CLAP
 from clapview.scene import BACKGROUND, StimulusScenes, project
+from clapview.stimulus.schedules import Stimulus
 from clapview.web import build
 
 CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"]
@@ -94,7 +95,7 @@ def gl_frame(gl_context, conditions, time_s, motion=None):
     from clapview.render import gl
 
     renderer = gl.GLRenderer(gl_context, SIZE)
-    renderer.render([StimulusScenes(stimuli.schedule_for(c, "medium", motion=motion))
+    renderer.render([StimulusScenes(Stimulus(c, "medium", motion=motion or CLAP).schedule())
                      .at([time_s])[0] for c in conditions])
     return renderer.read_rgb().copy()
 
@@ -113,7 +114,7 @@ def test_preview_frames_match_the_gl_renderers_snapshots(site, preview_page, gl_
         iou = (web & local).sum() / (web | local).sum()
         assert iou >= 0.98, (condition, time_s, iou)
         # the wrists: where the page's model puts them, and what is drawn there
-        state = StimulusScenes(stimuli.schedule_for(condition, "medium"))
+        state = StimulusScenes(Stimulus(condition, "medium").schedule())
         from clapview.model import motion
 
         expected, _ = project(state.at([time_s])[0].camera,
@@ -179,17 +180,18 @@ def test_the_live_page_logs_every_frames_timing(site, browser):
                      until="done")
     live = page.evaluate("window.clapviewLive")
     page.close()
-    assert live["frames"] >= 2 and len(live["intervals_ms"]) == live["frames"] - 1
+    gaps = live["intervals_us"]  # whole microseconds
+    assert live["frames"] >= 2 and len(gaps) == live["frames"] - 1
     # the 1.5 s it lasts, whatever frame rate a busy machine gives it: the last interval ends
-    # at the refresh it stopped at
-    assert sum(live["intervals_ms"]) >= 1500 - 1e-3, live["intervals_ms"]
+    # at the refresh it stopped at (each interval rounded to the microsecond)
+    assert sum(gaps) >= 1_500_000 - len(gaps), gaps
     # the refresh estimate: the median interval (load slows it, so no floor is asserted)
-    gaps = sorted(live["intervals_ms"])
-    assert live["refresh_ms"] == gaps[len(gaps) // 2] and live["interval_ms_sd"] >= 0
-    assert live["refresh_hz"] == pytest.approx(1000 / live["refresh_ms"])
+    median = sorted(gaps)[len(gaps) // 2]
+    assert live["refresh_ms"] == median / 1000 and live["interval_ms_sd"] >= 0
+    assert live["refresh_hz"] == pytest.approx(1e6 / median)
     assert live["refresh_hz"] <= 500
-    threshold = 1.2 * live["refresh_ms"]  # PsychoPy's rule, as the local player counts
-    assert live["dropped_frames"] == sum(g > threshold for g in live["intervals_ms"])
+    threshold = 1.2 * median  # PsychoPy's rule (exp2's drop_threshold), as the lab counts
+    assert live["dropped_frames"] == sum(g > threshold for g in gaps)
     assert (live["width"], live["height"]) == SIZE and live["device_pixel_ratio"] == 1
 
 
@@ -303,6 +305,117 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     assert json.loads(done.stdout)[0]["n_sheets"] == 40
 
 
+def test_a_second_browser_is_locked_out_with_a_code_and_goes_on_once_released(browser,
+                                                                              served_site):
+    import sqlite3
+
+    from clapview.web.release import lockout_code
+
+    base, database, server = served_site
+    url = f"{base}/index.html?participant=K1&speed=180"
+    first = browser.new_context(viewport={"width": 480, "height": 400})
+    page = first.new_page()
+    page.goto(url)
+    page.get_by_role("button", name="Start").wait_for()
+    with sqlite3.connect(database) as connection:  # a page only opened stores nothing
+        assert connection.execute("SELECT COUNT(*) FROM sessions").fetchone()[0] == 0
+        assert connection.execute("SELECT COUNT(*) FROM web_tokens").fetchone()[0] == 0
+    answer_record(page, "31", "Male")
+    _sheets(page, 1)
+    page.wait_for_selector(".clapview-sheet", timeout=120_000)  # trial 1 shown, to rate
+    second = browser.new_context(viewport={"width": 360, "height": 740})
+    other = second.new_page()
+    other.goto(url)
+    other.get_by_role("button", name="Start").click()
+    other.wait_for_selector(".clapview-code")
+    with sqlite3.connect(database) as connection:
+        (session,) = connection.execute("SELECT id FROM sessions").fetchone()
+    assert other.inner_text(".clapview-code") == lockout_code(session, "K1")
+    assert "begun in another browser" in other.inner_text("body")
+    done = run_clapview("web", "release", str(database), "K1")
+    assert done.returncode == 0, done.stderr
+    other.reload()
+    other.get_by_role("button", name="Start").click()
+    _sheets(other, 1)  # trial 1's sheet: shown in the first browser, rated in the second
+    with sqlite3.connect(database) as connection:
+        sheets = connection.execute("SELECT trial FROM sheets ORDER BY trial").fetchall()
+        shown = connection.execute("SELECT trial FROM presentations ORDER BY id").fetchall()
+        record = connection.execute("SELECT COUNT(*) FROM participant_fields").fetchone()[0]
+    assert sheets == [(0,), (1,)] and shown[:2] == [(0,), (1,)] and record == 2
+    first.close()
+    second.close()
+
+
+def test_a_start_that_cannot_reach_the_server_says_what_to_do(browser, served_site):
+    import sqlite3
+
+    base, database, server = served_site
+    page = browser.new_page(viewport={"width": 360, "height": 740})
+    page.goto(f"{base}/index.html?participant=N1&speed=180")  # shorter waits between tries
+    page.get_by_role("button", name="Start").wait_for()
+    server.stop()  # the page loaded, then the server went away
+    page.get_by_role("button", name="Start").click()
+    page.wait_for_function("document.title.startsWith('error')", timeout=120_000)
+    assert "Check your internet connection" in page.inner_text("body")
+    assert "cannot be reached" in page.inner_text(".clapview-reason")
+    page.close()
+    with sqlite3.connect(database) as connection:
+        assert connection.execute("SELECT COUNT(*) FROM sessions").fetchone()[0] == 0
+
+
+def test_the_sheet_has_its_scale_and_targets_a_finger_can_hit(browser, served_site):
+    base, database, server = served_site
+    context = browser.new_context(viewport={"width": 360, "height": 740})
+    page = context.new_page()
+    page.goto(f"{base}/index.html?participant=T1&speed=180")
+    page.get_by_role("button", name="Start").click()
+    age = page.locator("input.clapview-number").bounding_box()
+    after = page.get_by_role("button", name="Next").bounding_box()
+    assert max(after["x"] - age["x"] - age["width"],  # the age's box clear of Next
+               after["y"] - age["y"] - age["height"]) >= 8, (age, after)
+    page.locator("input.clapview-number").fill("40")
+    page.get_by_role("button", name="Next").click()
+    page.get_by_role("button", name="Male", exact=True).click()
+    page.wait_for_selector(".clapview-sheet", timeout=120_000)
+    assert page.inner_text(".clapview-note") == ""  # nothing to correct before Next
+    measure = """() => {
+      const box = (e) => { const r = e.getBoundingClientRect();
+                           return [r.left + r.width / 2, r.width, r.height]; };
+      const rows = [...document.querySelectorAll('.clapview-row:not(.clapview-scale)')];
+      return { labels: [...document.querySelectorAll('.clapview-scale .point')]
+                 .map((e) => [e.textContent, box(e)[0]]),
+               targets: rows.map((r) => [...r.querySelectorAll('.point')].map(box)),
+               circles: rows.map((r) => [...r.querySelectorAll('input')].map(box)) }; }"""
+    for width, height, target_px in ((360, 740, 44), (1920, 1080, 0)):
+        page.set_viewport_size({"width": width, "height": height})
+        shown = page.evaluate(measure)
+        assert [text for text, _ in shown["labels"]] == ["+2", "+1", "0", "\u22121", "\u22122"]
+        assert len(shown["targets"]) == 19
+        for targets, circles in zip(shown["targets"], shown["circles"]):
+            for (label, x), (centre, w, h), (circle, _, _) in zip(shown["labels"], targets,
+                                                                circles):
+                assert abs(centre - x) <= 0.5 and abs(circle - x) <= 0.5, (width, label)
+                assert w >= 44 and h >= target_px, (width, label, w, h)
+    page.set_viewport_size({"width": 360, "height": 740})
+    # the target's corner, not its circle, answers the row
+    page.locator(".clapview-row:not(.clapview-scale)").first.locator(".point").nth(1).click(
+        position={"x": 2, "y": 2})
+    assert page.locator("input[name=item1][value='1']").is_checked()
+    page.get_by_role("button", name="Next").click()
+    assert page.inner_text(".clapview-note") == "Please answer every row"
+    assert page.locator(".clapview-row.missing").count() == 18
+    second = page.locator(".clapview-row:not(.clapview-scale)").nth(1)
+    assert set(second.get_attribute("class").split()) == {"clapview-row", "missing",
+                                                          "focused"}  # the keyboard's now
+    for i in range(18):
+        page.keyboard.press("12345"[i % 5])
+    assert page.locator(".clapview-row.missing").count() == 0
+    assert page.inner_text(".clapview-note") == ""
+    page.keyboard.press("Enter")
+    page.wait_for_selector(".clapview-sheet", state="detached", timeout=120_000)
+    context.close()
+
+
 def _protocol_site(tmp_path, extra):
     """A one-condition protocol's site with `extra` TOML lines, behind web serve."""
     from web_client import Server
@@ -358,3 +471,171 @@ def test_a_fullscreen_protocol_is_presented_full_screen_and_its_screen_kept(brow
     assert screen["mode"] == "web" and screen["fullscreen"] is True
     assert 10 <= screen["refresh_hz"] <= 500 and screen["user_agent"]
     assert shown == [(0, 1)]  # seen whole, in full screen
+
+
+# the page's rAF on a clock of its own (deterministic, whatever the machine's load): every
+# interval one refresh of 60 Hz, except a presentation's 2nd and 4th (1.3 and 1.6 refreshes)
+STEADY_FRAMES = """
+(() => {
+  const refreshMs = 1000 / 60, presented = [1, 1.3, 1, 1.6];
+  let now = 1000, shown = 0;
+  window.requestAnimationFrame = (callback) => setTimeout(() => {
+    const presenting = document.querySelector("canvas.clapview-stimulus") !== null;
+    shown = presenting ? shown + 1 : 0;
+    now += refreshMs * (presenting && shown > 1 && shown <= presented.length + 1 ?
+                        presented[shown - 2] : 1);
+    callback(now);
+  }, 0);
+})();
+"""
+
+
+def _one_condition_site(tmp_path, extra="", lang="en"):
+    """exp 1 of one condition (`extra` TOML lines added) built in `lang`, behind web serve."""
+    from web_client import Server
+
+    toml = tmp_path / "one.toml"
+    toml.write_text('name = "one"\nexperiment = 1\npresentation_s = 90\nblind = true\n'
+                    'order = "paper"\nmagnitudes = ["medium"]\nconditions = ["ii"]\n'
+                    'revision = false\n' + extra)
+    build.build_site(str(toml), tmp_path / f"site-{lang}", lang)
+    return Server(tmp_path / f"site-{lang}", tmp_path / f"web-{lang}.db")
+
+
+def _to_the_sheet(page, url, start="Start", sex="Male"):
+    page.goto(url)
+    page.get_by_role("button", name=start).click()
+    page.locator("input.clapview-number").fill("30")
+    page.keyboard.press("Enter")
+    page.get_by_role("button", name=sex, exact=True).click()
+    page.wait_for_selector(".clapview-sheet", timeout=120_000)
+    for i in range(19):
+        page.keyboard.press("12345"[i % 5])
+
+
+def test_a_protocols_drop_threshold_counts_the_drops_on_the_page_in_the_database_and_export(
+        browser, tmp_path):
+    """drop_threshold = 1.5: of intervals of 1.3 and 1.6 refreshes, one is a drop (at
+    PsychoPy's 1.2, both would be)."""
+    import sqlite3
+
+    from clapview.web import checks
+
+    server = _one_condition_site(tmp_path, "drop_threshold = 1.5\n")
+    sent = []
+    try:
+        page = browser.new_page(viewport={"width": 800, "height": 640})
+        page.add_init_script(STEADY_FRAMES)
+        page.on("request", lambda r: sent.append(r.post_data_json)
+                if r.url.endswith("/api/presentation") else None)
+        _to_the_sheet(page, f"http://127.0.0.1:{server.port}/index.html?participant=D1"
+                            "&speed=180")
+        page.keyboard.press("Enter")
+        page.wait_for_function("document.title === 'finished'", timeout=120_000)
+        page.close()
+    finally:
+        server.stop()
+    (body,) = sent  # the page's log of the presentation, as it sent it
+    intervals = checks.intervals(body["intervals"], body["frames"] - 1)
+    assert intervals[:5] == [16667, 21667, 16667, 26667, 16667]
+    assert body["dropped_frames"] == 1 and sorted(intervals)[len(intervals) // 2] == 16667
+    with sqlite3.connect(tmp_path / "web-en.db") as connection:
+        (dropped, log), = connection.execute(
+            "SELECT dropped_frames, frame_log FROM presentations").fetchall()
+    assert dropped == 1
+    with open(log, newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    assert [(r["interval_ms"], r["dropped"]) for r in rows[1:6]] == [
+        ("16.667", "0"), ("21.667", "0"), ("16.667", "0"), ("26.667", "1"), ("16.667", "0")]
+    assert sum(int(r["dropped"]) for r in rows) == 1
+    out = tmp_path / "ratings.csv"
+    done = run_clapview("experiment", "export", str(tmp_path / "web-en.db"), "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    with open(tmp_path / "ratings-presentations.csv", newline="") as stream:
+        (shown,) = list(csv.DictReader(stream))
+    assert shown["dropped_frames"] == "1" and shown["flagged"] == "1"
+
+
+def _answers_stored(database):
+    import sqlite3
+
+    with sqlite3.connect(database) as connection:
+        return (connection.execute("SELECT COUNT(*) FROM sheets WHERE phase = 'single'")
+                .fetchone()[0],
+                connection.execute("SELECT COUNT(*) FROM answers").fetchone()[0])
+
+
+def test_a_failed_save_is_tried_again_and_stored_once(browser, tmp_path):
+    """The server fails the sheet's first try (503), then stores the second but its reply
+    is lost (502, as a proxy gives): the page tries again with back-off, showing that it is
+    saving, and goes on; the sheet is stored once."""
+    server = _one_condition_site(tmp_path)
+    tries, seen = [], []
+    try:
+        page = browser.new_page(viewport={"width": 800, "height": 640})
+
+        def flaky(route):
+            tries.append(route.request.post_data_json)
+            if len(tries) == 1:
+                route.fulfill(status=503, content_type="application/json",
+                              body='{"error": "busy"}')
+            elif len(tries) == 2:
+                seen.append(page.inner_text("#clapview-saving"))  # shown while it tries
+                page.screenshot(path=str(tmp_path / "saving-en.png"))
+                route.fetch()  # the server stores it; the reply does not reach the page
+                route.fulfill(status=502, body="Bad Gateway")
+            else:
+                route.continue_()
+
+        page.route("**/api/sheet", flaky)
+        _to_the_sheet(page, f"http://127.0.0.1:{server.port}/index.html?participant=T1"
+                            "&speed=180")
+        page.keyboard.press("Enter")
+        page.wait_for_function("document.title === 'finished'", timeout=120_000)
+        assert page.locator("#clapview-saving").count() == 0  # gone once saved
+        page.close()
+    finally:
+        server.stop()
+    assert len(tries) == 3 and tries[0] == tries[1] == tries[2] and seen == ["Saving…"]
+    assert _answers_stored(tmp_path / "web-en.db") == (1, 19)
+    _keep_shot(tmp_path / "saving-en.png")
+
+
+@pytest.mark.parametrize("lang, start, sex, words", [
+    ("en", "Start", "Male", "Check your internet connection, then reload this page"),
+    ("ja", "始める", "男性", "インターネット接続を確かめてから")])
+def test_a_save_that_keeps_failing_says_what_to_do(browser, tmp_path, lang, start, sex,
+                                                   words):
+    """Every try fails (the server unreachable behind its proxy: 503): after its tries the
+    page says, in its language, to check the connection and reload, and that nothing is
+    lost; nothing was stored."""
+    server = _one_condition_site(tmp_path, lang=lang)
+    tries = []
+    try:
+        for width, height in ((360, 740), (1280, 1024)):
+            tries.clear()
+            page = browser.new_page(viewport={"width": width, "height": height})
+            page.route("**/api/sheet", lambda route: (tries.append(1), route.fulfill(
+                status=503, content_type="application/json", body='{"error": "busy"}')))
+            _to_the_sheet(page, f"http://127.0.0.1:{server.port}/index.html?"
+                                f"participant=F{width}&speed=180", start, sex)
+            page.keyboard.press("Enter")
+            page.wait_for_function("document.title.startsWith('error')", timeout=120_000)
+            assert words in page.inner_text("body") and "busy" in page.inner_text("body")
+            shot = tmp_path / f"save-failed-{lang}-{width}.png"
+            page.screenshot(path=str(shot))
+            _keep_shot(shot)
+            page.close()
+            assert len(tries) == 7  # the first and six more, then the page says so
+    finally:
+        server.stop()
+    assert _answers_stored(tmp_path / f"web-{lang}.db") == (0, 0)
+
+
+def _keep_shot(path):
+    """A screenshot kept for a person to look at, where the notes' folder is."""
+    import os
+
+    folder = os.environ.get("CLAPVIEW_SHOTS")
+    if folder:
+        shutil.copy(path, folder)

@@ -14,7 +14,7 @@ import time
 
 import pytest
 from helpers import as_from_a_shell, run_clapview
-from web_client import Server, complete, presentation, sheet_of
+from web_client import Server, complete, encode_intervals, presentation, sheet_of
 
 from clapview.web import build
 
@@ -50,7 +50,7 @@ def test_a_participant_completes_experiment_2_and_the_data_read_as_a_labs(served
     assert state["step"]["kind"] == "finished"
     tables = stored(database)
     (session,) = tables["sessions"]
-    assert session[1] == "W1" and session[-1] == "web" and session[9] is not None  # finished
+    assert session[1] == "W1" and session[10] == "web" and session[9] is not None  # finished
     assert len(tables["presentations"]) == 4 and len(tables["sheets"]) == 5
     plan = json.loads(session[6])
     # every single sheet as sent, and the revision where it changed the sheet
@@ -105,6 +105,51 @@ def test_closing_the_page_resumes_at_the_next_sheet_with_nothing_stored_twice(se
     assert len(tables["sessions"]) == 1 and len(tables["sheets"]) == 5
     assert len(tables["answers"]) == len(set((r[1], r[2], r[3], r[4]) for r in
                                              tables["answers"]))  # each (trial, item) once
+
+
+def test_a_page_in_another_browser_gets_a_code_and_goes_on_once_released(served):
+    from clapview.web.release import lockout_code
+
+    server, database = served
+    token, state = complete(server, "R1", seed=4, stop_after_sheets=2)
+    before = stored(database)
+    (session,) = [row[0] for row in before["sessions"]]
+    status, reply, _ = server.post("start", {"participant": "R1"})  # another browser
+    assert status == 409 and reply["code"] == lockout_code(session, "R1")
+    assert reply["code"] in reply["error"] and stored(database) == before
+    done = run_clapview("web", "release", str(database), reply["code"])
+    assert done.returncode == 0, done.stderr
+    assert f"session {session} (R1, exp2) released at 2 of 5 sheets" in done.stdout
+    # the next page that starts it is given a new token, at the step it had reached
+    status, again, _ = server.post("start", {"participant": "R1"})
+    assert status == 200 and again["token"] != token and again["step"] == state["step"]
+    status, reply, _ = server.post("sheet", {"trial": state["step"]["trial"],
+                                             "answers": sheet_of(4, 2)}, token)
+    assert status == 403  # the first page's token reaches nothing now
+    # nothing stored was lost or changed: only the token's hash is another
+    after = stored(database)
+    assert {k: v for k, v in after.items() if k != "web_tokens"} == \
+        {k: v for k, v in before.items() if k != "web_tokens"}
+    _, state = complete(server, "R1", seed=4, token=again["token"])
+    assert state["step"]["kind"] == "finished" and len(stored(database)["sheets"]) == 5
+    # a finished participant's other browser is told so, with no code to release
+    status, reply, _ = server.post("start", {"participant": "R1"})
+    assert status == 409 and reply["finished"] is True and "code" not in reply
+
+
+def test_a_lab_session_is_not_taken_over_by_a_page(served):
+    from clapview.experiment import protocol
+    from clapview.experiment.storage import Database
+
+    server, database = served
+    proto = protocol.load("exp2")
+    db = Database(database)
+    db.new_session("L1", proto, 1, protocol.plan(proto, 1), False)
+    db.close()
+    before = stored(database)
+    status, reply, _ = server.post("start", {"participant": "L1"})
+    assert status == 409 and "lab session" in reply["error"] and "code" not in reply
+    assert stored(database) == before
 
 
 def test_a_presentation_in_a_hidden_tab_is_marked_and_shown_again(served):
@@ -183,10 +228,22 @@ HOSTILE = [
     ("POST", "/api/sheet", SHEET, OTHER, None, 409, "not the one to fill in now"),
     ("POST", "/api/presentation", {**presentation(0), "frames": -3}, OTHER, None, 422,
      "frames must be"),
-    ("POST", "/api/presentation", {**presentation(0), "intervals_ms": [1.0]}, OTHER, None,
-     422, "frames - 1 intervals"),
-    ("POST", "/api/presentation", {**presentation(0), "refresh_hz": "fast"}, OTHER, None,
-     422, "refresh_hz must be"),
+    ("POST", "/api/presentation", {**presentation(0), "frames": 13}, OTHER, None,
+     422, "frames - 1 = 12 intervals"),
+    ("POST", "/api/presentation", {**presentation(0), "intervals": [16.7] * 11}, OTHER,
+     None, 422, "JSON object"),
+    ("POST", "/api/presentation", {**presentation(0), "intervals": {
+        **presentation(0)["intervals"], "deltas": "not base64!"}}, OTHER, None, 422,
+     "do not decode"),
+    ("POST", "/api/presentation", {**presentation(0), "intervals": {
+        **presentation(0)["intervals"], "deflate": False}}, OTHER, None, 422,
+     "intervals"),
+    ("POST", "/api/presentation", {**presentation(0), "intervals": encode_intervals(
+        [16667] * 10 + [99_000_000])}, OTHER, None, 422, "0..60 s"),
+    ("POST", "/api/presentation", {**presentation(0), "dropped_frames": 0}, OTHER, None,
+     422, "dropped_frames is 0, but the intervals hold 1 over drop_threshold 1.2"),
+    ("POST", "/api/presentation", {**presentation(0), "refresh_hz": 60}, OTHER, None,
+     422, "unknown fields"),
     ("POST", "/api/presentation", {**presentation(0), "hidden": "no"}, OTHER, None, 422,
      "hidden must be"),
     ("POST", "/api/presentation", None, OTHER, {"raw": b'{"trial": NaN}'}, 422,

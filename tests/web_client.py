@@ -67,12 +67,31 @@ class Server:
         return self.request("POST", f"/api/{kind}", body, token, **more)
 
 
+def encode_intervals(intervals_us, deflate=True):
+    """Intervals (whole microseconds) as the page sends them (page.js's encodeIntervals):
+    less their median, zigzag-coded LEB128 varints, deflated, in base64."""
+    import base64
+    import zlib
+
+    base = sorted(intervals_us)[len(intervals_us) // 2] if intervals_us else 0
+    packed = bytearray()
+    for interval in intervals_us:
+        delta = interval - base
+        value = 2 * delta if delta >= 0 else -2 * delta - 1
+        while value >= 128:
+            packed.append(128 + value % 128)
+            value //= 128
+        packed.append(value)
+    packed = zlib.compress(bytes(packed)) if deflate else bytes(packed)
+    return {"base_us": base, "deflate": deflate, "deltas": base64.b64encode(packed).decode()}
+
+
 def presentation(trial, frames=12, hidden=False, refresh_hz=60.0):
-    intervals = [1000 / refresh_hz] * (frames - 1)
+    intervals = [round(1e6 / refresh_hz)] * (frames - 1)
     if frames > 3:
-        intervals[2] = 2.5 * 1000 / refresh_hz  # one frame dropped, by PsychoPy's rule
-    return {"trial": trial, "frames": frames, "intervals_ms": intervals,
-            "refresh_hz": refresh_hz, "dropped_frames": 1 if frames > 3 else 0,
+        intervals[2] = round(2.5 * 1e6 / refresh_hz)  # one frame dropped, by PsychoPy's rule
+    return {"trial": trial, "frames": frames, "intervals": encode_intervals(intervals),
+            "dropped_frames": 1 if frames > 3 else 0,
             "width": 640, "height": 512, "device_pixel_ratio": 1.0, "hidden": hidden}
 
 
@@ -120,3 +139,37 @@ def complete(server, participant, seed, latencies=None, stop_after_sheets=None, 
         else:
             state = timed("finish", {}, token)
             return token, state
+
+
+def jatos_result_size(protocol_name, hz, quantum_us=5, jitter_us=20, missed=0.005, seed=1):
+    """A whole session's JATOS result data of `protocol_name` at `hz` as the page writes it
+    (tests/js/result_size.js: page.js's own encoding, run by Node.js): its bytes, those of
+    the same data with the intervals as a JSON list of milliseconds (the page before), and
+    without deflate (a browser without CompressionStream), and two presentations' intervals
+    and encodings. None where Node.js is not installed."""
+    import shutil
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    from clapview.experiment import protocol as protocols
+
+    node = shutil.which("node") or shutil.which("nodejs")
+    if node is None:
+        return None
+    proto = protocols.load(protocol_name)
+    plan = protocols.plan(proto, seed)
+    spec = {"protocol": proto.name, "source": proto.source, "hz": hz, "seed": seed,
+            "presentations": len(plan.trials), "duration_s": proto.presentation_s,
+            "drop_threshold": proto.drop_threshold, "quantum_us": quantum_us,
+            "jitter_us": jitter_us, "missed": missed,
+            "plan": {"trials": [[t.index, t.magnitude, t.condition] for t in plan.trials],
+                     "quad": list(plan.quad)}}
+    root = Path(__file__).parents[1]
+    with tempfile.NamedTemporaryFile("w", suffix=".json") as stream:
+        json.dump(spec, stream)
+        stream.flush()
+        done = subprocess.run([node, str(root / "tests" / "js" / "result_size.js"),
+                               str(root / "clapview" / "web" / "static"), stream.name],
+                              capture_output=True, text=True, timeout=600, check=True)
+    return json.loads(done.stdout)

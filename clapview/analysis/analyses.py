@@ -7,6 +7,7 @@ import numpy as np
 
 from clapview.analysis import diagnostics
 from clapview.analysis.statistics import factor_analysis, tukey_comparisons
+from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS
 from clapview.model.conditions import CONDITIONS, MAGNITUDES
 
@@ -22,6 +23,9 @@ def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None, r
     """Every analysis of every experiment ({experiment: Sheets}), in the report's order;
     `record`: the participant record ({experiment: {participant: {field: value}}});
     `modes`: where each participant's sessions ran ({experiment: {participant: mode}})."""
+    for sheets in experiments.values():  # all of them, before the first analysis's work
+        for part, magnitude, pooled in _parts(sheets):
+            check_enough_sheets(part, magnitude, pooled)
     out = []
     for sheets in experiments.values():
         group = [analyse(part, magnitude, pooled, n_factors, method, alpha, warn)
@@ -42,6 +46,24 @@ def _parts(sheets):
     if sheets.experiment == 2 or len(magnitudes) == 1:
         return [(sheets, None if sheets.experiment == 2 else magnitudes[0], False)]
     return [(sheets.at(m), m, False) for m in magnitudes] + [(sheets, None, True)]
+
+
+def check_enough_sheets(sheets, magnitude, pooled):
+    """Refuse, naming how many participants it takes, sheets too few for a factor analysis
+    (more sheets than the items it analyses, those whose answers vary): each participant
+    gives one sheet of each condition (at each magnitude) the analysis covers."""
+    varying = int(np.sum(sheets.scores.var(axis=0) > 0))
+    if len(sheets.scores) > varying:
+        return
+    per_participant = len(set(zip(sheets.magnitudes, sheets.conditions)))
+    needed = len(ITEM_NUMBERS) // per_participant + 1
+    where = f"experiment {sheets.experiment}" + (
+        " pooled" if pooled else f", {magnitude}" if magnitude else "")
+    raise ClapviewError(
+        f"{where}: the factor analysis needs more sheets than its {len(ITEM_NUMBERS)} "
+        f"adjective pairs, so at {per_participant} sheets a participant at least {needed} "
+        f"participants; the inputs hold {len(set(sheets.participants))} "
+        f"({len(sheets.scores)} sheets)")
 
 
 def analysis_labels(experiments):

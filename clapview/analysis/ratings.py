@@ -10,7 +10,7 @@ import numpy as np
 from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, SCORES
 from clapview.experiment.schema import SQLITE_MAGIC
-from clapview.files import check_input
+from clapview.files import check_input, not_text
 from clapview.model.conditions import MAGNITUDES, split_token, token_order
 
 COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item", "score")
@@ -68,7 +68,11 @@ class Sheets:
 def _read_csv(path):
     """(columns, rows) of a tidy CSV: one of experiment export's tables (TABLES), known by
     its header; anything else is read as ratings, whose columns it must have."""
+    expected = "analyze reads clapview databases and the CSV tables `experiment export` writes"
     try:
+        with open(path, "rb") as stream:
+            if b"\0" in stream.read(4096):  # a video's header decodes, NULs and all
+                raise not_text(path, expected)
         with open(path, newline="", encoding="utf-8") as stream:
             reader = csv.DictReader(stream)
             header = tuple(reader.fieldnames or ())
@@ -77,7 +81,9 @@ def _read_csv(path):
             if missing:
                 raise ClapviewError(f"{path}: missing columns: {', '.join(missing)}")
             return columns, [(f"{path} row {n}", row) for n, row in enumerate(reader, start=2)]
-    except (OSError, UnicodeDecodeError) as error:
+    except UnicodeDecodeError:
+        raise not_text(path, expected) from None
+    except OSError as error:
         raise ClapviewError(f"cannot read {path}: {error}") from None
 
 

@@ -8,15 +8,16 @@ import html
 import sys
 import tomllib
 
+from clapview import toml_values
 from clapview.analysis import ratings
 from clapview.analysis.analyses import (KEY_LOADING, analyses, analysis_labels, heywood_text,
                                          label)
 from clapview.analysis.paper_tables import WORDS, Table, factor_groups, loadings_table, number, \
     paper_tables, plus_side
-from clapview.analysis.report_figures import figures
+from clapview.analysis.report_figures import caption, figures
 from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, labels
-from clapview.files import check_input, check_output_file, check_output_folder, \
+from clapview.files import check_input, check_output_file, check_output_folder, not_text, \
     remove_folder, staging_folder, write_failure
 
 # each phrase as (Japanese, English)
@@ -57,12 +58,17 @@ def load_names(path):
     try:
         with open(path, "rb") as stream:
             data = tomllib.load(stream)
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+    except UnicodeDecodeError:
+        raise not_text(f"--names {path}", "it is a TOML file of factor names") from None
+    except (OSError, tomllib.TOMLDecodeError) as error:
         raise ClapviewError(f"--names {path}: {error}") from None
     for key, value in data.items():
         if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
-            raise ClapviewError(f"--names {path}: {key} must be an array of names, e.g. "
-                                f'{key} = ["自然さ"]')
+            wrong = next((v for v in value if not isinstance(v, str)), None) \
+                if isinstance(value, list) else value
+            raise ClapviewError(f"--names {path}: {key} must be an array of names (strings), "
+                                f'e.g. {key} = ["自然さ"], got {toml_values.given(wrong)}'
+                                + (" in it" if isinstance(value, list) else ""))
     return data
 
 
@@ -243,12 +249,13 @@ class _Page:
         self.body.append("</table>")
         self.body += [f'<p class="note">{html.escape(note)}</p>' for note in table.notes]
 
-    def figure(self, name, png):
-        self.markdown += [f"![{name}]({name})", ""]
+    def figure(self, name, png, caption):
+        """A figure under its caption (what it shows, not its file's name)."""
+        self.markdown += [f"![{caption}]({name})", "", f"*{caption}*", ""]
         encoded = base64.b64encode(png).decode()
-        self.body.append(f'<figure><img alt="{name}" title="{name}" '
-                         f'src="data:image/png;base64,{encoded}"><figcaption>{name}'
-                         "</figcaption></figure>")
+        text = html.escape(caption, quote=True)
+        self.body.append(f'<figure><img alt="{text}" src="data:image/png;base64,{encoded}">'
+                         f"<figcaption>{text}</figcaption></figure>")
 
     def html(self, lang, title):
         return (f"<!DOCTYPE html><html lang='{lang}'><head><meta charset='utf-8'><title>"
@@ -257,7 +264,8 @@ class _Page:
                 ".caption{font-weight:bold;margin:1.2em 0 0.3em}"
                 "td,th{border:1px solid #ccc;padding:2px 6px}td{text-align:right}"
                 "td:first-child{text-align:left}img{max-width:100%}.caution{color:#a00000}"
-                ".note{font-size:small;color:#555}</style></head><body>"
+                ".note{font-size:small;color:#555}figure{margin:1em 0}"
+                "figcaption{font-size:small;margin-top:0.3em}</style></head><body>"
                 + "\n".join(self.body) + "</body></html>\n")
 
 
@@ -316,7 +324,7 @@ def write_report(results, out_dir, inputs=(), lang="ja", names=None, flagged=())
             for suffix, png in figures(r, title, lang).items():
                 name = f"{label(r)}_{suffix}.png"
                 (staging / name).write_bytes(png)
-                page.figure(name, png)
+                page.figure(name, png, caption(suffix, title, lang))
         for table in printed + [t for r in results for t in data_tables(r, lang)]:
             with open(staging / f"{table.name}.csv", "w", newline="", encoding="utf-8") as out:
                 writer = csv.writer(out)

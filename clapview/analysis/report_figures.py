@@ -64,29 +64,79 @@ def figures(result, title, lang="ja"):
         out["loadings"] = _png(fig)
 
         if not result["pooled"]:
-            out["means"] = _means_figure(result, title, lang)
+            out["means"] = _png(means_figure(result, title, lang))
     return out
 
 
-def _means_figure(result, title, lang):
-    import matplotlib.pyplot as plt
+SCALE_END = 2  # the sheet's +2 ... -2
+
+
+def means_intervals(result):
+    """{item: (means, half widths of their 95% t intervals)} per condition, of the
+    analysis's one magnitude, as the analysis built its matrices (no interval from one
+    participant)."""
     from scipy import stats
 
-    (magnitude, table), = result["means_by_magnitude"].items()
+    (magnitude, _), = result["means_by_magnitude"].items()
+    out = {}
+    for item in ITEM_NUMBERS:
+        _, matrix = result["_matrices"][(magnitude, item)]
+        n = len(matrix)
+        half = (stats.t.ppf(0.975, n - 1) * matrix.std(axis=0, ddof=1) / np.sqrt(n)
+                if n > 1 else np.zeros(matrix.shape[1]))
+        out[item] = (matrix.mean(axis=0), half)
+    return out
+
+
+def means_figure(result, title, lang):
+    """The condition means of every item with their 95% intervals, on one axis shared by
+    all items: the scale's ±2 (dashed) and every interval whole, however far past the
+    scale a few participants' spread takes it."""
+    import clapview.figures  # noqa: F401 (matplotlib's headless backend, before pyplot)
+    import matplotlib.pyplot as plt
+
+    (_, table), = result["means_by_magnitude"].items()
     conditions = list(table)
+    intervals = means_intervals(result)
+    reach = max(float(np.max(np.abs(means) + half)) for means, half in intervals.values())
+    limit = max(SCALE_END * 1.1, reach * 1.05)
     fig, axes = plt.subplots(4, 5, figsize=(15, 10), sharey=True)
     for ax, item in zip(axes.flat, ITEM_NUMBERS):
-        _, matrix = result["_matrices"][(magnitude, item)]  # as the analysis built it
-        means = matrix.mean(axis=0)
-        half = (stats.t.ppf(0.975, len(matrix) - 1) * matrix.std(axis=0, ddof=1)
-                / np.sqrt(len(matrix))) if len(matrix) > 1 else np.zeros_like(means)
+        means, half = intervals[item]
         ax.errorbar(range(len(conditions)), means, yerr=half, fmt="o", capsize=2)
         ax.axhline(0, color="0.7", lw=0.6)
+        for end in (-SCALE_END, SCALE_END):
+            ax.axhline(end, color="0.6", lw=0.6, ls="--")
         ax.set_xticks(range(len(conditions)), conditions, fontsize=7)
         ax.set_title(f"{item}: {' / '.join(labels(item, lang))}", fontsize=8)
-        ax.set_ylim(-2.2, 2.2)
+        ax.set_ylim(-limit, limit)
+        ax.set_yticks(range(-SCALE_END, SCALE_END + 1))  # the scale's points, no others
     axes.flat[-1].axis("off")
     fig.suptitle(f"{title}: {TEXT[lang]['means']}")
     # a fixed layout: tight_layout took a third of this figure's time, for the same grid
     fig.subplots_adjust(left=0.04, right=0.99, bottom=0.04, top=0.92, wspace=0.08, hspace=0.4)
-    return _png(fig)
+    return fig
+
+
+CAPTIONS = {
+    "ja": {"scree": "{title}: 項目の相関行列の固有値 (スクリープロット)。破線は Horn の並行分析 (乱数データの固有値の平均)、"
+                    "赤線は固有値 1 の基準。",
+           "loadings": "{title}: バリマックス回転後の因子負荷量。形容詞対は最も強く負荷する因子ごとに並べ、"
+                       "赤は正、青は負。",
+           "means": "{title}: 条件ごとの被験者間平均値と 95% 信頼区間 (t 分布)。+2 は左の形容詞、"
+                    "破線は評定尺度の端 (±2)。参加者が少ないと区間が尺度の外まで伸びることがある。"},
+    "en": {"scree": "{title}: the eigenvalues of the items' correlation matrix (scree plot), "
+                    "with Horn's parallel analysis (the mean eigenvalues of random data, "
+                    "dashed) and the eigenvalue-1 rule (red).",
+           "loadings": "{title}: the varimax-rotated factor loadings, the adjective pairs "
+                       "grouped by the factor they load on most; red positive, blue negative.",
+           "means": "{title}: each condition's mean rating across participants with its 95% "
+                    "confidence interval (t distribution); +2 is the left adjective, the "
+                    "dashed lines the scale's ends (±2); with few participants an interval may "
+                    "reach past them."},
+}
+
+
+def caption(suffix, title, lang):
+    """What a figure shows, in the report's language: the line under it."""
+    return CAPTIONS[lang][suffix].format(title=title)

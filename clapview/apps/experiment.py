@@ -11,13 +11,13 @@ ImGui over the same glfw window and GL context as the renderer.
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from clapview import defaults, stimuli
 from clapview.apps import pacing
-from clapview.apps.presentation import (FrameLog, FrameLoop, check_viewing, fit_to_window,
-                                        measure_refresh)
+from clapview.apps.presentation import (FrameLog, FrameLoop, check_figure_fits, check_viewing,
+                                        fit_to_window, measure_refresh)
 from clapview.apps.sheet_view import SheetUI, japanese_font
 from clapview.errors import ClapviewError, FileSystemError, error_line
 from clapview.experiment import protocol as protocols
@@ -37,10 +37,10 @@ class SessionOptions:
     database: str
     simulate: int | None = None
     speed: float = 1.0
-    lang: str = "ja"
+    lang: str | None = None  # None: a resumed session's own, a new one's defaults.LANG
     force_new_session: bool = False
     seed: int | None = None
-    size: tuple = defaults.SIZE
+    size: tuple | None = None  # None: defaults.SIZE, as much of it as the screen holds
     fullscreen: bool = False
     monitor: int = 0
     refresh_hz: float = defaults.REFRESH_HZ
@@ -55,7 +55,7 @@ class SessionOptions:
 
 def run(options):
     """Run (or resume) one session; returns the number of answers stored in it."""
-    from clapview.apps.window import Window, require_display
+    from clapview.apps.window import Window, planned_size, require_display
     from clapview.render import gl
     from clapview.render.context import create_context
 
@@ -63,7 +63,7 @@ def run(options):
         raise ClapviewError(f"--speed must be positive, got {options.speed:g}")
     if options.speed != 1.0 and options.simulate is None:
         raise ClapviewError("--speed is for simulated participants only (--simulate SEED)")
-    if options.lang not in sheet.TEXT:
+    if options.lang not in (None, *sheet.TEXT):
         raise ClapviewError(f"--lang is ja or en, not {options.lang!r}")
     proto = protocols.load(options.protocol)
     viewing, patch = session_display(proto, options.monitor_profile, options.figure_deg,
@@ -75,10 +75,19 @@ def run(options):
             os.path.samefile(options.protocol, options.database):
         raise ClapviewError(f"--data {options.database} is the protocol file: the ratings "
                             "need a database of their own")
+    check_writable(options.database)
+    # a resumed session keeps the language it was begun in
+    options = replace(options, lang=runs.language_of(options.database, options.participant,
+                                                     proto.name, options.lang))
     if options.lang == "ja":
         japanese_font()  # a missing font is refused before anything opens
-    check_writable(options.database)
     require_display("experiment run")  # before the database is made
+    # a window its screen cannot hold, or a figure the window cannot: refused before then
+    layouts = [1, 4] if proto.revision else [1]
+    size, limit = planned_size(options.size, options.fullscreen, options.monitor,
+                               "experiment run")
+    if viewing.profile is not None:
+        check_figure_fits(viewing, viewing.camera(), size, layouts, limit)
     if not Path(options.database).exists():  # a new one: room for the whole session first
         runs.check_room(options.database, runs.bytes_needed(proto, 0, options.speed,
                                                             options.refresh_hz))
@@ -87,6 +96,7 @@ def run(options):
     try:
         session_id, run_id = runs.open_run(db, proto, options,
                                            run_record(options, proto, viewing, patch))
+        options = replace(options, lang=db.session_lang(session_id))
         runs.check_room(options.database, runs.bytes_needed(
             proto, runs.trials_done(db, session_id), options.speed, options.refresh_hz))
         info = db.session(session_id)
@@ -102,8 +112,7 @@ def run(options):
             window.on_display_lost(lambda: _display_lost(db, session_id, run_id))
             ctx = create_context(window=True)
             renderer = gl.GLRenderer(ctx, window.framebuffer_size, frame=ctx.screen)
-            check_viewing(viewing, camera, window, renderer, [1, 4] if proto.revision else [1],
-                          sys.stderr)
+            check_viewing(viewing, camera, window, renderer, layouts, sys.stderr)
             ui = SheetUI(window, options.lang)
             try:
                 session = _Session(db, session_id, info, proto, options, window, ctx,
@@ -117,6 +126,11 @@ def run(options):
         how = "file system"
         raise FileSystemError(f"{error}; {_saved(db, session_id)}, free space there, then "
                               "rerun the same command to resume") from None
+    except KeyboardInterrupt as interrupt:  # SIGTERM, SIGHUP, Ctrl-C: what is kept
+        if run_id is not None:
+            interrupt.add_note(f"{_saved(db, session_id)}, and a presentation cut short is "
+                               "shown again")
+        raise
     finally:
         if run_id is not None:
             try:
@@ -161,7 +175,8 @@ def run_record(options, proto, viewing, patch):
             "presentation_s": proto.presentation_s / options.speed,
             "simulate": options.simulate, "speed": options.speed, "lang": options.lang,
             "seed_given": options.seed, "force_new_session": options.force_new_session,
-            "size": list(options.size), "fullscreen": options.fullscreen,
+            "size": list(options.size) if options.size else None,
+            "fullscreen": options.fullscreen,
             "monitor": options.monitor, "refresh_hz": options.refresh_hz,
             "force": options.force, "antialias": antialiasing.DEFAULT,
             "drop_threshold": proto.drop_threshold, **viewing.record(),
@@ -358,7 +373,9 @@ class _Session:
             imgui = self.ui.imgui
             width, height = self.window.framebuffer_size
             if state["open"] is None:
-                self.ui._full_window("revise", (width, 90), (0, height - 90))
+                bar = 2 * imgui.get_frame_height_with_spacing() + \
+                    2 * imgui.get_style().window_padding.y  # a line of text, one of buttons
+                self.ui._full_window("revise", (width, bar), (0, height - bar))
                 imgui.text(self.ui.text["revise"])
                 for i, label in enumerate(labels):
                     if imgui.button(label):

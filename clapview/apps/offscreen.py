@@ -15,13 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from clapview import defaults, stimuli
+from clapview import defaults
 from clapview.errors import ClapviewError
 from clapview.files import make_folder, remove_folder, temporary_beside, write_atomic, \
     write_failure
 from clapview.model import schedule
-from clapview.model.rhythm import CLAP
-from clapview.scene import Camera, StimulusScenes
+from clapview.stimulus import schedules
 
 # x264's fastest preset: at CRF 18 the quality is the same and the file about four times
 # larger than "veryfast", but on two cores encoding then leaves room to draw in real time
@@ -72,18 +71,6 @@ def encoder_settings(out, codec="h264", crf=None, preset=None):
 # export draws anew only what moved since the frame before (GLRenderer.render's
 # incremental; every frame byte-identical to a whole one): False draws every frame whole
 INCREMENTAL = True
-
-
-def stimulus_animations(condition_ids, magnitude="medium", c_f=None, beta=None,
-                        camera=Camera(), control=None, control_seed=0, motion=CLAP):
-    """One StimulusScenes per condition: one for a single view, four for 2x2, of
-    `motion` (rhythm.RhythmicMotion)."""
-    if len(condition_ids) not in (1, 4):
-        raise ClapviewError(f"--quad takes four conditions (ID,ID,ID,ID), got {len(condition_ids)}")
-    return [StimulusScenes(stimuli.schedule_for(cid, magnitude, c_f, beta, control=control,
-                                                control_seed=control_seed, motion=motion),
-                           camera=camera)
-            for cid in condition_ids]
 
 
 def parse_quad(text):
@@ -273,6 +260,16 @@ def export(animations, out, size=defaults.SIZE, duration_s=None, fps=defaults.RE
     return len(numbers)
 
 
+def export_summary(frames, fps, elapsed_s):
+    """An export's frames and its speed, e.g. '11235 frames at 75 fps: 149.8 s of video in
+    96.3 s, 1.56x real time'. Printed by every export because the speed is the machine's:
+    the same export took 106 s and 184 s on two days' 2-core machines."""
+    video_s = frames / fps
+    took = f"{elapsed_s:.1f}" if elapsed_s >= 10 else f"{elapsed_s:.2f}"  # a short trial too
+    return (f"{frames} frames at {fps:g} fps: {video_s:.1f} s of video in {took} s, "
+            f"{video_s / max(elapsed_s, 1e-9):.2f}x real time")
+
+
 class EncoderStopped(ClapviewError):
     """ffmpeg ended before the video was complete."""
 
@@ -356,7 +353,7 @@ def bench(size=defaults.SIZE, quad=False, frames=300, warmup=10, samples=default
     if frames < 1:
         raise ClapviewError(f"--frames must be at least 1, got {frames}")
     ids = condition_ids or (["i", "ii", "iii", "x"] if quad else ["ii"])
-    animations = stimulus_animations(ids, "large")
+    animations = schedules.animations([schedules.Stimulus(cid, "large") for cid in ids])
     renderer = open_renderer(size, samples, antialias, gl_backend)
     timings, cpu = [], []
     for k in range(warmup + frames):

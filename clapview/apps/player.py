@@ -7,15 +7,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from clapview import defaults, stimuli
+from clapview import defaults
 from clapview.apps import pacing
 from clapview.apps.presentation import FrameLog, FrameLoop, check_viewing, measure_refresh
 from clapview.errors import ClapviewError, error_line
 from clapview.viewing import Viewing
-from clapview.model import conditions
 from clapview.model.rhythm import CLAP, RhythmicMotion
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
-from clapview.scene import Camera, StimulusScenes
+from clapview.scene import Camera
+from clapview.stimulus import schedules
 
 DIGIT_CONDITIONS = {str((i + 1) % 10): cid for i, cid in enumerate(CONDITION_IDS)}  # 0 -> x
 MAGNITUDE_NAMES = tuple(MAGNITUDES)
@@ -34,7 +34,7 @@ class PlayOptions:
     frame_log: str | None = None
     blind: bool = False
     force: bool = False
-    size: tuple = defaults.SIZE
+    size: tuple | None = None  # None: defaults.SIZE, as much of it as the screen holds
     samples: int = defaults.SAMPLES  # with antialias "msaa"
     antialias: str = defaults.ANTIALIAS
     drop_threshold: float = pacing.DROP_THRESHOLD  # PsychoPy's rule, x the frame interval
@@ -69,12 +69,9 @@ class Presentation:
     def _view(self, cid):
         key = (cid, self.magnitude)
         if key not in self._animations:
-            noisy = conditions.condition(cid).noisy  # (x) has no series to control
-            self._animations[key] = StimulusScenes(
-                stimuli.schedule_for(cid, self.magnitude,
-                                     control=self.control if noisy else None,
-                                     control_seed=self.control_seed, motion=self.motion),
-                camera=self.camera)
+            self._animations[key] = schedules.Stimulus(
+                cid, self.magnitude, control=schedules.shared_control(cid, self.control),
+                control_seed=self.control_seed, motion=self.motion).animation(self.camera)
         return self._animations[key]
 
     def load_animations(self):
@@ -125,11 +122,14 @@ def hud_image(lines, font_px=18):
 
     font = ImageFont.load_default(size=font_px)
     line_height = int(font_px * 1.35)
-    width = int(max(font.getlength(line) for line in lines)) + 16
-    image = Image.new("RGBA", (width, line_height * len(lines) + 12), (0, 0, 0, 150))
+    pad = font_px * 2 // 3  # the same room on every side of the text
+    # the ink's extent (getbbox), which may run past a line's advance (getlength)
+    right = max(font.getbbox(line)[2] for line in lines)
+    image = Image.new("RGBA", (right + 2 * pad, line_height * len(lines) + 2 * pad),
+                      (0, 0, 0, 150))
     draw = ImageDraw.Draw(image)
     for i, line in enumerate(lines):
-        draw.text((8, 6 + i * line_height), line, font=font, fill=(255, 255, 255, 255))
+        draw.text((pad, pad + i * line_height), line, font=font, fill=(255, 255, 255, 255))
     return np.asarray(image)
 
 

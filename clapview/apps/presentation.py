@@ -119,16 +119,27 @@ def check_viewing(viewing, camera, window, renderer, view_counts, err):
     layout (None without a monitor profile)."""
     if viewing.profile is None:
         return None
+    angles = check_figure_fits(viewing, camera, renderer.size, view_counts,
+                               window.size_limit())
     profile, mode = viewing.profile, window.mode.size
     if (mode.width, mode.height) != tuple(profile.resolution):
         print(f"clapview: warning: monitor profile {profile.name} is for "
               f"{profile.resolution[0]}x{profile.resolution[1]}, the monitor shows "
               f"{mode.width}x{mode.height}: visual angles take the profile's pixel size",
               file=err)
-    angles = [viewing.check_frame(camera, renderer.size, count) for count in view_counts]
     print(f"clapview: the figure's shoulder width is {angles[0]:.2f} deg on monitor "
           f"{profile.name} ({profile.distance_cm:g} cm away)", file=err)
     return angles[0]
+
+
+def check_figure_fits(viewing, camera, size, view_counts, limit):
+    """Refuse a figure that a frame of `size` cannot hold whole in each layout of
+    `view_counts`, saying what bounds the frame (`limit`: window.size_limit's words).
+    Returns the figure's visual angle in each layout."""
+    try:
+        return [viewing.check_frame(camera, size, count) for count in view_counts]
+    except ClapviewError as error:
+        raise ClapviewError(f"{error}; {limit}") from None
 
 
 def fit_to_window(window, ctx, renderer):

@@ -65,8 +65,63 @@ def choose_mode(current, modes, refresh_hz, fullscreen, force, monitor_index=0):
     return largest
 
 
+def fitted_size(asked, room, monitor_index=0):
+    """A window's size on a screen that holds at most `room` (width, height: the monitor's
+    work area, less the window manager's frame): `asked` (--size) where it fits whole,
+    refused where it would be cut off; without one, defaults.SIZE with each side cut to
+    what the screen holds."""
+    if asked is None:
+        return min(defaults.SIZE[0], room[0]), min(defaults.SIZE[1], room[1])
+    if asked[0] > room[0] or asked[1] > room[1]:
+        raise ClapviewError(f"--size {asked[0]}x{asked[1]} does not fit monitor "
+                            f"{monitor_index}'s screen, which holds a window of "
+                            f"{room[0]}x{room[1]} at most: give a smaller --size, or leave "
+                            "it out to fit the screen")
+    return tuple(asked)
+
+
+def size_limit(size, room, fullscreen, monitor_index):
+    """What bounds a window of `size`, in words for a refusal of a figure it cannot hold."""
+    if fullscreen:
+        return f"fullscreen on monitor {monitor_index} is {size[0]}x{size[1]}"
+    return (f"the window is {size[0]}x{size[1]} (--size), and monitor {monitor_index}'s "
+            f"screen holds {room[0]}x{room[1]} at most")
+
+
+def planned_size(asked, fullscreen, monitor_index, command):
+    """Before anything is made: the size a Window of these options will have on the
+    monitor as it is now, and size_limit's words for it (the frame a window manager adds is
+    known only once the window exists: Window refuses again with it)."""
+    glfw = _glfw(command)
+    if not glfw.init():
+        raise ClapviewError(no_display(command))
+    try:
+        monitor = _monitor(glfw, monitor_index)
+        if fullscreen:
+            mode = glfw.get_video_mode(monitor).size
+            size = room = (mode.width, mode.height)
+        else:
+            room = tuple(glfw.get_monitor_workarea(monitor)[2:])
+            size = fitted_size(asked, room, monitor_index)
+        return size, size_limit(size, room, fullscreen, monitor_index)
+    finally:
+        glfw.terminate()
+
+
+def _monitor(glfw, index):
+    monitors = glfw.get_monitors()
+    if not 0 <= index < len(monitors):
+        listing = "; ".join(f"{i}: {glfw.get_monitor_name(m).decode(errors='replace')}"
+                            for i, m in enumerate(monitors))
+        raise ClapviewError(f"monitor {index} does not exist "
+                            f"({len(monitors)} found: {listing or 'none'})")
+    return monitors[index]
+
+
 class Window:
     """A GL 3.3 core window, windowed or fullscreen on a chosen monitor at a refresh rate.
+    A window opens on its monitor's work area, sized by fitted_size (`size` None: the
+    default, as much of it as the screen holds).
 
     Use as a context manager; key presses arrive from `poll()` as (time, key name), with
     times from time.perf_counter, the clock the flips are stamped with.
@@ -90,19 +145,12 @@ class Window:
 
     def _open(self, title, size, fullscreen, monitor_index, refresh_hz, force):
         glfw = self.glfw
-        monitors = glfw.get_monitors()
-        if not 0 <= monitor_index < len(monitors):
-            listing = "; ".join(
-                f"{i}: {glfw.get_monitor_name(m).decode(errors='replace')}"
-                for i, m in enumerate(monitors))
-            raise ClapviewError(f"monitor {monitor_index} does not exist "
-                                f"({len(monitors)} found: {listing or 'none'})")
-        self.monitor = monitors[monitor_index]
+        self.monitor = _monitor(glfw, monitor_index)
+        self.monitor_index = monitor_index
         self.mode = choose_mode(glfw.get_video_mode(self.monitor),
                                 glfw.get_video_modes(self.monitor), refresh_hz, fullscreen,
                                 force, monitor_index)
         self.refresh_hz = refresh_hz
-        self.windowed_size = tuple(size)
         glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
         glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
@@ -114,14 +162,31 @@ class Window:
         glfw.window_hint(glfw.STENCIL_BITS, 0)
         glfw.window_hint(glfw.RESIZABLE, False)
         glfw.window_hint(glfw.REFRESH_RATE, round(refresh_hz))
+        area_x, area_y, area_width, area_height = glfw.get_monitor_workarea(self.monitor)
+        self.room = (area_width, area_height)
+        self.windowed_position = (area_x, area_y)
         if fullscreen:
             self.handle = glfw.create_window(self.mode.size.width, self.mode.size.height,
                                              title, self.monitor, None)
         else:
-            self.handle = glfw.create_window(size[0], size[1], title, None, None)
+            # hidden until it is sized and placed: the window manager's frame around it
+            # is known only once the window exists
+            glfw.window_hint(glfw.VISIBLE, False)
+            self.handle = glfw.create_window(*(size or defaults.SIZE), title, None, None)
         if not self.handle:
             raise ClapviewError("could not open an OpenGL 3.3 core window on this display")
         self.fullscreen = fullscreen
+        if fullscreen:  # the size F returns to: --size, or the default fitted
+            fits = size is not None and size[0] <= area_width and size[1] <= area_height
+            self.windowed_size = fitted_size(size if fits else None, self.room)
+        else:
+            left, top, right, bottom = glfw.get_window_frame_size(self.handle)
+            self.room = (area_width - left - right, area_height - top - bottom)
+            self.windowed_size = fitted_size(size, self.room, monitor_index)
+            self.windowed_position = (area_x + left, area_y + top)
+            glfw.set_window_size(self.handle, *self.windowed_size)
+            glfw.set_window_pos(self.handle, *self.windowed_position)
+            glfw.show_window(self.handle)
         glfw.make_context_current(self.handle)
         glfw.swap_interval(1)
 
@@ -140,6 +205,12 @@ class Window:
             self.glfw.destroy_window(self.handle)
             self.handle = None
         self.glfw.terminate()
+
+    def size_limit(self):
+        """What bounds the window's size now, in words (for a figure it cannot hold)."""
+        size = (self.mode.size.width, self.mode.size.height) if self.fullscreen else \
+            self.windowed_size
+        return size_limit(size, self.room, self.fullscreen, self.monitor_index)
 
     @property
     def framebuffer_size(self):
@@ -199,7 +270,8 @@ class Window:
     def toggle_fullscreen(self):
         glfw = self.glfw
         if self.fullscreen:
-            glfw.set_window_monitor(self.handle, None, 40, 40, *self.windowed_size, 0)
+            glfw.set_window_monitor(self.handle, None, *self.windowed_position,
+                                    *self.windowed_size, 0)
         else:
             glfw.set_window_monitor(self.handle, self.monitor, 0, 0, self.mode.size.width,
                                     self.mode.size.height, round(self.refresh_hz))

@@ -9,10 +9,13 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from clapview import photodiode, viewing
+from clapview import photodiode, toml_values, viewing
 from clapview.errors import ClapviewError
 from clapview.experiment import record as record_fields
+from clapview.files import not_text
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES, split_token
+from clapview.model.rhythm import CLAP
+from clapview.stimulus import schedules
 
 BUILT_IN = ("exp1", "exp2")
 FIELDS = {
@@ -81,19 +84,23 @@ class Protocol:
         control ((x) has no noise); a 2x2 of several controls records the first."""
         for token in conditions:
             chosen, control = split_token(token)
-            control = control or (self.control if chosen.noisy else None)
+            control = control or schedules.shared_control(chosen.id, self.control)
             if control:
                 return control, self.control_seed
         return None, None
 
-    def schedule(self, condition, magnitude):
-        """The clap schedule the protocol shows for a trial: the condition (a token) at
-        the magnitude, through its control where it has one ((x) has no noise)."""
-        from clapview import stimuli
+    def stimulus(self, condition, magnitude):
+        """The stimulus the protocol shows for a trial: the condition (a token) at the
+        magnitude, through its own control or the protocol's, in the protocol's motion."""
+        chosen, control = split_token(condition)
+        return schedules.Stimulus(
+            chosen.id, magnitude,
+            control=control or schedules.shared_control(chosen.id, self.control),
+            control_seed=self.control_seed, motion=self.motion or CLAP)
 
-        control, seed = self.control_of([condition])
-        return stimuli.schedule_for(split_token(condition)[0].id, magnitude, control=control,
-                                    control_seed=seed, motion=self.motion)
+    def schedule(self, condition, magnitude):
+        """The clap schedule of the trial's stimulus (Protocol.stimulus)."""
+        return self.stimulus(condition, magnitude).schedule()
 
 
 @dataclass(frozen=True)
@@ -151,9 +158,8 @@ def parse(text, origin="protocol"):
         if key not in data:
             raise ClapviewError(f"{origin}: the field {key!r} is missing")
     for key, kind in {**FIELDS, **OPTIONAL}.items():  # every field given, of its type
-        if key in data and (not isinstance(data[key], kind)
-                            or isinstance(data[key], bool) != (kind is bool)):
-            fail(key, f"{key} has the wrong type ({type(data[key]).__name__})")
+        if key in data and not toml_values.is_a(data[key], kind):
+            fail(key, toml_values.wrong_type(key, kind, data[key]))
     if not 0 < data["presentation_s"] <= 3600:  # nan and inf fail this too
         fail("presentation_s", "presentation_s must be a number of seconds > 0 and <= 3600")
     if data["order"] not in ("random", "paper"):
@@ -275,7 +281,9 @@ def load(name_or_path):
     except FileNotFoundError:
         raise ClapviewError(f"no protocol {name_or_path!r}: name a built-in one "
                             f"({', '.join(BUILT_IN)}) or a TOML file") from None
-    except (OSError, UnicodeDecodeError) as error:
+    except UnicodeDecodeError:
+        raise not_text(path, "a protocol is a TOML file") from None
+    except OSError as error:
         raise ClapviewError(f"cannot read the protocol {path}: {error}") from None
     return parse(text, str(path))
 

@@ -15,7 +15,8 @@ from clapview.errors import ClapviewError
 from clapview.experiment import sheet
 from clapview.experiment import protocol as protocols
 from clapview.experiment.protocol import Plan
-from clapview.experiment.schema import APPLICATION_ID, SCHEMA_VERSION, SQLITE_MAGIC
+from clapview.experiment.schema import (APPLICATION_ID, FIRST_RUN_LANG, SCHEMA_VERSION,
+                                        SQLITE_MAGIC)
 
 REVISION_TRIAL = -1
 FLAGGED, EXCLUDED = 10, 11  # presentation_rows' "flagged" and "excluded" columns
@@ -104,6 +105,18 @@ class _Reader:
         return {"participant": participant, "protocol": protocol, "experiment": experiment,
                 "seed": seed, "plan": Plan.from_json(json.loads(plan)),
                 "simulated": bool(simulated), "finished": finished is not None}
+
+    def session_lang(self, session_id):
+        """The language the session was begun in (ja, en; None where unknown): recorded
+        with it, or in a database older than that record, its first run's --lang."""
+        if self.has_column("sessions", "lang"):
+            query = "SELECT lang FROM sessions WHERE id = ?"
+        elif self.connection.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND "
+                                     "name = 'runs'").fetchone():
+            query = f"SELECT ({FIRST_RUN_LANG}) FROM sessions WHERE id = ?"
+        else:
+            return None
+        return self.connection.execute(query, (session_id,)).fetchone()[0]
 
     def presented(self, session_id, trial):
         return self.connection.execute(

@@ -14,6 +14,7 @@ import shutil
 import socket
 from pathlib import Path
 
+from clapview import defaults
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
 from clapview.experiment.reading import now
@@ -52,7 +53,8 @@ def holder_alive(host, pid, started):
 
 def open_run(db, proto, options, record):
     """In one transaction: the session to run (the participant's unfinished one, or a new
-    one) and this process's hold on it. Returns (session id, run id)."""
+    one) and this process's hold on it, the session's language recorded (a different
+    --lang refused). Returns (session id, run id)."""
     with db.transaction() as connection:
         existing = db.sessions_of(options.participant, proto.name)
         unfinished = [sid for sid, finished in existing if finished is None]
@@ -68,19 +70,59 @@ def open_run(db, proto, options, record):
             simulated = options.simulate is not None
             index = participant_index(connection, proto.name, options.participant, simulated)
             session_id = db.new_session(options.participant, proto, seed,
-                                        protocols.plan(proto, seed, index), simulated)
+                                        protocols.plan(proto, seed, index), simulated,
+                                        options.lang or defaults.LANG)
+        recorded = db.session_lang(session_id)
+        lang = resumed_lang(recorded, options.lang, options.participant, proto.name)
+        if recorded is None:
+            db.set_session_lang(session_id, lang)
         holders = connection.execute(
             "SELECT id, host, pid, process_started, started_at FROM runs WHERE session_id = ? "
             "AND ended_at IS NULL", (session_id,)).fetchall()
         for run_id, host, pid, started, since in holders:
             if holder_alive(host, pid, started) and not options.take_over:
                 raise ClapviewError(
-                    f"participant {options.participant!r}'s {proto.name} session is open in "
-                    f"another clapview (pid {pid} on {host}, since {since[:19]} UTC): finish or "
+                    f"the {proto.name} session of participant {options.participant!r} is open "
+                    f"in another clapview (pid {pid} on {host}, since {since[:19]} UTC): finish or "
                     "close that one first (if it is gone, its machine down, add --take-over)")
             connection.execute("UPDATE runs SET ended_at = ?, ended_how = 'taken over' "
                                "WHERE id = ?", (now(), run_id))
-        return session_id, db.start_run(session_id, record, process_started(os.getpid()))
+        return session_id, db.start_run(session_id, {**record, "lang": lang},
+                                        process_started(os.getpid()))
+
+
+LANGUAGES = {"ja": "Japanese", "en": "English"}
+
+
+def resumed_lang(recorded, wanted, participant, protocol_name):
+    """The language a session goes on in: the one it was begun in (`recorded`; None where
+    unknown: `wanted`, or the default). Another --lang is refused: one participant's
+    record, instructions and sheets stay in one language."""
+    if recorded is None:
+        return wanted or defaults.LANG
+    if wanted not in (None, recorded):
+        raise ClapviewError(f"the {protocol_name} session of participant {participant!r} was "
+                            f"begun in {LANGUAGES[recorded]} and resumes in it: give "
+                            f"--lang {recorded}, or leave --lang out")
+    return recorded
+
+
+def language_of(path, participant, protocol_name, wanted):
+    """The language a run will show, found before anything is written or opened (a
+    different --lang is refused untouched): that of the participant's unfinished session
+    in the database at `path`, else `wanted` or the default."""
+    from clapview.experiment.reading import ReadOnlyDatabase
+
+    if not Path(path).is_file() or not Path(path).stat().st_size:
+        return wanted or defaults.LANG
+    db = ReadOnlyDatabase(path, being_made=True)
+    try:
+        unfinished = [sid for sid, finished in db.sessions_of(participant, protocol_name)
+                      if finished is None] if db.has_column("sessions", "id") else []
+        recorded = db.session_lang(unfinished[-1]) if unfinished else None
+    finally:
+        db.close()
+    return resumed_lang(recorded, wanted, participant, protocol_name)
 
 
 def trials_done(db, session_id):

@@ -2,7 +2,7 @@
 there, run in the transaction that opens an older database (storage.Database)."""
 
 APPLICATION_ID = 0x436C6170  # "Clap"
-SCHEMA_VERSION = 7
+SCHEMA_VERSION = 8
 SQLITE_MAGIC = b"SQLite format 3\x00"
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -45,6 +45,11 @@ CREATE TABLE IF NOT EXISTS sheets (
     PRIMARY KEY (session_id, trial, phase)
 );
 """
+# a session's language as its first run gave it (--lang, recorded in runs since schema 2),
+# for sessions older than its own column (schema 8)
+FIRST_RUN_LANG = ("SELECT json_extract(options, '$.lang') FROM runs WHERE runs.session_id = "
+                  "sessions.id AND json_extract(options, '$.lang') IN ('ja', 'en') "
+                  "ORDER BY runs.id LIMIT 1")
 # each step from schema N-1 to N, run in the transaction that opens an older database
 # (a new one is made as schema 1, then brought up the same way)
 MIGRATIONS = {2: (
@@ -95,6 +100,11 @@ MIGRATIONS = {2: (
     # its seed; NULL: the series itself (clapview.model.surrogates)
     "ALTER TABLE presentations ADD COLUMN control TEXT",
     "ALTER TABLE presentations ADD COLUMN control_seed INTEGER",
+), 8: (
+    # the language the session was begun in (ja, en), which it resumes in; an older
+    # session takes its first run's --lang (NULL where it has no run: a language unknown)
+    "ALTER TABLE sessions ADD COLUMN lang TEXT",
+    f"UPDATE sessions SET lang = ({FIRST_RUN_LANG})",
 )}
 
 

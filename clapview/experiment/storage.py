@@ -166,14 +166,22 @@ class Database(_Reader):
         return ClapviewError(f"cannot write the database {self.path}: {error}")
 
     # sessions
-    def new_session(self, participant, protocol, seed, plan, simulated):
+    def new_session(self, participant, protocol, seed, plan, simulated, lang=None):
+        """`lang`: the language its screens are in (ja, en), which a resume keeps."""
         with self.transaction() as db:
             cursor = db.execute(
                 "INSERT INTO sessions (participant, protocol, experiment, protocol_source, "
-                "seed, plan, simulated, started_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                "seed, plan, simulated, started_at, lang) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (participant, protocol.name, protocol.experiment, protocol.source, seed,
-                 json.dumps(plan.to_json()), int(simulated), now()))
+                 json.dumps(plan.to_json()), int(simulated), now(), lang))
             return cursor.lastrowid
+
+    def set_session_lang(self, session_id, lang):
+        """A session whose language was never recorded (one older than that) takes the
+        one it is resumed in."""
+        with self.transaction() as db:
+            db.execute("UPDATE sessions SET lang = ? WHERE id = ? AND lang IS NULL",
+                       (lang, session_id))
 
     def finish_session(self, session_id):
         with self.transaction() as db:

@@ -12,9 +12,11 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from clapview import defaults
+from clapview import defaults, motion_library, toml_values
 from clapview.errors import ClapviewError
+from clapview.files import not_text
 from clapview.model import conditions as table
+from clapview.stimulus import schedules
 
 OUTPUTS = ("mp4", "webm", "png", "trajectory", "reference")
 KEYS = {"name", "description", "conditions", "magnitudes", "betas", "seeds", "sizes",
@@ -53,6 +55,14 @@ class Item:
         if self.motion != "clap":  # (the same)
             made["motion"] = self.motion
         return made
+
+    def stimulus(self):
+        """What the item shows (clapview.stimulus.schedules): its condition at its
+        magnitude, its exponent, its series' seed and control surrogate, its motion."""
+        return schedules.Stimulus(self.condition, self.magnitude, beta=self.beta,
+                                  seed=self.seed, control=self.control,
+                                  control_seed=self.control_seed or 0,
+                                  motion=motion_library.load(self.motion))
 
     @property
     def id(self):
@@ -148,9 +158,7 @@ class SetSpec:
 def _full_duration(item):
     """The whole stimulus's length: its schedule made once an item (frame counts are asked
     for every task, and a set can have thousands)."""
-    from clapview.sets.tasks import clap_schedule
-
-    return clap_schedule(item).duration_s
+    return item.stimulus().schedule().duration_s
 
 
 def shipped_path(name):
@@ -169,7 +177,9 @@ def load(name_or_path, duration_s=None, size=None):
                                 f"of {', '.join(SHIPPED)})")
         try:
             text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as error:
+        except UnicodeDecodeError:
+            raise not_text(path, "a stimulus set is a TOML file") from None
+        except OSError as error:
             raise ClapviewError(f"cannot read the set {path}: {error}") from None
         where = str(path)
     return parse(text, where, duration_s, size)
@@ -189,9 +199,18 @@ def parse(text, where, duration_s=None, size=None):
 
     def listed(key, default, kind):
         value = data.get(key, default)
-        if not isinstance(value, list) or not all(isinstance(v, kind) and
-                                                  not isinstance(v, bool) for v in value):
-            fail(f"{key} is a list")
+        what = f"an array of {toml_values.wanted(kind).removeprefix('a ')}s"
+        if not isinstance(value, list):
+            fail(f"{key} must be {what}, got {toml_values.given(value)}")
+        for v in value:
+            if isinstance(v, bool) or not isinstance(v, kind):
+                fail(f"{key} must be {what}, got {toml_values.given(v)} in it")
+        return value
+
+    def field(key, default, kind):
+        value = data.get(key, default)
+        if value is not None and not toml_values.is_a(value, kind):
+            fail(toml_values.wrong_type(key, kind, value))
         return value
 
     ids = listed("conditions", list(table.CONDITION_IDS), str)
@@ -222,30 +241,27 @@ def parse(text, where, duration_s=None, size=None):
     for output in outputs:
         if output not in OUTPUTS:
             fail(f"{output!r} is not an output ({', '.join(OUTPUTS)})")
-    fps = data.get("fps", defaults.REFRESH_HZ)
-    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 1 <= fps <= 1000:
+    fps = field("fps", defaults.REFRESH_HZ, float)
+    if not 1 <= fps <= 1000:
         fail("fps is a number 1..1000")
-    duration = data.get("duration_s") if duration_s is None else duration_s
-    if duration is not None and (isinstance(duration, bool) or not
-                                 isinstance(duration, (int, float)) or not 0 < duration <= 600):
+    duration = field("duration_s", None, float) if duration_s is None else duration_s
+    if duration is not None and not 0 < duration <= 600:
         fail("duration_s is a number of seconds, 0..600")
     png_frames = tuple(listed("png_frames", [0], int))
-    reference = data.get("reference_frames", "0:")
-    if not isinstance(reference, str) or reference.count(":") != 1:
+    reference = field("reference_frames", "0:", str)
+    if reference.count(":") != 1:
         fail('reference_frames is "FIRST:LAST" (LAST may be left out)')
     first, last = reference.split(":")
     try:
         reference_frames = (int(first or 0), int(last) if last else None)
     except ValueError:
         fail('reference_frames is "FIRST:LAST" in whole frames')
-    chunk = data.get("reference_chunk", REFERENCE_CHUNK)
-    if isinstance(chunk, bool) or not isinstance(chunk, int) or not 1 <= chunk <= 100_000:
-        fail("reference_chunk is a whole number of frames")
-    video_chunk = data.get("video_chunk")
-    if video_chunk is not None and (isinstance(video_chunk, bool) or
-                                    not isinstance(video_chunk, int) or
-                                    not 1 <= video_chunk <= 1_000_000):
-        fail("video_chunk is a whole number of frames")
+    chunk = field("reference_chunk", REFERENCE_CHUNK, int)
+    if not 1 <= chunk <= 100_000:
+        fail("reference_chunk is a whole number of frames, 1..100000")
+    video_chunk = field("video_chunk", None, int)
+    if video_chunk is not None and not 1 <= video_chunk <= 1_000_000:
+        fail("video_chunk is a whole number of frames, 1..1000000")
     from clapview.model.surrogates import CONTROLS
 
     controls = listed("controls", ["none"], str)
@@ -276,7 +292,7 @@ def parse(text, where, duration_s=None, size=None):
                               control_seed, motion))
     if not items:
         fail("the sweep holds no item")
-    return SetSpec(str(data.get("name", Path(where).stem)), str(data.get("description", "")),
+    return SetSpec(field("name", Path(where).stem, str), field("description", "", str),
                    tuple(dict.fromkeys(items)), tuple(outputs), png_frames, reference_frames,
                    chunk, text, video_chunk)
 

@@ -13,38 +13,6 @@ from clapview.sets.spec import PIECE
 VIDEO_OPTIONS = {"mp4": "h264", "webm": "vp9"}
 
 
-def clap_schedule(item):
-    """The item's clap schedule: its condition (its exponent `beta` if given) at its
-    magnitude, driven by series_of's series (paper eq. 5-8), for its motion."""
-    from dataclasses import replace
-
-    from clapview import motion_library
-    from clapview.model import conditions, motion
-
-    chosen = conditions.condition(item.condition)
-    if item.beta is not None:
-        chosen = replace(chosen, beta=item.beta)
-    return motion.clap_schedule(chosen, conditions.magnitude(item.magnitude),
-                                series_of(item)[2], motion_library.load(item.motion))
-
-
-def series_of(item):
-    """(beta, seed, series) of the item's noise: the shipped series of its exponent (or the
-    one the shipped rule makes), or the series its own seed makes, through its control
-    surrogate where it has one; (None, None, zeros) for condition x."""
-    from clapview import stimuli
-    from clapview.model import conditions, noise, surrogates
-
-    beta = conditions.condition(item.condition).beta if item.beta is None else item.beta
-    if item.seed is not None and beta is not None:
-        seed, series = item.seed, noise.noise_series(beta, item.seed)
-    else:
-        seed, series = stimuli.seeded_series(beta)
-    if item.control is not None and beta is not None:  # the surrogate drives the item
-        series = surrogates.surrogate(series, item.control, item.control_seed)
-    return beta, seed, series
-
-
 def relative(task, name):
     return f"items/{task.item.id}/{name}"
 
@@ -72,7 +40,7 @@ def run_task(task, root, pieces=()):
     item, root = task.item, Path(root)
     folder = root / "items" / item.id
     folder.mkdir(parents=True, exist_ok=True)
-    schedule = clap_schedule(item)
+    schedule = item.stimulus().schedule()
     if task.output == "trajectory":
         from clapview.model import schedule as timing
 
@@ -152,8 +120,10 @@ def describe(item, frame_count):
     spectral fits, T and A statistics, duration and frames."""
     from clapview.model import noise
 
-    schedule = clap_schedule(item)
-    beta, seed, series = series_of(item)
+    stimulus = item.stimulus()
+    schedule = stimulus.schedule()
+    beta = stimulus.exponent
+    seed, series = stimulus.series()
     fits = {} if beta is None else {"beta_fit_literal": noise.fit_beta_literal(series),
                                       "beta_fit_exact": noise.fit_beta_exact(series)}
     duration = item.duration_s or schedule.duration_s

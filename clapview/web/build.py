@@ -11,9 +11,12 @@ from importlib import resources
 import numpy as np
 
 from clapview import stimuli
+from clapview.errors import ClapviewError
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
 from clapview.render import antialiasing, templates
 from clapview.render.mesh import load_shader
+from clapview.stimulus.schedules import Stimulus
+from clapview.web import jatos as jatos_archive
 
 GLSL_ES = "#version 300 es\nprecision highp float;\nprecision highp int;"
 # each vertex shader's template (templates.py), its vertex layout, and the sizes it comes in
@@ -29,6 +32,32 @@ TEMPLATES = {
 }
 FULLSCREEN_TEXT = {"ja": "この実験は全画面で表示します。「次へ」で全画面に戻ってください。",
                    "en": "This study is shown full screen: press Next to go back to it."}
+# a page refused its session because another browser holds it (clapview web release)
+LOCKED_TEXT = {
+    "ja": {"locked": "この実験は別のブラウザまたはウィンドウで始められています。そちらで続けて"
+                     "ください。続けられない場合は、下のコードを実験者に伝えてください。"
+                     "実験者の手続きが済んだら、このページを再読み込みすると続きから始まります。",
+           "locked_code": "実験者に伝えるコード："},
+    "en": {"locked": "This study was begun in another browser or window: please go on there. "
+                     "If you cannot, send the experimenter the code below; once they have "
+                     "let you go on here, reload this page and it continues where you were.",
+           "locked_code": "Code for the experimenter:"},
+}
+# a step's save being tried again (the network or the server failed), and given up
+SAVE_TEXT = {
+    "ja": {"saving": "保存しています…",
+           "save_failed": "回答を保存できませんでした。インターネット接続を確かめてから、この"
+                          "ページを再読み込みしてください。ここまでの回答は失われず、続きから"
+                          "始まります。",
+           "save_refused": "回答を保存できませんでした。このページを再読み込みしてください。"
+                           "続かない場合は、下の理由を実験者に伝えてください。"},
+    "en": {"saving": "Saving…",
+           "save_failed": "Your answer could not be saved. Check your internet connection, "
+                          "then reload this page: nothing you have answered is lost, and it "
+                          "continues where you were.",
+           "save_refused": "Your answer could not be saved. Reload this page; if that does "
+                           "not help, send the experimenter the reason below."},
+}
 CAPSULE_INSTANCE = (("start_radius", 4), ("end_radius", 4), ("colour", 3))
 SLAB_INSTANCE = (("centre", 3), ("axis0", 3), ("axis1", 3), ("axis2", 3), ("half_extent", 3),
                  ("corner_radius", 1), ("colour", 3))
@@ -91,16 +120,15 @@ def render_spec(antialias="analytic"):
             "band_outer_px": antialiasing.BAND_OUTER_PX}
 
 
-def schedules(schedule=None, conditions=()):
+def schedules(stimulus=Stimulus, conditions=()):
     """Every condition's T(n) and A(n) at every magnitude, from the series in use, and
     those of `conditions` (a protocol's, such as "ii:phase", with their own control);
-    `schedule(condition, magnitude)` (a protocol's, with its control) or the shipped
-    series' own."""
-    schedule = schedule or stimuli.schedule_for
+    `stimulus(condition, magnitude)` is a protocol's (with its control and motion) or
+    the plain Stimulus."""
     return {condition: {magnitude: {"periods": s.periods.tolist(),
                                     "amplitudes": s.amplitudes.tolist()}
                         for magnitude in MAGNITUDES
-                        for s in [schedule(condition, magnitude)]}
+                        for s in [stimulus(condition, magnitude).schedule()]}
             for condition in dict.fromkeys(CONDITION_IDS + tuple(conditions))}
 
 
@@ -112,7 +140,8 @@ def page_text(lang, record_fields=()):
 
     return {"items": [list(sheet.labels(item, lang)) for item in sheet.ITEM_NUMBERS],
             "scores": list(sheet.SCORES),
-            "text": {**sheet.TEXT[lang], "fullscreen": FULLSCREEN_TEXT[lang]},
+            "text": {**sheet.TEXT[lang], "fullscreen": FULLSCREEN_TEXT[lang],
+                     **LOCKED_TEXT[lang], **SAVE_TEXT[lang]},
             "declined": {"value": record.DECLINED, "text": record.DECLINED_TEXT[lang]},
             "record": [{"name": f.name, "question": f.question[lang], "kind": f.kind,
                         "choices": list(f.choices),
@@ -132,11 +161,11 @@ def motion_data(motion=None):
                                              "hands", "head", "props")}
 
 
-def site_data(protocol=None, lang="ja", record_fields=(), schedule=None, motion=None):
+def site_data(protocol=None, lang="ja", record_fields=(), stimulus=Stimulus, motion=None):
     """The page's data, as the script clapview-data.js sets it: `motion` the protocol's
     (None: the clap), the schedules of its T_avg and A_avg."""
     conditions = (protocol or {}).get("conditions", ())
-    return {"render": render_spec(), "schedules": schedules(schedule, conditions),
+    return {"render": render_spec(), "schedules": schedules(stimulus, conditions),
             "motion": motion_data(motion),
             "manifest": stimuli.read_manifest(stimuli.series_dir()),
             "protocol": protocol, "lang": lang, "page": page_text(lang, record_fields)}
@@ -150,11 +179,6 @@ def data_script(data):
     return "window.CLAPVIEW_DATA = " + json.dumps(data, separators=(",", ":")) + ";\n"
 
 
-def archive_name(protocol_name):
-    """A protocol's name as a file's (letters, digits, - and _)."""
-    return "".join(c if c.isalnum() or c in "-_" else "_" for c in protocol_name)
-
-
 def jatos_page(index):
     """index.html as a JATOS component: JATOS's own jatos.js (served by JATOS) loaded
     first, which sends the page down study.js's way."""
@@ -164,22 +188,26 @@ def jatos_page(index):
     return index.replace(marker, marker + '<script src="jatos.js"></script>\n', 1)
 
 
-def build_site(protocol_name, out_dir, lang="ja", jatos=False):
-    """Write the site of a protocol into `out_dir` (new, or an empty folder), whole: it is
-    assembled beside it and moved into place, so a failure leaves nothing. With `jatos`,
-    also jatos.html (the JATOS component) and PROTOCOL.jzip, the JATOS study archive of
-    the site. Returns the files written."""
+def build_site(protocol_name, out_dir, lang="ja", jatos=False, new_study=False):
+    """Write the site of a protocol into `out_dir` (new, an empty folder, or a site built
+    before, which it replaces), whole: it is assembled beside it and moved into place, so
+    a failure leaves the folder as it was. With `jatos`, also jatos.html (the JATOS
+    component) and PROTOCOL.jzip, the JATOS study archive of the site, under the study's
+    own uuids: those the folder keeps (jatos.STUDY_IDS), or new ones where it keeps none
+    or `new_study`. Returns the files written."""
     from clapview import __version__
-    from clapview.errors import ClapviewError
     from clapview.experiment import protocol as protocols
     from clapview.files import check_output_folder, remove_folder, staging_folder, \
         write_failure
 
     proto = protocols.load(protocol_name)
     out = check_output_folder(out_dir, "--out")
-    if out.exists() and any(out.iterdir()):
-        raise ClapviewError(f"--out {out_dir} is not empty: a site is built into a new or "
-                            "empty folder, never over other files")
+    rebuilt = out.exists() and any(out.iterdir())
+    kept_ids = out / jatos_archive.STUDY_IDS
+    if rebuilt:
+        _check_rebuildable(out, out_dir)
+    ids = jatos_archive.read_study_ids(kept_ids, proto.name) \
+        if kept_ids.exists() and not new_study else None
     described = {"name": proto.name, "experiment": proto.experiment,
                  "presentation_s": proto.presentation_s, "blind": proto.blind,
                  "order": proto.order, "magnitudes": list(proto.magnitudes),
@@ -188,10 +216,11 @@ def build_site(protocol_name, out_dir, lang="ja", jatos=False):
                  "fullscreen": proto.fullscreen, "practice": proto.practice,
                  "control": proto.control, "control_seed": proto.control_seed,
                  "break_every": proto.break_every, "counterbalance": proto.counterbalance,
+                 "drop_threshold": proto.drop_threshold,
                  "block_orders": protocols.block_orders(proto.counterbalance,
                                                         len(proto.magnitudes)),
                  "source": proto.source}
-    data = site_data(described, lang, proto.record, proto.schedule, proto.motion)
+    data = site_data(described, lang, proto.record, proto.stimulus, proto.motion)
     files = {"clapview-data.js": data_script(data),
              **{name: static_text(name) for name in STATIC_FILES},
              "site.json": json.dumps({"clapview": __version__, "protocol": proto.name,
@@ -201,13 +230,15 @@ def build_site(protocol_name, out_dir, lang="ja", jatos=False):
     vendor = resources.files("clapview.web") / "vendor"
     files.update({f"vendor/{name}": (vendor / name).read_bytes() for name in VENDORED})
     if jatos:
-        from clapview.web.jatos import study_archive
-
+        ids = ids or jatos_archive.new_study_ids()
         files["jatos.html"] = jatos_page(files["index.html"])
-        files[f"{archive_name(proto.name)}.jzip"] = study_archive(
+        files[f"{jatos_archive.archive_name(proto.name)}.jzip"] = jatos_archive.study_archive(
             dict(files), proto.name, f"clapview {__version__}: protocol {proto.name} "
-            f"(experiment {proto.experiment}), {lang}")
+            f"(experiment {proto.experiment}), {lang}", ids)
+    if ids is not None:  # kept where a build without --jatos replaces a JATOS study's site
+        files[jatos_archive.STUDY_IDS] = jatos_archive.study_ids_text(proto.name, ids)
     staging = staging_folder(out)
+    replaced = None
     try:
         for name, content in files.items():
             (staging / name).parent.mkdir(exist_ok=True, parents=True)
@@ -215,7 +246,10 @@ def build_site(protocol_name, out_dir, lang="ja", jatos=False):
                 (staging / name).write_bytes(content)
             else:
                 (staging / name).write_text(content, encoding="utf-8")
-        if out.exists():
+        if rebuilt:
+            replaced = staging_folder(out)
+            out.rename(replaced / "site")
+        elif out.exists():
             out.rmdir()  # empty, as checked
         staging.rename(out)
     except OSError as error:
@@ -224,4 +258,33 @@ def build_site(protocol_name, out_dir, lang="ja", jatos=False):
     except BaseException:
         remove_folder(staging)
         raise
+    finally:
+        if replaced is not None:
+            if not out.exists():  # stopped between the two moves: the old site back
+                (replaced / "site").rename(out)
+            remove_folder(replaced)
     return sorted(files)
+
+
+def _check_rebuildable(out, out_dir):
+    """Refuse a folder that is not a site clapview built: one is replaced whole, so it
+    may hold nothing a build does not write."""
+    if not (out / "site.json").is_file():
+        raise ClapviewError(f"--out {out_dir} is not empty: a site is built into a new or "
+                            "empty folder, or over a site clapview built, never over other "
+                            "files")
+    written = set(STATIC_FILES) | {f"vendor/{name}" for name in VENDORED} | \
+        {"clapview-data.js", "site.json", "jatos.html", jatos_archive.STUDY_IDS}
+    folders = {"/".join(name.split("/")[:depth]) for name in written
+               for depth in range(1, name.count("/") + 1)}
+    for path in sorted(out.rglob("*")):
+        name = path.relative_to(out).as_posix()
+        if path.is_dir() and not path.is_symlink():
+            expected = name in folders
+        else:
+            expected = path.is_file() and not path.is_symlink() and (
+                name in written or (path.parent == out and path.suffix == ".jzip"))
+        if not expected:
+            raise ClapviewError(f"--out {out_dir} holds {name}, which `clapview web build` "
+                                "did not write: a site is rebuilt only where it would "
+                                "replace nothing else")

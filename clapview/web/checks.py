@@ -2,19 +2,23 @@
 the fields expected, each of its kind and range; a refusal carries its HTTP status."""
 
 import asyncio
+import base64
+import binascii
 import hashlib
 import json
 import math
+import zlib
 
 from clapview.experiment import sheet
 
 
 class Refused(Exception):
-    """A request refused: its HTTP status and the reason (logged, and sent back)."""
+    """A request refused: its HTTP status and the reason (logged, and sent back), and any
+    details the page acts on (sent back beside the reason)."""
 
-    def __init__(self, status, reason):
+    def __init__(self, status, reason, **details):
         super().__init__(reason)
-        self.status, self.reason = status, reason
+        self.status, self.reason, self.details = status, reason, details
 
 
 def token_hash(token):
@@ -52,6 +56,40 @@ def participant(value):
             any(ord(c) < 32 for c in value):
         raise Refused(422, "participant must be a printable id of 1-200 characters")
     return value
+
+
+def intervals(value, count):
+    """A presentation's `count` frame intervals, whole microseconds, from the page's
+    encoding (page.js's encodeIntervals): {"base_us": the median, "deflate": whether
+    zlib-compressed, "deltas": base64 of each interval less base_us, zigzag-coded in
+    LEB128 varints}."""
+    value = fields(value, ("base_us", "deflate", "deltas"))
+    base = whole(value["base_us"], 0, 60_000_000, "intervals' base_us")
+    if not isinstance(value["deflate"], bool) or not isinstance(value["deltas"], str):
+        raise Refused(422, "intervals must give deflate (true or false) and deltas (base64)")
+    try:
+        packed = base64.b64decode(value["deltas"], validate=True)
+        if value["deflate"]:
+            inflater = zlib.decompressobj()
+            packed = inflater.decompress(packed, count * 5 + 1)  # 5 bytes: past 60 s
+            if inflater.unconsumed_tail or not inflater.eof:
+                raise ValueError("not one whole zlib stream of that size")
+    except (binascii.Error, ValueError, zlib.error) as error:
+        raise Refused(422, f"intervals' deltas do not decode ({error})") from None
+    decoded, value, shift = [], 0, 0
+    for byte in packed:
+        value |= (byte & 0x7F) << shift
+        shift += 7
+        if shift > 35:
+            raise Refused(422, "intervals' deltas hold a number over 5 bytes")
+        if byte < 0x80:
+            decoded.append(base + (value >> 1 if value % 2 == 0 else -(value + 1 >> 1)))
+            value, shift = 0, 0
+    if shift or len(decoded) != count:
+        raise Refused(422, f"intervals must hold frames - 1 = {count} intervals, whole")
+    if any(not 0 <= interval <= 60_000_000 for interval in decoded):
+        raise Refused(422, "an interval must be 0..60 s")
+    return decoded
 
 
 def answers(value):

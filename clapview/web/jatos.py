@@ -12,6 +12,7 @@ and only if every line is accepted there is it replayed into the database itself
 
 import io
 import json
+import re
 import sqlite3
 import sys
 import tempfile
@@ -28,20 +29,68 @@ MAX_DATA_BYTES = 256 * 1024 * 1024  # one component result's data, at most
 # JATOS's own names for the links a study may be run through (MTurk's are left out)
 WORKER_TYPES = ("Jatos", "PersonalSingle", "PersonalMultiple", "GeneralSingle",
                 "GeneralMultiple")
-_NAMESPACE = uuid.UUID("5b0f3c1e-6a43-4d0e-9a59-1c1a2f7e0c11")  # clapview's, for uuid5
+# the built study's JATOS ids, kept in the site folder (and left out of the archive)
+STUDY_IDS = "jatos-study.json"
+STUDY_IDS_FORMAT = "clapview-jatos-study/1"
+ID_PARTS = ("study", "component", "batch")
+# a component result's data in a JATOS results archive (IOUtils.getResultsPathForZip)
+_RESULT_PATH = re.compile(r"(?:^|/)study_result_(\d+)/comp-result_(\d+)/data\.txt$")
 
 
-def study_archive(files, protocol_name, description):
+def archive_name(protocol_name):
+    """A protocol's name as a file's (letters, digits, - and _)."""
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in protocol_name)
+
+
+def new_study_ids():
+    """Random (version 4) uuids for a study, its component and its batch, as JATOS makes
+    its own: a JATOS server holds one study a uuid, world-wide."""
+    return {part: str(uuid.uuid4()) for part in ID_PARTS}
+
+
+def study_ids_text(protocol_name, ids):
+    return json.dumps({"format": STUDY_IDS_FORMAT, "protocol": protocol_name, **ids},
+                      indent=1) + "\n"
+
+
+def read_study_ids(path, protocol_name):
+    """The ids a site folder's STUDY_IDS file keeps for `protocol_name`'s study; refused
+    where the file is not one clapview wrote, or keeps another protocol's study."""
+    try:
+        kept = json.loads(Path(path).read_bytes())
+    except (OSError, ValueError) as error:
+        raise ClapviewError(f"{path} is not a study-id file clapview wrote ({error}); "
+                            "remove it, or rebuild with --new-study") from None
+    if not isinstance(kept, dict) or kept.get("format") != STUDY_IDS_FORMAT or \
+            set(kept) != {"format", "protocol", *ID_PARTS} or \
+            not all(_is_uuid4(kept[part]) for part in ID_PARTS) or \
+            len({kept[part] for part in ID_PARTS}) != len(ID_PARTS):
+        raise ClapviewError(f"{path} is not a study-id file clapview wrote (it must give "
+                            "the protocol and three different random uuids); remove it, or "
+                            "rebuild with --new-study")
+    if kept["protocol"] != protocol_name:
+        raise ClapviewError(f"{path} keeps the JATOS study of protocol "
+                            f"{kept['protocol']!r}, not {protocol_name!r}: build into "
+                            "another folder, or start a new study here with --new-study")
+    return {part: kept[part] for part in ID_PARTS}
+
+
+def _is_uuid4(text):
+    try:
+        return isinstance(text, str) and str(uuid.UUID(text)) == text and \
+            uuid.UUID(text).version == 4
+    except ValueError:
+        return False
+
+
+def study_archive(files, protocol_name, description, ids):
     """A JATOS study archive (.jzip) of a built site: its files under one study-assets
     folder, and the study's description (a .jas file, JATOS's format version 3) naming
     one component, jatos.html, that may be reloaded (a participant who reloads resumes).
-    The ids are derived from the protocol's name, so a rebuilt study imported again
-    updates the study JATOS has (it matches by id) instead of making a second one."""
-    from clapview.web.build import archive_name
-
+    `ids` (new_study_ids, kept with the site) are the study's own: imported again, a
+    rebuilt study updates the study JATOS has (it matches by uuid) instead of making a
+    second one, and no other lab's study shares them."""
     folder = f"clapview_{archive_name(protocol_name)}"
-    ids = {part: str(uuid.uuid5(_NAMESPACE, f"{protocol_name}/{part}"))
-           for part in ("study", "component", "batch")}
     study = {"version": "3", "data": {
         "uuid": ids["study"], "title": f"clapview: {protocol_name}",
         "description": description, "active": True, "groupStudy": False,
@@ -68,22 +117,82 @@ def study_archive(files, protocol_name, description):
 
 
 def _data_texts(path):
-    """(where, text) of every component result's data in a JATOS results export: a results
-    archive (.jrzip or .zip: study_result_N/comp-result_M/data.txt), that archive unpacked
-    into a folder, or the text file of an export of the data only."""
+    """(where, text) of every component result's data in a JATOS results export, in the
+    order they were made (results_order): a results archive (.jrzip or .zip:
+    study_result_N/comp-result_M/data.txt, and metadata.json), that archive unpacked into
+    a folder, or the text file of an export of the data only (JATOS writes it in component
+    result order)."""
     path = Path(path)
     if path.is_dir():
-        found = sorted(path.rglob("data.txt"))
-        return [(str(p.relative_to(path)), _read_capped(p.open("rb"), p)) for p in found]
+        found = {str(p.relative_to(path).as_posix()): p for p in path.rglob("data.txt")}
+        metadata = path / "metadata.json"
+        order = results_order(found, _read_capped(metadata.open("rb"), metadata)
+                              if metadata.is_file() else None)
+        return [(name, _read_capped(found[name].open("rb"), found[name])) for name in order]
     if zipfile.is_zipfile(path):
         try:
             with zipfile.ZipFile(path) as archive:
-                return [(entry.filename, _read_capped(archive.open(entry), path))
-                        for entry in archive.infolist()
-                        if Path(entry.filename).name == "data.txt" and not entry.is_dir()]
+                found = {entry.filename: entry for entry in archive.infolist()
+                         if Path(entry.filename).name == "data.txt" and not entry.is_dir()}
+                metadata = next((e for e in archive.infolist()
+                                 if e.filename == "metadata.json"), None)
+                order = results_order(found, None if metadata is None else
+                                      _read_capped(archive.open(metadata), path))
+                return [(name, _read_capped(archive.open(found[name]), path))
+                        for name in order]
         except (zipfile.BadZipFile, OSError, EOFError) as error:
             raise ClapviewError(f"{path} is a damaged ZIP archive ({error})") from None
     return [(path.name, _read_capped(path.open("rb"), path))]
+
+
+def results_order(names, metadata=None):
+    """The data files of a results archive in the order JATOS made them: study results by
+    number, and each one's component results by their start in JATOS's metadata.json
+    (`metadata`, its text) where it gives one, then by number (JATOS numbers them as it
+    makes them; a reload of the page makes the next). Paths of no study result last, by
+    name."""
+    starts = _component_starts(metadata)
+
+    def key(name):
+        found = _RESULT_PATH.search(name)
+        if found is None:
+            return (1, 0, 0, 0, name)
+        study_result, component_result = int(found[1]), int(found[2])
+        start = starts.get(component_result)
+        return (0, study_result, start is None, start or 0, component_result, name)
+
+    return sorted(names, key=key)
+
+
+def _component_starts(metadata):
+    """{component result id: its start, seconds} of JATOS's metadata.json (ResultStreamer:
+    data[].studyResults[].componentResults[], each with its id and startDate, which
+    Jackson writes as milliseconds or as ISO 8601 text); {} where there is none, or it is
+    not JATOS's."""
+    try:
+        studies = json.loads(metadata)["data"] if metadata else []
+        results = [result for study in studies for study_result in study["studyResults"]
+                   for result in study_result["componentResults"]]
+    except (ValueError, KeyError, TypeError):
+        return {}
+    starts = {}
+    for result in results:
+        if isinstance(result, dict) and isinstance(result.get("id"), int):
+            start = _seconds(result.get("startDate"))
+            if start is not None:
+                starts[result["id"]] = start
+    return starts
+
+
+def _seconds(date):
+    from datetime import datetime
+
+    if isinstance(date, (int, float)) and not isinstance(date, bool):
+        return date / 1000
+    try:
+        return datetime.fromisoformat(date).timestamp()
+    except (TypeError, ValueError):
+        return None
 
 
 def _read_capped(stream, path):

@@ -6,7 +6,8 @@ Starlette on uvicorn. What a request meets before anything is stored:
 - a participant's session is reached only with the unguessable token issued when it
   began (its SHA-256 is stored, not the token); another participant's token reaches only
   that participant's session, and a second page for the same participant id without the
-  token is refused;
+  token is refused, with a code the experimenter can release the session by (`clapview
+  web release`: then the next page that starts it is given a new token);
 - every body is JSON of a known shape, within a size limit, read within a time limit; its
   fields are exactly the ones expected (none unknown, none missing), checked against the
   protocol and the session's steps (a trial of its plan, the step it is at, items 1-19,
@@ -35,12 +36,13 @@ from clapview.experiment.session import SessionSteps
 from clapview.experiment.storage import Database
 from clapview.web import checks
 from clapview.web.checks import Refused
+from clapview.web.release import lockout_code
 
 BODY_TIMEOUT_S = 10.0  # a body not read whole by then is refused (408)
 LIMITS = {"start": 4 * 1024, "screen": 4 * 1024, "record": 4 * 1024, "sheet": 16 * 1024,
           "break": 1024,
           "revision": 64 * 1024, "finish": 1024,
-          "presentation": 4 * 1024 * 1024}  # 90 s at 240 Hz of intervals, with room
+          "presentation": 4 * 1024 * 1024}  # intervals encoded: a few bytes a frame
 MAX_FRAMES = 3600 * 500  # a presentation's frames, at most
 
 
@@ -75,15 +77,26 @@ class Study:
                 existing = db.sessions_of(participant, self.protocol.name)
                 if existing:
                     session_id, finished = existing[-1]
+                    if finished:
+                        raise Refused(409, f"participant {participant!r} has finished",
+                                      finished=True)
                     held = connection.execute(
                         "SELECT token_sha256 FROM web_tokens WHERE session_id = ?",
                         (session_id,)).fetchone()
-                    if held is None or not isinstance(token, str) or \
+                    mode = connection.execute("SELECT mode FROM sessions WHERE id = ?",
+                                              (session_id,)).fetchone()[0]
+                    if held is None and mode != "web":
+                        raise Refused(409, f"participant {participant!r} has a lab session "
+                                           "of this study; it resumes in the lab")
+                    if held is None:  # released (clapview web release): this page takes it
+                        token = self._issue(connection, session_id)
+                    elif not isinstance(token, str) or \
                             not hmac.compare_digest(held[0], checks.token_hash(token)):
+                        code = lockout_code(session_id, participant)
                         raise Refused(409, f"participant {participant!r} has a session "
-                                           "already; it resumes only on the page it began on")
-                    if finished:
-                        raise Refused(409, f"participant {participant!r} has finished")
+                                           "already; it resumes only on the page it began "
+                                           "on, or in the next browser once released "
+                                           f"(clapview web release DB {code})", code=code)
                 else:
                     seed = secrets.randbelow(2**31)
                     from clapview.experiment.runs import participant_index
@@ -93,14 +106,21 @@ class Study:
                     session_id = db.new_session(participant, self.protocol, seed,
                                                 protocols.plan(self.protocol, seed, index),
                                                 False)
-                    token = secrets.token_urlsafe(32)
-                    connection.execute("INSERT INTO web_tokens VALUES (?, ?, ?)",
-                                       (session_id, checks.token_hash(token), time.time()))
+                    token = self._issue(connection, session_id)
                     connection.execute("UPDATE sessions SET mode = 'web' WHERE id = ?",
                                        (session_id,))
             return {"token": token, **self._state(db, session_id)}
         finally:
             db.close()
+
+    @staticmethod
+    def _issue(connection, session_id):
+        """A new token for the session (its hash stored): the page that holds it reaches
+        the session, no other."""
+        token = secrets.token_urlsafe(32)
+        connection.execute("INSERT INTO web_tokens VALUES (?, ?, ?)",
+                           (session_id, checks.token_hash(token), time.time()))
+        return token
 
     def _session(self, db, token):
         if not isinstance(token, str):
@@ -188,18 +208,22 @@ class Study:
         raise Refused(422, f"trial {index!r} is not in this session's plan")
 
     def _presentation(self, db, session_id, steps, step, body):
-        body = checks.fields(body, ("trial", "frames", "intervals_ms", "refresh_hz",
-                              "dropped_frames", "width", "height", "device_pixel_ratio",
-                              "hidden"))
+        body = checks.fields(body, ("trial", "frames", "intervals", "dropped_frames",
+                                    "width", "height", "device_pixel_ratio", "hidden"))
         shown = self._trial(steps, body["trial"])
         trial = shown.index
         frames = checks.whole(body["frames"], 1, MAX_FRAMES, "frames")
-        intervals = body["intervals_ms"]
-        if not isinstance(intervals, list) or len(intervals) != frames - 1:
-            raise Refused(422, "intervals_ms must hold frames - 1 intervals")
-        intervals = [checks.number(v, 0, 60_000, "an interval") for v in intervals]
-        refresh_hz = checks.number(body["refresh_hz"], 1, 1000, "refresh_hz")
+        intervals_us = checks.intervals(body["intervals"], frames - 1)
+        # the page's rule, on the same whole microseconds: an interval over drop_threshold
+        # x the median one
+        refresh_us = sorted(intervals_us)[len(intervals_us) // 2] if intervals_us else 0
+        drops = [interval > self.protocol.drop_threshold * refresh_us
+                 for interval in intervals_us]
         dropped = checks.whole(body["dropped_frames"], 0, frames, "dropped_frames")
+        if dropped != sum(drops):
+            raise Refused(422, f"dropped_frames is {dropped}, but the intervals hold "
+                               f"{sum(drops)} over drop_threshold "
+                               f"{self.protocol.drop_threshold:g} x their median")
         for name in ("width", "height"):
             checks.whole(body[name], 1, 100_000, name)
         checks.number(body["device_pixel_ratio"], 0.1, 16, "device_pixel_ratio")
@@ -211,28 +235,27 @@ class Study:
             raise Refused(409, f"trial {trial} is not the one to present now")
         presentation = db.start_presentation(session_id, trial,
                                              *self.protocol.control_of([shown.condition]))
-        log = self._frame_log(session_id, trial, presentation, intervals, refresh_hz)
+        log = self._frame_log(session_id, trial, presentation, intervals_us, drops)
         db.name_frame_log(presentation, log)
         if body["hidden"]:  # the tab lost sight of it: shown again, this one kept as cut
             db.connection.execute("UPDATE presentations SET interrupted = 1 WHERE id = ?",
                                   (presentation,))
             return False
-        sd = statistics.pstdev(intervals) if intervals else 0.0
+        sd = statistics.pstdev(intervals_us) / 1000 if intervals_us else 0.0
         db.finish_presentation(presentation, frames, None, sd, dropped)
         return False
 
-    def _frame_log(self, session_id, trial, presentation, intervals, refresh_hz):
+    def _frame_log(self, session_id, trial, presentation, intervals_us, drops):
         """The presentation's intervals as a CSV beside the database, as the local runner
         keeps its frame logs."""
-        from clapview.apps.pacing import dropped
         from clapview.experiment.storage import frame_log_folder
         from clapview.files import csv_bytes, write_atomic
 
         path = frame_log_folder(self.database) / \
             f"session{session_id}-trial{trial}-presentation{presentation}-web.csv"
-        rows = [(0, "", 0)] + [(k, f"{interval:.3f}",
-                                int(dropped(interval / 1000, 1 / refresh_hz)))
-                               for k, interval in enumerate(intervals, start=1)]
+        rows = [(0, "", 0)] + [(k, f"{interval / 1000:.3f}", int(drop))
+                               for k, (interval, drop) in enumerate(zip(intervals_us, drops),
+                                                                    start=1)]
         write_atomic(path, csv_bytes(["frame", "interval_ms", "dropped"], rows))
         return path
 
@@ -320,7 +343,8 @@ def create_app(site, database, secret, log=sys.stderr, body_timeout_s=BODY_TIMEO
                 return JSONResponse(result)
             except Refused as error:
                 study.refuse(request, error)
-                return JSONResponse({"error": error.reason}, status_code=error.status)
+                return JSONResponse({"error": error.reason, **error.details},
+                                    status_code=error.status)
             except ClapviewError as error:  # the database refused (a full disk, say)
                 refused = Refused(503, str(error))
                 study.refuse(request, refused)

@@ -9,46 +9,63 @@
   const R = root.clapviewRender, P = root.clapviewPage;
   const PT = root.jsPsychModule.ParameterType;
 
-  /** The server's API: one JSON POST a step, retried where the network failed (a step
-   * sent twice is stored once), refused ones thrown with the server's reason. */
+  // replies that say the server, or the way to it, failed (not what was sent): tried again
+  const TRANSIENT = new Set([408, 429, 500, 502, 503, 504]);
+
+  /** The server's API: one JSON POST a step, tried again with back-off where the network
+   * or the server failed (P.retrying; a step sent twice is stored once), "saving…" on the
+   * page meanwhile; a refusal is thrown at once, with the server's reason. */
   class Api {
-    constructor() { this.token = null; }
-    async post(kind, body) {
-      let wait = 250;
-      for (let attempt = 0; ; attempt++) {
-        let response;
-        try {
-          response = await fetch(`api/${kind}`, {
-            method: "POST", body: JSON.stringify(body),
-            headers: { "Content-Type": "application/json",
-                       ...(this.token ? { Authorization: `Bearer ${this.token}` } : {}) } });
-        } catch (error) {
-          if (attempt >= 8) throw new Error(`the server cannot be reached (${error.message})`);
-          await new Promise((done) => setTimeout(done, wait));
-          wait = Math.min(wait * 2, 4000);
-          continue;
-        }
-        const reply = await response.json().catch(() => ({ error: response.statusText }));
-        if (!response.ok) throw new Error(reply.error || `HTTP ${response.status}`);
-        return reply;
+    constructor() { this.token = null; this.retryScale = 1; }
+    post(kind, body) {
+      const text = root.CLAPVIEW_DATA.page.text;
+      return P.retrying(() => this.send(kind, body), {
+        scale: this.retryScale, onRetry: () => P.savingNotice(text.saving) })
+        .finally(() => P.savingNotice(null));
+    }
+    async send(kind, body) {
+      let response;
+      try {
+        response = await fetch(`api/${kind}`, {
+          method: "POST", body: JSON.stringify(body),
+          headers: { "Content-Type": "application/json",
+                     ...(this.token ? { Authorization: `Bearer ${this.token}` } : {}) } });
+      } catch (error) {
+        throw Object.assign(new Error(`the server cannot be reached (${error.message})`),
+                            { retryable: true });
       }
+      const reply = await response.json().catch(() => ({ error: response.statusText }));
+      if (!response.ok) {  // the reply kept: a refusal's details say what the page shows
+        throw Object.assign(new Error(reply.error || `HTTP ${response.status}`),
+                            { reply, retryable: TRANSIENT.has(response.status) });
+      }
+      return reply;
     }
   }
 
-  /** Run a step's save; where the server refuses it or cannot be reached, say so on the
-   * page (with the reason) and stop there: nothing is lost, the page can be reloaded. */
+  /** Run a step's save; where it cannot be saved, say so on the page in its language (a
+   * failure of the network or the server: check the connection and reload; a refusal:
+   * reload, and the reason for the experimenter) and stop there: nothing given is lost,
+   * and the reloaded page goes on where it stopped. */
   async function saving(save, body) {
     if (!save) return;
     try {
       await save(body);
     } catch (error) {
-      const display = document.getElementById("clapview-experiment");
-      display.innerHTML = `<div class="clapview-panel"><p class="clapview-message"></p></div>`;
-      display.querySelector("p").textContent =
-        `The answer could not be saved (${error.message}). Reload this page to go on.`;
-      document.title = `error: ${error.message}`;
-      throw error;
+      saveFailed(error);
+      return new Promise(() => {});  // the page stops here; reloaded, it goes on
     }
+  }
+
+  function saveFailed(error) {
+    const text = root.CLAPVIEW_DATA.page.text;
+    const display = document.getElementById("clapview-experiment");
+    display.innerHTML = `<div class="clapview-panel"><p class="clapview-message"></p>` +
+      `<p class="clapview-reason"></p></div>`;
+    const [message, reason] = display.querySelectorAll("p");
+    message.textContent = error.retryable ? text.save_failed : text.save_refused;
+    reason.textContent = error.message;
+    document.title = `error: ${error.message}`;
   }
 
   // one canvas and renderer for every presentation (shaders compiled once)
@@ -70,7 +87,7 @@
     const { canvas, gl, renderer } = stage(width, height);
     canvas.className = "clapview-stimulus";
     display.appendChild(canvas);
-    const times = new P.FrameTimes();
+    const times = new P.FrameTimes(root.CLAPVIEW_DATA.protocol.drop_threshold);
     times.hidden = document.hidden;
     const onVisibility = () => { if (document.hidden) times.hidden = true; };
     document.addEventListener("visibilitychange", onVisibility);
@@ -86,7 +103,7 @@
           document.removeEventListener("visibilitychange", onVisibility);
           gl.finish();
           const timing = times.summary();
-          resolve({ frames: timing.frames, intervals_ms: times.intervals(),
+          resolve({ frames: timing.frames, intervals_us: times.intervalsUs(),
                     // a presentation of one frame has no interval: the common refresh
                     refresh_hz: Number.isFinite(timing.refresh_hz) ? timing.refresh_hz : 60,
                     dropped_frames: timing.dropped_frames, width, height,
@@ -122,15 +139,32 @@
                                   trial.duration_s * 1000);
       document.body.classList.remove("clapview-presenting");
       display.innerHTML = "";
-      await saving(trial.save, shown);
-      this.jsPsych.finishTrial({ ...shown, intervals_ms: undefined });
+      const { intervals_us: intervals, refresh_hz: refreshHz, ...timing } = shown;
+      await saving(trial.save, { ...timing, intervals: await P.encodeIntervals(intervals) });
+      this.jsPsych.finishTrial({ ...timing, refresh_hz: refreshHz });
     }
   }
 
-  /** The sheet's 19 rows in `box`: radio points, keys 1-5 and arrows; returns a reader. */
+  /** A score as the paper's sheet heads its column: +2 ... -2 (a true minus sign). */
+  const scoreLabel = (score) => (score > 0 ? `+${score}` : score < 0 ? `\u2212${-score}` : "0");
+
+  /** The sheet's 19 rows in `box` under the scale's labels (+2 ... -2, each centred over
+   * its column of points): radio points, keys 1-5 and arrows; returns a reader. */
   function sheetRows(box, page, answers, onChange) {
     const table = document.createElement("div");
     table.className = "clapview-sheet";
+    const scale = document.createElement("div");
+    scale.className = "clapview-row clapview-scale";
+    scale.setAttribute("aria-hidden", "true");  // each point's own label says its score
+    scale.innerHTML = `<span class="left"></span><span class="points"></span>` +
+      `<span class="right"></span>`;
+    page.scores.forEach((score) => {
+      const label = document.createElement("span");
+      label.className = "point";
+      label.textContent = scoreLabel(score);
+      scale.querySelector(".points").appendChild(label);
+    });
+    table.appendChild(scale);
     let focused = 0;
     const rows = page.items.map(([left, right], index) => {
       const item = index + 1;
@@ -148,10 +182,15 @@
         input.addEventListener("change", () => {
           answers[item] = score;
           focused = index;
+          row.classList.remove("missing");
           mark();
           onChange();
         });
-        row.querySelector(".points").appendChild(input);
+        // the point's target: its label, larger than the circle drawn in it
+        const point = document.createElement("label");
+        point.className = "point";
+        point.appendChild(input);
+        row.querySelector(".points").appendChild(point);
       });
       table.appendChild(row);
       return row;
@@ -167,11 +206,24 @@
           const score = page.scores[Number(event.key) - 1];
           answers[focused + 1] = score;
           rows[focused].querySelectorAll("input")[Number(event.key) - 1].checked = true;
+          rows[focused].classList.remove("missing");
           focused = Math.min(focused + 1, rows.length - 1);
           onChange();
         } else return false;
         mark();
         return true;
+      },
+      /** Mark the rows not answered yet, and bring the first of them into view (the
+       * keyboard's row too); returns how many there are. */
+      markMissing() {
+        const missing = rows.filter((row, i) => !(i + 1 in answers));
+        rows.forEach((row) => row.classList.toggle("missing", missing.includes(row)));
+        if (missing.length) {
+          focused = rows.indexOf(missing[0]);
+          mark();
+          missing[0].scrollIntoView({ block: "center" });
+        }
+        return missing.length;
       },
     };
   }
@@ -197,16 +249,17 @@
       next.textContent = page.text.next;
       const note = document.createElement("p");
       note.className = "clapview-note";
-      const update = () => {
-        next.disabled = !complete(answers);
-        note.textContent = complete(answers) ? "" : page.text.unanswered;
-      };
+      note.setAttribute("role", "alert");
+      const update = () => { if (complete(answers)) note.textContent = ""; };
       const rows = sheetRows(panel, page, answers, update);
       panel.append(note, next);
-      update();
       return new Promise((resolve) => {
         const go = async () => {
-          if (!complete(answers)) return;
+          if (!complete(answers)) {  // said, and the rows marked, once Next is pressed
+            note.textContent = page.text.unanswered;
+            rows.markMissing();
+            return;
+          }
           document.removeEventListener("keydown", onKey);
           next.disabled = true;
           await saving(trial.save, asBody(answers));
@@ -281,7 +334,7 @@
     constructor(jsPsych) { this.jsPsych = jsPsych; }
     async trial(display, trial) {
       display.innerHTML = "";
-      const times = new P.FrameTimes();
+      const times = new P.FrameTimes(root.CLAPVIEW_DATA.protocol.drop_threshold);
       await new Promise((resolve) => {
         const frame = (stamp) => {
           times.add(stamp);
@@ -298,6 +351,10 @@
       try {
         await trial.save(screen);
       } catch (error) {
+        if (error.retryable) {  // the save failed, not the screen: reloading goes on
+          saveFailed(error);
+          return new Promise(() => {});
+        }
         display.innerHTML = `<div class="clapview-panel"><p class="clapview-message"></p></div>`;
         display.querySelector("p").textContent = error.message;
         document.title = `error: ${error.message}`;
@@ -327,6 +384,10 @@
           try {
             if (trial.save) await trial.save({ field: field.name, value });
           } catch (error) {
+            if (error.retryable) {  // not the answer: the save itself failed, tries and all
+              saveFailed(error);
+              return;
+            }
             note.textContent = page.text.record_invalid.replace("{low}", field.low)
               .replace("{high}", field.high);
             return;
@@ -425,6 +486,31 @@
     }
   }
 
+  /** Why the session cannot begin on this page, in the page's language: begun in another
+   * browser (and the code the experimenter releases it by: clapview web release),
+   * finished already, the server out of reach, or else the server's own reason. */
+  function refusedStart(display, text, error) {
+    const reply = error.reply || {};
+    display.innerHTML = `<div class="clapview-panel"><p class="clapview-message"></p></div>`;
+    const message = display.querySelector("p");
+    if (reply.code) {
+      message.textContent = text.locked;
+      const code = document.createElement("p");
+      code.className = "clapview-code-line";
+      code.innerHTML = `<span></span> <strong class="clapview-code"></strong>`;
+      code.querySelector("span").textContent = text.locked_code;
+      code.querySelector("strong").textContent = reply.code;
+      message.after(code);
+    } else if (error.retryable) {  // the server could not be reached: as a failed save
+      message.textContent = text.save_failed;
+      message.insertAdjacentHTML("afterend", `<p class="clapview-reason"></p>`);
+      message.nextSibling.textContent = error.message;
+    } else {
+      message.textContent = reply.finished ? text.done : error.message;
+    }
+    document.title = `error: ${error.message}`;
+  }
+
   /** The session, from the server's first answer to the last: each step as the server
    * names it, saved before the next. `api` is `web serve`'s (Api), or under JATOS the
    * page's own steps (study.js's JatosStudy), which answer the same way. */
@@ -442,20 +528,23 @@
     }
     const key = `clapview:${data.protocol.name}:${participant}`;
     const speed = Number(query.get("speed") || "1");  // checks only: shorter presentations
-    let state;
-    try {
-      state = await api.post("start", { participant, ...(localStorage.getItem(key) ?
-        { token: localStorage.getItem(key) } : {}) });
-    } catch (error) {
-      display.innerHTML = `<div class="clapview-panel"><p class="clapview-message"></p></div>`;
-      display.querySelector("p").textContent = error.message;
-      document.title = `error: ${error.message}`;
-      return;
-    }
-    if (state.token) {
-      localStorage.setItem(key, state.token);
-      api.token = state.token;
-    }
+    api.retryScale = 1 / speed;  // and shorter waits before a failed save is tried again
+    let state = null;
+    // the session begins (or resumes) when Start is pressed: a page only opened stores
+    // nothing; one the server will not give the session to says why and stays there
+    const begin = async () => {
+      try {
+        state = await api.post("start", { participant, ...(localStorage.getItem(key) ?
+          { token: localStorage.getItem(key) } : {}) });
+      } catch (error) {
+        refusedStart(display, page.text, error);
+        return new Promise(() => {});
+      }
+      if (state.token) {
+        localStorage.setItem(key, state.token);
+        api.token = state.token;
+      }
+    };
     const save = (kind) => async (body) => { state = await api.post(kind, body); };
     const trialOf = () => state.plan.trials.concat(state.practice ? [state.practice] : [])
       .find((t) => t[0] === state.step.trial);
@@ -500,7 +589,7 @@
     };
     const timeline = [
       { type: MessagePlugin, text: page.text.instructions, button: page.text.start,
-        fullscreen: Boolean(data.protocol.fullscreen) },
+        fullscreen: Boolean(data.protocol.fullscreen), save: begin },
       { timeline: [{ type: ScreenPlugin, save: async (screen) => {
           state = await api.post("screen", screen); } }],
         conditional_function: () => state.step.kind !== "finished" },

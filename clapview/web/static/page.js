@@ -5,7 +5,6 @@
 (function (root) {
   "use strict";
   const M = root.clapviewModel, R = root.clapviewRender;
-  const DROP_THRESHOLD = 1.2;  // PsychoPy's refreshThreshold: an interval over 1.2 x the refresh
 
   function figuresAt(data, ids, magnitude, time) {
     return ids.map((id) => {
@@ -72,25 +71,101 @@
     };
   }
 
-  /** Frame timing as the local player's summary: intervals, refresh estimate, drops. */
+  /** Frame timing as the local player's summary: the intervals in whole microseconds (as
+   * they are sent and stored), the refresh estimate (their median), and the frames dropped
+   * by PsychoPy's rule: an interval over `dropThreshold` (the protocol's drop_threshold,
+   * shipped in the site's data) x the refresh. clapview/web/server.py counts them alike. */
   class FrameTimes {
-    constructor() { this.stamps = []; this.hidden = false; }
+    constructor(dropThreshold) {
+      if (!(dropThreshold > 1)) throw new Error("the site's data gives no drop_threshold");
+      this.stamps = []; this.hidden = false; this.dropThreshold = dropThreshold;
+    }
     add(stamp) { this.stamps.push(stamp); }
-    intervals() { return this.stamps.slice(1).map((t, i) => t - this.stamps[i]); }
+    intervalsUs() {
+      return this.stamps.slice(1).map((t, i) => Math.round((t - this.stamps[i]) * 1000));
+    }
     summary() {
-      const gaps = this.intervals();
+      const gaps = this.intervalsUs();
       const sorted = [...gaps].sort((a, b) => a - b);
-      const refresh = sorted.length ? sorted[Math.floor(sorted.length / 2)] : NaN;
+      const refreshUs = sorted.length ? sorted[Math.floor(sorted.length / 2)] : NaN;
       const mean = gaps.reduce((s, g) => s + g, 0) / Math.max(gaps.length, 1);
       const sd = Math.sqrt(gaps.reduce((s, g) => s + (g - mean) ** 2, 0) /
                            Math.max(gaps.length, 1));
-      return { frames: this.stamps.length, refresh_ms: refresh,
-               refresh_hz: 1000 / refresh, interval_ms_mean: mean, interval_ms_sd: sd,
-               interval_ms_max: sorted.length ? sorted[sorted.length - 1] : NaN,
-               dropped_frames: gaps.filter((g) => g > DROP_THRESHOLD * refresh).length,
+      return { frames: this.stamps.length, refresh_ms: refreshUs / 1000,
+               refresh_hz: 1e6 / refreshUs, interval_ms_mean: mean / 1000,
+               interval_ms_sd: sd / 1000,
+               interval_ms_max: sorted.length ? sorted[sorted.length - 1] / 1000 : NaN,
+               dropped_frames: gaps.filter((g) => g > this.dropThreshold * refreshUs).length,
                hidden: this.hidden, width: 0, height: 0,
                device_pixel_ratio: devicePixelRatio };
     }
+  }
+
+  /** A presentation's intervals (whole microseconds) as they are sent, a few bytes a frame
+   * at any refresh rate (JATOS keeps at most 5 MB of a component result's data): each
+   * interval less the median (`base_us`), zigzag-coded (0, -1, 1, -2 ... as 0, 1, 2, 3 ...)
+   * in LEB128 varints, compressed with zlib's deflate where the browser has
+   * CompressionStream, in base64. clapview/web/checks.py's `intervals` decodes it. */
+  async function encodeIntervals(intervalsUs) {
+    const sorted = [...intervalsUs].sort((a, b) => a - b);
+    const base = sorted.length ? sorted[Math.floor(sorted.length / 2)] : 0;
+    const bytes = [];
+    for (const interval of intervalsUs) {
+      const delta = interval - base;
+      let v = delta >= 0 ? 2 * delta : -2 * delta - 1;  // arithmetic: past 2^31 too
+      while (v >= 128) { bytes.push(128 + (v % 128)); v = Math.floor(v / 128); }
+      bytes.push(v);
+    }
+    let packed = new Uint8Array(bytes);
+    const deflate = typeof root.CompressionStream === "function";
+    if (deflate) {
+      const stream = new Blob([packed]).stream()
+        .pipeThrough(new root.CompressionStream("deflate"));
+      packed = new Uint8Array(await new Response(stream).arrayBuffer());
+    }
+    let text = "";
+    for (let i = 0; i < packed.length; i += 0x8000) {
+      text += String.fromCharCode.apply(null, packed.subarray(i, i + 0x8000));
+    }
+    return { base_us: base, deflate, deltas: root.btoa(text) };
+  }
+
+  /** `send()` again where it fails with an error marked `retryable` (the network or the
+   * server failed, not what was sent), up to `tries` times in all; any other error is
+   * thrown at once, and the last one after the last try. Between
+   * tries a wait drawn from 0 to min(capMs, baseMs x 2^n) (exponential back-off with full
+   * jitter: pages that failed together do not all try again together), each x `scale`;
+   * `onRetry(n)` before each. A step sent twice is stored once (server.py, jatos.py), so
+   * a try whose reply was lost is safe to repeat. */
+  async function retrying(send, { onRetry = () => {}, tries = 7, baseMs = 500, capMs = 8000,
+                                  scale = 1, random = Math.random } = {}) {
+    for (let attempt = 1; ; attempt++) {
+      try {
+        return await send();
+      } catch (error) {
+        if (!error.retryable || attempt >= tries) throw error;
+        onRetry(attempt);
+        const wait = random() * Math.min(capMs, baseMs * 2 ** (attempt - 1)) * scale;
+        await new Promise((done) => setTimeout(done, wait));
+      }
+    }
+  }
+
+  /** The "saving…" line over the page while a save is being tried again (`text`), or
+   * none (null). */
+  function savingNotice(text) {
+    let notice = document.getElementById("clapview-saving");
+    if (text === null) {
+      if (notice) notice.remove();
+      return;
+    }
+    if (!notice) {
+      notice = document.createElement("p");
+      notice.id = "clapview-saving";
+      notice.setAttribute("role", "status");
+      document.body.appendChild(notice);
+    }
+    notice.textContent = text;
   }
 
   /** ?live=1: the stimuli live: a condition (or ?quad) at a magnitude, for ?duration seconds or
@@ -105,7 +180,7 @@
     const magnitude = query.get("magnitude") || "medium";
     const shown = { ids: ids(query) };
     const duration = query.has("duration") ? Number(query.get("duration")) * 1000 : Infinity;
-    const times = new FrameTimes();
+    const times = new FrameTimes(data.protocol.drop_threshold);
     const status = document.getElementById("status");
     document.addEventListener("visibilitychange", () => {
       if (document.hidden) times.hidden = true;  // rAF stops in a hidden tab
@@ -125,7 +200,7 @@
         root.clapviewLive = times.summary();
         root.clapviewLive.width = width;
         root.clapviewLive.height = height;
-        root.clapviewLive.intervals_ms = times.intervals();
+        root.clapviewLive.intervals_us = times.intervalsUs();
         document.title = "done";
         return;
       }
@@ -167,5 +242,6 @@
       document.body.textContent = `clapview: ${error.message}`;
     }
   }
-  root.clapviewPage = { main, FrameTimes, DROP_THRESHOLD, figuresAt, canvasOf, sized };
+  root.clapviewPage = { main, FrameTimes, encodeIntervals, retrying, savingNotice,
+                        figuresAt, canvasOf, sized };
 })(window);

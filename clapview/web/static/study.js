@@ -84,6 +84,7 @@
       this.storage = storage;
       this.fields = data.page.record;
       this.state = null;
+      this.retryScale = 1;
     }
 
     /** The participant's id: the study link's ?participant= (or Prolific's PROLIFIC_PID),
@@ -96,15 +97,26 @@
 
     get key() { return `clapview-jatos:${this.data.protocol.name}:${this.jatos.studyResultId}`; }
 
+    /** One line appended to the result data; tried again with back-off where JATOS did
+     * not take it (after jatos.js's own tries), "saving…" on the page meanwhile: a line
+     * appended twice is stored once by `clapview web import`. */
     async append(kind, body) {
       const line = { clapview: FORMAT, protocol: this.data.protocol.name,
                      participant: this.state.participant, kind, body,
                      at: new Date().toISOString() };
-      try {
-        await this.jatos.appendResultData(JSON.stringify(line) + "\n");
-      } catch (error) {
-        throw new Error(`JATOS did not take the data (${error && error.message || error})`);
-      }
+      const P = root.clapviewPage, text = this.data.page.text;
+      const send = async () => {
+        try {
+          await this.jatos.appendResultData(JSON.stringify(line) + "\n");
+        } catch (error) {
+          throw Object.assign(new Error("JATOS did not take the data " +
+                                        `(${error && error.message || error})`),
+                              { retryable: true });
+        }
+      };
+      await P.retrying(send, { scale: this.retryScale,
+                               onRetry: () => P.savingNotice(text.saving) })
+        .finally(() => P.savingNotice(null));
     }
 
     view() {
