@@ -37,7 +37,7 @@ def with_threads(*args, **kwargs):
         kwargs["output_params"] = params + ([] if threads == "auto" else ["-threads", threads])
     return original(*args, **kwargs)
 imageio_ffmpeg.write_frames = with_threads
-from clapview.apps import offscreen
+from clapview.export import offscreen
 from clapview.stimulus import schedules
 offscreen.INCREMENTAL = incremental
 ids = ["i", "ii", "iii", "x"] if quad else ["ii"]
@@ -59,7 +59,7 @@ STAGES = r"""
 import json, sys, time
 import numpy as np
 from clapview import defaults
-from clapview.apps import offscreen
+from clapview.export import offscreen
 from clapview.stimulus import schedules
 width, height, quad = json.loads(sys.argv[1])
 ids = ["i", "ii", "iii", "x"] if quad else ["ii"]

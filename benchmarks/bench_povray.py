@@ -9,7 +9,7 @@ import os
 import statistics
 import time
 
-from clapview.apps import offscreen
+from clapview.export import offscreen
 from clapview.render import povray
 from clapview.stimulus.schedules import Stimulus
 

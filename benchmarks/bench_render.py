@@ -15,7 +15,7 @@ import statistics
 import tempfile
 import time
 
-from clapview.apps import offscreen
+from clapview.export import offscreen
 from clapview.stimulus.schedules import Stimulus
 
 

@@ -1,7 +1,7 @@
 """The size of a whole session's JATOS result data (what one component result holds; JATOS
 refuses more than jatos.resultData.maxSize, 5 MB by default, with HTTP 413) for exp1 and
 exp2 at 60, 120, 240 and 500 Hz: as the page appends it (page.js's encodeIntervals, run
-by Node.js in tests/js/result_size.js), without deflate (a browser without
+by Node.js in tests/js/result_size.mjs), without deflate (a browser without
 CompressionStream), and with the intervals as the JSON list of milliseconds the page sent
 before. Stamps: a vsync grid, Gaussian jitter, coarsened to the browser timer's resolution,
 a share of refreshes missed (two kinds of browser below)."""

@@ -1,5 +1,5 @@
 import sys
 
-from clapview.cli import main
+from clapview.cli.main import main
 
 sys.exit(main())

@@ -6,5 +6,5 @@ CONDITION = "ii"  # 1/f noise on the amplitude: the paper's most human-like cond
 MAGNITUDE = "medium"  # c_f = 10.6
 LANG = "ja"  # a new session's screens and sheet: Japanese, as in the paper
 QUAD = ("i", "ii", "iii", "x")  # the 2x2: experiment 2's four
-ANTIALIAS = "analytic"  # exact edge coverage (README: Rendering)
+ANTIALIAS = "analytic"  # exact edge coverage (docs/rendering.md)
 SAMPLES = 4  # MSAA samples with --antialias msaa; the driver's maximum is checked

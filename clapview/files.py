@@ -1,6 +1,6 @@
 """Files and folders: the one place that decides where output may go and how it is written.
 
-The rules (SPEC section 10, README "Data safety"):
+The rules (SPEC section 10, docs/data-safety.md):
 - every output path is checked before any work starts: not empty, not a folder where a
   file is meant (or a file where a folder is), its folder exists (parents are never made)
   and can be written, and it is none of the command's inputs, however spelled;

@@ -1,4 +1,4 @@
-"""README's gallery of the motions: each built-in at a quarter of its mean cycle (condition
+"""docs/motions.md's gallery of the motions: each built-in at a quarter of its mean cycle (condition
 x, every cycle alike), drawn by `clapview snapshot`, side by side with its name.
 Run: python docs/motions.py OUT.png"""
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 from PIL import Image, ImageDraw, ImageFont
 
-from clapview import motion_library
+from clapview.stimulus import motion_library
 
 SIZE = (400, 320)
 

@@ -1,4 +1,4 @@
-"""README's picture of a report's table 4 (a) and table 6 (a): cut from report.html with its
+"""docs/analysis.md's picture of a report's table 4 (a) and table 6 (a): cut from report.html with its
 own style, rendered by headless Chromium. Run: python docs/report_tables.py REPORT_DIR OUT.png"""
 
 import re

@@ -1,4 +1,4 @@
-"""README's picture of the online edition: experiment 2's revision screen (the four
+"""docs/online.md's picture of the online edition: experiment 2's revision screen (the four
 animations in 2x2, the second sheet open on the half away from its animation) in headless Chromium with software WebGL2,
 reached as a participant reaches it, against `clapview web serve` on loopback (the
 presentations shortened by the test-only &speed). Run: python docs/web_page.py OUT.png"""

@@ -13,13 +13,13 @@ import tempfile
 # folders, MPLCONFIGDIR): preloaded, they are this process's, whatever a run's env says
 # (a run whose MPLCONFIGDIR must apply passes fresh=True; none here needs it).
 _PRELOAD = ["numpy", "scipy.signal", "scipy.stats", "sqlite3", "tomlkit", "moderngl",
-            "clapview.cli", "clapview.commands", "clapview.lab_commands",
-            "clapview.experiment.storage", "clapview.analysis", "clapview.stimuli",
+            "clapview.cli.main", "clapview.cli.commands", "clapview.cli.lab",
+            "clapview.experiment.storage", "clapview.analysis", "clapview.stimulus.series_files",
             # none of these opens a window or a context yet
             "glfw", "imgui_bundle", "imgui_bundle.python_backends.glfw_backend",
             "clapview.apps.experiment", "clapview.apps.player",
-            # the analysis: Agg chosen (clapview.figures) before pyplot is imported
-            "clapview.figures", "matplotlib.pyplot", "pandas", "pingouin",
+            # the analysis: Agg chosen (clapview.figures.png) before pyplot is imported
+            "clapview.figures.png", "matplotlib.pyplot", "pandas", "pingouin",
             "statsmodels.multivariate.factor", "statsmodels.multivariate.factor_rotation"]
 _forks = None
 

@@ -1,4 +1,4 @@
-"""clapview's factor analysis and its diagnostics against R's psych (issue 15): psych::fa
+"""clapview's factor analysis and its diagnostics against R's psych: psych::fa
 (fm = "pa", rotate = "varimax"), psych::KMO and psych::cortest.bartlett on two seeded
 synthetic data sets, one shaped like experiment 1 at one magnitude (9 participants x 10
 conditions = 90 sheets), one like experiment 2 (33 x 4 = 132). R's answers are stored in

@@ -1,13 +1,13 @@
 import numpy as np
 import pytest
 
-from clapview import stimuli
 from clapview.model import body, clearance, conditions, motion, schedule
+from clapview.stimulus import series_files
 
 
 def large_motions():
     for c in conditions.CONDITIONS:
-        s = motion.clap_schedule(c, conditions.MAGNITUDES["large"], stimuli.series_for(c.beta))
+        s = motion.clap_schedule(c, conditions.MAGNITUDES["large"], series_files.series_for(c.beta))
         frames = np.arange(schedule.frame_count(s.duration_s, 75))
         yield c.id, motion.motion_at(s, motion.frame_times(frames, 75))
 

@@ -136,3 +136,16 @@ def test_a_stimulus_folder_given_is_used_and_checked_by_its_manifest(tmp_path):
     refused = clapview(*frame, "--stimuli", str(folder), "--out", str(tmp_path / "x.png"))
     assert refused.returncode == 2 and "does not match its checksum" in refused.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+def test_the_command_lines_functions_are_short():
+    """A builder a command group, a function a command: none over 80 lines, so each reads
+    on one screen."""
+    import ast
+    from pathlib import Path
+
+    long = [f"{path.name}:{node.name} {node.end_lineno - node.lineno + 1} lines"
+            for path in sorted((Path(__file__).parents[1] / "clapview" / "cli").glob("*.py"))
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+            if isinstance(node, ast.FunctionDef) and node.end_lineno - node.lineno >= 80]
+    assert long == []

@@ -1,4 +1,4 @@
-"""Headless GL contexts: EGL and OSMesa give the same frames (issue 16), and where neither
+"""Headless GL contexts: EGL and OSMesa give the same frames, and where neither
 can be made the command line says so in one line naming both."""
 
 import ctypes

@@ -1,4 +1,4 @@
-"""Durability (issue 14): reading never writes, nothing lands on an input, archived studies
+"""Durability: reading never writes, nothing lands on an input, archived studies
 read as well as live ones, outputs honour the umask, and every signal that ends a command
 cleans up as Ctrl-C does. Window-free: these run without a display."""
 
@@ -17,7 +17,7 @@ import pytest
 from helpers import as_from_a_shell, run_clapview
 from test_hostile import make_database
 
-from clapview.experiment import schema
+from clapview.experiment import schema, tables
 from clapview.experiment.reading import ReadOnlyDatabase
 from clapview.experiment.storage import Database
 
@@ -33,7 +33,7 @@ def digest(path):
 def tidy(path):
     db = ReadOnlyDatabase(path)
     try:
-        return db.tidy_rows(include_simulated=True)
+        return tables.tidy_rows(db, include_simulated=True)
     finally:
         db.close()
 
@@ -152,6 +152,7 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
         connection.execute("ALTER TABLE presentations DROP COLUMN control")
         connection.execute("ALTER TABLE presentations DROP COLUMN control_seed")
         connection.execute("ALTER TABLE sessions DROP COLUMN lang")
+        connection.execute("DROP TABLE breaks")
         connection.execute("PRAGMA user_version = 1")
     rows = tidy(db)
     assert len(rows) == 4 * 19 * 2
@@ -165,6 +166,7 @@ def test_a_schema_1_database_is_read_and_brought_up_to_date(tmp_path):
         connection.execute("SELECT session_id, token_sha256 FROM web_tokens")
         connection.execute("SELECT control, control_seed FROM presentations")
         assert connection.execute("SELECT DISTINCT lang FROM sessions").fetchall() == [(None,)]
+        connection.execute("SELECT session_id, trial, taken_at FROM breaks")
     assert tidy(db) == rows
     with sqlite3.connect(db) as connection:
         connection.execute(f"PRAGMA user_version = {schema.SCHEMA_VERSION + 1}")

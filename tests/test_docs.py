@@ -1,6 +1,6 @@
 """README.md and docs/*.md as a reader meets them: every page's commands run, every relative
-link and picture resolves, the layout table names the tree, and .ci/run runs README's test
-command word for word.
+link and picture resolves, every path a page names is in the tree, the layout table names the
+tree, and .ci/run runs README's test command word for word.
 
 Each page's code blocks run in order in a folder of the page's own (so a later block finds
 what an earlier one made), as a user runs them: bash, `clapview` on PATH. A block is changed
@@ -106,7 +106,6 @@ def test_every_command_on_the_page_runs(page, tmp_path, session_gl_context, virt
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
                XDG_CONFIG_HOME=str(tmp_path / "config"),  # `monitors save` writes there
                DISPLAY=virtual_display, DOCS_PORT=str(free_port()))
-    env.pop("CLAPVIEW_REQUIRE_ALL", None)
     page_blocks = blocks(page)
     for block in page_blocks:
         if block.kind == "toml":
@@ -173,12 +172,12 @@ def test_readmes_system_packages_are_the_ones_ci_installs():
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
     ci_packages = set(re.search(r"apt-get install ([^>]*)>", ci)[1].replace("\\", " ").split())
     ci_packages -= {"-y", "-q", "--no-install-recommends"}
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    readme = re.sub(r"\s+", " ", (ROOT / "README.md").read_text(encoding="utf-8"))
     lines = [set(line.split()) for line in re.findall(r"`apt-get install ([^`]*)`", readme)]
-    assert lines, "README names no apt-get line"
-    main_job, tests = lines[0], next(line for line in lines if "xvfb" in line)
+    assert len(lines) == 2, "README names an apt-get line for the main job, one for the tests"
+    main_job, tests = lines
     assert tests == ci_packages
-    assert "python3-venv" in main_job and main_job <= ci_packages
+    assert "python3-venv" in main_job and main_job < tests
 
 
 def slug(heading):
@@ -224,6 +223,20 @@ def test_the_link_check_can_fail(tmp_path):
     page.write_text("# A page\n\n[there](page.md#a-page) [gone](missing.md) ![](gone.png)\n")
     assert list(links(page)) == ["page.md#a-page", "missing.md", "gone.png"]
     assert anchors(page) == {"a-page"}
+
+
+# folders the pages name that are made, not shipped: by `pip install .`, by a failed image test
+MADE = {"clapview/data/", "tests/failures/"}
+
+
+@pytest.mark.parametrize("page", PAGES, ids=page_id)
+def test_every_path_the_page_names_is_there(page):
+    """A file or folder of the tree named in a code span (`clapview/render/gl.py`): moved or
+    renamed, the page must follow."""
+    named = re.findall(r"`((?:clapview|tests|benchmarks|tools|docs|shaders|stimuli)/[^`\s]*)`",
+                       page.read_text(encoding="utf-8"))
+    gone = [path for path in named if path not in MADE and not list(ROOT.glob(path.rstrip("/")))]
+    assert gone == [], f"{page_id(page)} names what is not in the tree"
 
 
 def test_every_docs_page_is_linked_from_readme():

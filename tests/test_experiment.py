@@ -476,7 +476,7 @@ def test_a_simulated_session_with_practice_and_breaks_completes(env, tmp_path):
     with sqlite3.connect(db) as connection:
         shown = connection.execute("SELECT trial FROM presentations WHERE finished_at IS NOT "
                                    "NULL ORDER BY id").fetchall()
-        breaks = connection.execute("SELECT trial FROM sheets WHERE phase = 'break'").fetchall()
+        breaks = connection.execute("SELECT trial FROM breaks").fetchall()
         practice = connection.execute("SELECT COUNT(*) FROM answers WHERE trial = -2").fetchone()
     assert [t for (t,) in shown] == [-2, 0, 1, 2, 3] and breaks == [(2,)]
     assert practice[0] >= 19

@@ -1,4 +1,4 @@
-"""Faults a lab meets (issue 22): a file system that fills mid-session, one participant
+"""Faults a lab meets: a file system that fills mid-session, one participant
 opened twice, a runner killed while it holds the session, the display lost. Real
 processes, real windows on Xvfb, real (small) file systems: tmpfs mounted by the test."""
 

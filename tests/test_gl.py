@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from clapview import defaults, scene
+from clapview import defaults
 from clapview.errors import ClapviewError
 from clapview.render import antialiasing, gl, templates
+from clapview.scene import scene
 from clapview.stimulus.schedules import Stimulus
 
 GOLDEN = Path(__file__).parent / "golden"
@@ -451,14 +452,14 @@ def test_the_command_line_names_the_anti_aliasing_modes_without_importing_gl():
     import subprocess
     import sys
 
-    from clapview import cli
+    from clapview.cli import parsers
 
     loaded = subprocess.run(
-        [sys.executable, "-c", "import sys, clapview.cli, clapview.apps.offscreen; "
+        [sys.executable, "-c", "import sys, clapview.cli.main, clapview.export.offscreen; "
          "print(sorted(m for m in ('moderngl', 'clapview.render.gl') if m in sys.modules))"],
         capture_output=True, text=True, check=True).stdout.strip()
     assert loaded == "[]"
-    parser = cli.build_parser()
+    parser = parsers.build_parser()
     assert parser.parse_args(["bench"]).antialias == defaults.ANTIALIAS
     assert sorted(parser.parse_args(["bench", "--antialias", mode]).antialias
                   for mode in antialiasing.MODES) == sorted(antialiasing.MODES)
@@ -542,8 +543,8 @@ def assert_every_edge_pixel_gets_its_share(ctx, lone, colour):
     # The shader takes the outline as straight across a pixel and each end sphere's outline
     # for a disc (r f / w), the reference counts 16 subpixels of a mesh up to 1/8 pixel
     # inside: up to 0.2 apart where a thin tip or an end seen head-on curves. A pixel the
-    # band missed would be its whole share off (the grown surface that the capsules' band
-    # replaced missed one of 0.875 in the strongly tapered case).
+    # band missed would be its whole share off (a surface grown from the mesh misses one of
+    # 0.875 in the strongly tapered case).
     assert np.abs(coverage - reference).max() <= 0.3
     assert abs(coverage.sum() - reference.sum()) <= 0.02 * reference.sum()
     # no pixel of the inside left out (one the reference counts full, its subpixels a

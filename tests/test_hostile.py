@@ -1,4 +1,4 @@
-"""Hostile input, as a table over every command (SPEC section 10, issue 14): each case exits
+"""Hostile input, as a table over every command (SPEC section 10): each case exits
 2 with exactly one line on stderr, clapview's own, no traceback; every file that existed
 before is byte-identical afterwards and no file or folder is left behind."""
 
@@ -134,7 +134,8 @@ def sandbox(tmp_path_factory):
         'resolution = [1920, 1080]\nrefresh_hz = 120\n')
     assert clapview("web", "build", "exp2", "--out", "built-site", cwd=folder).returncode == 0
     # sites built before: one with a file of the lab's, and JATOS study-id files that are
-    # not clapview's (damaged; the old name-derived uuid5s) or keep another protocol's study
+    # not clapview's (damaged; uuid5s derived from the name, alike in every lab) or keep
+    # another protocol's study
     for name in ("site-plus", "ids-broken", "ids-uuid5", "ids-exp1"):
         shutil.copytree(folder / "built-site", folder / name)
     (folder / "site-plus" / "consent.html").write_text("<p>the lab's consent form</p>\n")
@@ -155,6 +156,8 @@ def sandbox(tmp_path_factory):
                                        "seed": 1, "row": 0, "study_result": 1,
                                        "plan": {"trials": [[0, "medium", "i"]], "quad": []}}}
     (folder / "jatos-bad.txt").write_text(json.dumps(start) + "\n")
+    start["body"]["lang"] = "fr"  # a page's language the sheets are not written in
+    (folder / "jatos-lang.txt").write_text(json.dumps(start) + "\n")
     locked = subprocess.run(["chattr", "+i", str(folder / "ro")], capture_output=True)
     yield folder, locked.returncode == 0
     subprocess.run(["chattr", "-i", str(folder / "ro")], capture_output=True)
@@ -491,6 +494,7 @@ CASES = [
     (["web", "import", "dir", "--data", "new.db"], "holds no clapview lines"),
     (["web", "import", "/nonexistent/r.jrzip", "--data", "new.db"], "no such results export"),
     (["web", "import", "jatos-bad.txt", "--data", "new.db"], "nothing was imported"),
+    (["web", "import", "jatos-lang.txt", "--data", "new.db"], "lang must be one of ja, en"),
     (["web", "import", "jatos-bad.txt", "--data", "notes.txt"], "not a clapview database"),
     (["web", "import", "jatos-bad.txt", "--data", "dir"], "is a folder"),
     (["web", "import", "jatos-bad.txt", "--data", "ro/new.db"], "cannot be written"),
@@ -614,7 +618,7 @@ def test_what_the_screen_cannot_hold_is_one_line_and_changes_nothing(sandbox, sm
 
 
 def test_the_table_covers_every_command():
-    from clapview.cli import build_parser
+    from clapview.cli.parsers import build_parser
 
     commands = {" ".join(a[:2]) if a[0] in ("stimuli", "experiment", "monitors", "web") and
                 len(a) > 1 and not a[1].startswith("-") else a[0] for a, _ in CASES if a}

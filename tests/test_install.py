@@ -50,7 +50,8 @@ def installed(tmp_path_factory):
 def test_an_installed_wheel_carries_the_shaders_and_stimuli(installed):
     python, elsewhere = installed
     where = subprocess.run(
-        [str(python), "-c", "import clapview, clapview.shipped as s, clapview.stimuli as t; "
+        [str(python), "-c", "import clapview, clapview.shipped as s, "
+         "clapview.stimulus.series_files as t; "
          "print(clapview.__file__); print(s.folder('shaders')); print(t.shipped_dir())"],
         capture_output=True, text=True, cwd=elsewhere, timeout=120, env=CLEAN_ENV)
     assert where.returncode == 0, where.stderr

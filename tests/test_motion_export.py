@@ -1,4 +1,4 @@
-"""Motion export (issue 19): the figure's joints as markers in NPZ, CSV and C3D, in mm in a
+"""Motion export: the figure's joints as markers in NPZ, CSV and C3D, in mm in a
 right-handed Z-up frame, equal to the trajectory the model gives; the C3D read back by
 ezc3d with its markers, frame count and rate."""
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from helpers import run_clapview
 
-from clapview import motion_export
+from clapview.export import motion_files
 
 MM = 379.0
 
@@ -33,7 +33,7 @@ def test_the_markers_are_the_trajectorys_joints_in_mm_right_handed_z_up(exported
     folder, trajectory = exported
     data = np.load(folder / "m.npz")
     points, names = data["points"], list(data["names"])
-    assert points.shape == (225, 8, 3) and names == list(motion_export.MARKERS)
+    assert points.shape == (225, 8, 3) and names == list(motion_files.MARKERS)
     assert float(data["fps"]) == 75 and str(data["units"]) == "mm"
     for side, name in (("l", "L"), ("r", "R")):
         palm = np.array([[float(r[f"w{side}_x"]), float(r[f"w{side}_z"]), float(r[f"w{side}_y"])]
@@ -57,7 +57,7 @@ def test_the_c3d_reads_back_with_its_markers_frames_and_rate(exported):
     folder, _ = exported
     points = np.load(folder / "m.npz")["points"]
     c3d = ezc3d.c3d(str(folder / "m.c3d"))
-    assert c3d["parameters"]["POINT"]["LABELS"]["value"] == list(motion_export.MARKERS)
+    assert c3d["parameters"]["POINT"]["LABELS"]["value"] == list(motion_files.MARKERS)
     assert c3d["parameters"]["POINT"]["RATE"]["value"][0] == 75
     assert c3d["parameters"]["POINT"]["UNITS"]["value"] == ["mm"]
     read = c3d["data"]["points"]
@@ -142,7 +142,7 @@ def test_the_bvh_parsed_back_gives_the_models_joint_positions(tmp_path):
                         "--magnitude", "large", "--duration", "2", "--out",
                         str(tmp_path / "m.npz")).returncode == 0
     expected = np.load(tmp_path / "m.npz")["points"][..., [1, 2, 0]]  # Z-up -> BVH's Y-up
-    names = list(motion_export.MARKERS)
+    names = list(motion_files.MARKERS)
     worst = 0.0
     for frame in range(0, 150, 7):
         positions, turns = forward_kinematics(mocap, frame)
@@ -201,7 +201,7 @@ def test_a_nod_exports_its_head(tmp_path):
     assert run_clapview(*base, "--format", "npz", "--out", str(tmp_path / "n.npz")).returncode == 0
     assert run_clapview(*base, "--format", "bvh", "--out", str(tmp_path / "n.bvh")).returncode == 0
     saved = np.load(tmp_path / "n.npz")
-    assert list(saved["names"]) == list(motion_export.MARKERS) + ["HEAD"]
+    assert list(saved["names"]) == list(motion_files.MARKERS) + ["HEAD"]
     trajectory = list(csv.DictReader(io.StringIO(run_clapview(
         "trajectory", "--motion", "nod", "--condition", "ii", "--magnitude", "large",
         "--frames", "0:75").stdout)))

@@ -1,4 +1,4 @@
-"""Motions as data (issue 19): the clap built in and bit-identical, the shipped wave, drum
+"""Motions as data: the clap built in and bit-identical, the shipped wave, drum
 and nod against their TOML, whole and human at every cycle of every condition, drawn at
 three phases each (golden images), and `--motion` through the commands."""
 
@@ -14,9 +14,10 @@ from helpers import run_clapview as clapview
 from PIL import Image
 from test_gl import GOLDEN, compare_to_golden, render
 
-from clapview import motion_library, scene
 from clapview.model import body, conditions, joints, motion, rhythm, schedule
 from clapview.model.noise import CLAP_COUNT
+from clapview.scene import scene
+from clapview.stimulus import motion_library
 from clapview.stimulus.schedules import Stimulus
 
 NEW = ("wave", "drum", "nod")
@@ -62,8 +63,8 @@ def test_the_clap_is_the_papers_equations_bit_for_bit():
 
 
 def expected_wrist(hand, t_cycle, amplitudes, cycle):
-    """A wrist target straight from the TOML's numbers, by the README's formulas, in plain
-    Python (no clapview code): origin + axis * max(scale * A * w(v), hold)."""
+    """A wrist target straight from the TOML's numbers, by docs/motions.md's formulas, in
+    plain Python (no clapview code): origin + axis * max(scale * A * w(v), hold)."""
     phase = hand.get("phase", 0.0)
     position = cycle + t_cycle - phase
     n, v = math.floor(position), position - math.floor(position)
@@ -367,12 +368,12 @@ def test_every_motion_stays_in_view_at_every_size(name):
             assert np.all(np.abs(depth) < 1)
 
 
-def test_the_readmes_example_motion_is_the_shipped_drum():
+def test_the_docs_example_motion_is_the_shipped_drum():
     from pathlib import Path
 
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
-    section = readme[readme.index("### Writing a motion"):]
+    page = (Path(__file__).parents[1] / "docs" / "motions.md").read_text()
+    section = page[page.index("## Writing a motion"):]
     start = section.index("```toml") + 7
     example = section[start:section.index("```", start)]
-    assert motion_library.same_motion(motion_library.parse(tomllib.loads(example), "README"),
-                                      motion_library.load("drum"))
+    written = motion_library.parse(tomllib.loads(example), "docs/motions.md")
+    assert motion_library.same_motion(written, motion_library.load("drum"))

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from helpers import run_clapview as clapview
 
-from clapview import viewing
+from clapview.scene import viewing
 from clapview.stimulus.schedules import Stimulus
 from PIL import Image
 
@@ -168,8 +168,8 @@ def test_exported_frames_are_the_renderers_the_right_way_up(tmp_path):
 
 
 def test_an_encoder_that_stops_fails_the_export_cleanly(tmp_path, monkeypatch):
-    from clapview.apps import offscreen
     from clapview.errors import ClapviewError
+    from clapview.export import offscreen
 
     def failing_writer(*args, **kwargs):
         yield
@@ -196,7 +196,7 @@ def recording_writer(received):
 
 
 def test_the_encoder_feeder_sends_every_frame_in_order():
-    from clapview.apps.offscreen import _Feeder
+    from clapview.export.offscreen import _Feeder
 
     received = []
     feeder = _Feeder(recording_writer(received))
@@ -213,7 +213,7 @@ def test_the_encoder_feeder_survives_a_lost_wake_up(ending):
     an export interrupted there once hung for good. The feeder must still end."""
     import threading
 
-    from clapview.apps.offscreen import _Feeder
+    from clapview.export.offscreen import _Feeder
 
     received = []
     feeder = _Feeder(recording_writer(received))
@@ -308,7 +308,7 @@ def test_a_contact_whose_frame_a_live_player_skipped_lights_the_next_frame_shown
     from types import SimpleNamespace
 
     from clapview.model.motion import contact_onsets
-    from clapview.photodiode import Patch
+    from clapview.scene.photodiode import Patch
 
     ifi = 1 / 75
     animation = SimpleNamespace(clap_schedule=Stimulus("ii", "medium").schedule())

@@ -9,7 +9,7 @@ import pytest
 from clapview.apps import pacing
 from clapview.apps.presentation import ScenesAhead
 from clapview.errors import ClapviewError
-from clapview.scene import StimulusScenes
+from clapview.scene.scene import StimulusScenes
 from clapview.stimulus.schedules import Stimulus
 
 IFI = 1 / 75
@@ -185,11 +185,11 @@ def test_the_probe_finds_vsync_where_swaps_wait_for_the_display():
 
 @pytest.mark.parametrize("seed", range(20))
 def test_slow_swaps_of_a_loaded_machine_are_not_taken_for_a_display(seed):
-    """The flake of issue 14: on a loaded CI machine Xvfb's swaps took ~11 ms, the flips
-    looked like a 90.66 Hz display and the session was refused. Swaps that do not wait
-    are found by the probe however long they take."""
+    """On a loaded CI machine Xvfb's swaps can take ~11 ms: the flips look like a 90.66 Hz
+    display, and a rule on the flips alone refuses the session. Swaps that do not wait are
+    found by the probe however long they take."""
     flips, swaps, delays = probe_run(vsync=False, swap_s=0.0098, jitter_s=0.006, seed=seed)
-    # the old rule (flips over half a refresh apart: vsync) is fooled
+    # a rule on the flips alone (flips over half a refresh apart: vsync) is fooled
     assert statistics.fmean(b - a for a, b in zip(flips, flips[1:])) > \
         pacing.NO_VSYNC_FRACTION / 75
     check = pacing.check_refresh(flips, 75, swap_durations=swaps, delays=delays)

@@ -1,4 +1,4 @@
-"""The paper's section 4 in its form (issue 15): per-magnitude analyses, the key-pair
+"""The paper's section 4 in its form: per-magnitude analyses, the key-pair
 rule, tables 3, 4 and 6 built from them, the diagnostics."""
 
 import numpy as np

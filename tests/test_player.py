@@ -216,7 +216,8 @@ def test_bad_input_is_one_line_and_nothing_is_presented(virtual_display, tmp_pat
 
 def test_default_frame_log_names_never_collide(tmp_path, monkeypatch):
     """Two presentations started in the same second each get a log of their own (the
-    second had been refused), and a log never opened by a frame leaves no file."""
+    second is not refused for a name the first took), and a log never opened by a frame
+    leaves no file."""
     from clapview.apps.presentation import FrameLog
 
     monkeypatch.chdir(tmp_path)
@@ -315,7 +316,7 @@ def test_a_motion_plays_named_and_lights_the_photodiode_at_each_cycle(virtual_di
                                                                       tmp_path, spawn):
     """The drum has no hold: the patch lights on the first frame of each cycle (a left
     strike), as contact_onsets says, and the summary names the motion."""
-    from clapview import motion_library
+    from clapview.stimulus import motion_library
 
     log = tmp_path / "drum.csv"
     player = start(spawn, virtual_display, log, "--duration", "2", "--motion", "drum",

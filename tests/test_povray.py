@@ -11,10 +11,10 @@ import pytest
 from helpers import run_clapview as clapview
 from PIL import Image
 
-from clapview import scene
 from clapview.errors import ClapviewError
 from clapview.model import motion
 from clapview.render import gl, povray
+from clapview.scene import scene
 from clapview.stimulus.schedules import Stimulus
 
 pytestmark = pytest.mark.usefixtures("povray_installed")
@@ -60,7 +60,7 @@ def test_silhouettes_match_the_gl_renderer(gl_context, name):
 @pytest.mark.parametrize("name", ["wave", "drum", "nod"])
 def test_each_motions_silhouette_matches_the_gl_renderer(gl_context, name):
     """Issue 19's motions through both renderers (the drum's surface a fourth slab)."""
-    from clapview import motion_library
+    from clapview.stimulus import motion_library
 
     moving = motion_library.load(name)
     s = scene.StimulusScenes(Stimulus("ii", "large", motion=moving).schedule()).at(

@@ -1,4 +1,4 @@
-"""The report as a person sees it (issue 15): report.html rendered in headless Chromium,
+"""The report as a person sees it: report.html rendered in headless Chromium,
 Japanese and English, with real glyphs (no tofu) for every Japanese character it uses, and
 the figures' Japanese labels drawn with the IPA font."""
 
@@ -101,7 +101,7 @@ def test_the_figures_draw_their_japanese_labels(tmp_path):
 
 def test_the_means_figure_shows_every_interval_whole(tmp_path):
     """Five participants, four of whom rate item 11 of condition x +2 and one -2: its
-    interval reaches to about +3.4, past the scale's ±2 (the axis once stopped at ±2.2 and
+    interval reaches to about +3.4, past the scale's ±2 (an axis that stops at ±2.2 would
     cut it); the shared axis holds every interval whole, the scale's ends marked."""
     from clapview.analysis import ratings
     from clapview.analysis.analyses import analyses
@@ -120,7 +120,7 @@ def test_the_means_figure_shows_every_interval_whole(tmp_path):
             assert low < bottom and top < high
         assert {line.get_ydata()[0] for line in ax.get_lines()
                 if line.get_linestyle() == "--"} == {-SCALE_END, SCALE_END}
-    assert max(ends) > 3.3  # the case that was cut
+    assert max(ends) > 3.3  # the interval an axis at ±2.2 would cut
     import matplotlib.pyplot as plt
 
     plt.close(figure)

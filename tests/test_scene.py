@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from clapview import scene
 from clapview.model import conditions, schedule
+from clapview.scene import scene
 from clapview.stimulus.schedules import Stimulus
 
 FRONT = scene.Camera(position=(5.0, 0.0, 0.0), target=(0.0, 0.0, 0.0), fov_y_deg=90.0,

@@ -1,15 +1,15 @@
 import numpy as np
 import pytest
 
-from clapview import stimuli
 from clapview.errors import ClapviewError
 from clapview.model import conditions, motion, schedule
+from clapview.stimulus import series_files
 
 
 def all_schedules():
     for c in conditions.CONDITIONS:
         for name, c_f in conditions.MAGNITUDES.items():
-            yield c, name, motion.clap_schedule(c, c_f, stimuli.series_for(c.beta))
+            yield c, name, motion.clap_schedule(c, c_f, series_files.series_for(c.beta))
 
 
 def test_table_1_as_data():
@@ -52,12 +52,12 @@ def test_every_schedule_sums_to_149_8_s_with_positive_periods_and_amplitudes():
 
 def test_both_targets_share_one_series():
     c = conditions.condition("viii")
-    s = motion.clap_schedule(c, 15.0, stimuli.series_for(1.0))
+    s = motion.clap_schedule(c, 15.0, series_files.series_for(1.0))
     assert np.allclose((s.periods / 0.28 - 1), (s.amplitudes / 0.5 - 1), atol=1e-12)
 
 
 def test_non_positive_period_or_amplitude_is_refused():
-    series = stimuli.series_for(1.0)
+    series = series_files.series_for(1.0)
     with pytest.raises(ClapviewError, match="period"):
         schedule.clap_periods(series, 100.0)
     with pytest.raises(ClapviewError, match="amplitude"):

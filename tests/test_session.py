@@ -1,4 +1,4 @@
-"""The experiment's session logic without a window or a display (issue 16): protocols,
+"""The experiment's session logic without a window or a display: protocols,
 the steps of a session and their resume, storage. The window's side is test_experiment's."""
 
 import json
@@ -9,7 +9,7 @@ import pytest
 from helpers import run_clapview
 
 from clapview.errors import ClapviewError
-from clapview.experiment import protocol, runs, sheet
+from clapview.experiment import protocol, runs, sheet, tables
 from clapview.experiment.session import SessionSteps, SimulatedParticipant
 from clapview.experiment.reading import REVISION_TRIAL
 from clapview.experiment.storage import Database
@@ -63,7 +63,7 @@ def walk(db, steps, participant):
             steps.complete(step.trial.index)
         elif step.kind == "break":
             assert steps.fresh is False
-            steps.complete(step.trial.index, "break")
+            steps.complete_break(step.trial.index)
         else:
             assert [t.condition for t in steps.quadrant_trials()] == list(steps.plan.quad)
             steps.complete(REVISION_TRIAL, "revised")
@@ -79,7 +79,7 @@ def test_a_session_goes_through_its_steps_in_the_plans_order(tmp_path):
     assert seen == [(k, t.index) for t in plan.trials for k in ("present", "rate")] + \
         [("revise", None)]
     assert not steps.fresh and db.session(steps.id)["finished"]
-    assert len(db.tidy_rows()) == 4 * 19 * 2
+    assert len(tables.tidy_rows(db)) == 4 * 19 * 2
     db.close()
 
 
@@ -219,8 +219,8 @@ def test_protocol_plan_is_seeded_and_paper_order_is_fixed():
 
 def test_opening_a_new_database_waits_while_another_process_holds_it(tmp_path):
     """Switching a new file to WAL needs it to itself, and SQLite does not wait for that
-    (busy_timeout does not apply): two sessions starting on one new database at once saw
-    "database is locked". Opening now waits until the other lets go."""
+    (busy_timeout does not apply): two sessions starting on one new database at once would
+    meet "database is locked". Opening waits until the other lets go."""
     import threading
 
     path = tmp_path / "new.db"
@@ -503,6 +503,64 @@ def test_practice_comes_first_breaks_between_and_neither_is_data(tmp_path):
         protocol.parse(source.replace("break_every = 2", "break_every = 0"), "p.toml")
 
 
+def test_a_break_has_its_own_record_and_an_older_databases_break_sheets_read_the_same(
+        tmp_path):
+    """A break is a row of `breaks`, not a sheet; a database of schema 8 kept it as a sheet
+    of phase 'break': read as it is (export, status), it reads as the same session, and
+    brought up to date its breaks move to their table, each kept once."""
+    from clapview.experiment.reading import ReadOnlyDatabase
+
+    (tmp_path / "paced.toml").write_text(protocol.load("exp2").source + PACED)
+    proto = protocol.load(str(tmp_path / "paced.toml"))
+    path = tmp_path / "p.db"
+    db, _, _ = open_session(path, protocol_name=str(tmp_path / "paced.toml"))
+    steps = SessionSteps(db, 1, proto)
+    for field, value in zip(proto.record, ("22", "female")):
+        steps.give_record(field, value)
+    participant = SimulatedParticipant(5)
+    while (step := steps.next_step()).kind != "break":  # the practice, trials 0 and 1
+        if step.kind == "present":
+            show(db, steps, step.trial)
+        else:
+            answer_all(steps, step.trial, participant)
+            steps.complete(step.trial.index)
+    with pytest.raises(ClapviewError, match="phase is single or revised"):
+        steps.complete(step.trial.index, "break")
+    steps.complete_break(step.trial.index)
+    steps.complete_break(step.trial.index)  # Next sent twice: one break
+    assert steps.next_step()[:2] == ("present", step.trial)
+    taken = db.connection.execute("SELECT session_id, trial, taken_at FROM breaks").fetchall()
+    assert [row[:2] for row in taken] == [(1, 2)]
+    assert db.connection.execute("SELECT COUNT(*) FROM sheets WHERE phase = 'break'"
+                                 ).fetchone()[0] == 0
+    db.close()
+
+    def readings():
+        out = tmp_path / "r.csv"
+        assert run(without_display(), "export", str(path), "--out", str(out)).returncode == 0
+        status = run(without_display(), "status", str(path), "--json")
+        assert status.returncode == 0, status.stderr
+        return out.read_bytes(), json.loads(status.stdout)
+
+    now = readings()
+    with sqlite3.connect(path) as connection:  # as schema 8 kept it
+        connection.execute("INSERT INTO sheets SELECT session_id, trial, 'break', taken_at "
+                           "FROM breaks")
+        connection.execute("DROP TABLE breaks")
+        connection.execute("PRAGMA user_version = 8")
+    assert readings() == now
+    old = ReadOnlyDatabase(path)
+    assert old.break_taken(1, 2) and not old.break_taken(1, 3)
+    old.close()
+    db = Database(path)  # brought up to date
+    assert db.connection.execute("SELECT * FROM breaks").fetchall() == taken
+    assert db.connection.execute("SELECT COUNT(*) FROM sheets WHERE phase = 'break'"
+                                 ).fetchone()[0] == 0
+    assert SessionSteps(db, 1, proto).next_step()[:2] == ("present", step.trial)
+    db.close()
+    assert readings() == now
+
+
 @pytest.mark.parametrize("line, words", [
     ('break_every = "x"', "break_every must be a whole number, got a string"),
     ('break_s = "a"', "break_s must be a number, got a string"),
@@ -568,6 +626,7 @@ def test_an_older_database_takes_each_sessions_language_from_its_first_run(tmp_p
     db.close()
     with sqlite3.connect(path) as connection:  # as schema 7 kept it: no language column
         connection.execute("ALTER TABLE sessions DROP COLUMN lang")
+        connection.execute("DROP TABLE breaks")
         connection.execute("PRAGMA user_version = 7")
     old = ReadOnlyDatabase(path)
     assert (old.session_lang(english), old.session_lang(unknown)) == ("en", None)

@@ -1,4 +1,4 @@
-"""Stimulus sets on Dask (issue 20): a small sweep built on a LocalCluster of two worker
+"""Stimulus sets on Dask: a small sweep built on a LocalCluster of two worker
 processes on loopback and on a running cluster given by its address, its manifest verified,
 a worker killed mid-build, a second build doing nothing, a changed parameter building only
 its new item, verify-set finding a truncated and a deleted file."""

@@ -7,9 +7,9 @@ import shutil
 import numpy as np
 import pytest
 
-from clapview import motion_library, stimuli
 from clapview.errors import ClapviewError
 from clapview.model import noise, surrogates
+from clapview.stimulus import motion_library, series_files
 from clapview.stimulus.schedules import Stimulus, animations, shared_control
 
 
@@ -40,13 +40,14 @@ def test_condition_x_has_no_noise_and_claps_at_the_averages():
 
 def test_the_overrides_replace_the_magnitude_the_exponent_and_the_seed():
     shipped = Stimulus("ii", "large")
-    assert shipped.series()[0] == stimuli.read_manifest(stimuli.shipped_dir())[1][1.0]["seed"]
+    _, entries = series_files.read_manifest(series_files.shipped_dir())
+    assert shipped.series()[0] == entries[1.0]["seed"]
     assert np.allclose(shipped.schedule().amplitudes,
-                       0.5 * (1 + 0.15 * stimuli.load_series(1.0)))
+                       0.5 * (1 + 0.15 * series_files.load_series(1.0)))
     overridden = Stimulus("ii", c_f=3.0, beta=2.0)
     assert overridden.coefficient == 3.0 and overridden.exponent == 2.0
     assert np.allclose(overridden.schedule().amplitudes,
-                       0.5 * (1 + 0.03 * stimuli.load_series(2.0)))
+                       0.5 * (1 + 0.03 * series_files.load_series(2.0)))
     seeded = Stimulus("ii", beta=0.5, seed=2)
     assert seeded.series()[0] == 2
     assert np.array_equal(seeded.series()[1], noise.noise_series(0.5, 2))
@@ -54,7 +55,7 @@ def test_the_overrides_replace_the_magnitude_the_exponent_and_the_seed():
 
 def test_a_control_drives_it_by_the_surrogate_of_its_series():
     controlled = Stimulus("ii", "medium", control="phase", control_seed=2)
-    made = surrogates.surrogate(stimuli.load_series(1.0), "phase", 2)
+    made = surrogates.surrogate(series_files.load_series(1.0), "phase", 2)
     assert np.array_equal(controlled.series()[1], made)
     assert np.allclose(controlled.schedule().amplitudes, 0.5 * (1 + 0.106 * made))
 
@@ -67,7 +68,7 @@ def test_a_presentations_control_leaves_condition_x_plain():
 
 def test_the_series_come_from_its_folder(tmp_path):
     folder = tmp_path / "series"
-    shutil.copytree(stimuli.shipped_dir(), folder)
+    shutil.copytree(series_files.shipped_dir(), folder)
     assert np.array_equal(Stimulus("ii", series_folder=folder).schedule().amplitudes,
                           Stimulus("ii").schedule().amplitudes)
     (folder / "beta1.txt").write_text("# edited\n")

@@ -1,4 +1,4 @@
-"""Control surrogates (issue 19): the phase-randomised series keeps the periodogram exactly,
+"""Control surrogates: the phase-randomised series keeps the periodogram exactly,
 the shuffle keeps the values, the white noise the variance; all seeded, bit for bit; and
 they drive the stimuli, the protocols and the sets, recorded wherever a stimulus is."""
 

@@ -1,4 +1,4 @@
-"""Monitor profiles and visual angle (issue 17): the formula, the figure sized in degrees
+"""Monitor profiles and visual angle: the formula, the figure sized in degrees
 (projection, frames, sessions), the profiles file, `clapview monitors`."""
 
 import csv
@@ -12,9 +12,9 @@ import pytest
 from helpers import run_clapview
 from PIL import Image
 
-from clapview import viewing
 from clapview.errors import ClapviewError
-from clapview.scene import BACKGROUND, SHOULDER_JOINTS, Camera, project, shoulder_pixels
+from clapview.scene import viewing
+from clapview.scene.scene import BACKGROUND, SHOULDER_JOINTS, Camera, project, shoulder_pixels
 from clapview.stimulus.schedules import Stimulus
 
 

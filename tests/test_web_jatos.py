@@ -1,4 +1,4 @@
-"""The online edition on JATOS (issue 18): the study archive `web build --jatos` writes, the
+"""The online edition on JATOS: the study archive `web build --jatos` writes, the
 page's own steps under jatos.js (in real headless Chromium, against a stand-in for JATOS's
 jatos.js that keeps the appended result data as JATOS does), and `clapview web import` of
 the results export: every step once, all or nothing."""
@@ -220,7 +220,7 @@ def results_archive(path, data, study_result=7, component_result=9):
 def stored(database):
     with contextlib.closing(sqlite3.connect(f"file:{database}?mode=ro", uri=True)) as db:
         return {table: db.execute(f"SELECT * FROM {table} ORDER BY 1").fetchall()
-                for table in ("sessions", "presentations", "sheets", "answers",
+                for table in ("sessions", "presentations", "sheets", "breaks", "answers",
                               "participant_fields")}
 
 
@@ -278,11 +278,13 @@ def test_a_participant_on_jatos_completes_and_the_export_imports_once(jatos_site
     tables = stored(database)
     (session,) = tables["sessions"]
     assert session[1] == "P7" and session[10] == "web" and session[9] is not None
+    assert session[11] == "en"  # the language of the page it was taken on
     plan = json.loads(session[6])
     assert sorted(c for _, c in plan["trials"]) == ["i", "ii", "iii", "x"]
     sheets = sorted((trial, phase) for _, trial, phase, *_ in tables["sheets"])
     assert sheets == [(-2, "single"), (-1, "revised"), (0, "single"), (1, "single"),
-                      (2, "break"), (2, "single"), (3, "single")]
+                      (2, "single"), (3, "single")]
+    assert [trial for _, trial, _ in tables["breaks"]] == [2]
     singles = [a for a in tables["answers"] if a[3] == "single"]
     assert len(singles) == 5 * 19 and len({(a[2], a[4]) for a in singles}) == 5 * 19
     assert [(f[1], f[2]) for f in sorted(tables["participant_fields"])] == \
@@ -330,9 +332,10 @@ SMALL = ('name = "small"\nexperiment = 1\npresentation_s = 2\nblind = true\n'
          'revision = false\n')
 
 
-def jatos_lines(participant, source, seed=3):
+def jatos_lines(participant, source, seed=3, lang="en"):
     """A participant's lines of a session of SMALL as the page appends them, each a line
-    of JSON (the page's own are tested above; these are the same records, written here)."""
+    of JSON (the page's own are tested above; these are the same records, written here);
+    `lang` None: a start line without the page's language."""
     from web_client import presentation, sheet_of
 
     proto = protocols.parse(source, "small")
@@ -340,7 +343,7 @@ def jatos_lines(participant, source, seed=3):
     steps = [("start", {"protocol_source": source, "seed": seed, "row": 0,
                         "plan": {"trials": [[t.index, t.magnitude, t.condition]
                                             for t in plan.trials], "quad": []},
-                        "study_result": 7}),
+                        "study_result": 7} | ({"lang": lang} if lang else {})),
              ("screen", {"refresh_hz": 60.0, "width": 800, "height": 600,
                          "device_pixel_ratio": 1.0, "fullscreen": False,
                          "user_agent": "tests"})]
@@ -398,6 +401,21 @@ def test_component_results_9_and_10_import_in_their_order_in_every_layout(tmp_pa
         {"id": 10, "startDate": "2026-12-21T09:00:00Z"}]}]}]})
     assert jatos.results_order(names, iso)[:2] == [paths[10], paths[9]]
     assert jatos.results_order(names, "not json") == jatos.results_order(names)
+
+
+def test_an_imported_session_keeps_the_language_of_its_page(tmp_path):
+    """Each participant's session takes the language their start line gives; a start line
+    without one (an export of a page that sent none) imports with the language unknown."""
+    export = tmp_path / "data.txt"
+    export.write_text("".join(jatos_lines("J1", SMALL, lang="ja") +
+                              jatos_lines("E1", SMALL, seed=4, lang="en") +
+                              jatos_lines("U1", SMALL, seed=5, lang=None)))
+    database = tmp_path / "imported.db"
+    done = run_clapview("web", "import", str(export), "--data", str(database))
+    assert done.returncode == 0, done.stderr
+    with contextlib.closing(sqlite3.connect(database)) as db:
+        languages = dict(db.execute("SELECT participant, lang FROM sessions"))
+    assert languages == {"J1": "ja", "E1": "en", "U1": None}
 
 
 @pytest.mark.parametrize("hz", [500])

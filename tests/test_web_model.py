@@ -12,16 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clapview import motion_library
 from clapview.model import body, motion
-from clapview.web import build
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
-from clapview.scene import Camera, project
 from clapview.model.rhythm import CLAP
+from clapview.scene.scene import Camera, project
+from clapview.stimulus import motion_library
 from clapview.stimulus.schedules import Stimulus
+from clapview.web import build
 
 STATIC = Path(__file__).parents[1] / "clapview" / "web" / "static"
-CHECK = Path(__file__).parent / "js" / "model_check.js"
+CHECK = Path(__file__).parent / "js" / "model_check.mjs"
 
 
 def as_float64(array):
@@ -40,10 +40,8 @@ def test_the_javascript_model_equals_the_python_one(tmp_path):
     chosen = [(c, m, None) for c in CONDITION_IDS for m in MAGNITUDES]
     chosen += [(c, "large", name) for name in ("wave", "drum", "nod") for c in ("ii", "vii", "x")]
     for condition, magnitude, name in chosen:
-        moving = motion_data = None
-        if name is not None:
-            moving = motion_library.load(name)
-            motion_data = build.motion_data(moving)
+        moving = motion_library.load(name) if name is not None else None
+        motion_data = build.motion_data(moving)  # the clap's too: the page holds none
         s = Stimulus(condition, magnitude, motion=moving or CLAP).schedule()
         # 2,000 times over two loops of the stimulus, the first clap's start among them
         times = np.sort(np.concatenate([[0.0, s.duration_s, 1 / 75],
@@ -70,7 +68,9 @@ def test_the_javascript_model_equals_the_python_one(tmp_path):
                       "to_clip": camera.world_to_clip(width, height).tolist(),
                       "to_camera": camera.world_to_camera().tolist()})
     cases = tmp_path / "cases.json"
-    cases.write_text(json.dumps({"schedules": schedules, "views": views}, default=as_float64))
+    cases.write_text(json.dumps({"schedules": schedules, "views": views,
+                                 "model": build.model_spec(), "scene": build.scene_spec()},
+                                default=as_float64))
     done = subprocess.run([node, str(CHECK), str(STATIC), str(cases)], capture_output=True,
                           text=True, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -81,3 +81,96 @@ def test_the_javascript_model_equals_the_python_one(tmp_path):
                      "matrices"):
         assert worst[quantity] <= 1e-9, (quantity, worst)
     assert worst["pixels"] <= 1e-6, worst  # a millionth of a pixel
+
+
+def _numbers(value):
+    """Every number in a constant (a number, or tuples, lists, dicts and dataclasses of
+    them), bools left out."""
+    from dataclasses import asdict, is_dataclass
+
+    if is_dataclass(value):
+        value = asdict(value)
+    if isinstance(value, dict):
+        value = list(value.values())
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [n for item in value for n in _numbers(item)]
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return [float(value)]
+    return []
+
+
+def _script_numbers(text):
+    """The numeric literals of a script's code (comments and strings left out)."""
+    import re
+
+    code = re.sub(r"/\*.*?\*/|//[^\n]*", " ", text, flags=re.S)
+    code = re.sub(r'"(?:\\.|[^"\\])*"|`(?:\\.|[^`\\])*`', '""', code)
+    literals = re.findall(r"(?<![\w.])(\d+\.?\d*(?:e[-+]?\d+)?|\.\d+)(?![\w.])", code)
+    return {float(n) for n in literals}
+
+
+def test_the_pages_scripts_hold_no_number_of_the_model_or_renderer():
+    """Every number model.js and render.js compute from is the build's (the site's data:
+    build.model_spec, scene_spec, render_spec), none written into a script: the
+    constants of the Python modules the page mirrors appear in no script, but in the data.
+    Small whole numbers (to 16) and halves are left out: they are a vector's or a matrix's
+    size, a loop's bound or arithmetic (x / 2), not a constant of the model."""
+    from clapview.experiment import reading, sheet
+    from clapview.model import rhythm, schedule
+    from clapview.render import antialiasing, frame_block, gl, templates
+    from clapview.scene import scene
+    from clapview.web import jatos
+
+    mirrored = [body.DEFAULT_BODY, body.DEFAULT_BODY.shoulders, body.IK_EPSILON,
+                body.NECK_BASE, body.NECK_TOP, body.HEAD_CLEARANCE,
+                schedule.WRIST_X, schedule.WRIST_Y, schedule.PALM_HALF_THICKNESS,
+                rhythm.CLAP, scene.SKIN, scene.SHIRT, scene.BACKGROUND, scene.Camera(),
+                scene.Light(), templates.CAPSULE_SEGMENTS, templates.SLAB_STEPS,
+                templates.RADIUS_FLOOR_PX, templates.STEPS_SLACK,
+                templates.SILHOUETTE_TOLERANCE_PX, antialiasing.EDGE_DEPTH_PUSH_PX,
+                antialiasing.BAND_INNER_PX, antialiasing.BAND_OUTER_PX,
+                frame_block.MEMBERS, frame_block.FLOATS, frame_block.BINDING,
+                gl.GLRenderer.MAX_CAPSULES, gl.GLRenderer.MAX_SLABS,
+                reading.PRACTICE_TRIAL, len(sheet.ITEM_NUMBERS)]
+    constants = {abs(n) for value in mirrored for n in _numbers(value)}
+    checked = {n for n in constants if not (n <= 16 and (2 * n).is_integer())}
+    assert {0.79, 4.2032, 1e-9, 0.01, 56.0, 19.0, 0.32} <= checked  # the check sees them
+    scripts = sorted(STATIC.glob("*.js"))
+    assert {p.name for p in scripts} >= {"model.js", "render.js", "page.js", "main.js",
+                                         "experiment.js", "study.js"}
+    for script in scripts:
+        text = script.read_text(encoding="utf-8")
+        written = _script_numbers(text) & checked
+        assert not written, f"{script.name} writes {sorted(written)}, which Python holds"
+        assert jatos.RECORD_FORMAT not in text and "CLAPVIEW_DATA" not in text
+    # and the site's data carries every one of them, as Python holds them
+    data = build.site_data()
+    shipped = {abs(n) for part in ("model", "scene", "render", "motion", "jatos")
+               for n in _numbers(data[part])} | {float(len(data["page"]["items"]))}
+    assert checked <= shipped, sorted(checked - shipped)
+    assert json.loads(json.dumps(data["model"])) == json.loads(json.dumps(build.model_spec()))
+    assert tuple(data["scene"]["camera"]["position"]) == scene.Camera().position
+
+
+def test_the_frame_blocks_layout_is_std140s_of_the_shaders_declaration():
+    """frame_block.MEMBERS, which gl.py and the page's render.js both write the Frame block by,
+    puts each member of shaders/frame.glsl's declaration where std140 does (float 1
+    float, vec2 aligned to 2, vec3 and mat4 to 4), in the declared order."""
+    import re
+
+    from clapview.render import frame_block
+    from clapview.render.mesh import load_shader
+
+    source = load_shader("frame.glsl")
+    block = source[source.index("uniform Frame {"):source.index("};")]
+    alignment = {"float": (1, 1), "vec2": (2, 2), "vec3": (4, 3), "mat4": (4, 16)}
+    expected, offset = {}, 0
+    for kind, name in re.findall(r"^\s*(float|vec2|vec3|mat4)\s+(\w+);", block, re.M):
+        align, length = alignment[kind]
+        offset = -(-offset // align) * align
+        expected[name] = (offset, length)
+        offset += length
+    assert len(expected) == 13 and list(frame_block.MEMBERS.items()) == list(expected.items())
+    assert frame_block.FLOATS >= -(-offset // 4) * 4

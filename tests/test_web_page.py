@@ -1,5 +1,5 @@
 """The online edition's page in real headless Chromium (Debian's, software WebGL2 through
-SwiftShader), driven by Playwright and served from loopback (issue 18): preview frames
+SwiftShader), driven by Playwright and served from loopback: preview frames
 against the GL renderer's snapshots, and the live page's frame timing."""
 
 import csv
@@ -16,7 +16,7 @@ from helpers import run_clapview
 from PIL import Image
 
 from clapview.model.rhythm import CLAP
-from clapview.scene import BACKGROUND, StimulusScenes, project
+from clapview.scene.scene import BACKGROUND, StimulusScenes, project
 from clapview.stimulus.schedules import Stimulus
 from clapview.web import build
 
@@ -128,7 +128,7 @@ def test_preview_frames_match_the_gl_renderers_snapshots(site, preview_page, gl_
 
 @pytest.fixture(scope="module")
 def motion_sites(tmp_path_factory):
-    """Sites of a protocol showing each new motion (issue 19): {name: base URL}."""
+    """Sites of a protocol showing each new motion: {name: base URL}."""
     import contextlib
 
     urls, stack = {}, contextlib.ExitStack()
@@ -147,7 +147,7 @@ def motion_sites(tmp_path_factory):
 @pytest.mark.parametrize("name", ["wave", "drum", "nod"])
 def test_a_motions_preview_matches_the_gl_renderer(motion_sites, preview_page, gl_context,
                                                    name):
-    from clapview import motion_library
+    from clapview.stimulus import motion_library
 
     moving = motion_library.load(name)
     for phase in (0.25, 0.5):
@@ -346,21 +346,55 @@ def test_a_second_browser_is_locked_out_with_a_code_and_goes_on_once_released(br
     second.close()
 
 
-def test_a_start_that_cannot_reach_the_server_says_what_to_do(browser, served_site):
+@pytest.mark.parametrize("lang, start, lab_words, failed_words", [
+    ("en", "Start", "begun in the lab", "could not be started"),
+    ("ja", "始める", "実験室で始められています", "実験を始められませんでした")])
+def test_a_start_refused_for_a_lab_session_or_failing_says_so_in_the_pages_language(
+        browser, tmp_path, lang, start, lab_words, failed_words):
+    """At Start, a participant whose session is the lab's is told so, and a start that
+    cannot reach the server after every try says to check the connection and reload: each
+    in the page's own sentence in its language, no English reason from the server."""
     import sqlite3
 
-    base, database, server = served_site
-    page = browser.new_page(viewport={"width": 360, "height": 740})
-    page.goto(f"{base}/index.html?participant=N1&speed=180")  # shorter waits between tries
-    page.get_by_role("button", name="Start").wait_for()
-    server.stop()  # the page loaded, then the server went away
-    page.get_by_role("button", name="Start").click()
-    page.wait_for_function("document.title.startsWith('error')", timeout=120_000)
-    assert "Check your internet connection" in page.inner_text("body")
-    assert "cannot be reached" in page.inner_text(".clapview-reason")
-    page.close()
-    with sqlite3.connect(database) as connection:
-        assert connection.execute("SELECT COUNT(*) FROM sessions").fetchone()[0] == 0
+    from clapview.experiment import protocol
+    from clapview.experiment.storage import Database
+
+    server = _one_condition_site(tmp_path, lang=lang)
+    database = tmp_path / f"web-{lang}.db"
+    proto = protocol.load(str(tmp_path / "one.toml"))
+    db = Database(database)
+    db.new_session("L1", proto, 1, protocol.plan(proto, 1), False)
+    db.close()
+    base = f"http://127.0.0.1:{server.port}/index.html"
+    try:
+        for width, height in ((360, 740), (1920, 1080)):
+            page = browser.new_page(viewport={"width": width, "height": height})
+            page.goto(f"{base}?participant=L1")
+            page.get_by_role("button", name=start).click()
+            page.wait_for_function("document.title.startsWith('error')", timeout=120_000)
+            shown = page.inner_text("#clapview-experiment")
+            assert lab_words in shown and "lab session" not in shown, shown
+            page.screenshot(path=str(tmp_path / f"start-lab-{lang}-{width}.png"))
+            _keep_shot(tmp_path / f"start-lab-{lang}-{width}.png")
+            page.close()
+        pages = []
+        for width, height in ((360, 740), (1920, 1080)):
+            page = browser.new_page(viewport={"width": width, "height": height})
+            page.goto(f"{base}?participant=N{width}&speed=180")  # shorter waits between tries
+            page.get_by_role("button", name=start).wait_for()
+            pages.append((page, width))
+    finally:
+        server.stop()  # the pages loaded, then the server went away
+    for page, width in pages:
+        page.get_by_role("button", name=start).click()
+        page.wait_for_function("document.title.startsWith('error')", timeout=120_000)
+        shown = page.inner_text("#clapview-experiment")
+        assert failed_words in shown and "cannot be reached" not in shown, shown
+        page.screenshot(path=str(tmp_path / f"start-failed-{lang}-{width}.png"))
+        _keep_shot(tmp_path / f"start-failed-{lang}-{width}.png")
+        page.close()
+    with sqlite3.connect(database) as connection:  # the lab's session, nothing more
+        assert connection.execute("SELECT COUNT(*) FROM sessions").fetchone()[0] == 1
 
 
 def test_the_sheet_has_its_scale_and_targets_a_finger_can_hit(browser, served_site):
@@ -630,6 +664,10 @@ def test_a_save_that_keeps_failing_says_what_to_do(browser, tmp_path, lang, star
     finally:
         server.stop()
     assert _answers_stored(tmp_path / f"web-{lang}.db") == (0, 0)
+    import sqlite3
+
+    with sqlite3.connect(tmp_path / f"web-{lang}.db") as connection:  # in the page's language
+        assert connection.execute("SELECT DISTINCT lang FROM sessions").fetchall() == [(lang,)]
 
 
 def _keep_shot(path):

@@ -1,4 +1,4 @@
-"""`clapview web serve` (issue 18): participants' trials stored through its API in the local
+"""`clapview web serve`: participants' trials stored through its API in the local
 runner's database, resumed, never stored twice; hostile requests refused as a table, with
 nothing stored, nothing outside the site served and the server answering afterwards;
 many participants at once."""
@@ -40,7 +40,7 @@ def stored(database):
     """Everything a participant's data lives in, as rows."""
     with sqlite3.connect(f"file:{database}?mode=ro", uri=True) as connection:
         return {table: connection.execute(f"SELECT * FROM {table} ORDER BY rowid").fetchall()
-                for table in ("sessions", "presentations", "answers", "sheets",
+                for table in ("sessions", "presentations", "answers", "sheets", "breaks",
                               "participant_fields", "web_tokens", "runs")}
 
 
@@ -137,6 +137,22 @@ def test_a_page_in_another_browser_gets_a_code_and_goes_on_once_released(served)
     assert status == 409 and reply["finished"] is True and "code" not in reply
 
 
+def test_a_web_session_records_the_language_of_its_page(served):
+    server, database = served
+    tokens = {participant: complete(server, participant, seed=2, stop_after_sheets=1,
+                                    lang=lang)[0]
+              for participant, lang in (("J1", "ja"), ("E1", "en"), ("U1", None))}
+    languages = dict(sqlite3.connect(database).execute("SELECT participant, lang FROM sessions"))
+    assert languages == {"J1": "ja", "E1": "en", "U1": None}  # U1: a page that sent none
+    # a session of no known language takes that of the page it resumes on; a known one
+    # keeps its own
+    for participant in ("U1", "E1"):
+        body = {"participant": participant, "token": tokens[participant], "lang": "ja"}
+        assert server.post("start", body)[0] == 200
+    languages = dict(sqlite3.connect(database).execute("SELECT participant, lang FROM sessions"))
+    assert languages == {"J1": "ja", "E1": "en", "U1": "ja"}
+
+
 def test_a_lab_session_is_not_taken_over_by_a_page(served):
     from clapview.experiment import protocol
     from clapview.experiment.storage import Database
@@ -149,6 +165,7 @@ def test_a_lab_session_is_not_taken_over_by_a_page(served):
     before = stored(database)
     status, reply, _ = server.post("start", {"participant": "L1"})
     assert status == 409 and "lab session" in reply["error"] and "code" not in reply
+    assert reply["lab"] is True  # the page says it in its own language
     assert stored(database) == before
 
 
@@ -183,7 +200,8 @@ def test_a_protocols_practice_and_breaks_are_steps_on_the_web_too(tmp_path):
     assert state["practice"][0] == -2 and state["practice"][2] == "x"
     tables = stored(tmp_path / "web.db")
     assert sorted((t, p) for _, t, p, _ in tables["sheets"]) == [
-        (-2, "single"), (0, "single"), (1, "single"), (2, "break"), (2, "single")]
+        (-2, "single"), (0, "single"), (1, "single"), (2, "single")]
+    assert [t for _, t, _ in tables["breaks"]] == [2]
     assert sorted(row[2] for row in tables["presentations"]) == [-2, 0, 1, 2]
 
 
@@ -271,6 +289,10 @@ HOSTILE = [
     ("POST", "/api/start", {"participant": ""}, None, None, 422, "printable id"),
     ("POST", "/api/start", {"participant": "a\nb"}, None, None, 422, "printable id"),
     ("POST", "/api/start", {"participant": "x" * 201}, None, None, 422, "printable id"),
+    ("POST", "/api/start", {"participant": "N1", "lang": "fr"}, None, None, 422,
+     "lang must be one of ja, en"),
+    ("POST", "/api/start", {"participant": "N1", "lang": ["en"]}, None, None, 422,
+     "lang must be one of ja, en"),
     ("POST", "/api/start", {"participant": "H1"}, None, None, 409, "has a session already"),
     ("POST", "/api/start", {"participant": "H1", "token": "guess"}, None, None, 409,
      "has a session already"),

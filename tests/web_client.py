@@ -100,9 +100,11 @@ def sheet_of(seed, trial):
     return {str(item): rng.choice([-2, -1, 0, 1, 2]) for item in range(1, 20)}
 
 
-def complete(server, participant, seed, latencies=None, stop_after_sheets=None, token=None):
+def complete(server, participant, seed, latencies=None, stop_after_sheets=None, token=None,
+             lang="en"):
     """Go through a session as the page does, step by step; returns (token, last state).
-    `stop_after_sheets`: leave after that many sheets (the page closed)."""
+    `stop_after_sheets`: leave after that many sheets (the page closed); `lang`: the page's
+    language (None: a page that sends none)."""
     def timed(kind, body, token=None):
         start = time.perf_counter()
         status, reply, _ = server.post(kind, body, token)
@@ -111,7 +113,8 @@ def complete(server, participant, seed, latencies=None, stop_after_sheets=None, 
         assert status == 200, (kind, status, reply)
         return reply
 
-    state = timed("start", {"participant": participant} | ({"token": token} if token else {}))
+    state = timed("start", {"participant": participant} | ({"token": token} if token else {})
+                  | ({"lang": lang} if lang else {}))
     token = state["token"]
     state = timed("screen", {"refresh_hz": 60.0, "width": 1280, "height": 1024,
                              "device_pixel_ratio": 1.0, "fullscreen": False,
@@ -143,7 +146,7 @@ def complete(server, participant, seed, latencies=None, stop_after_sheets=None, 
 
 def jatos_result_size(protocol_name, hz, quantum_us=5, jitter_us=20, missed=0.005, seed=1):
     """A whole session's JATOS result data of `protocol_name` at `hz` as the page writes it
-    (tests/js/result_size.js: page.js's own encoding, run by Node.js): its bytes, those of
+    (tests/js/result_size.mjs: page.js's own encoding, run by Node.js): its bytes, those of
     the same data with the intervals as a JSON list of milliseconds (the page before), and
     without deflate (a browser without CompressionStream), and two presentations' intervals
     and encodings. None where Node.js is not installed."""
@@ -153,6 +156,7 @@ def jatos_result_size(protocol_name, hz, quantum_us=5, jitter_us=20, missed=0.00
     from pathlib import Path
 
     from clapview.experiment import protocol as protocols
+    from clapview.web.jatos import RECORD_FORMAT
 
     node = shutil.which("node") or shutil.which("nodejs")
     if node is None:
@@ -162,14 +166,14 @@ def jatos_result_size(protocol_name, hz, quantum_us=5, jitter_us=20, missed=0.00
     spec = {"protocol": proto.name, "source": proto.source, "hz": hz, "seed": seed,
             "presentations": len(plan.trials), "duration_s": proto.presentation_s,
             "drop_threshold": proto.drop_threshold, "quantum_us": quantum_us,
-            "jitter_us": jitter_us, "missed": missed,
+            "jitter_us": jitter_us, "missed": missed, "record_format": RECORD_FORMAT,
             "plan": {"trials": [[t.index, t.magnitude, t.condition] for t in plan.trials],
                      "quad": list(plan.quad)}}
     root = Path(__file__).parents[1]
     with tempfile.NamedTemporaryFile("w", suffix=".json") as stream:
         json.dump(spec, stream)
         stream.flush()
-        done = subprocess.run([node, str(root / "tests" / "js" / "result_size.js"),
+        done = subprocess.run([node, str(root / "tests" / "js" / "result_size.mjs"),
                                str(root / "clapview" / "web" / "static"), stream.name],
                               capture_output=True, text=True, timeout=600, check=True)
     return json.loads(done.stdout)

@@ -95,14 +95,15 @@ def _is_database(path):
 def _read_database(path, include_simulated):
     """A database's three tables, read in one opening: (ratings rows as _read_csv gives
     them, record rows, presentation rows as dicts)."""
+    from clapview.experiment import tables
     from clapview.experiment.reading import ReadOnlyDatabase
 
     db = ReadOnlyDatabase(path)
     try:
-        presentations = db.presentation_rows(include_simulated)
-        ratings = db.tidy_rows(include_simulated, presentations)
-        record = db.record_rows(include_simulated)
-        stimuli = db.session_stimuli(include_simulated)
+        presentations = tables.presentation_rows(db, include_simulated)
+        ratings = tables.tidy_rows(db, include_simulated, presentations)
+        record = tables.record_rows(db, include_simulated)
+        stimuli = tables.session_stimuli(db, include_simulated)
     finally:
         db.close()
     return ([(f"{path} sheet row {n}", dict(zip(EXPORT_COLUMNS, map(str, row))))
@@ -114,7 +115,7 @@ def check_one_stimulus_kind(stimuli):
     """Refuse to pool, within one experiment, sessions that showed different stimuli
     (another motion, or a control surrogate instead of the series): their ratings of
     "condition ii" are ratings of different things. `stimuli`: (experiment, stimulus as
-    reading.stimulus_shown words it, where it was read: a protocol or a file)."""
+    tables.stimulus_shown words it, where it was read: a protocol or a file)."""
     kinds = defaultdict(lambda: defaultdict(set))
     for experiment, shown, source in stimuli:
         kinds[int(experiment)][shown].add(source)

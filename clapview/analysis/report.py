@@ -8,7 +8,7 @@ import html
 import sys
 import tomllib
 
-from clapview import toml_values
+from clapview import values
 from clapview.analysis import ratings
 from clapview.analysis.analyses import (KEY_LOADING, analyses, analysis_labels, heywood_text,
                                          label)
@@ -67,7 +67,7 @@ def load_names(path):
             wrong = next((v for v in value if not isinstance(v, str)), None) \
                 if isinstance(value, list) else value
             raise ClapviewError(f"--names {path}: {key} must be an array of names (strings), "
-                                f'e.g. {key} = ["自然さ"], got {toml_values.given(wrong)}'
+                                f'e.g. {key} = ["自然さ"], got {values.given(wrong)}'
                                 + (" in it" if isinstance(value, list) else ""))
     return data
 

@@ -20,14 +20,14 @@ TEXT = {
 
 
 def _png(figure):
-    from clapview.figures import figure_png
+    from clapview.figures.png import figure_png
 
     return figure_png(figure, dpi=110)
 
 
 def figures(result, title, lang="ja"):
     """{file stem suffix: PNG bytes} of one analysis's figures, titled `title`."""
-    import clapview.figures  # noqa: F401 (matplotlib's headless backend, before pyplot)
+    import clapview.figures.png  # noqa: F401 (matplotlib's headless backend, before pyplot)
     import matplotlib.pyplot as plt
 
     words = TEXT[lang]
@@ -92,7 +92,7 @@ def means_figure(result, title, lang):
     """The condition means of every item with their 95% intervals, on one axis shared by
     all items: the scale's ±2 (dashed) and every interval whole, however far past the
     scale a few participants' spread takes it."""
-    import clapview.figures  # noqa: F401 (matplotlib's headless backend, before pyplot)
+    import clapview.figures.png  # noqa: F401 (matplotlib's headless backend, before pyplot)
     import matplotlib.pyplot as plt
 
     (_, table), = result["means_by_magnitude"].items()

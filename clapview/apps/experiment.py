@@ -14,8 +14,9 @@ import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from clapview import defaults, stimuli
+from clapview import defaults
 from clapview.apps import pacing
+from clapview.stimulus import series_files
 from clapview.apps.presentation import (FrameLog, FrameLoop, check_figure_fits, check_viewing,
                                         fit_to_window, measure_refresh)
 from clapview.apps.sheet_view import SheetUI, japanese_font
@@ -26,8 +27,8 @@ from clapview.experiment.record import simulated_value
 from clapview.experiment.session import SessionSteps, SimulatedParticipant
 from clapview.experiment.reading import PRACTICE_TRIAL, REVISION_TRIAL
 from clapview.experiment.storage import Database, check_writable, frame_log_folder
-from clapview.scene import StimulusScenes
-from clapview.viewing import session_display
+from clapview.scene.scene import StimulusScenes
+from clapview.scene.viewing import session_display
 
 
 @dataclass
@@ -121,7 +122,7 @@ def run(options):
             finally:
                 ui.close()
         how = "finished"
-        return _answers_in(db, session_id)
+        return db.answer_count(session_id)
     except FileSystemError as error:
         how = "file system"
         raise FileSystemError(f"{error}; {_saved(db, session_id)}, free space there, then "
@@ -140,13 +141,8 @@ def run(options):
         db.close()
 
 
-def _answers_in(db, session_id):
-    return db.connection.execute("SELECT COUNT(*) FROM answers WHERE session_id = ?",
-                                 (session_id,)).fetchone()[0]
-
-
 def _saved(db, session_id):
-    return (f"every answer given before it is saved ({_answers_in(db, session_id)} in this "
+    return (f"every answer given before it is saved ({db.answer_count(session_id)} in this "
             f"session, in {db.path})")
 
 
@@ -169,7 +165,7 @@ def run_record(options, proto, viewing, patch):
     from clapview import __version__
     from clapview.render import antialiasing
 
-    stimulus_folder = stimuli.series_dir()
+    stimulus_folder = series_files.series_dir()
 
     return {"clapview": __version__, "protocol": proto.name,
             "presentation_s": proto.presentation_s / options.speed,
@@ -181,7 +177,7 @@ def run_record(options, proto, viewing, patch):
             "force": options.force, "antialias": antialiasing.DEFAULT,
             "drop_threshold": proto.drop_threshold, **viewing.record(),
             "photodiode": asdict(patch) if patch else None,
-            "stimuli": None if stimulus_folder == stimuli.shipped_dir() else
+            "stimuli": None if stimulus_folder == series_files.shipped_dir() else
             str(stimulus_folder)}
 
 
@@ -271,7 +267,7 @@ class _Session:
                     break
             else:
                 self.gui_frame(lambda: self.ui.message(text, None))
-        self.steps.complete(trial.index, "break")
+        self.steps.complete_break(trial.index)
 
     def ask(self, field):
         """One question of the participant record, until a valid answer is stored."""
@@ -370,20 +366,12 @@ class _Session:
         labels = [f"{self.ui.text['sheet']} {n}" for n in ("1", "2", "3", "4")]
 
         def draw():
-            imgui = self.ui.imgui
             width, height = self.window.framebuffer_size
             if state["open"] is None:
-                bar = 2 * imgui.get_frame_height_with_spacing() + \
-                    2 * imgui.get_style().window_padding.y  # a line of text, one of buttons
-                self.ui._full_window("revise", (width, bar), (0, height - bar))
-                imgui.text(self.ui.text["revise"])
-                for i, label in enumerate(labels):
-                    if imgui.button(label):
-                        state["open"] = i
-                    imgui.same_line()
-                finished = imgui.button(self.ui.text["finish"])
-                imgui.end()
-                return "finish" if finished else None
+                opened = self.ui.revision_bar(labels)
+                if opened != "finish":
+                    state["open"] = opened
+                return "finish" if opened == "finish" else None
             trial = quadrant_trials[state["open"]]
             given = self.ui.rating_sheet(revised[trial.index], labels[state["open"]],
                                          allow_next=True, size=(width // 2, height),

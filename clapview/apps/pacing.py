@@ -19,12 +19,12 @@ UNSTABLE_SD_FRACTION = 0.05  # an interval SD above 5% of the IFI is an unstable
 SPIN_MARGIN_S = 0.002  # self-pacing sleeps until this close to the flip, then spins
 # every other start-up swap is begun this share of a refresh late: a swap that waits for
 # the vertical blank then returns that much sooner and its flip stays on the grid, where a
-# swap that does not wait shows the delay in full (the test holds on a loaded machine,
-# where the swaps' own durations had passed for a display's refresh)
+# swap that does not wait shows the delay in full (which holds on a loaded machine, where
+# the swaps' own durations alone can pass for a display's refresh)
 PROBE_DELAY_FRACTION = 0.25
-# a self-paced swap begins at most this share of a refresh early: start-up swaps slowed by
-# a busy machine had made later, fast swaps flip over half a refresh early, on the refresh
-# before their own (a frame logged as shown before its time)
+# a self-paced swap begins at most this share of a refresh early: otherwise start-up swaps
+# slowed by a busy machine make later, fast swaps flip over half a refresh early, on the
+# refresh before their own (a frame logged as shown before its time)
 MAX_LEAD_FRACTION = 0.25
 # a frame drawn this long or more before its swap is due prepares the next one meanwhile
 # (longer than a 2x2 frame's preparation takes: BENCHMARKS.md)

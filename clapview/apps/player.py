@@ -11,10 +11,10 @@ from clapview import defaults
 from clapview.apps import pacing
 from clapview.apps.presentation import FrameLog, FrameLoop, check_viewing, measure_refresh
 from clapview.errors import ClapviewError, error_line
-from clapview.viewing import Viewing
+from clapview.scene.viewing import Viewing
 from clapview.model.rhythm import CLAP, RhythmicMotion
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
-from clapview.scene import Camera
+from clapview.scene.scene import Camera
 from clapview.stimulus import schedules
 
 DIGIT_CONDITIONS = {str((i + 1) % 10): cid for i, cid in enumerate(CONDITION_IDS)}  # 0 -> x

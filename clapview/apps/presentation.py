@@ -200,7 +200,7 @@ class ScenesAhead:
 class FramesAhead:
     """The Scenes of the animations ahead (ScenesAhead), and the next frame's draw prepared
     while the frame before it waits for its refresh (GLRenderer.plan): its numpy work
-    (BENCHMARKS.md) then no longer delays the frame. A prepared frame
+    (BENCHMARKS.md) then does not delay the frame. A prepared frame
     is drawn only if the next frame turns out the same (same Scenes, same frame size):
     a key, a late frame or a resize in between make it compute afresh."""
 

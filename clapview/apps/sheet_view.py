@@ -330,6 +330,26 @@ class SheetUI:
         self._write_layout()
         return given
 
+    def revision_bar(self, labels):
+        """The 2x2 phase's bar along the window's foot: its line of text, a button for each
+        sheet (`labels`) and Finish. Returns the index of the sheet pressed, "finish", or
+        None."""
+        imgui = self.imgui
+        width, height = self.window.framebuffer_size
+        bar = 2 * imgui.get_frame_height_with_spacing() + \
+            2 * imgui.get_style().window_padding.y  # a line of text, one of buttons
+        self._full_window("revise", (width, bar), (0, height - bar))
+        imgui.text(self.text["revise"])
+        pressed = None
+        for i, label in enumerate(labels):
+            if imgui.button(label):
+                pressed = i
+            imgui.same_line()
+        if imgui.button(self.text["finish"]):
+            pressed = "finish"
+        imgui.end()
+        return pressed
+
     def _centre(self, width, where=0.5):
         """Move the cursor so that an item `width` wide sits centred in what is left of
         the line (`where` 1.0: against its right end)."""

@@ -9,12 +9,13 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from clapview import photodiode, toml_values, viewing
+from clapview import values
 from clapview.errors import ClapviewError
 from clapview.experiment import record as record_fields
 from clapview.files import not_text
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES, split_token
 from clapview.model.rhythm import CLAP
+from clapview.scene import photodiode, viewing
 from clapview.stimulus import schedules
 
 BUILT_IN = ("exp1", "exp2")
@@ -32,9 +33,9 @@ OPTIONAL = {"record": list,  # the protocol's own participant-record fields ([[r
             "practice": str,  # a practice presentation of this condition, its sheet not data
             "break_every": int,  # a break screen before every this-many-th presentation
             "break_s": (int, float),  # the break's length before Next appears (0: at once)
-            "monitor": str,  # a monitor profile's name (clapview.viewing)
+            "monitor": str,  # a monitor profile's name (clapview.scene.viewing)
             "figure_deg": (int, float),  # the figure's shoulder width, degrees (with monitor)
-            # the photodiode patch over every presentation (clapview.photodiode): its corner,
+            # the photodiode patch over every presentation (clapview.scene.photodiode): its corner,
             # size (px, or "1deg"), mode (contact, alternate) and layout (views, frame)
             "photodiode": str, "photodiode_size": (int, float, str), "photodiode_mode": str,
             "photodiode_layout": str,
@@ -49,7 +50,7 @@ OPTIONAL = {"record": list,  # the protocol's own participant-record fields ([[r
 COUNTERBALANCING = ("none", "latin", "full")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)  # 25 fields: built by name only
 class Protocol:
     name: str
     experiment: int
@@ -158,8 +159,8 @@ def parse(text, origin="protocol"):
         if key not in data:
             raise ClapviewError(f"{origin}: the field {key!r} is missing")
     for key, kind in {**FIELDS, **OPTIONAL}.items():  # every field given, of its type
-        if key in data and not toml_values.is_a(data[key], kind):
-            fail(key, toml_values.wrong_type(key, kind, data[key]))
+        if key in data and not values.is_a(data[key], kind):
+            fail(key, values.wrong_type(key, kind, data[key]))
     if not 0 < data["presentation_s"] <= 3600:  # nan and inf fail this too
         fail("presentation_s", "presentation_s must be a number of seconds > 0 and <= 3600")
     if data["order"] not in ("random", "paper"):
@@ -219,21 +220,24 @@ def parse(text, origin="protocol"):
     if not 0 <= data.get("control_seed", 0) < 2**32:
         fail("control_seed", "control_seed is a whole number 0..2^32-1")
     motion = _motion(data.get("motion"), origin, fail)
-    return Protocol(data["name"], data["experiment"], float(data["presentation_s"]),
-                    data["blind"], data["order"], tuple(data["magnitudes"]),
-                    tuple(data["conditions"]), data["revision"], text,
-                    record_fields.parse(data.get("record", []), fail),
-                    data.get("counterbalance", "none"), float(threshold), exclude,
-                    instructions or None, data.get("practice"), data.get("break_every"),
-                    float(data.get("break_s", 60)), data.get("monitor"),
-                    data.get("figure_deg"), patch, data.get("min_refresh_hz"),
-                    data.get("fullscreen", False), data.get("control"),
-                    data.get("control_seed", 0), motion)
+    return Protocol(
+        name=data["name"], experiment=data["experiment"],
+        presentation_s=float(data["presentation_s"]), blind=data["blind"],
+        order=data["order"], magnitudes=tuple(data["magnitudes"]),
+        conditions=tuple(data["conditions"]), revision=data["revision"], source=text,
+        record=record_fields.parse(data.get("record", []), fail),
+        counterbalance=data.get("counterbalance", "none"), drop_threshold=float(threshold),
+        exclude_dropped_above=exclude, instructions=instructions or None,
+        practice=data.get("practice"), break_every=data.get("break_every"),
+        break_s=float(data.get("break_s", 60)), monitor=data.get("monitor"),
+        figure_deg=data.get("figure_deg"), photodiode=patch,
+        min_refresh_hz=data.get("min_refresh_hz"), fullscreen=data.get("fullscreen", False),
+        control=data.get("control"), control_seed=data.get("control_seed", 0), motion=motion)
 
 
 def _motion(given, origin, fail):
     """The protocol's motion: None (the clap), a built-in by name, or its own table."""
-    from clapview import motion_library
+    from clapview.stimulus import motion_library
 
     if given is None:
         return None

@@ -17,7 +17,6 @@ from pathlib import Path
 from clapview import defaults
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
-from clapview.experiment.reading import now
 from clapview.files import describe_file_system, human_bytes
 
 # What a session writes, for the estimate made before it starts: the WAL grows to about
@@ -55,7 +54,7 @@ def open_run(db, proto, options, record):
     """In one transaction: the session to run (the participant's unfinished one, or a new
     one) and this process's hold on it, the session's language recorded (a different
     --lang refused). Returns (session id, run id)."""
-    with db.transaction() as connection:
+    with db.transaction():
         existing = db.sessions_of(options.participant, proto.name)
         unfinished = [sid for sid, finished in existing if finished is None]
         if unfinished:
@@ -68,7 +67,7 @@ def open_run(db, proto, options, record):
             seed = options.seed if options.seed is not None else \
                 random.SystemRandom().randrange(2**31)
             simulated = options.simulate is not None
-            index = participant_index(connection, proto.name, options.participant, simulated)
+            index = participant_index(db, proto.name, options.participant, simulated)
             session_id = db.new_session(options.participant, proto, seed,
                                         protocols.plan(proto, seed, index), simulated,
                                         options.lang or defaults.LANG)
@@ -76,17 +75,13 @@ def open_run(db, proto, options, record):
         lang = resumed_lang(recorded, options.lang, options.participant, proto.name)
         if recorded is None:
             db.set_session_lang(session_id, lang)
-        holders = connection.execute(
-            "SELECT id, host, pid, process_started, started_at FROM runs WHERE session_id = ? "
-            "AND ended_at IS NULL", (session_id,)).fetchall()
-        for run_id, host, pid, started, since in holders:
+        for run_id, host, pid, started, since in db.open_runs(session_id):
             if holder_alive(host, pid, started) and not options.take_over:
                 raise ClapviewError(
                     f"the {proto.name} session of participant {options.participant!r} is open "
                     f"in another clapview (pid {pid} on {host}, since {since[:19]} UTC): finish or "
                     "close that one first (if it is gone, its machine down, add --take-over)")
-            connection.execute("UPDATE runs SET ended_at = ?, ended_how = 'taken over' "
-                               "WHERE id = ?", (now(), run_id))
+            db.take_over_run(run_id)
         return session_id, db.start_run(session_id, {**record, "lang": lang},
                                         process_started(os.getpid()))
 
@@ -130,14 +125,12 @@ def trials_done(db, session_id):
     return sum(db.sheet_completed(session_id, t.index, "single") for t in plan.trials)
 
 
-def participant_index(connection, protocol_name, participant, simulated):
+def participant_index(db, protocol_name, participant, simulated):
     """The participant's place among this protocol's participants in the database, by
     their first session (0 for the first; a returning participant keeps theirs), counted
     apart for simulated ones, so that demos never shift a real participant's
     counterbalancing."""
-    order = [p for (p,) in connection.execute(
-        "SELECT participant FROM sessions WHERE protocol = ? AND simulated = ? "
-        "GROUP BY participant ORDER BY MIN(id)", (protocol_name, int(simulated)))]
+    order = db.participants_in_order(protocol_name, simulated)
     return order.index(participant) if participant in order else len(order)
 
 

@@ -2,7 +2,7 @@
 there, run in the transaction that opens an older database (storage.Database)."""
 
 APPLICATION_ID = 0x436C6170  # "Clap"
-SCHEMA_VERSION = 8
+SCHEMA_VERSION = 9
 SQLITE_MAGIC = b"SQLite format 3\x00"
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -105,6 +105,19 @@ MIGRATIONS = {2: (
     # session takes its first run's --lang (NULL where it has no run: a language unknown)
     "ALTER TABLE sessions ADD COLUMN lang TEXT",
     f"UPDATE sessions SET lang = ({FIRST_RUN_LANG})",
+), 9: (
+    # each break taken (a protocol's break_every) in a table of its own, not as a sheet:
+    # the sheets are what was rated; schema 8 and older kept a break as a sheet of phase
+    # 'break', moved here
+    """CREATE TABLE breaks (
+    session_id INTEGER NOT NULL REFERENCES sessions(id),
+    trial INTEGER NOT NULL,          -- the trial the break came before
+    taken_at TEXT NOT NULL,
+    PRIMARY KEY (session_id, trial)
+)""",
+    "INSERT INTO breaks SELECT session_id, trial, completed_at FROM sheets "
+    "WHERE phase = 'break'",
+    "DELETE FROM sheets WHERE phase = 'break'",
 )}
 
 

@@ -56,7 +56,7 @@ class SessionSteps:
                 presented = self.db.presented(self.id, trial.index)
                 if self.break_every and trial.index > 0 and \
                         trial.index % self.break_every == 0 and not presented and \
-                        not self.db.sheet_completed(self.id, trial.index, "break"):
+                        not self.db.break_taken(self.id, trial.index):
                     return Step("break", trial)
                 return Step("rate" if presented else "present", trial)
         if self.plan.quad and not self.db.sheet_completed(self.id, REVISION_TRIAL, "revised"):
@@ -94,6 +94,9 @@ class SessionSteps:
 
     def complete(self, trial_index, phase="single"):
         self.db.complete_sheet(self.id, trial_index, phase)
+
+    def complete_break(self, trial_index):
+        self.db.record_break(self.id, trial_index)
 
     def finish(self):
         self.db.finish_session(self.id)

@@ -166,14 +166,17 @@ class Database(_Reader):
         return ClapviewError(f"cannot write the database {self.path}: {error}")
 
     # sessions
-    def new_session(self, participant, protocol, seed, plan, simulated, lang=None):
-        """`lang`: the language its screens are in (ja, en), which a resume keeps."""
+    def new_session(self, participant, protocol, seed, plan, simulated, lang=None,
+                    mode="lab"):
+        """`lang`: the language its screens are in (ja, en), which a resume keeps; `mode`:
+        where it runs, 'lab' (experiment run) or 'web' (web serve, web import)."""
         with self.transaction() as db:
             cursor = db.execute(
                 "INSERT INTO sessions (participant, protocol, experiment, protocol_source, "
-                "seed, plan, simulated, started_at, lang) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "seed, plan, simulated, started_at, lang, mode) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (participant, protocol.name, protocol.experiment, protocol.source, seed,
-                 json.dumps(plan.to_json()), int(simulated), now(), lang))
+                 json.dumps(plan.to_json()), int(simulated), now(), lang, mode))
             return cursor.lastrowid
 
     def set_session_lang(self, session_id, lang):
@@ -186,6 +189,17 @@ class Database(_Reader):
     def finish_session(self, session_id):
         with self.transaction() as db:
             db.execute("UPDATE sessions SET finished_at = ? WHERE id = ?", (now(), session_id))
+
+    def issue_web_token(self, session_id, token_sha256):
+        """The web session is held by the browser given the token whose hash this is."""
+        with self.transaction() as db:
+            db.execute("INSERT INTO web_tokens VALUES (?, ?, ?)",
+                       (session_id, token_sha256, time.time()))
+
+    def forget_web_token(self, session_id):
+        """The web session let go of its browser (web release): the next page takes it."""
+        with self.transaction() as db:
+            db.execute("DELETE FROM web_tokens WHERE session_id = ?", (session_id,))
 
     # runs: each start or resume of a session, with what shaped it
     def start_run(self, session_id, options, process_started=None):
@@ -220,6 +234,13 @@ class Database(_Reader):
             db.execute("UPDATE runs SET options = ? WHERE id = ?",
                        (json.dumps({**options, **more}, sort_keys=True), run_id))
 
+    def take_over_run(self, run_id):
+        """End a run whose process is gone (or whose machine is down), for another to hold
+        the session."""
+        with self.transaction() as db:
+            db.execute("UPDATE runs SET ended_at = ?, ended_how = 'taken over' WHERE id = ?",
+                       (now(), run_id))
+
     def end_run(self, run_id, how="finished"):
         with self.transaction() as db:
             db.execute("UPDATE runs SET ended_at = ?, ended_how = ? WHERE id = ?",
@@ -243,6 +264,13 @@ class Database(_Reader):
                               "control, control_seed) VALUES (?, ?, ?, ?, ?)",
                               (session_id, trial, now(), control,
                                None if control is None else control_seed)).lastrowid
+
+    def interrupt_presentation(self, presentation_id):
+        """One presentation kept as cut short (a page that lost sight of it shows it
+        again)."""
+        with self.transaction() as db:
+            db.execute("UPDATE presentations SET interrupted = 1 WHERE id = ?",
+                       (presentation_id,))
 
     def name_frame_log(self, presentation_id, path):
         with self.transaction() as db:
@@ -274,7 +302,16 @@ class Database(_Reader):
             db.execute("INSERT OR IGNORE INTO participant_fields VALUES (?, ?, ?, ?)",
                        (session_id, field, value, now()))
 
+    def record_break(self, session_id, trial):
+        """The break before `trial` taken (Next pressed), durable when this returns; one
+        recorded before stands."""
+        with self.transaction() as db:
+            db.execute("INSERT OR IGNORE INTO breaks VALUES (?, ?, ?)",
+                       (session_id, trial, now()))
+
     def complete_sheet(self, session_id, trial, phase):
+        if phase not in ("single", "revised"):  # a break is record_break's
+            raise ClapviewError(f"a sheet's phase is single or revised, not {phase!r}")
         with self.transaction() as db:
             db.execute("INSERT OR IGNORE INTO sheets VALUES (?, ?, ?, ?)",
                        (session_id, trial, phase, now()))

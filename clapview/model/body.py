@@ -53,6 +53,13 @@ class Body:
 
 
 DEFAULT_BODY = Body()
+# the still neck and head, clapview's own placement: the neck's base and top (x, and y
+# from neck_base_height), the head's sphere this far above the neck's top
+NECK_BASE = (-0.07, -0.09)
+NECK_TOP = (-0.05, 0.14)
+HEAD_CLEARANCE = 0.01
+CAPSULE_NAMES = ("neck", "head", "upper_arm_l", "upper_arm_r", "forearm_l", "forearm_r")
+BODY_SLAB_NAMES = ("torso", "hand_l", "hand_r")  # then a motion's props
 CLAP_PALM_AXES = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])  # the clap's palms face across z
 IK_EPSILON = 1e-9
 
@@ -237,9 +244,10 @@ def neck_and_head_points(body=DEFAULT_BODY):
 
 def neck_and_head(body=DEFAULT_BODY):
     """The still neck's base and top and the head's centre (the middle of its capsule)."""
-    neck_base = np.array([-0.07, body.neck_base_height - 0.09, 0.0])
-    neck_top = np.array([-0.05, body.neck_base_height + 0.14, 0.0])
-    head_center = np.array([-0.05, neck_top[1] + body.head_breadth / 2 + 0.01, 0.0])
+    neck_base = np.array([NECK_BASE[0], body.neck_base_height + NECK_BASE[1], 0.0])
+    neck_top = np.array([NECK_TOP[0], body.neck_base_height + NECK_TOP[1], 0.0])
+    head_center = np.array([NECK_TOP[0], neck_top[1] + body.head_breadth / 2 + HEAD_CLEARANCE,
+                            0.0])
     return neck_base, neck_top, head_center
 
 
@@ -251,7 +259,7 @@ def figure(pose, body=DEFAULT_BODY, props=()):
     neck, head = pose.neck_and_head_points(body)
     head_radius = body.head_breadth / 2
     capsules = Capsules(
-        names=("neck", "head", "upper_arm_l", "upper_arm_r", "forearm_l", "forearm_r"),
+        names=CAPSULE_NAMES,
         starts=np.concatenate([neck[:, :1], head[:, :1], shoulders, pose.elbows], axis=1),
         ends=np.concatenate([neck[:, 1:], head[:, 1:], pose.elbows, pose.wrist_joints],
                             axis=1),
@@ -273,7 +281,7 @@ def figure(pose, body=DEFAULT_BODY, props=()):
     still_axes = np.broadcast_to(np.eye(3), (frames, len(boxes), 3, 3))
     hand_half = np.array([body.hand_length, body.hand_breadth, body.palm_thickness]) / 2
     slabs = Slabs(
-        names=("torso", "hand_l", "hand_r") + tuple(p.name for p in props),
+        names=BODY_SLAB_NAMES + tuple(p.name for p in props),
         centers=np.concatenate([still_centers[:, :1], hand_centers, still_centers[:, 1:]],
                                axis=1),
         axes=np.concatenate([still_axes[:, :1], hand_axes, still_axes[:, 1:]], axis=1),

@@ -155,7 +155,7 @@ def _distinct_frames(figure):
     rows = np.ascontiguousarray(np.concatenate(
         [a.reshape(frames, -1) for a in (caps.starts, caps.ends, slabs.centers, slabs.axes)],
         axis=1))
-    # the same bytes, the same pose (a dict of them: np.unique's row sort was 10x slower)
+    # the same bytes, the same pose (a dict of them: np.unique's row sort is 10x slower)
     seen, keep = {}, []
     index = np.empty(frames, dtype=int)
     for frame, row in enumerate(rows):

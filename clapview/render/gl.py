@@ -17,18 +17,16 @@ import numpy as np
 
 from clapview import defaults
 from clapview.errors import ClapviewError
-from clapview.render import antialiasing
+from clapview.render import antialiasing, frame_block
 from clapview.render.mesh import InstancedMesh, load_shader
 from clapview.render.plan import (RESOLVE_TILE, FramePlan, _View, changed_rects,
                                   covered_tiles, instance_rows, template_draws, top_row_first)
 from clapview.render.templates import (CAPSULE_SEGMENTS, SLAB_STEPS, capsule_band_template,
                                        capsule_template, slab_band_template, slab_template)
-from clapview.scene import (crop_matrix, enclosing_box, focal_pixels, piece_boxes,
+from clapview.scene.scene import (crop_matrix, enclosing_box, focal_pixels, piece_boxes,
                             to_right_handed, view_layout)
 
 BOX_STEP = 64  # a figure box's target grows in steps of this many pixels
-FRAME_BINDING = 0  # the Frame uniform block's binding point (shaders/frame.glsl)
-FRAME_BLOCK_FLOATS = 56  # its std140 size: two mat4, four vec3+float, a vec2 and two floats, padded
 
 
 class GLRenderer:
@@ -90,12 +88,12 @@ class GLRenderer:
         self._box_targets = []  # per view: (framebuffer, colour texture, depth)
         # the Frame uniform block every figure program reads, bound once; each program's
         # own: its pass's dilation, and the viewport origin last written to it
-        self.frame_block = ctx.buffer(reserve=FRAME_BLOCK_FLOATS * 4, dynamic=True)
-        self.frame_block.bind_to_uniform_block(FRAME_BINDING)
+        self.frame_block = ctx.buffer(reserve=frame_block.FLOATS * 4, dynamic=True)
+        self.frame_block.bind_to_uniform_block(frame_block.BINDING)
         self._figure_programs = []
         for programs in (self.capsule_programs, self.slab_programs):
             for program, settings in zip(programs, self.mode.passes):
-                program["Frame"].binding = FRAME_BINDING
+                program["Frame"].binding = frame_block.BINDING
                 if "dilation_px" in program:
                     program["dilation_px"].value = settings.dilation_px
                 if "viewport_origin" in program:  # where a shader reads pixels' places
@@ -180,23 +178,26 @@ class GLRenderer:
         frame after the first share: it is written only when one of them changes. Each
         program's viewport origin is written where it changed. The block is bound here, not
         once: another renderer on the same context binds its own to the same point."""
-        self.frame_block.bind_to_uniform_block(FRAME_BINDING)
+        self.frame_block.bind_to_uniform_block(frame_block.BINDING)
         matrix = world_to_clip.astype("f4").tobytes()
         key = (scene.camera, scene.light, tuple(viewport_size), tuple(view_size), matrix)
         if key != self._uniform_key:
             to_camera = scene.camera.world_to_camera()  # columns: the camera's right, up, back
-            block = np.zeros(FRAME_BLOCK_FLOATS, dtype="f4")
-            block[0:16] = np.frombuffer(matrix, dtype="f4")
-            block[16:32] = np.linalg.inv(world_to_clip).astype("f4").ravel()
-            block[32:35] = to_right_handed(scene.light.unit_direction())
-            block[35] = scene.light.diffuse
-            block[36:39] = to_right_handed(np.array(scene.camera.position, dtype=np.float64))
-            block[39] = scene.light.ambient
-            block[40:43], block[43] = to_camera[0:3, 0], focal_pixels(scene.camera, *view_size)
-            block[44:47], block[47] = to_camera[0:3, 1], antialiasing.EDGE_DEPTH_PUSH_PX
-            block[48:50] = viewport_size
-            block[50:52] = antialiasing.BAND_INNER_PX, antialiasing.BAND_OUTER_PX
-            self.frame_block.write(block.tobytes())
+            values = {
+                "view_projection": np.frombuffer(matrix, dtype="f4"),
+                "inverse_view_projection": np.linalg.inv(world_to_clip).astype("f4").ravel(),
+                "light_direction": to_right_handed(scene.light.unit_direction()),
+                "diffuse": scene.light.diffuse,
+                "eye": to_right_handed(np.array(scene.camera.position, dtype=np.float64)),
+                "ambient": scene.light.ambient,
+                "camera_right": to_camera[0:3, 0],
+                "focal_px": focal_pixels(scene.camera, *view_size),
+                "camera_up": to_camera[0:3, 1],
+                "depth_push_px": antialiasing.EDGE_DEPTH_PUSH_PX,
+                "viewport_size": viewport_size,
+                "band_inner_px": antialiasing.BAND_INNER_PX,
+                "band_outer_px": antialiasing.BAND_OUTER_PX}
+            self.frame_block.write(frame_block.pack(values))
             self._uniform_key = key
         origin = tuple(viewport_origin)
         for program in self._figure_programs:

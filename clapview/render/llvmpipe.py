@@ -14,10 +14,11 @@ import os
 # count itself. An LP_NUM_THREADS already set is kept.
 THREADS_PER_CPU = 4
 # glibc maps allocations over 128 KiB afresh each time (the limit then rises as they are
-# freed) and hands the top of its heap back to the kernel once 128 KiB of it is free: the
-# few MB llvmpipe allocates and frees every frame, and each frame read back for export
-# (5 MB at 1280x1024), were faulted in page by page every frame. They are now taken from
-# the heap and left there for the next frame, which costs nothing until a frame needs it.
+# freed) and hands the top of its heap back to the kernel once 128 KiB of it is free, so
+# the few MB llvmpipe allocates and frees every frame, and each frame read back for export
+# (5 MB at 1280x1024), would be faulted in page by page every frame. With both limits
+# raised they come from the heap and stay there for the next frame, which costs nothing
+# until a frame needs it.
 # The same through glibc's environment for the processes this one starts (the encoder,
 # ffmpeg). The page faults and frame times: BENCHMARKS.md, "Figures behind the code".
 MMAP_THRESHOLD_BYTES = 32 << 20  # glibc's largest

@@ -25,7 +25,7 @@ class Overlay:
             self.texture = self.ctx.texture((width, height), 4)
             self.texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
         # texture row 0 is the image's top row: the shader samples v = 1 at the rectangle's
-        # bottom edge (a flip here as well had drawn the HUD upside down)
+        # bottom edge (a flip here as well would draw the HUD upside down)
         self.texture.write(np.ascontiguousarray(rgba).tobytes())
 
     def draw(self, framebuffer, frame_size, x, y):

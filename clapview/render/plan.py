@@ -7,7 +7,7 @@ import numpy as np
 
 from clapview.errors import ClapviewError
 from clapview.render.templates import capsule_segments, slab_steps
-from clapview.scene import enclosing_box, piece_boxes, pixels_per_unit, to_right_handed
+from clapview.scene.scene import enclosing_box, piece_boxes, pixels_per_unit, to_right_handed
 
 RESOLVE_TILE = 32  # the resolve pass skips tiles of the box that no part of the figure covers
 

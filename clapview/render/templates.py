@@ -13,12 +13,14 @@ SILHOUETTE_TOLERANCE_PX = 0.5
 CAPSULE_SEGMENTS = (6, 8, 12, 16, 24, 32, 48)  # around the axis; a cap has segments/4 bands
                                                 # (rounded up: never coarser along than around)
 SLAB_STEPS = (1, 2, 3, 4, 6)  # per rounded edge
+RADIUS_FLOOR_PX = 1e-9  # a primitive's radius on screen is taken as at least this
+STEPS_SLACK = 1e-9  # a slab's steps rounded up past rounding error, not past a whole step
 
 
 def _segments_for(radius_px, quarter_turns, tolerance_px):
     """Fewest equal steps over `quarter_turns` quarter circles of this radius whose
     sagitta r (1 - cos(half step)) stays within the tolerance."""
-    ratio = np.minimum(tolerance_px / np.maximum(radius_px, 1e-9), 1.0)
+    ratio = np.minimum(tolerance_px / np.maximum(radius_px, RADIUS_FLOOR_PX), 1.0)
     return np.ceil(quarter_turns * (np.pi / 2) / (2 * np.arccos(1 - ratio)))
 
 
@@ -35,9 +37,9 @@ def slab_steps(corner_radius_px, tolerance_px=SILHOUETTE_TOLERANCE_PX):
     A rounded edge of the cube-sphere template turns through 90 degrees in 2 x steps
     segments, the widest (next to a face's middle) atan(1 / steps) wide; its sagitta must
     stay within the tolerance."""
-    radius = np.maximum(np.asarray(corner_radius_px, dtype=np.float64), 1e-9)
+    radius = np.maximum(np.asarray(corner_radius_px, dtype=np.float64), RADIUS_FLOOR_PX)
     half_angle = np.arccos(1 - np.minimum(tolerance_px / radius, 1.0))
-    need = np.ceil(1 / np.tan(np.minimum(2 * half_angle, np.pi / 4)) - 1e-9)
+    need = np.ceil(1 / np.tan(np.minimum(2 * half_angle, np.pi / 4)) - STEPS_SLACK)
     choices = np.array(SLAB_STEPS)
     return choices[np.minimum(np.searchsorted(choices, need), len(choices) - 1)]
 

@@ -1,1 +1,1 @@
-"""Stimulus sets: parameter sweeps built on Dask, with a manifest (issue 20)."""
+"""Stimulus sets: parameter sweeps built on Dask, with a manifest."""

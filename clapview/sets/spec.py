@@ -12,11 +12,11 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from clapview import defaults, motion_library, toml_values
+from clapview import defaults, values
 from clapview.errors import ClapviewError
 from clapview.files import not_text
 from clapview.model import conditions as table
-from clapview.stimulus import schedules
+from clapview.stimulus import motion_library, schedules
 
 OUTPUTS = ("mp4", "webm", "png", "trajectory", "reference")
 KEYS = {"name", "description", "conditions", "magnitudes", "betas", "seeds", "sizes",
@@ -199,18 +199,18 @@ def parse(text, where, duration_s=None, size=None):
 
     def listed(key, default, kind):
         value = data.get(key, default)
-        what = f"an array of {toml_values.wanted(kind).removeprefix('a ')}s"
+        what = f"an array of {values.wanted(kind).removeprefix('a ')}s"
         if not isinstance(value, list):
-            fail(f"{key} must be {what}, got {toml_values.given(value)}")
+            fail(f"{key} must be {what}, got {values.given(value)}")
         for v in value:
             if isinstance(v, bool) or not isinstance(v, kind):
-                fail(f"{key} must be {what}, got {toml_values.given(v)} in it")
+                fail(f"{key} must be {what}, got {values.given(v)} in it")
         return value
 
     def field(key, default, kind):
         value = data.get(key, default)
-        if value is not None and not toml_values.is_a(value, kind):
-            fail(toml_values.wrong_type(key, kind, value))
+        if value is not None and not values.is_a(value, kind):
+            fail(values.wrong_type(key, kind, value))
         return value
 
     ids = listed("conditions", list(table.CONDITION_IDS), str)
@@ -271,7 +271,7 @@ def parse(text, where, duration_s=None, size=None):
     control_seeds = listed("control_seeds", [0], int)
     if any(not 0 <= s < 2**32 for s in control_seeds):
         fail("control_seeds are whole numbers 0..2^32-1")
-    from clapview.motion_library import BUILT_IN
+    from clapview.stimulus.motion_library import BUILT_IN
 
     motions = listed("motions", ["clap"], str)
     for name in motions:
@@ -298,11 +298,7 @@ def parse(text, where, duration_s=None, size=None):
 
 
 def _size(text, fail):
-    import argparse
-
-    from clapview import arguments
-
     try:
-        return arguments.size(text)
-    except argparse.ArgumentTypeError as error:
+        return values.size(text)
+    except ValueError as error:
         fail(str(error))

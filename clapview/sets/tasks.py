@@ -30,10 +30,10 @@ def piece_name(task):
 def run_task(task, root, pieces=()):
     """Do `task` into the set's folder `root`; returns its file records. `pieces`: the
     piece tasks a video is joined from (done before it)."""
-    from clapview.apps import offscreen
+    from clapview.export import offscreen
     from clapview.files import write_atomic
     from clapview.model import motion
-    from clapview.scene import StimulusScenes
+    from clapview.scene.scene import StimulusScenes
 
     import numpy as np
 

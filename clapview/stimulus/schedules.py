@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 
-from clapview import stimuli
 from clapview.errors import ClapviewError
 from clapview.model import conditions, noise, surrogates
 from clapview.model.motion import clap_schedule
 from clapview.model.rhythm import CLAP, RhythmicMotion
-from clapview.scene import Camera, StimulusScenes
+from clapview.scene.scene import Camera, StimulusScenes
+from clapview.stimulus import series_files
 
 
 @dataclass(frozen=True)
@@ -26,7 +26,7 @@ class Stimulus:
     exponent (eq. 7), `seed` the series' seed (None: the shipped series of the exponent,
     or the one the shipped rule makes); `control` (phase, shuffle, white) drives it by that
     surrogate of the series, drawn with `control_seed` (clapview.model.surrogates);
-    `series_folder` is where the shipped series come from (None: stimuli.series_dir()).
+    `series_folder` is where the shipped series come from (None: series_files.series_dir()).
     Condition (x) has no noise, so a beta, a seed or a control is refused for it.
     """
 
@@ -69,13 +69,13 @@ class Stimulus:
 
     def series(self):
         """(seed, the series that drives it): D_beta(n) of paper eq. 7-8 from its seed or
-        the shipped file (stimuli.seeded_series), through its control surrogate where it
+        the shipped file (series_files.seeded_series), through its control surrogate where it
         has one; (None, zeros) for (x), where the zeros only set the clap count."""
         beta = self.exponent
         if beta is not None and self.seed is not None:
             seed, series = self.seed, noise.noise_series(beta, self.seed)
         else:
-            seed, series = stimuli.seeded_series(beta, self.series_folder)
+            seed, series = series_files.seeded_series(beta, self.series_folder)
         if self.control is not None:
             series = surrogates.surrogate(series, self.control, self.control_seed)
         return seed, series

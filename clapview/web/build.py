@@ -10,11 +10,13 @@ from importlib import resources
 
 import numpy as np
 
-from clapview import stimuli
 from clapview.errors import ClapviewError
+from clapview.model import body
 from clapview.model.conditions import CONDITION_IDS, MAGNITUDES
-from clapview.render import antialiasing, templates
+from clapview.render import antialiasing, frame_block, gl, templates
 from clapview.render.mesh import load_shader
+from clapview.scene import scene
+from clapview.stimulus import series_files
 from clapview.stimulus.schedules import Stimulus
 from clapview.web import jatos as jatos_archive
 
@@ -43,6 +45,18 @@ LOCKED_TEXT = {
                      "let you go on here, reload this page and it continues where you were.",
            "locked_code": "Code for the experimenter:"},
 }
+# a session the page cannot begin: one begun in the lab (the server's reply says `lab`), or
+# the start's save failed after all its tries
+START_TEXT = {
+    "ja": {"lab_session": "この実験は実験室で始められています。続きは実験室で行いますので、"
+                          "実験者に連絡してください。",
+           "start_failed": "実験を始められませんでした。インターネット接続を確かめてから、"
+                           "このページを再読み込みしてください。"},
+    "en": {"lab_session": "This study was begun in the lab, and it continues there: please "
+                          "contact the experimenter.",
+           "start_failed": "The study could not be started. Check your internet connection, "
+                           "then reload this page."},
+}
 # a step's save being tried again (the network or the server failed), and given up
 SAVE_TEXT = {
     "ja": {"saving": "保存しています…",
@@ -61,7 +75,7 @@ SAVE_TEXT = {
 CAPSULE_INSTANCE = (("start_radius", 4), ("end_radius", 4), ("colour", 3))
 SLAB_INSTANCE = (("centre", 3), ("axis0", 3), ("axis1", 3), ("axis2", 3), ("half_extent", 3),
                  ("corner_radius", 1), ("colour", 3))
-STATIC_FILES = ("index.html", "model.js", "render.js", "page.js", "experiment.js",
+STATIC_FILES = ("index.html", "main.js", "model.js", "render.js", "page.js", "experiment.js",
                 "study.js", "experiment.css")
 # the vendored libraries the pages load (clapview/web/vendor/, from tools/vendor_web.py)
 VENDORED = ("jspsych/index.browser.min.js", "jspsych/jspsych.css", "jspsych/LICENSE",
@@ -113,8 +127,13 @@ def render_spec(antialias="analytic"):
                                                   "count": int(len(indices))}
     return {"antialias": mode.name, "passes": passes, "meshes": meshes,
             "capsule_instance": CAPSULE_INSTANCE, "slab_instance": SLAB_INSTANCE,
+            "max_instances": max(gl.GLRenderer.MAX_CAPSULES, gl.GLRenderer.MAX_SLABS),
+            "frame_block": {"floats": frame_block.FLOATS, "binding": frame_block.BINDING,
+                            "members": frame_block.MEMBERS},
             "capsule_segments": templates.CAPSULE_SEGMENTS,
             "slab_steps": templates.SLAB_STEPS,
+            "radius_floor_px": templates.RADIUS_FLOOR_PX,
+            "steps_slack": templates.STEPS_SLACK,
             "edge_depth_push_px": antialiasing.EDGE_DEPTH_PUSH_PX,
             "band_inner_px": antialiasing.BAND_INNER_PX,
             "band_outer_px": antialiasing.BAND_OUTER_PX}
@@ -132,6 +151,28 @@ def schedules(stimulus=Stimulus, conditions=()):
             for condition in dict.fromkeys(CONDITION_IDS + tuple(conditions))}
 
 
+def model_spec():
+    """What model.js computes the figure from: the Body's dimensions and shoulders, the
+    IK's clamp, the still neck's and head's placement (clapview/model/body.py)."""
+    from dataclasses import asdict
+
+    return {"body": asdict(body.DEFAULT_BODY), "shoulders": body.DEFAULT_BODY.shoulders.tolist(),
+            "ik_epsilon": body.IK_EPSILON, "neck_base": body.NECK_BASE,
+            "neck_top": body.NECK_TOP, "head_clearance": body.HEAD_CLEARANCE}
+
+
+def scene_spec():
+    """The scene the page draws (clapview/scene/scene.py): the camera, the light, the background,
+    and the colours of the figure's capsules and of its torso and hands, in body.figure's
+    order."""
+    from dataclasses import asdict
+
+    return {"camera": asdict(scene.Camera()), "light": asdict(scene.Light()),
+            "background": scene.BACKGROUND,
+            "capsule_colours": [scene.PART_COLOURS[name] for name in body.CAPSULE_NAMES],
+            "slab_colours": [scene.PART_COLOURS[name] for name in body.BODY_SLAB_NAMES]}
+
+
 def page_text(lang, record_fields=()):
     """What the experiment's pages say: the sheet's pairs and the screens' texts in `lang`
     (clapview.experiment.sheet, as the local sheet), and the participant record's
@@ -141,7 +182,7 @@ def page_text(lang, record_fields=()):
     return {"items": [list(sheet.labels(item, lang)) for item in sheet.ITEM_NUMBERS],
             "scores": list(sheet.SCORES),
             "text": {**sheet.TEXT[lang], "fullscreen": FULLSCREEN_TEXT[lang],
-                     **LOCKED_TEXT[lang], **SAVE_TEXT[lang]},
+                     **LOCKED_TEXT[lang], **START_TEXT[lang], **SAVE_TEXT[lang]},
             "declined": {"value": record.DECLINED, "text": record.DECLINED_TEXT[lang]},
             "record": [{"name": f.name, "question": f.question[lang], "kind": f.kind,
                         "choices": list(f.choices),
@@ -162,12 +203,20 @@ def motion_data(motion=None):
 
 
 def site_data(protocol=None, lang="ja", record_fields=(), stimulus=Stimulus, motion=None):
-    """The page's data, as the script clapview-data.js sets it: `motion` the protocol's
-    (None: the clap), the schedules of its T_avg and A_avg."""
+    """The page's data, as the module clapview-data.js exports it: every number of the
+    model and renderer the scripts use, `motion` the protocol's (None: the clap), the
+    schedules of its T_avg and A_avg."""
+    from clapview import defaults
+    from clapview.experiment.reading import PRACTICE_TRIAL
+
     conditions = (protocol or {}).get("conditions", ())
     return {"render": render_spec(), "schedules": schedules(stimulus, conditions),
-            "motion": motion_data(motion),
-            "manifest": stimuli.read_manifest(stimuli.series_dir()),
+            "motion": motion_data(motion), "model": model_spec(), "scene": scene_spec(),
+            "defaults": {"condition": defaults.CONDITION, "magnitude": defaults.MAGNITUDE,
+                         "quad": defaults.QUAD, "conditions": CONDITION_IDS},
+            "jatos": {"record_format": jatos_archive.RECORD_FORMAT,
+                      "practice_trial": PRACTICE_TRIAL},
+            "manifest": series_files.read_manifest(series_files.series_dir()),
             "protocol": protocol, "lang": lang, "page": page_text(lang, record_fields)}
 
 
@@ -176,7 +225,7 @@ def static_text(name):
 
 
 def data_script(data):
-    return "window.CLAPVIEW_DATA = " + json.dumps(data, separators=(",", ":")) + ";\n"
+    return "export const data = " + json.dumps(data, separators=(",", ":")) + ";\n"
 
 
 def jatos_page(index):

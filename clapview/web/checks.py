@@ -51,6 +51,13 @@ def number(value, low, high, what):
     return float(value)
 
 
+def lang(value):
+    """The page's language: one the sheets are written in."""
+    if not isinstance(value, str) or value not in sheet.TEXT:
+        raise Refused(422, f"lang must be one of {', '.join(sheet.TEXT)}, not {value!r}")
+    return value
+
+
 def participant(value):
     if not isinstance(value, str) or not value.strip() or len(value) > 200 or \
             any(ord(c) < 32 for c in value):

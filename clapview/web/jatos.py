@@ -13,7 +13,6 @@ and only if every line is accepted there is it replayed into the database itself
 import io
 import json
 import re
-import sqlite3
 import sys
 import tempfile
 import uuid
@@ -242,11 +241,9 @@ def import_results(results, database, log=sys.stdout):
         if database.exists() and database.stat().st_size > 0:  # an empty file: a new one
             # read as the reading commands read (nothing written, nothing left beside it)
             source = ReadOnlyDatabase(database)
-            copy = sqlite3.connect(trial)
             try:
-                source.connection.backup(copy)
+                source.copy_to(trial)
             finally:
-                copy.close()
                 source.close()
         _replay(groups, trial)  # refused here: the database was not touched
     return _replay(groups, database)
@@ -306,8 +303,11 @@ def _session(db, study, participant, body):
     from clapview.web import checks
     from clapview.web.checks import Refused
 
-    body = checks.fields(body, ("protocol_source", "seed", "row", "plan", "study_result"))
+    # lang: the page's language (an export of a site an older clapview built has none)
+    body = checks.fields(body, ("protocol_source", "seed", "row", "plan", "study_result"),
+                         ("lang",))
     checks.participant(participant)
+    lang = checks.lang(body["lang"]) if "lang" in body else None
     seed = checks.whole(body["seed"], 0, 2**53, "seed")
     checks.whole(body["study_result"], 0, 2**63, "study_result")
     plan = body["plan"]
@@ -324,7 +324,4 @@ def _session(db, study, participant, body):
             raise Refused(409, "the database holds another session of this participant's, "
                                "with another plan")
         return session_id
-    with db.transaction() as connection:
-        session_id = db.new_session(participant, study.protocol, seed, plan, False)
-        connection.execute("UPDATE sessions SET mode = 'web' WHERE id = ?", (session_id,))
-    return session_id
+    return db.new_session(participant, study.protocol, seed, plan, False, lang, mode="web")

@@ -13,6 +13,7 @@ import hashlib
 import re
 
 from clapview.errors import ClapviewError
+from clapview.experiment import tables
 from clapview.experiment.reading import ReadOnlyDatabase
 from clapview.experiment.storage import Database, check_writable
 from clapview.files import check_input
@@ -33,7 +34,7 @@ def lockout_code(session_id, participant):
 
 def release(database, who):
     """Release the web session that `who` names (a participant id, or the code a
-    locked-out page showed); returns its status row (ReadOnlyDatabase.status's). Refused
+    locked-out page showed); returns its status row (tables.status's). Refused
     where there is nothing to release: no such session, a lab session, a finished one, one
     no browser holds."""
     check_input(database, "database")
@@ -41,10 +42,9 @@ def release(database, who):
     reader = ReadOnlyDatabase(database)
     try:
         session = _session_named(reader, database, who)
-        status = next(s for s in reader.status() if s["id"] == session)
+        status = next(s for s in tables.status(reader) if s["id"] == session)
         # a database from before web sessions has no tokens table (and no web sessions)
-        held = status["mode"] == "web" and reader.connection.execute(
-            "SELECT 1 FROM web_tokens WHERE session_id = ?", (session,)).fetchone()
+        held = status["mode"] == "web" and reader.web_token_hash(session) is not None
     finally:
         reader.close()
     named = f"session {session} ({status['participant']}, {status['protocol']})"
@@ -58,8 +58,7 @@ def release(database, who):
                             "its link goes on with it")
     db = Database(database)
     try:
-        with db.transaction() as connection:
-            connection.execute("DELETE FROM web_tokens WHERE session_id = ?", (session,))
+        db.forget_web_token(session)
     finally:
         db.close()
     return status
@@ -68,9 +67,7 @@ def release(database, who):
 def _session_named(reader, database, who):
     """The session `who` names: the participant's latest (as `web serve` resumes it), or
     the one whose code it is."""
-    rows = reader.connection.execute(
-        "SELECT protocol, MAX(id) FROM sessions WHERE participant = ? GROUP BY protocol "
-        "ORDER BY protocol", (who,)).fetchall()
+    rows = reader.latest_sessions(who)
     if len(rows) > 1:
         codes = " or ".join(lockout_code(session, who) for _, session in rows)
         raise ClapviewError(f"participant {who!r} has sessions of {len(rows)} protocols "
@@ -80,9 +77,8 @@ def _session_named(reader, database, who):
         return rows[0][1]
     code = CODE.fullmatch(who.strip().upper())
     if code:
-        row = reader.connection.execute("SELECT participant FROM sessions WHERE id = ?",
-                                        (int(code[1]),)).fetchone()
-        if row and lockout_code(int(code[1]), row[0]) == code[0]:
+        participant = reader.participant_of(int(code[1]))
+        if participant is not None and lockout_code(int(code[1]), participant) == code[0]:
             return int(code[1])
         raise ClapviewError(f"{who} is no session's code in {database} (check it against "
                             "the page: a number, a dash and three letters)")

@@ -22,18 +22,22 @@ Starlette on uvicorn. What a request meets before anything is stored:
 
 import asyncio
 import hmac
+import html
 import json
 import secrets
+import socket
 import statistics
 import sys
-import time
 from pathlib import Path
 
 from clapview.errors import ClapviewError
 from clapview.experiment import protocol as protocols
-from clapview.experiment.reading import PRACTICE_TRIAL, REVISION_TRIAL
+from clapview.experiment import tables
+from clapview.experiment.reading import PRACTICE_TRIAL, REVISION_TRIAL, ReadOnlyDatabase
+from clapview.experiment.runs import participant_index
 from clapview.experiment.session import SessionSteps
-from clapview.experiment.storage import Database
+from clapview.experiment.storage import Database, frame_log_folder
+from clapview.files import csv_bytes, write_atomic
 from clapview.web import checks
 from clapview.web.checks import Refused
 from clapview.web.release import lockout_code
@@ -68,66 +72,58 @@ class Study:
 
     # each request opens the database, does its work in one transaction, and closes it
     def start(self, body):
-        body = checks.fields(body, ("participant",), ("token",))
+        body = checks.fields(body, ("participant",), ("token", "lang"))
         participant = checks.participant(body["participant"])
         token = body.get("token")
+        # the page's language; a site built by an older clapview sends none
+        lang = checks.lang(body["lang"]) if "lang" in body else None
         db = Database(self.database)
         try:
-            with db.transaction() as connection:
+            with db.transaction():
                 existing = db.sessions_of(participant, self.protocol.name)
                 if existing:
                     session_id, finished = existing[-1]
                     if finished:
                         raise Refused(409, f"participant {participant!r} has finished",
                                       finished=True)
-                    held = connection.execute(
-                        "SELECT token_sha256 FROM web_tokens WHERE session_id = ?",
-                        (session_id,)).fetchone()
-                    mode = connection.execute("SELECT mode FROM sessions WHERE id = ?",
-                                              (session_id,)).fetchone()[0]
-                    if held is None and mode != "web":
+                    held = db.web_token_hash(session_id)
+                    if held is None and db.session_mode(session_id) != "web":
                         raise Refused(409, f"participant {participant!r} has a lab session "
-                                           "of this study; it resumes in the lab")
+                                           "of this study; it resumes in the lab", lab=True)
                     if held is None:  # released (clapview web release): this page takes it
-                        token = self._issue(connection, session_id)
+                        token = self._issue(db, session_id)
                     elif not isinstance(token, str) or \
-                            not hmac.compare_digest(held[0], checks.token_hash(token)):
+                            not hmac.compare_digest(held, checks.token_hash(token)):
                         code = lockout_code(session_id, participant)
                         raise Refused(409, f"participant {participant!r} has a session "
                                            "already; it resumes only on the page it began "
                                            "on, or in the next browser once released "
                                            f"(clapview web release DB {code})", code=code)
+                    if lang and db.session_lang(session_id) is None:  # unknown: the page's
+                        db.set_session_lang(session_id, lang)
                 else:
                     seed = secrets.randbelow(2**31)
-                    from clapview.experiment.runs import participant_index
-
-                    index = participant_index(connection, self.protocol.name, participant,
-                                              False)
+                    index = participant_index(db, self.protocol.name, participant, False)
                     session_id = db.new_session(participant, self.protocol, seed,
                                                 protocols.plan(self.protocol, seed, index),
-                                                False)
-                    token = self._issue(connection, session_id)
-                    connection.execute("UPDATE sessions SET mode = 'web' WHERE id = ?",
-                                       (session_id,))
+                                                False, lang, mode="web")
+                    token = self._issue(db, session_id)
             return {"token": token, **self._state(db, session_id)}
         finally:
             db.close()
 
     @staticmethod
-    def _issue(connection, session_id):
+    def _issue(db, session_id):
         """A new token for the session (its hash stored): the page that holds it reaches
         the session, no other."""
         token = secrets.token_urlsafe(32)
-        connection.execute("INSERT INTO web_tokens VALUES (?, ?, ?)",
-                           (session_id, checks.token_hash(token), time.time()))
+        db.issue_web_token(session_id, checks.token_hash(token))
         return token
 
     def _session(self, db, token):
         if not isinstance(token, str):
             raise Refused(401, "no session token")
-        row = db.connection.execute(
-            "SELECT session_id, protocol FROM web_tokens JOIN sessions ON sessions.id = "
-            "session_id WHERE token_sha256 = ?", (checks.token_hash(token),)).fetchone()
+        row = db.web_token_session(checks.token_hash(token))
         if row is None or row[1] != self.protocol.name:  # another site's, on a shared database
             raise Refused(403, "the session token is not one this server issued")
         return row[0]
@@ -238,8 +234,7 @@ class Study:
         log = self._frame_log(session_id, trial, presentation, intervals_us, drops)
         db.name_frame_log(presentation, log)
         if body["hidden"]:  # the tab lost sight of it: shown again, this one kept as cut
-            db.connection.execute("UPDATE presentations SET interrupted = 1 WHERE id = ?",
-                                  (presentation,))
+            db.interrupt_presentation(presentation)
             return False
         sd = statistics.pstdev(intervals_us) / 1000 if intervals_us else 0.0
         db.finish_presentation(presentation, frames, None, sd, dropped)
@@ -248,9 +243,6 @@ class Study:
     def _frame_log(self, session_id, trial, presentation, intervals_us, drops):
         """The presentation's intervals as a CSV beside the database, as the local runner
         keeps its frame logs."""
-        from clapview.experiment.storage import frame_log_folder
-        from clapview.files import csv_bytes, write_atomic
-
         path = frame_log_folder(self.database) / \
             f"session{session_id}-trial{trial}-presentation{presentation}-web.csv"
         rows = [(0, "", 0)] + [(k, f"{interval / 1000:.3f}", int(drop))
@@ -276,11 +268,11 @@ class Study:
     def _break(self, db, session_id, steps, step, body):
         body = checks.fields(body, ("trial",))
         trial = checks.whole(body["trial"], 0, 10**6, "trial")
-        if db.sheet_completed(session_id, trial, "break"):
+        if db.break_taken(session_id, trial):
             return True
         if step.kind != "break" or step.trial.index != trial:
             raise Refused(409, f"no break is due before trial {trial}")
-        steps.complete(trial, "break")
+        steps.complete_break(trial)
         return False
 
     def _revision(self, db, session_id, steps, step, body):
@@ -312,11 +304,9 @@ class Study:
 
     def status(self):
         """Every web session: participant, sheets done of planned, finished."""
-        from clapview.experiment.reading import ReadOnlyDatabase
-
         db = ReadOnlyDatabase(self.database)
         try:
-            return db.status()
+            return tables.status(db)
         finally:
             db.close()
 
@@ -358,11 +348,11 @@ def create_app(site, database, secret, log=sys.stderr, body_timeout_s=BODY_TIMEO
             return JSONResponse({"error": "forbidden"}, status_code=403)
         rows = await asyncio.to_thread(study.status)
         lines = "".join(
-            f"<tr><td>{_escape(r['participant'])}</td><td>{r['sheets_completed']} of "
+            f"<tr><td>{html.escape(r['participant'])}</td><td>{r['sheets_completed']} of "
             f"{r['sheets_planned']}</td><td>{'finished' if r['finished'] else ''}</td></tr>"
             for r in rows)
         return HTMLResponse(f"<!DOCTYPE html><meta charset='utf-8'><title>clapview: "
-                            f"{_escape(study.protocol.name)}</title><table><tr><th>participant"
+                            f"{html.escape(study.protocol.name)}</title><table><tr><th>participant"
                             f"</th><th>sheets</th><th></th></tr>{lines}</table>")
 
     api = [Route(f"/{kind}", endpoint(kind), methods=["POST"]) for kind in LIMITS]
@@ -372,18 +362,10 @@ def create_app(site, database, secret, log=sys.stderr, body_timeout_s=BODY_TIMEO
     return Starlette(routes=routes)
 
 
-def _escape(text):
-    import html
-
-    return html.escape(str(text))
-
-
 def serve(site, database, host="127.0.0.1", port=8000, log=sys.stderr):
     """Run the server until interrupted; prints where, and the status page's secret. The
     address is taken before anything is made: one that cannot be had (a name that does not
     resolve, a port in use) is refused and leaves no database behind."""
-    import socket
-
     import uvicorn
 
     try:

@@ -5,203 +5,201 @@
  * and appends one JSON line per step to its JATOS result data the moment the step is done
  * (jatos.appendResultData). `clapview web import` replays those lines through the
  * server's own checks and storage. The session's progress is kept in localStorage under
- * its JATOS study result, so a reload (the component is reloadable) resumes. */
-(function (root) {
-  "use strict";
-  const FORMAT = "clapview-jatos/1";  // clapview/web/jatos.py's RECORD_FORMAT
-  const PRACTICE_TRIAL = -2;  // clapview/experiment/reading.py's
+ * its JATOS study result, so a reload (the component is reloadable) resumes. Its lines'
+ * format and the practice trial's number are the build's (the site data's `jatos`:
+ * clapview/web/jatos.py's RECORD_FORMAT, clapview/experiment/reading.py's PRACTICE_TRIAL).
+ * An ES module. */
+import { retrying, savingNotice } from "./page.js";
 
-  /** mulberry32: 32-bit state, a number in [0, 1) a call; the plan's shuffles are drawn
-   * from it, so a session's seed (stored with it) gives its plan again. */
-  function generator(seed) {
-    let state = seed >>> 0;
-    return () => {
-      state = (state + 0x6D2B79F5) >>> 0;
-      let t = state;
-      t = Math.imul(t ^ (t >>> 15), t | 1);
-      t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
-      return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
+/** mulberry32: 32-bit state, a number in [0, 1) a call; the plan's shuffles are drawn
+ * from it, so a session's seed (stored with it) gives its plan again. */
+export function generator(seed) {
+  let state = seed >>> 0;
+  return () => {
+    state = (state + 0x6D2B79F5) >>> 0;
+    let t = state;
+    t = Math.imul(t ^ (t >>> 15), t | 1);
+    t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
+    return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
+  };
+}
+
+function shuffled(items, random) {  // Fisher-Yates
+  const out = items.slice();
+  for (let i = out.length - 1; i > 0; i--) {
+    const j = Math.floor(random() * (i + 1));
+    [out[i], out[j]] = [out[j], out[i]];
+  }
+  return out;
+}
+
+/** The plan of a participant: blocks in row `row` of the counterbalancing orders, each
+ * block's conditions shuffled (table order for order = "paper"), and the 2x2's places. */
+export function planOf(protocol, seed, row) {
+  const random = generator(seed);
+  const trials = [];
+  for (const k of protocol.block_orders[row]) {
+    const block = protocol.order === "random" ? shuffled(protocol.conditions, random)
+      : protocol.conditions.slice();
+    block.forEach((c) => trials.push([trials.length, protocol.magnitudes[k], c]));
+  }
+  let quad = protocol.revision ? protocol.conditions.slice() : [];
+  if (protocol.order === "random") quad = shuffled(quad, random);
+  return { trials, quad };
+}
+
+/** The step after what `s` holds (SessionSteps.next_step). */
+export function nextStep(s, protocol, fields) {
+  for (const field of fields) {
+    if (!(field.name in s.record)) return { kind: "record", trial: null, field: field.name };
+  }
+  const trials = (s.practice ? [s.practice] : []).concat(s.plan.trials);
+  for (const [index] of trials) {
+    if (!(index in s.sheets)) {
+      const presented = s.presented.includes(index);
+      if (protocol.break_every && index > 0 && index % protocol.break_every === 0 &&
+          !presented && !s.breaks.includes(index)) {
+        return { kind: "break", trial: index, field: null };
+      }
+      return { kind: presented ? "rate" : "present", trial: index, field: null };
+    }
+  }
+  if (s.plan.quad.length && !s.revised) return { kind: "revise", trial: null, field: null };
+  return { kind: "finished", trial: null, field: null };
+}
+
+/** A record field's value as clapview/experiment/record.py's Field.check reads it. */
+function recordValue(field, text, declined) {
+  if (text === declined) return text;
+  if (field.kind === "choice") return field.choices.includes(text) ? text : null;
+  if (!/^\d{1,3}$/.test(String(text).trim())) return null;
+  const number = Number(String(text).trim());
+  return number >= field.low && number <= field.high ? String(number) : null;
+}
+
+export class JatosStudy {
+  constructor(data, jatos, storage = globalThis.localStorage) {
+    this.data = data;
+    this.jatos = jatos;
+    this.storage = storage;
+    this.fields = data.page.record;
+    this.state = null;
+    this.retryScale = 1;
+  }
+
+  /** The participant's id: the study link's ?participant= (or Prolific's PROLIFIC_PID),
+   * else the JATOS study result's own number. */
+  participantOf(query) {
+    const given = this.jatos.urlQueryParameters || {};
+    return query.get("participant") || given.participant || query.get("PROLIFIC_PID") ||
+      given.PROLIFIC_PID || `jatos-${this.jatos.studyResultId}`;
+  }
+
+  get key() { return `clapview-jatos:${this.data.protocol.name}:${this.jatos.studyResultId}`; }
+
+  /** One line appended to the result data; tried again with back-off where JATOS did
+   * not take it (after jatos.js's own tries), "saving…" on the page meanwhile: a line
+   * appended twice is stored once by `clapview web import`. */
+  async append(kind, body) {
+    const line = { clapview: this.data.jatos.record_format, protocol: this.data.protocol.name,
+                   participant: this.state.participant, kind, body,
+                   at: new Date().toISOString() };
+    const text = this.data.page.text;
+    const send = async () => {
+      try {
+        await this.jatos.appendResultData(JSON.stringify(line) + "\n");
+      } catch (error) {
+        throw Object.assign(new Error("JATOS did not take the data " +
+                                      `(${error && error.message || error})`),
+                            { retryable: true });
+      }
     };
+    await retrying(send, { scale: this.retryScale, onRetry: () => savingNotice(text.saving) })
+      .finally(() => savingNotice(null));
   }
 
-  function shuffled(items, random) {  // Fisher-Yates
-    const out = items.slice();
-    for (let i = out.length - 1; i > 0; i--) {
-      const j = Math.floor(random() * (i + 1));
-      [out[i], out[j]] = [out[j], out[i]];
-    }
-    return out;
+  view() {
+    const s = this.state;
+    return { plan: s.plan, practice: s.practice, presentation_s: this.data.protocol.presentation_s,
+             step: nextStep(s, this.data.protocol, this.fields), sheets: s.sheets };
   }
 
-  /** The plan of a participant: blocks in row `row` of the counterbalancing orders, each
-   * block's conditions shuffled (table order for order = "paper"), and the 2x2's places. */
-  function planOf(protocol, seed, row) {
-    const random = generator(seed);
-    const trials = [];
-    for (const k of protocol.block_orders[row]) {
-      const block = protocol.order === "random" ? shuffled(protocol.conditions, random)
-        : protocol.conditions.slice();
-      block.forEach((c) => trials.push([trials.length, protocol.magnitudes[k], c]));
-    }
-    let quad = protocol.revision ? protocol.conditions.slice() : [];
-    if (protocol.order === "random") quad = shuffled(quad, random);
-    return { trials, quad };
-  }
-
-  /** The step after what `s` holds (SessionSteps.next_step). */
-  function nextStep(s, protocol, fields) {
-    for (const field of fields) {
-      if (!(field.name in s.record)) return { kind: "record", trial: null, field: field.name };
-    }
-    const trials = (s.practice ? [s.practice] : []).concat(s.plan.trials);
-    for (const [index] of trials) {
-      if (!(index in s.sheets)) {
-        const presented = s.presented.includes(index);
-        if (protocol.break_every && index > 0 && index % protocol.break_every === 0 &&
-            !presented && !s.breaks.includes(index)) {
-          return { kind: "break", trial: index, field: null };
-        }
-        return { kind: presented ? "rate" : "present", trial: index, field: null };
-      }
-    }
-    if (s.plan.quad.length && !s.revised) return { kind: "revise", trial: null, field: null };
-    return { kind: "finished", trial: null, field: null };
-  }
-
-  /** A record field's value as clapview/experiment/record.py's Field.check reads it. */
-  function recordValue(field, text, declined) {
-    if (text === declined) return text;
-    if (field.kind === "choice") return field.choices.includes(text) ? text : null;
-    if (!/^\d{1,3}$/.test(String(text).trim())) return null;
-    const number = Number(String(text).trim());
-    return number >= field.low && number <= field.high ? String(number) : null;
-  }
-
-  class JatosStudy {
-    constructor(data, jatos, storage = root.localStorage) {
-      this.data = data;
-      this.jatos = jatos;
-      this.storage = storage;
-      this.fields = data.page.record;
-      this.state = null;
-      this.retryScale = 1;
-    }
-
-    /** The participant's id: the study link's ?participant= (or Prolific's PROLIFIC_PID),
-     * else the JATOS study result's own number. */
-    participantOf(query) {
-      const given = this.jatos.urlQueryParameters || {};
-      return query.get("participant") || given.participant || query.get("PROLIFIC_PID") ||
-        given.PROLIFIC_PID || `jatos-${this.jatos.studyResultId}`;
-    }
-
-    get key() { return `clapview-jatos:${this.data.protocol.name}:${this.jatos.studyResultId}`; }
-
-    /** One line appended to the result data; tried again with back-off where JATOS did
-     * not take it (after jatos.js's own tries), "saving…" on the page meanwhile: a line
-     * appended twice is stored once by `clapview web import`. */
-    async append(kind, body) {
-      const line = { clapview: FORMAT, protocol: this.data.protocol.name,
-                     participant: this.state.participant, kind, body,
-                     at: new Date().toISOString() };
-      const P = root.clapviewPage, text = this.data.page.text;
-      const send = async () => {
-        try {
-          await this.jatos.appendResultData(JSON.stringify(line) + "\n");
-        } catch (error) {
-          throw Object.assign(new Error("JATOS did not take the data " +
-                                        `(${error && error.message || error})`),
-                              { retryable: true });
-        }
-      };
-      await P.retrying(send, { scale: this.retryScale,
-                               onRetry: () => P.savingNotice(text.saving) })
-        .finally(() => P.savingNotice(null));
-    }
-
-    view() {
-      const s = this.state;
-      return { plan: s.plan, practice: s.practice, presentation_s: this.data.protocol.presentation_s,
-               step: nextStep(s, this.data.protocol, this.fields), sheets: s.sheets };
-    }
-
-    async start(participant) {
-      const saved = this.storage.getItem(this.key);
-      if (saved) {
-        this.state = JSON.parse(saved);
-        return this.view();
-      }
-      const protocol = this.data.protocol;
-      const seed = root.crypto.getRandomValues(new Uint32Array(1))[0];
-      const number = Number(this.jatos.studyResultId) || 1;
-      const row = (number - 1) % protocol.block_orders.length;
-      const plan = planOf(protocol, seed, row);
-      this.state = { participant, plan, record: {}, presented: [], sheets: {}, breaks: [],
-                     revised: false, finished: false,
-                     practice: protocol.practice ?
-                       [PRACTICE_TRIAL, plan.trials[0][1], protocol.practice] : null };
-      await this.append("start", { protocol_source: protocol.source, seed, row, plan,
-                                   study_result: number });
-      this.save();
+  async start(participant) {
+    const saved = this.storage.getItem(this.key);
+    if (saved) {
+      this.state = JSON.parse(saved);
       return this.view();
     }
-
-    save() { this.storage.setItem(this.key, JSON.stringify(this.state)); }
-
-    /** One step's data, as the page gives `web serve` it: checked against the step due,
-     * appended to the result data, then kept. */
-    async post(kind, body) {
-      if (kind === "start") return this.start(body.participant);
-      const s = this.state, protocol = this.data.protocol;
-      const step = nextStep(s, protocol, this.fields);
-      const due = (what, trial) => {
-        if (step.kind !== what || (trial !== undefined && step.trial !== trial)) {
-          throw new Error(`the study is at its ${step.kind} step, not ${kind}`);
-        }
-      };
-      let keep = () => {};
-      if (kind === "screen") {
-        if (protocol.min_refresh_hz && body.refresh_hz < protocol.min_refresh_hz) {
-          throw new Error(`this study needs a screen refreshing at ${protocol.min_refresh_hz} ` +
-                          `Hz or faster; this one refreshes at ${body.refresh_hz.toFixed(1)} Hz`);
-        }
-        if (protocol.fullscreen && !body.fullscreen) {
-          throw new Error("this study is shown in a fullscreen window only");
-        }
-      } else if (kind === "record") {
-        due("record");
-        const field = this.fields.find((f) => f.name === step.field);
-        const value = recordValue(field, body.value, this.data.page.declined.value);
-        if (body.field !== field.name || value === null) {
-          throw new Error(`${body.value} is not an answer to ${body.field}`);
-        }
-        keep = () => { s.record[field.name] = value; };
-      } else if (kind === "presentation") {
-        due("present", body.trial);
-        keep = () => { if (!body.hidden) s.presented.push(body.trial); };
-      } else if (kind === "sheet") {
-        due("rate", body.trial);
-        keep = () => { s.sheets[body.trial] = body.answers; };
-      } else if (kind === "break") {
-        due("break", body.trial);
-        keep = () => { s.breaks.push(body.trial); };
-      } else if (kind === "revision") {
-        due("revise");
-        keep = () => { s.revised = true; };
-      } else if (kind === "finish") {
-        if (!s.finished) due("finished");
-      } else {
-        throw new Error(`${kind} is not a step`);
-      }
-      const ending = kind === "finish" && !s.finished;
-      if (kind !== "finish" || ending) await this.append(kind, body);
-      keep();
-      if (ending) s.finished = true;
-      this.save();
-      if (ending) this.jatos.endStudy(true, "finished");  // once: JATOS's end page follows
-      return this.view();
-    }
+    const protocol = this.data.protocol;
+    const seed = globalThis.crypto.getRandomValues(new Uint32Array(1))[0];
+    const number = Number(this.jatos.studyResultId) || 1;
+    const row = (number - 1) % protocol.block_orders.length;
+    const plan = planOf(protocol, seed, row);
+    this.state = { participant, plan, record: {}, presented: [], sheets: {}, breaks: [],
+                   revised: false, finished: false,
+                   practice: protocol.practice ?
+                     [this.data.jatos.practice_trial, plan.trials[0][1], protocol.practice]
+                     : null };
+    await this.append("start", { protocol_source: protocol.source, seed, row, plan,
+                                 study_result: number, lang: this.data.lang });
+    this.save();
+    return this.view();
   }
 
-  root.clapviewStudy = { JatosStudy, planOf, nextStep, generator };
-})(window);
+  save() { this.storage.setItem(this.key, JSON.stringify(this.state)); }
+
+  /** One step's data, as the page gives `web serve` it: checked against the step due,
+   * appended to the result data, then kept. */
+  async post(kind, body) {
+    if (kind === "start") return this.start(body.participant);
+    const s = this.state, protocol = this.data.protocol;
+    const step = nextStep(s, protocol, this.fields);
+    const due = (what, trial) => {
+      if (step.kind !== what || (trial !== undefined && step.trial !== trial)) {
+        throw new Error(`the study is at its ${step.kind} step, not ${kind}`);
+      }
+    };
+    let keep = () => {};
+    if (kind === "screen") {
+      if (protocol.min_refresh_hz && body.refresh_hz < protocol.min_refresh_hz) {
+        throw new Error(`this study needs a screen refreshing at ${protocol.min_refresh_hz} ` +
+                        `Hz or faster; this one refreshes at ${body.refresh_hz.toFixed(1)} Hz`);
+      }
+      if (protocol.fullscreen && !body.fullscreen) {
+        throw new Error("this study is shown in a fullscreen window only");
+      }
+    } else if (kind === "record") {
+      due("record");
+      const field = this.fields.find((f) => f.name === step.field);
+      const value = recordValue(field, body.value, this.data.page.declined.value);
+      if (body.field !== field.name || value === null) {
+        throw new Error(`${body.value} is not an answer to ${body.field}`);
+      }
+      keep = () => { s.record[field.name] = value; };
+    } else if (kind === "presentation") {
+      due("present", body.trial);
+      keep = () => { if (!body.hidden) s.presented.push(body.trial); };
+    } else if (kind === "sheet") {
+      due("rate", body.trial);
+      keep = () => { s.sheets[body.trial] = body.answers; };
+    } else if (kind === "break") {
+      due("break", body.trial);
+      keep = () => { s.breaks.push(body.trial); };
+    } else if (kind === "revision") {
+      due("revise");
+      keep = () => { s.revised = true; };
+    } else if (kind === "finish") {
+      if (!s.finished) due("finished");
+    } else {
+      throw new Error(`${kind} is not a step`);
+    }
+    const ending = kind === "finish" && !s.finished;
+    if (kind !== "finish" || ending) await this.append(kind, body);
+    keep();
+    if (ending) s.finished = true;
+    this.save();
+    if (ending) this.jatos.endStudy(true, "finished");  // once: JATOS's end page follows
+    return this.view();
+  }
+}
+

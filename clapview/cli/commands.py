@@ -1,5 +1,5 @@
 """What each `clapview` command does, once its arguments are parsed: check the outputs,
-call one library function, print (SPEC section 11). The parser is clapview.cli's."""
+call one library function, print (SPEC section 11). The parser is clapview.cli.parsers'."""
 
 import json
 import sys
@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 
-from clapview import arguments as types
 from clapview import defaults
+from clapview.cli import options
 from clapview.errors import ClapviewError
 from clapview.files import check_input, check_output_file, check_output_folder
 
@@ -24,7 +24,7 @@ def _samples(args):
 
 
 def _motion(args):
-    from clapview import motion_library
+    from clapview.stimulus import motion_library
 
     return motion_library.load(args.motion)
 
@@ -75,8 +75,8 @@ def cmd_conditions(args):
 
 
 def cmd_motions(args):
-    from clapview import motion_library
     from clapview.model import conditions
+    from clapview.stimulus import motion_library
 
     if args.check:
         conditions.magnitude(args.magnitude)  # a bad name refused before any work
@@ -120,15 +120,15 @@ def cmd_trajectory(args):
         raise ClapviewError(f"--frames {first}: starts past the stimulus's last frame "
                             f"({total} frames at {args.fps:g} fps)")
     last = total if last is None else last
-    if last - first > types.MAX_TRAJECTORY_FRAMES:
+    if last - first > options.MAX_TRAJECTORY_FRAMES:
         raise ClapviewError(f"--frames {first}:{last} is over the limit of "
-                            f"{types.MAX_TRAJECTORY_FRAMES} frames a trajectory")
+                            f"{options.MAX_TRAJECTORY_FRAMES} frames a trajectory")
     write_output(args.out, motion.trajectory_data(clap_schedule, np.arange(first, last),
                                                   args.fps, args.format))
 
 
 def cmd_motion_export(args):
-    from clapview import motion_export
+    from clapview.export import motion_files
     from clapview.model import schedule
 
     check_output_file(args.out)
@@ -138,38 +138,38 @@ def cmd_motion_export(args):
     describe = f"clapview {clap_schedule.motion.name} {args.condition} {args.magnitude}" + (
         f" {args.control} {args.control_seed}" if args.control else "")
     if args.format in ("bvh", "gltf"):
-        make = motion_export.bvh_text if args.format == "bvh" else motion_export.gltf_bytes
+        make = motion_files.bvh_text if args.format == "bvh" else motion_files.gltf_bytes
         write_output(args.out, make(clap_schedule, frames, args.fps, args.shoulder_width_mm))
     else:
-        points = motion_export.markers(clap_schedule, frames, args.fps, args.shoulder_width_mm)
-        names = motion_export.marker_names(clap_schedule)
+        points = motion_files.markers(clap_schedule, frames, args.fps, args.shoulder_width_mm)
+        names = motion_files.marker_names(clap_schedule)
         if args.format == "c3d":
-            motion_export.write_c3d(points, args.fps, args.out, describe, names)
+            motion_files.write_c3d(points, args.fps, args.out, describe, names)
         else:
-            write_output(args.out, motion_export.export_bytes(points, args.fps, args.format,
+            write_output(args.out, motion_files.export_bytes(points, args.fps, args.format,
                                                               describe, names))
-    what, frame, unit = {"bvh": ("a skeleton of 8 joints", motion_export.BVH_FRAME, "mm"),
+    what, frame, unit = {"bvh": ("a skeleton of 8 joints", motion_files.BVH_FRAME, "mm"),
                          "gltf": (f"the figure's {9 + len(clap_schedule.motion.props)} parts",
-                                  motion_export.BVH_FRAME, "m")}.get(
-        args.format, (f"{len(motion_export.marker_names(clap_schedule))} markers",
-                      motion_export.FRAME, "mm"))
+                                  motion_files.BVH_FRAME, "m")}.get(
+        args.format, (f"{len(motion_files.marker_names(clap_schedule))} markers",
+                      motion_files.FRAME, "mm"))
     print(f"{args.out}: {len(frames)} frames of {what} at {args.fps:g} Hz, {unit} ({frame})")
 
 
 def cmd_stimuli_generate(args):
-    from clapview import stimuli
+    from clapview.stimulus import series_files
 
     check_output_folder(args.dir, "--dir")
-    for path in stimuli.generate(args.dir, force=args.force):
+    for path in series_files.generate(args.dir, force=args.force):
         print(path)
 
 
 def cmd_stimuli_check(args):
-    from clapview import stimuli
+    from clapview.stimulus import series_files
 
     if args.dir is not None:
         check_input(args.dir, "stimulus folder (--dir)", folder=True)
-    results = stimuli.check(args.dir)
+    results = series_files.check(args.dir)
     if args.json:
         print(json.dumps(results, indent=2))
     else:
@@ -187,15 +187,15 @@ def cmd_stimuli_check(args):
 
 def cmd_plot(args):
     check_out(args.out)  # before matplotlib's import (and, the first time, its font cache)
-    from clapview import plots
+    from clapview.figures import paper
 
-    write_output(args.out, plots.plot(args.kind))
+    write_output(args.out, paper.plot(args.kind))
 
 
 def _display(args):
     """The Viewing and the photodiode Patch of a command's options."""
-    from clapview import viewing as viewings
-    from clapview import photodiode
+    from clapview.scene import viewing as viewings
+    from clapview.scene import photodiode
 
     viewing = viewings.Viewing.named(args.monitor_profile, args.figure_deg)
     return viewing, photodiode.patch_from(args.photodiode, args.photodiode_size,
@@ -203,23 +203,23 @@ def _display(args):
                                           viewing)
 
 
-def _animations(args, viewing=None):
-    """The command's StimulusScenes (one, or four in 2x2), their camera sized for the
-    figure's visual angle where --figure-deg asks, refused where the frame's views
-    cannot hold it."""
-    from clapview.apps import offscreen
-    from clapview.scene import Camera
+def _animations(args, viewing=None, size=None):
+    """The command's StimulusScenes (one, or four in 2x2); with a `viewing`, their camera
+    sized for the figure's visual angle where --figure-deg asks, refused where the views of
+    a frame of `size` (width, height) cannot hold it."""
+    from clapview.export import offscreen
+    from clapview.scene.scene import Camera
     from clapview.stimulus import schedules
 
     ids = offscreen.parse_quad(args.quad) if args.quad else [args.condition]
     camera = viewing.camera() if viewing else Camera()
-    if viewing and hasattr(args, "size"):
-        viewing.check_frame(camera, args.size, len(ids))
+    if viewing:
+        viewing.check_frame(camera, size, len(ids))
     return schedules.animations(_stimuli(args, ids), camera)
 
 
 def cmd_snapshot(args):
-    from clapview.apps import offscreen
+    from clapview.export import offscreen
 
     if not args.quad and not args.condition:
         raise ClapviewError("snapshot needs --condition ID (or --quad ID,ID,ID,ID)")
@@ -230,7 +230,7 @@ def cmd_snapshot(args):
         raise ClapviewError("--antialias and --samples are the GL renderer's: POV-Ray "
                             "traces with its own anti-aliasing")
     viewing, patch = _display(args)
-    animations = _animations(args, viewing)
+    animations = _animations(args, viewing, args.size)
     time_s = offscreen.frame_time(args.frame, args.time, args.fps)
     if args.backend == "povray" and patch:
         raise ClapviewError("--photodiode is drawn by the GL renderer, not POV-Ray")
@@ -240,20 +240,20 @@ def cmd_snapshot(args):
 
 
 def cmd_export(args):
-    from clapview.apps import offscreen
+    from clapview.export import encoding, offscreen
 
     if not args.quad and not args.condition:
         raise ClapviewError("export needs --condition ID (or --quad ID,ID,ID,ID)")
     check_output_file(args.out)
-    offscreen.check_video_size(args.size)  # before any work
-    offscreen.encoder_settings(args.out, args.codec, args.crf, args.preset)
+    encoding.check_video_size(args.size)  # before any work
+    encoding.encoder_settings(args.out, args.codec, args.crf, args.preset)
     if args.png_dir is not None:
         check_output_folder(args.png_dir, "--png-dir")
     samples = _samples(args)
     viewing, patch = _display(args)
     started = time.monotonic()
-    frames = offscreen.export(_animations(args, viewing), args.out, args.size, args.duration,
-                              args.fps, args.png_dir, progress=not args.quiet,
+    frames = offscreen.export(_animations(args, viewing, args.size), args.out, args.size,
+                              args.duration, args.fps, args.png_dir, progress=not args.quiet,
                               samples=samples, antialias=args.antialias,
                               gl_backend=args.gl_backend, codec=args.codec, crf=args.crf,
                               preset=args.preset, patch=patch)
@@ -262,7 +262,7 @@ def cmd_export(args):
 
 
 def cmd_reference(args):
-    from clapview.apps import offscreen
+    from clapview.export import offscreen
     from clapview.model import schedule
 
     check_output_folder(args.out)
@@ -278,7 +278,7 @@ def cmd_reference(args):
 
 
 def cmd_bench(args):
-    from clapview.apps import offscreen
+    from clapview.export import offscreen
 
     four = offscreen.parse_quad(args.quad) if args.quad else None
     result = offscreen.bench(args.size, bool(four), args.frames, samples=_samples(args),
@@ -295,7 +295,8 @@ def cmd_bench(args):
 
 
 def cmd_play(args):
-    from clapview.apps import offscreen, player
+    from clapview.apps import player
+    from clapview.export import offscreen
 
     viewing, patch = _display(args)
     options = player.PlayOptions(

@@ -3,7 +3,7 @@ read into clapview.model.rhythm's RhythmicMotion.
 
 `clap` is built in (rhythm.CLAP, the paper's eq. 1-4 in code, so its frames keep their
 bits); motions/clap.toml describes it in the same language, a test holding the two equal,
-and is the template for a new motion. README's "Writing a motion" explains every key.
+and is the template for a new motion. docs/motions.md ("Writing a motion") explains every key.
 """
 
 import functools
@@ -13,7 +13,7 @@ from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 
-from clapview import toml_values
+from clapview import values
 from clapview.errors import ClapviewError
 from clapview.model import rhythm
 
@@ -75,14 +75,14 @@ def _value(source, key, value, kind):
     if kind == "vector":
         if not isinstance(value, list):
             _fail(source, key, f"must be an array of three numbers [x, y, z], got "
-                               f"{toml_values.given(value)}")
-        if len(value) != 3 or not all(toml_values.is_a(v, float) and math.isfinite(v)
+                               f"{values.given(value)}")
+        if len(value) != 3 or not all(values.is_a(v, float) and math.isfinite(v)
                                       for v in value):
             _fail(source, key, "must be three finite numbers [x, y, z]")
         return tuple(float(v) for v in value)
-    if not toml_values.is_a(value, kind):
-        _fail(source, key, f"must be {toml_values.wanted(kind)}, got "
-                           f"{toml_values.given(value)}")
+    if not values.is_a(value, kind):
+        _fail(source, key, f"must be {values.wanted(kind)}, got "
+                           f"{values.given(value)}")
     if kind is float:
         if not math.isfinite(value):
             _fail(source, key, "must be a finite number")
@@ -93,7 +93,7 @@ def _value(source, key, value, kind):
 def _table(source, prefix, data, keys, required):
     if not isinstance(data, dict):
         _fail(source, prefix.rstrip(".") or "the file", f"must be a table, got "
-                                                         f"{toml_values.given(data)}")
+                                                         f"{values.given(data)}")
     unknown = sorted(set(data) - set(keys))
     if unknown:
         _fail(source, f"{prefix}{unknown[0]}", f"unknown key (use {', '.join(keys)})")

@@ -1,9 +1,11 @@
-// Node side of tests/test_web_model.py: the JavaScript model at the times Python sampled,
-// against Python's values; prints the largest absolute difference of each quantity.
-"use strict";
-const fs = require("fs");
-const path = require("path");
-const model = require(path.join(process.argv[2], "model.js"));
+// Node side of tests/test_web_model.py: the JavaScript model (the page's own module) at
+// the times Python sampled, from the numbers the site's data carries, against Python's
+// values; prints the largest absolute difference of each quantity.
+import fs from "node:fs";
+import path from "node:path";
+import { pathToFileURL } from "node:url";
+
+const model = await import(pathToFileURL(path.join(process.argv[2], "model.js")).href);
 // Python writes its arrays as {shape, float64: base64 of the little-endian bytes}: read
 // here as a Float64Array with its shape (exactly the numbers Python had); `row(a, k)` is
 // a[k] of the first axis, flat.
@@ -26,11 +28,12 @@ function gap(a, b) {  // the largest absolute difference of a nested array and a
   for (let i = 0; i < x.length; i++) worst = Math.max(worst, Math.abs(x[i] - y[i]));
   return worst;
 }
+// the model's and the scene's numbers as the site's data carries them (build.py)
+const { model: figureModel, scene } = cases;
 for (const c of cases.schedules) {
-  const s = c.motion ? model.schedule(c.periods, c.amplitudes, c.motion)
-    : model.schedule(c.periods, c.amplitudes);
+  const s = model.schedule(c.periods, c.amplitudes, c.motion);
   c.times.values.forEach((t, k) => {
-    const at = model.at(s, t);
+    const at = model.at(s, t, figureModel, scene);
     worst.wrists = Math.max(worst.wrists, gap(at.pose.wrists, row(c.wrists, k)));
     worst.elbows = Math.max(worst.elbows, gap(at.pose.elbows, row(c.elbows, k)));
     worst.wrist_joints = Math.max(worst.wrist_joints, gap(at.pose.wristJoints,
@@ -48,7 +51,7 @@ for (const c of cases.schedules) {
   });
 }
 for (const v of cases.views) {
-  const m = model.cameraMatrices(model.CAMERA, v.width, v.height);
+  const m = model.cameraMatrices(scene.camera, v.width, v.height);
   worst.matrices = Math.max(worst.matrices, gap(m.toClip, v.to_clip), gap(m.toCamera, v.to_camera));
   v.points.forEach((p, i) => {
     worst.pixels = Math.max(worst.pixels, gap(model.project(m, p, v.width, v.height), v.pixels[i]));

@@ -1,15 +1,15 @@
-"""The command line's value types: every number checked finite and in range, every size
-and frame range within a stated limit, once, before any work (SPEC section 10).
+"""The command line's options, each declared once in a builder the commands share, and a
+value type per kind of value: every number checked finite and in range, every size and
+frame range within a stated limit, once, before any work (SPEC section 10).
 
-Each is an argparse `type`; argparse names the option in its message
+Each type is an argparse `type`; argparse names the option in its message
 ("argument --fps: ...")."""
 
 import argparse
 import math
 
-# A frame or window side: 8K, within every driver's limit here (llvmpipe: 16384), and a
-# POV-Ray frame of it is 200 MB, not the 30 GB a mistyped 99999x99999 would ask for
-MAX_SIDE = 8192
+from clapview import defaults, values
+
 MAX_RATE_HZ = 1000.0  # frame and refresh rates
 MAX_SECONDS = 86400.0  # a duration or a stimulus time: a day
 MAX_TRAJECTORY_FRAMES = 1_000_000  # rows of one trajectory or reference batch
@@ -110,18 +110,11 @@ def samples(text):
 
 
 def size(text):
-    """'1280x1024' -> (1280, 1024), each side 1 to MAX_SIDE pixels."""
+    """'1280x1024' -> (1280, 1024) (clapview.values.size)."""
     try:
-        width, height = (int(part) for part in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"a size is WIDTHxHEIGHT in pixels, e.g. 1280x1024, got {text!r}") from None
-    if width <= 0 or height <= 0:
-        raise argparse.ArgumentTypeError(f"a size must be positive, got {text!r}")
-    if max(width, height) > MAX_SIDE:
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is over the limit of {MAX_SIDE} pixels a side")
-    return width, height
+        return values.size(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def frame_range(text):
@@ -162,24 +155,18 @@ def _size_text(size_):
 
 
 def add_size(parser, what="frame", note=""):
-    from clapview import defaults
-
     parser.add_argument("--size", type=size, default=defaults.SIZE,
                         help=f"{what} size WIDTHxHEIGHT{note} (default "
                              f"{_size_text(defaults.SIZE)})")
 
 
 def add_fps(parser):
-    from clapview import defaults
-
     parser.add_argument("--fps", type=RATE, default=defaults.REFRESH_HZ,
                         help=f"frame rate, Hz (default {defaults.REFRESH_HZ:g})")
 
 
 def add_quad(parser, what="draw these four in 2x2, in reading order"):
     """--quad [ID,ID,ID,ID]: the 2x2 of these four, or of the default four without ids."""
-    from clapview import defaults
-
     four = ",".join(defaults.QUAD)
     parser.add_argument("--quad", nargs="?", const=four, metavar="ID,ID,ID,ID",
                         help=f"{what} (no ids: {four})")
@@ -189,17 +176,21 @@ def add_out(parser, what, required=True):
     parser.add_argument("--out", required=required, help=what)
 
 
-def add_stimulus(parser, condition=None):
-    """--condition, --magnitude, --cf, --beta; `condition`: the default, or None where
-    a command needs one (or --quad)."""
-    from clapview import defaults
-
+def add_condition(parser, condition=None):
+    """--condition, --magnitude; `condition`: the default, or None where a command needs
+    one (or --quad)."""
     parser.add_argument("--condition", default=condition,
                         help="table-1 condition, i ... x" +
                              (f" (default {condition})" if condition else ""))
     parser.add_argument("--magnitude", default=defaults.MAGNITUDE,
                         help=f"small, medium or large (c_f = 7.5, 10.6, 15; default "
                              f"{defaults.MAGNITUDE})")
+
+
+def add_stimulus(parser, condition=None):
+    """--condition, --magnitude, --cf, --beta, the control, the motion and the series
+    folder: a stimulus as clapview.stimulus.schedules.Stimulus takes it."""
+    add_condition(parser, condition)
     parser.add_argument("--cf", type=non_negative(1000.0),
                         help="a custom c_f instead of the magnitude")
     parser.add_argument("--beta", type=finite,
@@ -211,7 +202,7 @@ def add_stimulus(parser, condition=None):
 
 def add_motion(parser):
     """--motion NAME|FILE.toml: which rhythmic motion the schedule drives."""
-    from clapview.motion_library import BUILT_IN, DEFAULT
+    from clapview.stimulus.motion_library import BUILT_IN, DEFAULT
 
     parser.add_argument("--motion", default=DEFAULT, metavar="NAME|TOML",
                         help=f"the motion: {', '.join(BUILT_IN)} (`clapview motions`) or a "
@@ -229,7 +220,7 @@ def add_control(parser):
 
 def patch_size(text):
     """'40' or '40px' (pixels) or '1.5deg' (degrees, with a monitor profile)."""
-    from clapview.viewing import parse_length
+    from clapview.scene.viewing import parse_length
 
     parsed = parse_length(text)
     if parsed is None:
@@ -240,7 +231,7 @@ def patch_size(text):
 
 
 def add_photodiode(parser):
-    from clapview import photodiode
+    from clapview.scene import photodiode
 
     parser.add_argument("--photodiode", metavar="CORNER", choices=photodiode.CORNERS,
                         help="a square in this corner (top-left, top-right, bottom-left, "
@@ -258,7 +249,7 @@ def add_photodiode(parser):
 
 
 def add_viewing(parser):
-    """The monitor profile and the figure's size in degrees (clapview.viewing)."""
+    """The monitor profile and the figure's size in degrees (clapview.scene.viewing)."""
     parser.add_argument("--monitor-profile", metavar="NAME",
                         help="the monitor's profile (`clapview monitors`; 'paper' is the "
                              "study's 20-inch display at 1.5 m): visual angles are computed "
@@ -276,8 +267,6 @@ def add_stimuli_folder(parser):
 
 def add_window(parser):
     """The presentation window's options, as `play` and `experiment run` share them."""
-    from clapview import defaults
-
     parser.add_argument("--size", type=size, metavar="WxH",
                         help=f"window size WIDTHxHEIGHT, refused where the screen cannot "
                              f"hold it (default {_size_text(defaults.SIZE)}, or as much of it "
@@ -292,7 +281,6 @@ def add_window(parser):
 
 
 def add_antialias(parser):
-    from clapview import defaults
     from clapview.render import antialiasing
 
     parser.add_argument("--antialias", choices=antialiasing.MODES, default=defaults.ANTIALIAS,
@@ -309,6 +297,53 @@ def add_gl_backend(parser):
     parser.add_argument("--gl-backend", choices=BACKENDS,
                         help=f"headless OpenGL through EGL or OSMesa (default: "
                              f"${BACKEND_VARIABLE}, else auto: EGL, then OSMesa)")
+
+
+def add_headless_drawing(parser):
+    """How a headless frame is drawn: anti-aliasing, photodiode, viewing, GL backend."""
+    add_antialias(parser)
+    add_photodiode(parser)
+    add_viewing(parser)
+    add_gl_backend(parser)
+
+
+def add_encoder(parser):
+    """--codec, --crf, --preset: the video's encoder (clapview.export.encoding)."""
+    from clapview.export.encoding import CODECS, ENCODER_PRESET, MAX_CRF, X264_PRESETS
+
+    parser.add_argument("--codec", choices=tuple(CODECS), default="h264",
+                        help="h264 (MP4, faststart; default) or vp9 (WebM, for browsers)")
+    parser.add_argument("--crf", type=whole(0, max(MAX_CRF.values())),
+                        help=f"constant quality, lower is better (default "
+                             f"{CODECS['h264'][2]} for h264, {CODECS['vp9'][2]} for vp9)")
+    parser.add_argument("--preset", choices=X264_PRESETS,
+                        help=f"x264's speed/size trade-off (default {ENCODER_PRESET})")
+
+
+def add_lang(parser, what, default=defaults.LANG):
+    """--lang: the language of what `what` names (None: the command chooses)."""
+    parser.add_argument("--lang", choices=("ja", "en"), default=default, help=what)
+
+
+def add_protocol(parser):
+    parser.add_argument("protocol", help="exp1, exp2, or a protocol TOML file")
+
+
+def add_database(parser):
+    parser.add_argument("--data", required=True,
+                        help="the SQLite database (made if missing)")
+
+
+def add_include_simulated(parser, what):
+    add_flag(parser, "--include-simulated", what)
+
+
+def add_json(parser, what="print JSON"):
+    add_flag(parser, "--json", what)
+
+
+def add_quiet(parser):
+    add_flag(parser, "--quiet", "no progress bar")
 
 
 def add_flag(parser, name, what):

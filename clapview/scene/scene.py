@@ -55,7 +55,7 @@ class Camera:
     # magnitude); a narrow image widens the vertical field of view to keep them in.
     half_width_needed: float = 1.12
     # The figure's size on screen: the line between the shoulder joints this many pixels
-    # long in every view (clapview.viewing sets it from degrees of visual angle); None:
+    # long in every view (clapview.scene.viewing sets it from degrees of visual angle); None:
     # the field of view is fov_y_deg whatever the view's size
     shoulder_px: float | None = None
 

@@ -1,13 +1,13 @@
 """What the lab's commands do, once their arguments are parsed: experiment run, export,
 check and status, analyze, and the monitor profiles (SPEC section 11); the rendering
-and model commands are clapview.commands'."""
+and model commands are clapview.cli.commands'."""
 
 import json
 import shlex
 import sys
 from pathlib import Path
 
-from clapview.commands import check_out, write_output
+from clapview.cli.commands import check_out, write_output
 from clapview.errors import ClapviewError
 from clapview.files import check_input, check_output_file, csv_bytes
 
@@ -40,6 +40,7 @@ def cmd_experiment_run(args):
 
 
 def cmd_experiment_export(args):
+    from clapview.experiment import tables
     from clapview.experiment.reading import ReadOnlyDatabase, database_files
 
     check_input(args.db, "database")
@@ -56,10 +57,10 @@ def cmd_experiment_export(args):
             check_output_file(path, option, inputs)
     db = ReadOnlyDatabase(args.db)
     try:
-        shown = db.presentation_rows(args.include_simulated)
-        rows = db.tidy_rows(args.include_simulated, shown)
-        record = db.record_rows(args.include_simulated)
-        left_out = 0 if args.include_simulated else db.simulated_sessions()
+        shown = tables.presentation_rows(db, args.include_simulated)
+        rows = tables.tidy_rows(db, args.include_simulated, shown)
+        record = tables.record_rows(db, args.include_simulated)
+        left_out = 0 if args.include_simulated else tables.simulated_sessions(db)
     finally:
         db.close()
     if not rows and left_out:  # a header alone would read as a study with no answers
@@ -81,7 +82,7 @@ def cmd_experiment_export(args):
         print(f"clapview: {participants}: {len(record)} rows (the participant record)",
               file=sys.stderr)
     if presentations is not None:
-        from clapview.experiment.reading import EXCLUDED, FLAGGED
+        from clapview.experiment.tables import EXCLUDED, FLAGGED
 
         flagged = sum(r[FLAGGED] for r in shown)
         excluded = sum(r[EXCLUDED] for r in shown)
@@ -103,7 +104,7 @@ def cmd_experiment_check(args):
 
     from dataclasses import asdict
 
-    from clapview.viewing import session_display
+    from clapview.scene.viewing import session_display
 
     proto = protocol.load(args.protocol)
     viewing, patch = session_display(proto)  # its profile known, its patch valid
@@ -153,12 +154,13 @@ def cmd_experiment_check(args):
 
 
 def cmd_experiment_status(args):
+    from clapview.experiment import tables
     from clapview.experiment.reading import ReadOnlyDatabase
 
     check_input(args.db, "database")
     db = ReadOnlyDatabase(args.db)
     try:
-        sessions = db.status()
+        sessions = tables.status(db)
     finally:
         db.close()
     if args.json:
@@ -203,8 +205,8 @@ def cmd_analyze(args):
 
 def cmd_monitors(args):
     """The saved monitor profiles, and the monitors glfw sees where there is a display."""
-    from clapview import viewing
     from clapview.apps.window import connected_monitors
+    from clapview.scene import viewing
 
     profiles = viewing.profiles()
     try:
@@ -236,7 +238,7 @@ def cmd_monitors(args):
 
 
 def cmd_monitors_save(args):
-    from clapview import viewing
+    from clapview.scene import viewing
 
     new = viewing.Profile(args.name, args.width_cm, args.distance_cm, tuple(args.resolution),
                           args.refresh)
@@ -245,7 +247,7 @@ def cmd_monitors_save(args):
 
 
 def cmd_monitors_remove(args):
-    from clapview import viewing
+    from clapview.scene import viewing
 
     path = viewing.remove_profile(args.name)
     print(f"{args.name}: removed from {path}")

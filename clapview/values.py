@@ -1,6 +1,7 @@
-"""TOML's types as a one-line refusal names them, for every TOML file clapview reads
-(protocols, motions, stimulus sets, monitor profiles, factor names): what a field must be
-and what it was given, "duration_s must be a number, got a string"."""
+"""Values as a user writes them, for the command line and every TOML file clapview reads
+(protocols, motions, stimulus sets, monitor profiles, factor names): TOML's types as a
+one-line refusal names them (what a field must be and what it was given, "duration_s must
+be a number, got a string"), and a size in pixels, WIDTHxHEIGHT."""
 
 import datetime
 
@@ -41,3 +42,23 @@ def is_a(value, kind):
 def wrong_type(key, kind, value):
     """"KEY must be WANTED, got GIVEN"."""
     return f"{key} must be {wanted(kind)}, got {given(value)}"
+
+
+# A frame or window side: 8K, within every driver's limit here (llvmpipe: 16384), and a
+# POV-Ray frame of it is 200 MB, not the 30 GB a mistyped 99999x99999 would ask for
+MAX_SIDE = 8192
+
+
+def size(text):
+    """'1280x1024' -> (1280, 1024), each side 1 to MAX_SIDE pixels; ValueError names what
+    is wrong with any other text."""
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise ValueError(
+            f"a size is WIDTHxHEIGHT in pixels, e.g. 1280x1024, got {text!r}") from None
+    if width <= 0 or height <= 0:
+        raise ValueError(f"a size must be positive, got {text!r}")
+    if max(width, height) > MAX_SIDE:
+        raise ValueError(f"{text!r} is over the limit of {MAX_SIDE} pixels a side")
+    return width, height

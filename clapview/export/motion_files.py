@@ -124,7 +124,7 @@ def _turn(rest, now):
 def bvh_text(clap_schedule, frames, fps, shoulder_width_mm=SHOULDER_WIDTH_MM):
     """The BVH file of the figure's motion over frame numbers `frames` at `fps`."""
     from clapview.model import motion
-    from clapview.scene import to_right_handed
+    from clapview.scene.scene import to_right_handed
 
     pose = motion.motion_at(clap_schedule, motion.frame_times(frames, fps)).pose
     to_bvh = (lambda p: to_right_handed(p) * shoulder_width_mm)
@@ -247,7 +247,7 @@ def part_motion(clap_schedule, frames, fps, scale):
     from scipy.spatial.transform import Rotation
 
     from clapview.model import motion
-    from clapview.scene import PART_COLOURS, StimulusScenes, to_right_handed
+    from clapview.scene.scene import PART_COLOURS, StimulusScenes, to_right_handed
 
     figure = StimulusScenes(clap_schedule).figure(motion.frame_times(frames, fps))
     colours = {**PART_COLOURS, **figure.colours}

@@ -24,9 +24,9 @@ import re
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from clapview import toml_values
+from clapview import values
 from clapview.errors import ClapviewError
-from clapview.scene import Camera, shoulder_pixels
+from clapview.scene.scene import Camera, shoulder_pixels
 
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 FIELDS = ("width_cm", "distance_cm", "resolution", "refresh_hz")
@@ -105,7 +105,7 @@ def _parse(name, table, where):
                             "'_', '-', '.'; at most 64)")
     if not isinstance(table, dict):
         raise ClapviewError(f"{where}: [{name}] must be a table of {', '.join(FIELDS)}, got "
-                            f"{toml_values.given(table)}")
+                            f"{values.given(table)}")
     missing = [key for key in FIELDS if key not in table]
     unknown = sorted(set(table) - set(FIELDS))
     if missing or unknown:
@@ -116,9 +116,9 @@ def _parse(name, table, where):
     for key, low, high in (("width_cm", 1.0, 1000.0), ("distance_cm", 1.0, 10000.0),
                            ("refresh_hz", 1.0, 1000.0)):
         value = table[key]
-        if not toml_values.is_a(value, float) or not low <= value <= high:
-            got = f"{value!r}" if toml_values.is_a(value, float) else \
-                toml_values.given(value)
+        if not values.is_a(value, float) or not low <= value <= high:
+            got = f"{value!r}" if values.is_a(value, float) else \
+                values.given(value)
             raise ClapviewError(f"{where}: [{name}] {key} must be a number from {low:g} to "
                                 f"{high:g}, got {got}")
         numbers[key] = float(value)
@@ -127,7 +127,7 @@ def _parse(name, table, where):
             all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 100000
                 for v in resolution)):
         got = f"{resolution!r}" if isinstance(resolution, list) else \
-            toml_values.given(resolution)
+            values.given(resolution)
         raise ClapviewError(f"{where}: [{name}] resolution must be [width, height] in "
                             f"pixels, got {got}")
     return Profile(name, numbers["width_cm"], numbers["distance_cm"], tuple(resolution),
@@ -273,7 +273,7 @@ class Viewing:
     def check_frame(self, camera, frame_size, views):
         """check_fits for each view of a frame of `frame_size` in 1 view or 4 (2x2); returns
         the figure's visual angle there (None without a profile)."""
-        from clapview.scene import view_layout
+        from clapview.scene.scene import view_layout
 
         width, height = view_layout(views, *frame_size)[0][2:]
         self.check_fits(camera, width, height, "a view" if views == 1 else "a quadrant of 2x2")
@@ -289,7 +289,7 @@ def session_display(proto, monitor_profile=None, figure_deg=None, patch_options=
     """A session's Viewing and photodiode Patch: the run's own options where given (a
     lab's monitor, say), else its protocol's. `patch_options`: (corner, size, mode,
     layout) as photodiode.patch_from takes them."""
-    from clapview import photodiode
+    from clapview.scene import photodiode
 
     viewing = Viewing.named(monitor_profile or proto.monitor,
                             proto.figure_deg if figure_deg is None else figure_deg)

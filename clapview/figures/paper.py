@@ -1,13 +1,13 @@
 """The paper's figures 3-5 from the model, drawn with matplotlib (headless, Agg)."""
 
-from clapview.figures import figure_png  # first: it sets matplotlib's headless backend
+from clapview.figures.png import figure_png  # first: it sets matplotlib's headless backend
 
 import matplotlib.pyplot as plt  # noqa: E402,I001
 import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from clapview.model import noise, schedule  # noqa: E402
-from clapview.stimuli import SHIPPED_BETAS, load_series  # noqa: E402
+from clapview.stimulus.series_files import SHIPPED_BETAS, load_series  # noqa: E402
 
 KINDS = ("waveform", "series", "spectrum")
 

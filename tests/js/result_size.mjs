@@ -1,31 +1,20 @@
-// Node side of tests/test_web_jatos.py's result-size test and benchmarks/web_result_size.py:
+// Node side of tests/test_web_jatos.py's result-size test and benchmarks/bench_web_results.py:
 // a whole session's JATOS result data as the page appends it (study.js's lines), its
-// presentations' frame intervals encoded by page.js's own encodeIntervals, from rAF
+// presentations' frame intervals encoded by page.js's own encodeIntervals (the page's
+// modules imported as they are), from rAF
 // timestamps made here: a vsync grid at `hz`, each stamp off by Gaussian jitter and
 // coarsened to the browser's timer resolution, a share of refreshes missed. Prints JSON:
 // the data's bytes, the bytes the same intervals took as a JSON list of milliseconds, and
 // a few presentations' intervals with their encoding, for Python to decode.
-"use strict";
-const fs = require("fs");
-const path = require("path");
-const vm = require("vm");
+import fs from "node:fs";
+import path from "node:path";
+import { pathToFileURL } from "node:url";
 
-globalThis.window = globalThis;
 globalThis.devicePixelRatio = 1;
-vm.runInThisContext(fs.readFileSync(path.join(process.argv[2], "page.js"), "utf8"));
-const P = globalThis.clapviewPage;
+const from = (name) => import(pathToFileURL(path.join(process.argv[2], name)).href);
+const P = await from("page.js");
+const { generator } = await from("study.js");  // mulberry32
 const spec = JSON.parse(fs.readFileSync(process.argv[3], "utf8"));
-
-function generator(seed) {  // mulberry32, as study.js's
-  let state = seed >>> 0;
-  return () => {
-    state = (state + 0x6D2B79F5) >>> 0;
-    let t = state;
-    t = Math.imul(t ^ (t >>> 15), t | 1);
-    t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
-    return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
-  };
-}
 
 function stamps(random, hz, durationS, jitterUs, quantumUs, missed) {
   const periodMs = 1000 / hz, out = [];
@@ -40,7 +29,7 @@ function stamps(random, hz, durationS, jitterUs, quantumUs, missed) {
 }
 
 function line(kind, body) {  // study.js's JatosStudy.append
-  return JSON.stringify({ clapview: "clapview-jatos/1", protocol: spec.protocol,
+  return JSON.stringify({ clapview: spec.record_format, protocol: spec.protocol,
                           participant: "P000001", kind, body,
                           at: new Date(0).toISOString() }) + "\n";
 }
@@ -74,10 +63,8 @@ async function session(deflate) {
   return { bytes, before, samples };
 }
 
-(async () => {
-  const deflated = await session(true);
-  const plain = await session(false);
-  process.stdout.write(JSON.stringify({ bytes: deflated.bytes, before: deflated.before,
-                                        bytes_without_deflate: plain.bytes,
-                                        samples: deflated.samples.concat(plain.samples) }));
-})().catch((error) => { console.error(error.stack); process.exit(1); });
+const deflated = await session(true);
+const plain = await session(false);
+process.stdout.write(JSON.stringify({ bytes: deflated.bytes, before: deflated.before,
+                                      bytes_without_deflate: plain.bytes,
+                                      samples: deflated.samples.concat(plain.samples) }));
