@@ -243,13 +243,70 @@ def remove_folder(folder):
     shutil.rmtree(folder, ignore_errors=True)
 
 
+# A text cell a spreadsheet would take for a formula (OWASP, "CSV Injection"): written
+# with a leading apostrophe, which spreadsheets show as text and `spreadsheet_text` takes
+# off again. A cell that already begins with an apostrophe before one of these is given
+# another, so that reading back is exact for every text.
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+
+
+def _is_number(text):
+    import math
+
+    try:
+        return math.isfinite(float(text))
+    except ValueError:
+        return False
+
+
+def spreadsheet_cell(value):
+    """`value` as a CSV cell no spreadsheet runs: numbers (and text that is a number, such
+    as "-1") as they are, other text beginning with = + - @ tab or CR behind an apostrophe."""
+    if not isinstance(value, str) or _is_number(value):
+        return value
+    if value.startswith(FORMULA_STARTS) or \
+            (value.startswith("'") and value[1:].startswith(FORMULA_STARTS + ("'",))):
+        return "'" + value
+    return value
+
+
+def spreadsheet_text(cell):
+    """The text `spreadsheet_cell` was given, from the cell it wrote."""
+    if cell.startswith("'") and cell[1:].startswith(FORMULA_STARTS + ("'",)):
+        return cell[1:]
+    return cell
+
+
+class CsvWriter:
+    """csv.writer whose every cell passes through `spreadsheet_cell`: the one way clapview
+    writes CSV. Rows end in `lineterminator`; a cell holding a CR or LF is quoted whatever
+    it is (csv.writer quotes only the characters of its own line end)."""
+
+    def __init__(self, stream, lineterminator="\r\n"):
+        import csv
+        import io
+
+        self._stream, self._end = stream, lineterminator
+        self._row = io.StringIO()
+        self._writer = csv.writer(self._row, lineterminator="\r\n")
+
+    def writerow(self, row):
+        self._row.seek(0)
+        self._row.truncate()
+        self._writer.writerow([spreadsheet_cell(value) for value in row])
+        self._stream.write(self._row.getvalue()[:-2] + self._end)
+
+    def writerows(self, rows):
+        for row in rows:
+            self.writerow(row)
+
+
 def csv_bytes(header, rows):
     """A CSV table (a header, then rows) as UTF-8 bytes, one line a row."""
-    import csv
     import io
 
     buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
+    writer = CsvWriter(buffer, lineterminator="\n")
     writer.writerow(header)
     writer.writerows(rows)
     return buffer.getvalue().encode()

@@ -62,3 +62,32 @@ def size(text):
     if max(width, height) > MAX_SIDE:
         raise ValueError(f"{text!r} is over the limit of {MAX_SIDE} pixels a side")
     return width, height
+
+
+MAX_PARTICIPANT = 200  # characters of a participant id
+# Unicode categories no id may hold: controls, format characters (zero-width spaces, soft
+# hyphens, bidi overrides: invisible, or reordering what is shown), surrogates, private
+# use, unassigned, and line or paragraph separators
+_NOT_IN_AN_ID = {"Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"}
+
+
+def participant_id(text):
+    """A participant id as the lab and the web server both store it: NFKC-normalised (a
+    fullwidth "ＬＫ１" is "LK1"), trimmed, each run of spaces one space; ValueError for an
+    empty or over-long one, or one holding an invisible, control or bidi character (two
+    ids that look alike would be two people)."""
+    import unicodedata
+
+    if not isinstance(text, str):
+        raise ValueError("a participant id is text")
+    for character in text:
+        if unicodedata.category(character) in _NOT_IN_AN_ID:
+            name = unicodedata.name(character, "a control character")
+            raise ValueError(f"a participant id must be printable: it holds "
+                             f"U+{ord(character):04X} ({name}), which is invisible or "
+                             "reorders what is shown")
+    normal = " ".join(unicodedata.normalize("NFKC", text).split())
+    if not normal or len(normal) > MAX_PARTICIPANT:
+        raise ValueError(f"a participant id is printable text of 1-{MAX_PARTICIPANT} "
+                         "characters")
+    return normal

@@ -149,3 +149,13 @@ def test_the_command_lines_functions_are_short():
             for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
             if isinstance(node, ast.FunctionDef) and node.end_lineno - node.lineno >= 80]
     assert long == []
+
+
+@pytest.mark.parametrize("written", ["LK1", "\uff2c\uff2b\uff11", " LK1 ", "LK1\u3000"])
+def test_a_participant_id_that_looks_like_another_is_the_same_id(written):
+    """The lab's --participant as the web server takes an id (values.participant_id)."""
+    from clapview.cli.parsers import build_parser
+
+    args = build_parser().parse_args(["experiment", "run", "exp2", "--participant", written,
+                                      "--data", "x.db"])
+    assert args.participant == "LK1"

@@ -253,3 +253,26 @@ def test_a_signal_during_a_reference_batch_leaves_whole_frames_only(tmp_path):
     for frame in out.iterdir():
         assert frame.name.startswith("frame_") and frame.suffix == ".png", frame.name
         Image.open(frame).verify()  # each one whole
+
+
+SPREADSHEET_CELLS = [
+    # (text, the cell written): OWASP's CSV injection, neutralised by an apostrophe
+    ('=HYPERLINK("http://x","y")', '\'=HYPERLINK("http://x","y")'),
+    ("+cmd|' /C calc'!A0", "'+cmd|' /C calc'!A0"),
+    ("-cmd", "'-cmd"), ("@SUM(A1)", "'@SUM(A1)"), ("\t=1", "'\t=1"), ("\r=1", "'\r=1"),
+    ("'=1", "''=1"), ("''", "'''"),  # already quoted: one more, so reading back is exact
+    ("-1", "-1"), ("+1", "+1"), ("-0.25e3", "-0.25e3"),  # numbers stay numbers
+    ("-inf", "'-inf"), ("P-1", "P-1"), ("'quoted", "'quoted"), ("", ""),
+]
+
+
+@pytest.mark.parametrize("text, cell", SPREADSHEET_CELLS)
+def test_every_csv_cell_a_spreadsheet_would_run_is_text_and_reads_back(text, cell):
+    from clapview.files import csv_bytes, spreadsheet_cell, spreadsheet_text
+
+    assert spreadsheet_cell(text) == cell and spreadsheet_text(cell) == text
+    assert spreadsheet_cell(-1) == -1 and spreadsheet_cell(-0.5) == -0.5
+    import io
+
+    assert list(csv.reader(io.StringIO(csv_bytes(["a"], [[text]]).decode(), newline=""))) \
+        == [["a"], [cell]]

@@ -136,8 +136,9 @@ def sandbox(tmp_path_factory):
     # sites built before: one with a file of the lab's, and JATOS study-id files that are
     # not clapview's (damaged; uuid5s derived from the name, alike in every lab) or keep
     # another protocol's study
-    for name in ("site-plus", "ids-broken", "ids-uuid5", "ids-exp1"):
+    for name in ("site-plus", "ids-broken", "ids-uuid5", "ids-exp1", "key-broken"):
         shutil.copytree(folder / "built-site", folder / name)
+    (folder / "key-broken" / ".clapview-links-key").write_text("not hex\n")
     (folder / "site-plus" / "consent.html").write_text("<p>the lab's consent form</p>\n")
     (folder / "ids-broken" / "jatos-study.json").write_text('{"format": "clapview-jatos-st')
     ids = {"format": "clapview-jatos-study/1", "protocol": "exp2",
@@ -391,7 +392,22 @@ CASES = [
     (RUN + ["--data", "notes.txt"], "not a clapview database"),
     (RUN + ["--data", "ro/x.db"], "cannot write"),
     (RUN + ["--data", "new.db"], "`clapview experiment run` needs one"),  # and no database made
-    (["experiment", "run", "exp2", "--participant", "", "--data", "new.db"], "empty"),
+    (["experiment", "run", "exp2", "--participant", "", "--data", "new.db"],
+     "printable text of 1-200 characters"),
+    # ids that would look like another's: invisible, control and bidi characters refused
+    (["experiment", "run", "exp2", "--participant", "P\u200b2", "--data", "new.db"],
+     "U+200B (ZERO WIDTH SPACE)"),
+    (["experiment", "run", "exp2", "--participant", "\u202eP2", "--data", "new.db"],
+     "U+202E (RIGHT-TO-LEFT OVERRIDE)"),
+    (["experiment", "run", "exp2", "--participant", "P\u00ad2", "--data", "new.db"],
+     "U+00AD (SOFT HYPHEN)"),
+    (["experiment", "run", "exp2", "--participant", "\ufeffP2", "--data", "new.db"],
+     "U+FEFF"),
+    (["experiment", "run", "exp2", "--participant", "P2\u2028", "--data", "new.db"],
+     "U+2028 (LINE SEPARATOR)"),
+    (["experiment", "run", "exp2", "--participant", "P\t2", "--data", "new.db"], "U+0009"),
+    (["experiment", "run", "exp2", "--participant", "\u3000", "--data", "new.db"],
+     "printable text of 1-200 characters"),
     (["experiment", "run", "/nonexistent.toml", "--participant", "P", "--data", "new.db"],
      "no protocol"),
     (["experiment", "run", "dir", "--participant", "P", "--data", "new.db"],
@@ -487,6 +503,16 @@ CASES = [
     (["web", "serve", "built-site", "--data", "ro/x.db"], "cannot write"),
     (["web", "serve", "built-site"], "required"),
     (["web", "serve", "built-site", "--data", "built-site/web.db"], "inside the site folder"),
+    (["web", "serve", "built-site", "--data", "x.db", "--allowed-host", "http://a.org"],
+     "no scheme, port or path"),
+    (["web", "serve", "built-site", "--data", "x.db", "--allowed-host", "a.org:8000"],
+     "no scheme, port or path"),
+    (["web", "serve", "built-site", "--data", "x.db", "--allowed-host", "*"],
+     "no scheme, port or path"),
+    (["web", "serve", "built-site", "--data", "x.db", "--allowed-host", "a.*.org"],
+     "no scheme, port or path"),
+    (["web", "serve", "built-site", "--data", "x.db", "--allowed-host", ""],
+     "no scheme, port or path"),
     (["web", "serve", "built-site", "--data", "built-site/../built-site/x/../w.db"],
      "inside the site folder"),
     (["web", "import", "notes.txt", "--data", "new.db"], "holds no clapview lines"),
@@ -509,13 +535,28 @@ CASES = [
     (["web", "release", "web.db", "WM"], "sessions of 2 protocols"),
     (["web", "release", "web.db", "1-III"], "no session's code"),  # no I in a code
     (["web", "release", "web.db", "99-ABC"], "no session's code"),
-    (["web", "release", "web.db", ""], "must not be empty"),
+    (["web", "release", "web.db", ""], "printable text of 1-200 characters"),
+    (["web", "release", "web.db", "W\u200bF"], "U+200B (ZERO WIDTH SPACE)"),
     (["web", "release", "web.db"], "required"),
     (["web", "build", "exp2", "--out", "site-plus", "--jatos"], "holds consent.html"),
     (["web", "build", "exp2", "--out", "ids-broken", "--jatos"], "not a study-id file"),
     (["web", "build", "exp2", "--out", "ids-uuid5", "--jatos"], "three different random"),
     (["web", "build", "exp2", "--out", "ids-exp1", "--jatos"], "protocol 'exp1'"),
     (["web", "build", "exp2", "--out", "ids-exp1", "--new-study"], "use it with --jatos"),
+    (["web", "build", "exp2", "--out", "site", "--signed-links", "--jatos"],
+     "needs `clapview web serve`"),
+    (["web", "links", "built-site", "--count", "3"], "has no link key"),
+    (["web", "links", "key-broken", "--count", "3"], "not a key"),
+    (["web", "links", "built-site"], "ids or --count, one of the two"),
+    (["web", "links", "built-site", "P1", "--count", "3"], "ids or --count, one of the two"),
+    (["web", "links", "built-site", "--count", "0"], "--count"),
+    (["web", "links", "built-site", "P1", "P\u200b1"], "ZERO WIDTH SPACE"),
+    (["web", "links", "built-site", "P1", "\uff30\uff11"], "given twice"),  # both P1
+    (["web", "links", "built-site", "P1", "--url", "study.example.org"], "--url"),
+    (["web", "links", "built-site", "P1", "--url", "https://x.org/?participant=2"], "--url"),
+    (["web", "links", "built-site", "P1", "--url", "javascript:alert(1)"], "--url"),
+    (["web", "links", "notes.txt", "P1"], "is not a folder"),
+    (["web", "links", "/nonexistent", "P1"], "no such"),
     (["stimuli", "build-set", "nope.toml", "--out", "set"], "no such stimulus set"),
     (["stimuli", "build-set", "nan.toml", "--out", "set"], "unknown keys"),
     (["stimuli", "build-set", "notes.txt", "--out", "set"], "not valid TOML"),

@@ -70,7 +70,7 @@ def open_page(browser, url, width=SIZE[0], height=SIZE[1], until="ready"):
 def show(page, url, until="ready"):
     """`url` in `page`, once its title says `until` (or an error)."""
     page.goto(url)
-    page.wait_for_function(f"document.title === {until!r} || "
+    page.wait_for_function(f"() => document.title === {until!r} || "
                            "document.title.startsWith('error')", timeout=120_000)
     assert page.title() == until, page.title()
     return page
@@ -267,7 +267,7 @@ def test_a_participant_completes_experiment_2_in_the_browser_and_resumes(browser
     page.keyboard.press("2")  # the first row of the second sheet revised: +2 to +1
     page.get_by_role("button", name="Next").click()
     page.get_by_role("button", name="Finish").click()
-    page.wait_for_function("document.title === 'finished'", timeout=120_000)
+    page.wait_for_function("() => document.title === 'finished'", timeout=120_000)
     assert "Thank you for taking part." in page.inner_text("body")  # and it stays
     context.close()
     with sqlite3.connect(database) as connection:
@@ -371,7 +371,7 @@ def test_a_start_refused_for_a_lab_session_or_failing_says_so_in_the_pages_langu
             page = browser.new_page(viewport={"width": width, "height": height})
             page.goto(f"{base}?participant=L1")
             page.get_by_role("button", name=start).click()
-            page.wait_for_function("document.title.startsWith('error')", timeout=120_000)
+            page.wait_for_function("() => document.title.startsWith('error')", timeout=120_000)
             shown = page.inner_text("#clapview-experiment")
             assert lab_words in shown and "lab session" not in shown, shown
             page.screenshot(path=str(tmp_path / f"start-lab-{lang}-{width}.png"))
@@ -387,7 +387,7 @@ def test_a_start_refused_for_a_lab_session_or_failing_says_so_in_the_pages_langu
         server.stop()  # the pages loaded, then the server went away
     for page, width in pages:
         page.get_by_role("button", name=start).click()
-        page.wait_for_function("document.title.startsWith('error')", timeout=120_000)
+        page.wait_for_function("() => document.title.startsWith('error')", timeout=120_000)
         shown = page.inner_text("#clapview-experiment")
         assert failed_words in shown and "cannot be reached" not in shown, shown
         page.screenshot(path=str(tmp_path / f"start-failed-{lang}-{width}.png"))
@@ -471,7 +471,7 @@ def test_a_screen_slower_than_the_protocol_needs_is_refused_before_anything_is_s
         page = browser.new_page(viewport={"width": 800, "height": 640})
         page.goto(f"http://127.0.0.1:{server.port}/index.html?participant=S1")
         page.get_by_role("button", name="Start").click()
-        page.wait_for_function("document.title.startsWith('error')", timeout=60_000)
+        page.wait_for_function("() => document.title.startsWith('error')", timeout=60_000)
         assert "needs a screen refreshing at 500 Hz or faster" in page.inner_text("body")
         page.close()
     finally:
@@ -565,7 +565,7 @@ def test_a_protocols_drop_threshold_counts_the_drops_on_the_page_in_the_database
         _to_the_sheet(page, f"http://127.0.0.1:{server.port}/index.html?participant=D1"
                             "&speed=180")
         page.keyboard.press("Enter")
-        page.wait_for_function("document.title === 'finished'", timeout=120_000)
+        page.wait_for_function("() => document.title === 'finished'", timeout=120_000)
         page.close()
     finally:
         server.stop()
@@ -625,7 +625,7 @@ def test_a_failed_save_is_tried_again_and_stored_once(browser, tmp_path):
         _to_the_sheet(page, f"http://127.0.0.1:{server.port}/index.html?participant=T1"
                             "&speed=180")
         page.keyboard.press("Enter")
-        page.wait_for_function("document.title === 'finished'", timeout=120_000)
+        page.wait_for_function("() => document.title === 'finished'", timeout=120_000)
         assert page.locator("#clapview-saving").count() == 0  # gone once saved
         page.close()
     finally:
@@ -654,7 +654,7 @@ def test_a_save_that_keeps_failing_says_what_to_do(browser, tmp_path, lang, star
             _to_the_sheet(page, f"http://127.0.0.1:{server.port}/index.html?"
                                 f"participant=F{width}&speed=180", start, sex)
             page.keyboard.press("Enter")
-            page.wait_for_function("document.title.startsWith('error')", timeout=120_000)
+            page.wait_for_function("() => document.title.startsWith('error')", timeout=120_000)
             assert words in page.inner_text("body") and "busy" in page.inner_text("body")
             shot = tmp_path / f"save-failed-{lang}-{width}.png"
             page.screenshot(path=str(shot))
@@ -677,3 +677,68 @@ def _keep_shot(path):
     folder = os.environ.get("CLAPVIEW_SHOTS")
     if folder:
         shutil.copy(path, folder)
+
+
+CSP_WATCH = """window.cspViolations = [];
+document.addEventListener('securitypolicyviolation', (e) => window.cspViolations.push(
+  `${e.violatedDirective} ${e.blockedURI}`));"""
+
+
+def test_the_page_runs_under_the_servers_content_security_policy(browser, served_site):
+    """web serve's CSP (its own files only: no inline script or style, no eval, no other
+    origin) blocks nothing the preview or a participant's sheet uses."""
+    base, _, _ = served_site
+    page = browser.new_page(viewport={"width": 640, "height": 512})
+    page.add_init_script(CSP_WATCH)
+    console = []
+    page.on("console", lambda message: console.append(message.text))
+    response = page.goto(f"{base}/index.html?preview=1&condition=ii&time=1")
+    assert "script-src 'self'" in response.headers["content-security-policy"]
+    page.wait_for_function("() => document.title === 'ready' || "
+                           "document.title.startsWith('error')",
+                           timeout=120_000)
+    assert page.title() == "ready"
+    assert page.evaluate("getComputedStyle(document.body).margin") == "0px"  # its CSS applied
+    assert page.evaluate("window.cspViolations") == []
+    _to_the_sheet(page, f"{base}/index.html?participant=C1&speed=180")
+    assert page.locator(".clapview-sheet").is_visible()
+    assert page.evaluate("window.cspViolations") == []
+    assert not [m for m in console if "Content Security Policy" in m], console
+    page.close()
+
+
+@pytest.mark.parametrize("lang, start", [("en", "Start"), ("ja", "始める")])
+def test_a_link_the_study_did_not_sign_is_refused_in_the_pages_language(browser, tmp_path,
+                                                                         lang, start):
+    """A study built with --signed-links: a link without the id's signature (or with
+    another id's) gets the page's own sentence; the signed link begins the session."""
+    from web_client import Server
+
+    from clapview.web import links
+
+    folder = tmp_path / f"site-{lang}"
+    build.build_site("exp2", folder, lang, signed_links=True)
+    server = Server(folder, tmp_path / "web.db")
+    (_, signed_url), = links.links(folder, f"http://127.0.0.1:{server.port}/", ["U1"])
+    try:
+        for width, height, query in ((360, 740, "participant=U1"),
+                                     (1920, 1080, signed_url.split("?")[1].replace("U1",
+                                                                                   "U2"))):
+            page = browser.new_page(viewport={"width": width, "height": height})
+            page.goto(f"http://127.0.0.1:{server.port}/index.html?{query}")
+            page.get_by_role("button", name=start).click()
+            page.wait_for_function("() => document.title.startsWith('error')",
+                                   timeout=120_000)
+            shown = page.inner_text("#clapview-experiment")
+            assert build.START_TEXT[lang]["unsigned"] in shown, shown
+            assert "did not sign" not in shown  # the page's sentence, not the server's
+            page.screenshot(path=str(tmp_path / f"unsigned-{lang}-{width}.png"))
+            _keep_shot(tmp_path / f"unsigned-{lang}-{width}.png")
+            page.close()
+        page = browser.new_page(viewport={"width": 360, "height": 740})
+        page.goto(signed_url)
+        page.get_by_role("button", name=start).click()
+        page.wait_for_selector("input.clapview-number", timeout=120_000)
+        page.close()
+    finally:
+        server.stop()

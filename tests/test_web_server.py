@@ -11,10 +11,11 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from helpers import as_from_a_shell, run_clapview
-from web_client import Server, complete, encode_intervals, presentation, sheet_of
+from web_client import Server, complete, encode_intervals, presentation, screen, sheet_of
 
 from clapview.web import build
 
@@ -26,6 +27,9 @@ def site(tmp_path_factory):
     folder = tmp_path_factory.mktemp("web") / "site"
     build.build_site("exp2", folder, "en")
     (folder.parent / "outside.txt").write_text(OUTSIDE)  # beside the site: never served
+    for dotfile in (".env", ".git/config", "vendor/.hidden"):  # in it, and never served
+        (folder / dotfile).parent.mkdir(exist_ok=True)
+        (folder / dotfile).write_text(OUTSIDE)
     return folder
 
 
@@ -81,6 +85,33 @@ def test_a_participant_completes_experiment_2_and_the_data_read_as_a_labs(served
     text = run_clapview("experiment", "status",
                            str(database)).stdout
     assert "W1 (exp2, experiment 2, web): 5 of 5 sheets, finished" in text
+
+
+FORMULAS = ('=HYPERLINK("http://x","y")', "+1", "@SUM(A1)", "-cmd")
+
+
+def test_ids_a_spreadsheet_would_run_are_exported_as_text_and_read_back(served, tmp_path):
+    """OWASP's CSV injection: a text cell beginning = + - @ is written behind an apostrophe
+    (a number such as +1 is a number, not a formula), and analyze reads the id back."""
+    from clapview.analysis import ratings
+
+    server, database = served
+    for seed, participant in enumerate(FORMULAS, start=1):
+        complete(server, participant, seed=seed)
+    out, record = tmp_path / "ratings.csv", tmp_path / "participants.csv"
+    done = run_clapview("experiment", "export", str(database), "--out", str(out),
+                        "--participants", str(record))
+    assert done.returncode == 0, done.stderr
+    cells = {r["participant"] for r in csv.DictReader(open(out, encoding="utf-8"))}
+    assert cells == {"'=HYPERLINK(\"http://x\",\"y\")", "+1", "'@SUM(A1)", "'-cmd"}
+    assert {r["participant"] for r in csv.DictReader(open(record, encoding="utf-8"))} == cells
+    scores = {r["score"] for r in csv.DictReader(open(out, encoding="utf-8"))}
+    assert "-2" in scores and "-1" in scores  # numbers stay numbers
+    inputs = ratings.read_inputs([str(out), str(record)])
+    (sheets,) = inputs.sheets.values()
+    assert set(sheets.participants) == set(FORMULAS)
+    (record_read,) = inputs.record.values()
+    assert set(record_read) == set(FORMULAS)
 
 
 def test_closing_the_page_resumes_at_the_next_sheet_with_nothing_stored_twice(served):
@@ -173,17 +204,26 @@ def test_a_presentation_in_a_hidden_tab_is_marked_and_shown_again(served):
     server, database = served
     status, state, _ = server.post("start", {"participant": "W3"})
     token = state["token"]
+    server.post("screen", screen(), token)
     for field, value in (("age", "30"), ("sex", "female")):
         state = server.post("record", {"field": field, "value": value}, token)[1]
     trial = state["step"]["trial"]
     status, state, _ = server.post("presentation", presentation(trial, hidden=True), token)
     assert status == 200 and state["step"] == {"kind": "present", "trial": trial,
                                                "field": None}
+    for _ in range(5):  # the same hidden presentation again (a retry): stored once
+        status, state, _ = server.post("presentation", presentation(trial, hidden=True),
+                                       token)
+        assert status == 200 and state["repeated"] is True
+    # shown again and hidden again: another presentation (other frames), kept
+    status, state, _ = server.post("presentation", presentation(trial, 9, hidden=True),
+                                   token)
+    assert status == 200 and state["repeated"] is False
     status, state, _ = server.post("presentation", presentation(trial), token)
     assert state["step"]["kind"] == "rate"
     rows = sqlite3.connect(database).execute(
         "SELECT trial, interrupted, finished_at IS NOT NULL FROM presentations").fetchall()
-    assert rows == [(trial, 1, 0), (trial, 0, 1)]
+    assert rows == [(trial, 1, 0), (trial, 1, 0), (trial, 0, 1)]
 
 
 def test_a_protocols_practice_and_breaks_are_steps_on_the_web_too(tmp_path):
@@ -205,10 +245,144 @@ def test_a_protocols_practice_and_breaks_are_steps_on_the_web_too(tmp_path):
     assert sorted(row[2] for row in tables["presentations"]) == [-2, 0, 1, 2]
 
 
+def _one_trial_site(tmp_path, extra=""):
+    toml = tmp_path / "one.toml"
+    toml.write_text('name = "one"\nexperiment = 1\npresentation_s = 90\nblind = true\n'
+                    'order = "paper"\nmagnitudes = ["medium"]\nconditions = ["ii"]\n'
+                    'revision = false\n' + extra)
+    build.build_site(str(toml), tmp_path / "site", "en")
+    return tmp_path / "site"
+
+
+def test_a_presentation_is_held_to_the_protocols_refresh_and_the_runs_screen(tmp_path):
+    server = Server(_one_trial_site(tmp_path, "min_refresh_hz = 100\n"), tmp_path / "web.db")
+    try:
+        token = server.post("start", {"participant": "R1"})[1]["token"]
+        for field, value in (("age", "30"), ("sex", "female")):
+            state = server.post("record", {"field": field, "value": value}, token)[1]
+        trial = state["step"]["trial"]
+        before = stored(tmp_path / "web.db")
+        # a presentation at 30 Hz with no screen given
+        status, reply, _ = server.post("presentation", presentation(trial, 2000, False, 30.0),
+                                       token)
+        assert status == 409 and "screen is not measured" in reply["error"]
+        assert server.post("screen", screen(30.0), token)[0] == 409
+        assert server.post("screen", screen(120.0), token)[0] == 200
+        # a 120 Hz screen, and a presentation that ran at 30 Hz on it
+        status, reply, _ = server.post("presentation", presentation(trial, 2000, False, 30.0),
+                                       token)
+        assert status == 409 and "this presentation ran at 30.0 Hz" in reply["error"]
+        # 90 s at 120 Hz is 10,800 frames: 10% and one more are taken, no more
+        status, reply, _ = server.post("presentation", presentation(trial, 11_882, False,
+                                                                    120.0), token)
+        assert status == 422 and "over the 11881" in reply["error"]
+        after = stored(tmp_path / "web.db")
+        assert after["presentations"] == before["presentations"] == []
+        assert len(after["runs"]) == 1  # the 120 Hz screen, the only one stored
+        status, state, _ = server.post("presentation", presentation(trial, 11_881, False,
+                                                                    120.0), token)
+        assert status == 200 and state["step"]["kind"] == "rate"
+    finally:
+        server.stop()
+
+
+def test_a_presentations_frame_log_is_written_while_no_write_lock_is_held(
+        site, tmp_path, monkeypatch):
+    """Two presentations' frame logs held mid-write: the database's write lock is free
+    (another connection takes it), and another participant starts meanwhile."""
+    from clapview.web import server as web_server
+
+    study = web_server.Study.of_site(site, tmp_path / "web.db")
+    tokens = []
+    for name in ("L1", "L2"):
+        token = study.start({"participant": name})["token"]
+        study.act("screen", token, screen())
+        for field, value in (("age", "30"), ("sex", "female")):
+            state = study.act("record", token, {"field": field, "value": value})
+        tokens.append((token, state["step"]["trial"]))
+    writing, release, lock_free = threading.Barrier(3), threading.Event(), []
+    real_write = web_server.write_atomic
+
+    def held_write(path, data):
+        # the other presentation's checks may hold the lock for a moment; this request's
+        # own transaction, were it open, would hold it until the probe gives up
+        probe = sqlite3.connect(tmp_path / "web.db", timeout=30, isolation_level=None)
+        try:
+            probe.execute("BEGIN IMMEDIATE")
+            probe.execute("ROLLBACK")
+            lock_free.append(path)
+        finally:
+            probe.close()
+        writing.wait(timeout=60)
+        assert release.wait(timeout=60)
+        real_write(path, data)
+
+    monkeypatch.setattr(web_server, "write_atomic", held_write)
+    results = []
+    threads = [threading.Thread(target=lambda t=t, k=k: results.append(
+        study.act("presentation", t, presentation(k, 4000)))) for t, k in tokens]
+    for thread in threads:
+        thread.start()
+    writing.wait(timeout=60)  # both frame logs are being written now
+    started = study.start({"participant": "L3"})
+    release.set()
+    for thread in threads:
+        thread.join(timeout=60)
+    assert started["step"]["kind"] == "record" and len(lock_free) == 2
+    assert [r["step"]["kind"] for r in results] == ["rate", "rate"]
+    with sqlite3.connect(tmp_path / "web.db") as connection:
+        logs = [Path(log) for (log,) in connection.execute(
+            "SELECT frame_log FROM presentations WHERE finished_at IS NOT NULL")]
+    assert sorted(logs) == sorted(lock_free) and all(
+        len(log.read_text().splitlines()) == 4001 for log in logs)
+    assert sorted(log.name for log in logs[0].parent.iterdir()) == sorted(l.name for l in logs)
+
+
+def test_a_presentation_sent_twice_at_once_keeps_one_frame_log(site, tmp_path):
+    from clapview.web import server as web_server
+
+    study = web_server.Study.of_site(site, tmp_path / "web.db")
+    token = study.start({"participant": "D1"})["token"]
+    study.act("screen", token, screen())
+    for field, value in (("age", "30"), ("sex", "female")):
+        trial = study.act("record", token, {"field": field, "value": value})["step"]["trial"]
+    results = []
+    threads = [threading.Thread(target=lambda: results.append(
+        study.act("presentation", token, presentation(trial))["repeated"]))
+        for _ in range(8)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=60)
+    assert sorted(results) == [False] + [True] * 7
+    with sqlite3.connect(tmp_path / "web.db") as connection:
+        (log,), = connection.execute("SELECT frame_log FROM presentations").fetchall()
+    assert [p.name for p in Path(log).parent.iterdir()] == [Path(log).name]
+
+
+def test_a_busy_database_is_a_503_that_names_no_path(site, tmp_path, monkeypatch):
+    from clapview.experiment import storage
+
+    server = Server(site, tmp_path / "web.db")
+    try:
+        token = server.post("start", {"participant": "B1"})[1]["token"]
+
+        def busy(self):
+            raise self.write_failure(sqlite3.OperationalError("database is locked"))
+
+        monkeypatch.setattr(storage.Database, "transaction", busy)
+        status, reply, _ = server.post("screen", screen(), token)
+    finally:
+        server.stop()
+    assert status == 503 and reply == {"error": "the study cannot store this now; try "
+                                                "again in a moment"}
+    assert str(tmp_path) not in json.dumps(reply) and str(tmp_path) in server.log.getvalue()
+
+
 def _slow_request(port, declared, sent):
     """Headers promising `declared` body bytes, then only `sent`: the server must give up."""
     with socket.create_connection(("127.0.0.1", port), timeout=30) as connection:
-        connection.sendall(b"POST /api/start HTTP/1.1\r\nHost: x\r\nContent-Type: "
+        connection.sendall(b"POST /api/start HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: "
                            b"application/json\r\nContent-Length: " + str(declared).encode()
                            + b"\r\n\r\n" + b"x" * sent)
         started = time.monotonic()
@@ -216,7 +390,7 @@ def _slow_request(port, declared, sent):
         return reply.split(b"\r\n", 1)[0], time.monotonic() - started
 
 
-TOKEN, OTHER = "token", "other"  # stand-ins, replaced by the real ones
+TOKEN, OTHER, FINISHED, UNSEEN = "token", "other", "finished", "unseen"  # stand-ins
 OUTSIDE = "a file beside the site folder"
 SHEET = {"trial": 0, "answers": sheet_of(1, 0)}
 HOSTILE = [
@@ -286,9 +460,24 @@ HOSTILE = [
     ("POST", "/api/screen", {"refresh_hz": 60, "width": 800, "height": 600,
                              "device_pixel_ratio": 1, "fullscreen": False,
                              "user_agent": "x" * 1001}, TOKEN, None, 422, "user_agent"),
-    ("POST", "/api/start", {"participant": ""}, None, None, 422, "printable id"),
-    ("POST", "/api/start", {"participant": "a\nb"}, None, None, 422, "printable id"),
-    ("POST", "/api/start", {"participant": "x" * 201}, None, None, 422, "printable id"),
+    ("POST", "/api/start", {"participant": ""}, None, None, 422, "printable text of 1-200"),
+    ("POST", "/api/start", {"participant": "a\nb"}, None, None, 422, "U+000A"),
+    ("POST", "/api/start", {"participant": "x" * 201}, None, None, 422,
+     "printable text of 1-200"),
+    ("POST", "/api/start", {"participant": 7}, None, None, 422, "is text"),
+    # an id that looks like H1 is H1 (NFKC, trimmed), or is refused (invisible, bidi)
+    ("POST", "/api/start", {"participant": "\uff28\uff11"}, None, None, 409,
+     "'H1' has a session already"),
+    ("POST", "/api/start", {"participant": " H1\u3000"}, None, None, 409,
+     "'H1' has a session already"),
+    ("POST", "/api/start", {"participant": "H\u200b1"}, None, None, 422, "ZERO WIDTH SPACE"),
+    ("POST", "/api/start", {"participant": "\u202eH1"}, None, None, 422,
+     "RIGHT-TO-LEFT OVERRIDE"),
+    ("POST", "/api/start", {"participant": "H\u00ad1"}, None, None, 422, "SOFT HYPHEN"),
+    ("POST", "/api/start", {"participant": "\u2066H1\u2069"}, None, None, 422,
+     "LEFT-TO-RIGHT ISOLATE"),
+    ("POST", "/api/start", {"participant": "H1\u2029"}, None, None, 422,
+     "PARAGRAPH SEPARATOR"),
     ("POST", "/api/start", {"participant": "N1", "lang": "fr"}, None, None, 422,
      "lang must be one of ja, en"),
     ("POST", "/api/start", {"participant": "N1", "lang": ["en"]}, None, None, 422,
@@ -304,9 +493,58 @@ HOSTILE = [
      "over the limit"),
     ("POST", "/api/sheet", None, TOKEN, {"raw": b"[" + b"0," * 20000 + b"0]"}, 413,
      "over the limit"),
+    # the session's state and the protocol's bounds: nothing after finish, one screen a
+    # run, no presentation before the screen, its frames within its time at that screen
+    ("POST", "/api/screen", screen(75.0), FINISHED, None, 409, "the session has finished"),
+    ("POST", "/api/screen", screen(), FINISHED, None, 200, ""),  # its own, sent again
+    ("POST", "/api/sheet", SHEET, FINISHED, None, 200, ""),  # a retry: answered, not kept
+    ("POST", "/api/presentation", presentation(0, 9, hidden=True), FINISHED, None, 200, ""),
+    ("POST", "/api/screen", screen(144.0, 1920), TOKEN, None, 200, ""),  # the run's stands
+    ("POST", "/api/presentation", presentation(0), UNSEEN, None, 409,
+     "the screen is not measured yet"),
+    ("POST", "/api/presentation", presentation(0, 300_000), OTHER, None, 422,
+     "frames is 300000, over the 5941 a 90 s presentation holds at the screen's 60.0 Hz"),
+    # a presentation's body is bounded by its frames at the fastest screen (90 s: 99,001)
+    ("POST", "/api/presentation", None, OTHER, {"raw": b"[" + b"0," * 400_000 + b"0]"},
+     413, "over the limit of 697103 bytes"),
+    # what would have been a 500: text no database holds, nesting, a field that is a list
+    ("POST", "/api/start", {"participant": "\ud800"}, None, None, 400,
+     "unpaired surrogate"),
+    ("POST", "/api/start", {"participant": "H1", "token": "\udfff"}, None, None, 400,
+     "unpaired surrogate"),
+    ("POST", "/api/presentation", None, None, {"raw": b"[" * 5000 + b"]" * 5000}, 400,
+     "nested too deep"),
+    ("POST", "/api/presentation", None, None, {"raw": b'{"a":' * 5000 + b"0" + b"}" * 5000},
+     400, "nested too deep"),
+    ("POST", "/api/record", {"field": [], "value": "22"}, OTHER, None, 422,
+     "field must be the name of a question"),
+    ("POST", "/api/record", {"field": {}, "value": "22"}, OTHER, None, 422,
+     "field must be the name of a question"),
+    ("POST", "/api/record", {"field": "age", "value": []}, OTHER, None, 422,
+     "not an answer"),
     ("GET", "/api/sheet", None, TOKEN, None, 405, ""),
-    ("GET", "/status", None, None, None, 403, "forbidden"),
-    ("GET", "/status?secret=wrong", None, None, None, 403, "forbidden"),
+    # the status page's secret: in a header or its form, never in the URL
+    ("GET", "/status?secret=s3cret", None, None, None, 400, "never in the URL"),
+    ("GET", "/status?secret=wrong", None, None, None, 400, "never in the URL"),
+    ("GET", "/status", None, None, {"X-Clapview-Secret": "wrong"}, 403, "forbidden"),
+    ("POST", "/status", None, None, {"raw": b"secret=wrong", "Content-Type":
+                                     "application/x-www-form-urlencoded"}, 403, "forbidden"),
+    ("POST", "/status", None, None, {"raw": b"secret=" + b"x" * 2000, "Content-Type":
+                                     "application/x-www-form-urlencoded"}, 413, "over 1024"),
+    # a Host the server was not started for (DNS rebinding): refused before any route
+    ("GET", "/index.html", None, None, {"Host": "evil.example"}, 400, "Invalid host"),
+    ("GET", "/index.html", None, None, {"Host": "127.0.0.1.evil.example:80"}, 400,
+     "Invalid host"),
+    ("POST", "/api/start", {"participant": "R1"}, None, {"Host": "rebind.example"}, 400,
+     "Invalid host"),
+    ("GET", "/status", None, None, {"Host": "evil.example", "X-Clapview-Secret": "s3cret"},
+     400, "Invalid host"),
+    # dotfiles in the site folder, never served
+    ("GET", "/.env", None, None, None, 404, ""),
+    ("GET", "/.git/config", None, None, None, 404, ""),
+    ("GET", "/.git/", None, None, None, 404, ""),
+    ("GET", "/vendor/.hidden", None, None, None, 404, ""),
+    ("GET", "/%2eenv", None, None, None, 404, ""),
     ("GET", "/../outside.txt", None, None, None, 404, ""),
     ("GET", "/%2e%2e/outside.txt", None, None, None, 404, ""),
     ("GET", "/..%2foutside.txt", None, None, None, 404, ""),
@@ -319,15 +557,21 @@ HOSTILE = [
 
 @pytest.fixture(scope="module")
 def hostile_server(site, tmp_path_factory):
-    """A server holding two participants: H1 at its first sheet (the token the table's
-    cases use), H2 (another participant's token) at its record's first question."""
+    """A server holding four participants: H1 at its first sheet, its run's screen given
+    (the token the table's cases use), H2 (another participant's token) at its record's
+    first question with its screen given, H3 finished, H4 with no screen given."""
     database = tmp_path_factory.mktemp("hostile") / "web.db"
     server = Server(site, database)
     tokens = {name: server.post("start", {"participant": name})[1]["token"]
-              for name in ("H1", "H2")}
+              for name in ("H1", "H2", "H4")}
+    for name in ("H1", "H2"):
+        server.post("screen", screen(), tokens[name])
     for field, value in (("age", "25"), ("sex", "male")):
-        state = server.post("record", {"field": field, "value": value}, tokens["H1"])[1]
+        for name in ("H1", "H4"):
+            state = server.post("record", {"field": field, "value": value}, tokens[name])[1]
     server.post("presentation", presentation(state["step"]["trial"]), tokens["H1"])
+    server.post("screen", screen(60.0, 1024), tokens["H1"])  # reloaded: its next run
+    tokens["H3"] = complete(server, "H3", seed=3)[0]
     yield server, database, tokens
     server.stop()
 
@@ -337,7 +581,8 @@ def hostile_server(site, tmp_path_factory):
 def test_hostile_requests_are_refused_and_store_nothing(hostile_server, case):
     server, database, tokens = hostile_server
     method, path, body, token, extra, status, words = case
-    token = {TOKEN: tokens["H1"], OTHER: tokens["H2"]}.get(token, token)
+    token = {TOKEN: tokens["H1"], OTHER: tokens["H2"], FINISHED: tokens["H3"],
+             UNSEEN: tokens["H4"]}.get(token, token)
     extra = dict(extra or {})
     raw = extra.pop("raw", None)
     before = stored(database)
@@ -349,9 +594,32 @@ def test_hostile_requests_are_refused_and_store_nothing(hostile_server, case):
     assert OUTSIDE not in str(reply)
     assert "access-control-allow-origin" not in {h.lower() for h in headers}
     if path.startswith("/api/"):  # every refusal is logged with its reason
-        assert f"refused {method} {path}" in server.log.getvalue() or got == 405
+        assert f"refused {method} {path}" in server.log.getvalue() or got in (200, 405)
     # the server still answers, and serves the site
     assert server.request("GET", "/index.html")[0] == 200
+
+
+def test_every_reply_carries_the_security_headers_and_loopback_names_are_answered(
+        hostile_server):
+    from clapview.web.security import CONTENT_SECURITY_POLICY
+
+    server, _, tokens = hostile_server
+    replies = [server.request("GET", "/index.html"), server.request("GET", "/nonexistent.js"),
+               server.post("sheet", SHEET, "forged-token"), server.request("GET", "/status"),
+               server.request("GET", "/", headers={"Host": "evil.example"})]
+    for status, _, headers in replies:
+        headers = {name.lower(): value for name, value in headers.items()}
+        assert headers["content-security-policy"] == CONTENT_SECURITY_POLICY, status
+        assert "frame-ancestors 'none'" in CONTENT_SECURITY_POLICY
+        assert headers["x-content-type-options"] == "nosniff"
+        assert headers["x-frame-options"] == "DENY"
+        assert headers["referrer-policy"] == "no-referrer"
+    status, form, headers = replies[3]  # the status page's form: no secret yet, not cached
+    assert status == 200 and "name='secret'" in form and "H1" not in form
+    assert headers["cache-control"] == "no-store"
+    for host in (f"127.0.0.1:{server.port}", f"localhost:{server.port}", "localhost",
+                 f"[::1]:{server.port}"):
+        assert server.request("GET", "/index.html", headers={"Host": host})[0] == 200, host
 
 
 def test_a_body_that_never_arrives_is_cut_off_and_the_server_goes_on(hostile_server):
@@ -362,8 +630,81 @@ def test_a_body_that_never_arrives_is_cut_off_and_the_server_goes_on(hostile_ser
     assert stored(database) == before and "did not arrive within" in server.log.getvalue()
     assert server.request("GET", "/index.html")[0] == 200
     # and the status page with its secret lists the participants
-    status, page, _ = server.request("GET", "/status?secret=s3cret")
+    status, page, headers = server.request("GET", "/status",
+                                           headers={"X-Clapview-Secret": "s3cret"})
     assert status == 200 and "H1" in page and "H2" in page
+    assert headers["cache-control"] == "no-store"
+
+
+def _closed_by_the_server(connection):
+    """True once the server closes the connection (within the socket's generous timeout)."""
+    try:
+        while connection.recv(4096):
+            pass
+        return True
+    except (TimeoutError, socket.timeout):
+        return False
+    except ConnectionResetError:
+        return True
+
+
+def test_idle_and_half_sent_connections_are_closed_and_take_no_ones_place(site, tmp_path):
+    """210 connections that send nothing, one that sends half a head (slowloris) and one
+    that goes silent after its first answer: another participant is answered while they
+    are open (the wall is far past them), and the server closes each (a 1 s deadline)."""
+    server = Server(site, tmp_path / "web.db", head_timeout_s=1.0)
+    held = []
+    try:
+        for _ in range(210):
+            held.append(socket.create_connection(("127.0.0.1", server.port), timeout=30))
+        half = socket.create_connection(("127.0.0.1", server.port), timeout=30)
+        half.sendall(b"GET /index.html HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ")
+        held.append(half)
+        after = socket.create_connection(("127.0.0.1", server.port), timeout=30)
+        after.sendall(b"GET /index.html HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
+        assert after.recv(64).startswith(b"HTTP/1.1 200")
+        after.sendall(b"GET /index.html HTTP/1.1\r\n")  # the next head, never ended
+        held.append(after)
+        status, state, _ = server.post("start", {"participant": "I1"})
+        assert status == 200 and state["step"]["kind"] == "record"
+        assert all(_closed_by_the_server(connection) for connection in held)
+    finally:
+        for connection in held:
+            connection.close()
+        server.stop()
+
+
+def test_requests_past_the_workers_wait_their_turn(site, tmp_path, monkeypatch):
+    """Twelve participants starting at once on a server working on two at a time: each is
+    answered 200 (none turned away), and no more than two are worked on at once."""
+    from clapview.web import server as web_server
+
+    at_once, most, guard = [0], [0], threading.Lock()
+    real_start = web_server.Study.start
+
+    def counted(self, body):
+        with guard:
+            at_once[0] += 1
+            most[0] = max(most[0], at_once[0])
+        try:
+            return real_start(self, body)
+        finally:
+            with guard:
+                at_once[0] -= 1
+
+    monkeypatch.setattr(web_server.Study, "start", counted)
+    server = Server(site, tmp_path / "web.db", workers=2)
+    statuses = []
+    try:
+        threads = [threading.Thread(target=lambda k=k: statuses.append(
+            server.post("start", {"participant": f"Q{k}"})[0])) for k in range(12)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(timeout=120)
+    finally:
+        server.stop()
+    assert statuses == [200] * 12 and 1 <= most[0] <= 2
 
 
 def test_many_participants_at_once_are_each_stored_once(site, tmp_path):
@@ -409,8 +750,8 @@ def test_the_command_serves_the_site_and_stops_on_sigterm(site, tmp_path):
                                stderr=subprocess.PIPE, text=True, preexec_fn=as_from_a_shell)
     try:
         line = process.stderr.readline()
-        assert f"serving {site} on http://127.0.0.1:{port}/" in line and "secret=" in line
-        secret = line.split("secret=")[1].split()[0]
+        assert f"serving {site} on http://127.0.0.1:{port}/" in line and "secret=" not in line
+        secret = line.split("its secret ")[1].split()[0]
         import urllib.request
 
         deadline = time.monotonic() + 30
@@ -422,8 +763,9 @@ def test_the_command_serves_the_site_and_stops_on_sigterm(site, tmp_path):
             except OSError:
                 assert time.monotonic() < deadline
                 time.sleep(0.1)
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/status?secret={secret}") as page:
-            assert page.status == 200
+        form = f"secret={secret}".encode()  # as the status page's form posts it
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/status", data=form) as page:
+            assert page.status == 200 and page.headers["Cache-Control"] == "no-store"
     finally:
         process.send_signal(signal.SIGTERM)
         assert process.wait(timeout=30) == 0
@@ -440,3 +782,88 @@ def test_a_port_in_use_is_refused_before_the_database_is_made(site, tmp_path):
     assert done.returncode == 2 and len(done.stderr.splitlines()) == 1, done.stderr
     assert f"cannot listen on 127.0.0.1:{port}" in done.stderr and "in use" in done.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.fixture(scope="module")
+def signed_server(tmp_path_factory):
+    """A site built with --signed-links behind the server, and its key."""
+    from clapview.web import links
+
+    folder = tmp_path_factory.mktemp("signed") / "site"
+    build.build_site("exp2", folder, "en", signed_links=True)
+    server = Server(folder, folder.parent / "web.db")
+    yield server, folder.parent / "web.db", links.read_key(folder), folder
+    server.stop()
+
+
+def _signature_of(key, participant):
+    from clapview.web import links
+
+    return links.signature(key, participant)
+
+
+SIGNED = "signed"  # stand-in for the right signature of the row's id
+SIGNED_HOSTILE = [
+    # (participant, signature, status, words): a signed study refuses ids without theirs
+    ("S1", None, 403, "came by a link this study did not sign"),
+    ("S1", "", 403, "did not sign"),
+    ("S1", "AAAAAAAAAAAAAAAAAAAAAA", 403, "did not sign"),
+    ("S1", 12345, 403, "did not sign"),
+    ("S2", ("S1", SIGNED), 403, "did not sign"),  # another id's signature
+    ("S1", ("S1", SIGNED) + ("x",), 403, "did not sign"),  # a signature with more after it
+    ("S\u200b1", ("S1", SIGNED), 422, "ZERO WIDTH SPACE"),
+]
+
+
+@pytest.mark.parametrize("participant, signature, status, words", SIGNED_HOSTILE)
+def test_a_signed_study_refuses_ids_without_their_signature(signed_server, participant,
+                                                             signature, status, words):
+    server, database, key, _ = signed_server
+    if isinstance(signature, tuple):
+        signature = _signature_of(key, signature[0]) + "".join(signature[2:])
+    body = {"participant": participant} | ({} if signature is None else
+                                           {"signature": signature})
+    before = stored(database)
+    got, reply, _ = server.post("start", body)
+    assert got == status and words in reply["error"], (got, reply)
+    assert reply.get("unsigned") is (True if status == 403 else None)
+    assert stored(database) == before
+
+
+def test_a_signed_link_opens_its_session_and_the_key_is_never_served(signed_server):
+    from clapview.web import links
+
+    server, database, key, site = signed_server
+    status, state, _ = server.post("start", {"participant": "\uff2c\uff2b\uff11",  # LK1
+                                             "signature": _signature_of(key, "LK1")})
+    assert status == 200 and state["step"]["kind"] == "record"
+    assert [row[1] for row in stored(database)["sessions"]] == ["LK1"]
+    for path in (f"/{links.KEY_FILE}", "/%2eclapview-links-key", "/./.clapview-links-key"):
+        got, reply, _ = server.request("GET", path)
+        assert got == 404 and key.hex() not in str(reply), path
+    # the links `web links` prints carry the same signature
+    done = run_clapview("web", "links", str(site), "LK1", "--url",
+                        "https://study.example.org/exp2")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == ("https://study.example.org/exp2/index.html?participant=LK1&sig="
+                           f"{_signature_of(key, 'LK1')}\n")
+    numbered = run_clapview("web", "links", str(site), "--count", "12").stdout.split()
+    assert len(numbered) == 12 and "participant=P001&" in numbered[0]
+    assert "participant=P012&" in numbered[-1] and len(set(numbered)) == 12
+
+
+def test_a_rebuild_keeps_the_sites_link_key_and_no_archive_holds_it(tmp_path):
+    import stat
+
+    from clapview.web import links
+
+    folder = tmp_path / "site"
+    build.build_site("exp2", folder, "en", signed_links=True)
+    key = links.read_key(folder)
+    assert len(key) == 32 and stat.S_IMODE((folder / links.KEY_FILE).stat().st_mode) == 0o600
+    build.build_site("exp2", folder, "en", signed_links=True)  # the links handed out hold
+    assert links.read_key(folder) == key
+    assert json.loads((folder / "site.json").read_text())["signed_links"] is True
+    build.build_site("exp2", folder, "en")  # unsigned again: kept, not asked for
+    assert links.read_key(folder) == key
+    assert json.loads((folder / "site.json").read_text())["signed_links"] is False

@@ -10,24 +10,26 @@ import socket
 import threading
 import time
 
+from clapview.web import connections
+
 
 class Server:
     """create_app's application on uvicorn, on a loopback socket bound here (port 0: no
     other process can take it between choosing and binding)."""
 
-    def __init__(self, site, database, secret="s3cret", body_timeout_s=1.0):
+    def __init__(self, site, database, secret="s3cret", body_timeout_s=1.0,
+                 head_timeout_s=connections.HEAD_TIMEOUT_S, workers=connections.WORKERS):
         import uvicorn
 
         from clapview.web import server
 
         self.log = io.StringIO()
-        app = server.create_app(site, database, secret, self.log, body_timeout_s)
+        app = server.create_app(site, database, secret, self.log, body_timeout_s,
+                                workers=workers)
         self.socket = socket.socket()
         self.socket.bind(("127.0.0.1", 0))
         self.port = self.socket.getsockname()[1]
-        config = uvicorn.Config(app, log_level="warning", timeout_keep_alive=5,
-                                limit_concurrency=200)
-        self.uvicorn = uvicorn.Server(config)
+        self.uvicorn = uvicorn.Server(connections.config(app, head_timeout_s))
         self.thread = threading.Thread(target=self.uvicorn.run,
                                        kwargs={"sockets": [self.socket]}, daemon=True)
         self.thread.start()
@@ -95,6 +97,12 @@ def presentation(trial, frames=12, hidden=False, refresh_hz=60.0):
             "width": 640, "height": 512, "device_pixel_ratio": 1.0, "hidden": hidden}
 
 
+def screen(refresh_hz=60.0, width=1280):
+    """The screen as the page measures it before its first presentation."""
+    return {"refresh_hz": refresh_hz, "width": width, "height": 1024,
+            "device_pixel_ratio": 1.0, "fullscreen": False, "user_agent": "clapview tests"}
+
+
 def sheet_of(seed, trial):
     rng = random.Random(seed * 1000 + trial)
     return {str(item): rng.choice([-2, -1, 0, 1, 2]) for item in range(1, 20)}
@@ -116,9 +124,7 @@ def complete(server, participant, seed, latencies=None, stop_after_sheets=None, 
     state = timed("start", {"participant": participant} | ({"token": token} if token else {})
                   | ({"lang": lang} if lang else {}))
     token = state["token"]
-    state = timed("screen", {"refresh_hz": 60.0, "width": 1280, "height": 1024,
-                             "device_pixel_ratio": 1.0, "fullscreen": False,
-                             "user_agent": "clapview tests"}, token)
+    state = timed("screen", screen(), token)
     sheets = 0
     while True:
         step = state["step"]

@@ -10,7 +10,7 @@ import numpy as np
 from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, SCORES
 from clapview.experiment.schema import SQLITE_MAGIC
-from clapview.files import check_input, not_text
+from clapview.files import check_input, not_text, spreadsheet_text
 from clapview.model.conditions import MAGNITUDES, split_token, token_order
 
 COLUMNS = ("participant", "experiment", "magnitude", "condition", "phase", "item", "score")
@@ -80,7 +80,11 @@ def _read_csv(path):
             missing = [c for c in columns if c not in header]
             if missing:
                 raise ClapviewError(f"{path}: missing columns: {', '.join(missing)}")
-            return columns, [(f"{path} row {n}", row) for n, row in enumerate(reader, start=2)]
+            # the cells as clapview wrote them: text behind a spreadsheet's apostrophe given back
+            return columns, [(f"{path} row {n}",
+                              {k: spreadsheet_text(v) if isinstance(v, str) else v
+                               for k, v in row.items()})
+                             for n, row in enumerate(reader, start=2)]
     except UnicodeDecodeError:
         raise not_text(path, expected) from None
     except OSError as error:

@@ -3,7 +3,6 @@ English), the supplements and diagnostics a reviewer asks for, as CSV, Markdown 
 self-contained HTML page with the figures."""
 
 import base64
-import csv
 import html
 import sys
 import tomllib
@@ -17,8 +16,8 @@ from clapview.analysis.paper_tables import WORDS, Table, factor_groups, loadings
 from clapview.analysis.report_figures import caption, figures
 from clapview.errors import ClapviewError
 from clapview.experiment.sheet import ITEM_NUMBERS, labels
-from clapview.files import check_input, check_output_file, check_output_folder, not_text, \
-    remove_folder, staging_folder, write_failure
+from clapview.files import CsvWriter, check_input, check_output_file, check_output_folder, \
+    not_text, remove_folder, staging_folder, write_failure
 
 # each phrase as (Japanese, English)
 _PHRASES = {
@@ -327,7 +326,7 @@ def write_report(results, out_dir, inputs=(), lang="ja", names=None, flagged=())
                 page.figure(name, png, caption(suffix, title, lang))
         for table in printed + [t for r in results for t in data_tables(r, lang)]:
             with open(staging / f"{table.name}.csv", "w", newline="", encoding="utf-8") as out:
-                writer = csv.writer(out)
+                writer = CsvWriter(out)
                 writer.writerow(table.header)
                 writer.writerows(table.rows)
         (staging / "report.md").write_text("\n".join(page.markdown) + "\n", encoding="utf-8")

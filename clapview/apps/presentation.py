@@ -7,14 +7,13 @@ next frame while it waits for its refresh (self-paced: the wait is clapview's), 
 finish, timestamp, log, then hand the frame to the caller (keys, a sheet's answer).
 """
 
-import csv
 import time
 from datetime import datetime
 from pathlib import Path
 
 from clapview.apps import pacing
 from clapview.errors import ClapviewError
-from clapview.files import write_failure
+from clapview.files import CsvWriter, write_failure
 
 
 class FrameLoop:
@@ -272,7 +271,7 @@ class FrameLog:
         except OSError as error:
             raise write_failure(error, path, "frame log") from None
         self._files.append(stream)
-        log = stream, csv.writer(stream)
+        log = stream, CsvWriter(stream)
         self._write(log, columns)
         return log
 

@@ -258,11 +258,33 @@ def cmd_web_build(args):
 
     if args.new_study and not args.jatos:
         raise ClapviewError("--new-study gives a JATOS study new uuids: use it with --jatos")
-    files = build.build_site(args.protocol, args.out, args.lang, args.jatos, args.new_study)
+    files = build.build_site(args.protocol, args.out, args.lang, args.jatos, args.new_study,
+                             args.signed_links)
     print(f"{args.out}: the site of {args.protocol} ({', '.join(files)}); serve the folder "
           "over HTTP and open index.html (index.html?preview=1&condition=ii&time=1 draws "
           "one frame)" + ("; import the .jzip into JATOS (Import study)" if args.jatos else
-                          ""))
+                          "") + ("; participants open the links `clapview web links` prints"
+                                 if args.signed_links else ""))
+
+
+def cmd_web_links(args):
+    from urllib.parse import urlsplit
+
+    from clapview.files import check_input
+    from clapview.web import links
+
+    check_input(args.site, "site folder", folder=True)
+    if bool(args.ids) == (args.count is not None):
+        raise ClapviewError("give the participants' ids or --count, one of the two")
+    if urlsplit(args.url).scheme not in ("http", "https") or not urlsplit(args.url).netloc \
+            or urlsplit(args.url).query or urlsplit(args.url).fragment:
+        raise ClapviewError(f"--url wants where the site is served, such as "
+                            f"https://study.example.org/ (no query), not {args.url!r}")
+    ids = args.ids or links.numbered_ids(args.count, args.prefix)
+    if len(set(ids)) < len(ids):
+        raise ClapviewError("an id is given twice")
+    for _, url in links.links(args.site, args.url, ids):
+        print(url)
 
 
 def cmd_web_import(args):
@@ -303,7 +325,8 @@ def cmd_web_serve(args):
                             "to anyone who asks: keep the database outside it")
     check_writable(args.data)
     try:
-        server.serve(args.site, args.data, args.host, args.port)
+        server.serve(args.site, args.data, args.host, args.port,
+                     allowed_hosts=args.allowed_host)
     except (ValueError, KeyError) as error:
         raise ClapviewError(f"{args.site}/site.json is damaged ({error})") from None
 

@@ -135,13 +135,24 @@ def frame_range(text):
     return first, last
 
 
-def participant(text):
-    if not text.strip():
-        raise argparse.ArgumentTypeError("must not be empty")
-    if len(text) > 200 or any(ord(c) < 32 for c in text):
+def host_name(text):
+    """A host name as a request's Host header gives it (no port, no scheme), or *.DOMAIN."""
+    import re
+
+    name = text.strip().lower()
+    if not re.fullmatch(r"(\*\.)?[a-z0-9]([a-z0-9-]*[a-z0-9])?(\.[a-z0-9]([a-z0-9-]*[a-z0-9])?)*",
+                        name) or len(name) > 253:
         raise argparse.ArgumentTypeError(
-            "wants a printable id of at most 200 characters (no control characters)")
-    return text
+            f"wants a host name such as study.example.org or *.example.org (no scheme, port "
+            f"or path), not {text!r}")
+    return name
+
+
+def participant(text):
+    try:
+        return values.participant_id(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 # Option builders: each option name has one meaning, declared once, on every command

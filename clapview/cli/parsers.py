@@ -300,6 +300,8 @@ def _web(subcommands):
     options.add_flag(p, "--jatos", "also jatos.html and PROTOCOL.jzip, a JATOS study archive")
     options.add_flag(p, "--new-study", "with --jatos: new study uuids, a study of its own on "
                                      "JATOS (by default a rebuild keeps the folder's)")
+    options.add_flag(p, "--signed-links", "web serve takes only participants whose link "
+                                          "`clapview web links` signed")
     options.add_stimuli_folder(p)
     p.set_defaults(run=lab.cmd_web_build)
     p = actions.add_parser("serve", help="serve a site and store each participant's trials "
@@ -310,7 +312,24 @@ def _web(subcommands):
                    help="the address to listen on (default 127.0.0.1: this machine only)")
     p.add_argument("--port", type=options.whole(1, 65535), default=8000,
                    help="the port (default 8000)")
+    p.add_argument("--allowed-host", metavar="NAME", action="append", default=[],
+                   type=options.host_name,
+                   help="a name the server is reached by beside loopback's and --host's, "
+                        "e.g. study.example.org or *.example.org (repeatable); requests "
+                        "for any other Host are refused")
     p.set_defaults(run=lab.cmd_web_serve)
+    p = actions.add_parser("links", help="signed participant links into a site built with "
+                                         "--signed-links, one a line")
+    p.add_argument("site", help="a folder `clapview web build --signed-links` wrote")
+    p.add_argument("ids", nargs="*", metavar="PARTICIPANT", type=options.participant,
+                   help="the participants' ids (or --count)")
+    p.add_argument("--count", type=options.whole(1, 100_000),
+                   help="this many numbered ids, PREFIX001 on")
+    p.add_argument("--prefix", default="P", type=options.participant,
+                   help="the numbered ids' prefix (default P)")
+    p.add_argument("--url", default="http://127.0.0.1:8000/",
+                   help="where the site is served (default http://127.0.0.1:8000/)")
+    p.set_defaults(run=lab.cmd_web_links)
     p = actions.add_parser("import", help="store a JATOS results export in a database (all "
                                           "or nothing)")
     p.add_argument("results", help="JATOS's results archive (.jrzip or .zip), the folder "

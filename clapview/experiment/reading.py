@@ -145,6 +145,25 @@ class _Reader:
             "SELECT 1 FROM presentations WHERE session_id = ? AND trial = ? AND finished_at "
             "IS NOT NULL", (session_id, trial)).fetchone() is not None
 
+    def latest_presentation(self, session_id, trial):
+        """(interrupted, frames, interval_sd_ms) of the trial's latest presentation, or None."""
+        return self.connection.execute(
+            "SELECT interrupted, frames, interval_sd_ms FROM presentations WHERE session_id = ? "
+            "AND trial = ? ORDER BY id DESC LIMIT 1", (session_id, trial)).fetchone()
+
+    def web_screen(self, session_id):
+        """The screen the page measured for the session's latest web run (its options) and
+        whether a presentation began after it: (options, presented_since), or None."""
+        row = self.connection.execute(
+            "SELECT options, started_at FROM runs WHERE session_id = ? AND ended_how = 'web' "
+            "ORDER BY id DESC LIMIT 1", (session_id,)).fetchone()
+        if row is None:
+            return None
+        since = self.connection.execute(
+            "SELECT 1 FROM presentations WHERE session_id = ? AND started_at > ?",
+            (session_id, row[1])).fetchone()
+        return json.loads(row[0]), since is not None
+
     def answers(self, session_id, trial, phase):
         """The latest answer per item: {item: score}."""
         rows = self.connection.execute(

@@ -155,6 +155,22 @@ class Database(_Reader):
         raised as a FileSystemError: what was committed before it stands."""
         return self._Transaction(self)
 
+    class _Savepoint:
+        def __init__(self, connection):
+            self.connection = connection
+
+        def __enter__(self):
+            self.connection.execute("SAVEPOINT part")
+
+        def __exit__(self, kind, value, traceback):
+            if kind is not None:
+                self.connection.execute("ROLLBACK TO part")
+            self.connection.execute("RELEASE part")
+
+    def savepoint(self):
+        """A part of the open transaction, undone alone where its block raises (SAVEPOINT)."""
+        return self._Savepoint(self.connection)
+
     # SQLite's primary result codes for a file system that refuses a write
     SQLITE_FILE_SYSTEM = {13: errno.ENOSPC, 10: errno.EIO, 8: errno.EROFS}
 
@@ -265,12 +281,13 @@ class Database(_Reader):
                               (session_id, trial, now(), control,
                                None if control is None else control_seed)).lastrowid
 
-    def interrupt_presentation(self, presentation_id):
+    def interrupt_presentation(self, presentation_id, frames=None, interval_sd_ms=None):
         """One presentation kept as cut short (a page that lost sight of it shows it
-        again)."""
+        again), with the frames shown before it was and their intervals' spread."""
         with self.transaction() as db:
-            db.execute("UPDATE presentations SET interrupted = 1 WHERE id = ?",
-                       (presentation_id,))
+            db.execute("UPDATE presentations SET interrupted = 1, frames = ?, "
+                       "interval_sd_ms = ? WHERE id = ?",
+                       (frames, interval_sd_ms, presentation_id))
 
     def name_frame_log(self, presentation_id, path):
         with self.transaction() as db:

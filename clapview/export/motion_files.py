@@ -11,13 +11,13 @@ figure's left, Z superior: X = x, Y = z, Z = y), one shoulder width being
 `shoulder_width_mm` (379 mm by default: the biacromial breadth of AIST's young Japanese
 adult men that the body's proportions come from, SPEC section 2)."""
 
-import csv
 import io
 import os
 
 import numpy as np
 
 from clapview.errors import ClapviewError
+from clapview.files import CsvWriter
 
 FORMATS = ("npz", "csv", "c3d", "bvh", "gltf")
 SHOULDER_WIDTH_MM = 379.0
@@ -61,7 +61,7 @@ def export_bytes(points, fps, fmt, describe="", names=MARKERS):
         return buffer.getvalue()
     if fmt == "csv":
         text = io.StringIO()
-        writer = csv.writer(text, lineterminator="\n")
+        writer = CsvWriter(text, lineterminator="\n")
         writer.writerow(["frame", "time"] + [f"{m}_{axis}" for m in names for axis in "XYZ"])
         for k, frame in enumerate(points):
             writer.writerow([k, repr(k / fps)] + [repr(float(v)) for v in frame.ravel()])

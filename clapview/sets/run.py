@@ -9,7 +9,6 @@ second build does no work. A task whose worker dies is run again elsewhere (Dask
 work of a lost worker; a task that raises is retried twice). The manifest (manifest.json,
 manifest.csv) is written last, from the records."""
 
-import csv
 import io
 import json
 import logging
@@ -20,6 +19,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from clapview.errors import ClapviewError
+from clapview.files import CsvWriter
 from clapview.sets.spec import PIECE
 
 DONE = ".done"
@@ -206,7 +206,7 @@ def write_manifest(spec, out, tasks, records):
                 "source": spec.source, "items": items}
     write_atomic(Path(out) / "manifest.json", (json.dumps(manifest, indent=1) + "\n").encode())
     text = io.StringIO()
-    writer = csv.writer(text, lineterminator="\n")
+    writer = CsvWriter(text, lineterminator="\n")
     writer.writerow(MANIFEST_COLUMNS)
     for entry in items:
         p, s = entry["params"], entry["series"]

@@ -19,6 +19,7 @@ from clapview.scene import scene
 from clapview.stimulus import series_files
 from clapview.stimulus.schedules import Stimulus
 from clapview.web import jatos as jatos_archive
+from clapview.web import links
 
 GLSL_ES = "#version 300 es\nprecision highp float;\nprecision highp int;"
 # each vertex shader's template (templates.py), its vertex layout, and the sizes it comes in
@@ -45,15 +46,21 @@ LOCKED_TEXT = {
                      "let you go on here, reload this page and it continues where you were.",
            "locked_code": "Code for the experimenter:"},
 }
-# a session the page cannot begin: one begun in the lab (the server's reply says `lab`), or
-# the start's save failed after all its tries
+# a session the page cannot begin: one begun in the lab (the server's reply says `lab`), a
+# link whose signature is not the study's (`unsigned`), or the start's save failed after all
+# its tries
 START_TEXT = {
     "ja": {"lab_session": "この実験は実験室で始められています。続きは実験室で行いますので、"
                           "実験者に連絡してください。",
+           "unsigned": "このリンクでは実験を始められません。受け取ったリンクを、変えずにその"
+                       "まま開いてください。それでも始まらない場合は、実験者に連絡してください。",
            "start_failed": "実験を始められませんでした。インターネット接続を確かめてから、"
                            "このページを再読み込みしてください。"},
     "en": {"lab_session": "This study was begun in the lab, and it continues there: please "
                           "contact the experimenter.",
+           "unsigned": "This link cannot start the study. Open the link you were sent "
+                       "exactly as it was sent; if it still does not start, contact the "
+                       "experimenter.",
            "start_failed": "The study could not be started. Check your internet connection, "
                            "then reload this page."},
 }
@@ -237,18 +244,24 @@ def jatos_page(index):
     return index.replace(marker, marker + '<script src="jatos.js"></script>\n', 1)
 
 
-def build_site(protocol_name, out_dir, lang="ja", jatos=False, new_study=False):
+def build_site(protocol_name, out_dir, lang="ja", jatos=False, new_study=False,
+               signed_links=False):
     """Write the site of a protocol into `out_dir` (new, an empty folder, or a site built
     before, which it replaces), whole: it is assembled beside it and moved into place, so
     a failure leaves the folder as it was. With `jatos`, also jatos.html (the JATOS
     component) and PROTOCOL.jzip, the JATOS study archive of the site, under the study's
     own uuids: those the folder keeps (jatos.STUDY_IDS), or new ones where it keeps none
-    or `new_study`. Returns the files written."""
+    or `new_study`. With `signed_links`, `web serve` takes only ids whose link is signed
+    (web/links.py) under the folder's key, made now where it keeps none (a rebuild keeps
+    it, and the links handed out). Returns the files written."""
     from clapview import __version__
     from clapview.experiment import protocol as protocols
     from clapview.files import check_output_folder, remove_folder, staging_folder, \
         write_failure
 
+    if signed_links and jatos:
+        raise ClapviewError("--signed-links needs `clapview web serve` to check each link: "
+                            "a JATOS study's page runs without it")
     proto = protocols.load(protocol_name)
     out = check_output_folder(out_dir, "--out")
     rebuilt = out.exists() and any(out.iterdir())
@@ -275,6 +288,7 @@ def build_site(protocol_name, out_dir, lang="ja", jatos=False, new_study=False):
              "site.json": json.dumps({"clapview": __version__, "protocol": proto.name,
                                       "protocol_source": proto.source,
                                       "lang": lang, "antialias": data["render"]["antialias"],
+                                      "signed_links": signed_links,
                                       "series": data["manifest"]}, indent=1) + "\n"}
     vendor = resources.files("clapview.web") / "vendor"
     files.update({f"vendor/{name}": (vendor / name).read_bytes() for name in VENDORED})
@@ -286,9 +300,13 @@ def build_site(protocol_name, out_dir, lang="ja", jatos=False, new_study=False):
             f"(experiment {proto.experiment}), {lang}", ids)
     if ids is not None:  # kept where a build without --jatos replaces a JATOS study's site
         files[jatos_archive.STUDY_IDS] = jatos_archive.study_ids_text(proto.name, ids)
+    key = (out / links.KEY_FILE).read_text(encoding="ascii") \
+        if (out / links.KEY_FILE).is_file() else links.new_key() if signed_links else None
     staging = staging_folder(out)
     replaced = None
     try:
+        if key is not None:  # beside the site's files, in no archive, never served
+            links.write_key(staging / links.KEY_FILE, key)
         for name, content in files.items():
             (staging / name).parent.mkdir(exist_ok=True, parents=True)
             if isinstance(content, bytes):
@@ -323,7 +341,8 @@ def _check_rebuildable(out, out_dir):
                             "empty folder, or over a site clapview built, never over other "
                             "files")
     written = set(STATIC_FILES) | {f"vendor/{name}" for name in VENDORED} | \
-        {"clapview-data.js", "site.json", "jatos.html", jatos_archive.STUDY_IDS}
+        {"clapview-data.js", "site.json", "jatos.html", jatos_archive.STUDY_IDS,
+         links.KEY_FILE}
     folders = {"/".join(name.split("/")[:depth]) for name in written
                for depth in range(1, name.count("/") + 1)}
     for path in sorted(out.rglob("*")):

@@ -9,6 +9,7 @@ import json
 import math
 import zlib
 
+from clapview import values
 from clapview.experiment import sheet
 
 
@@ -59,10 +60,11 @@ def lang(value):
 
 
 def participant(value):
-    if not isinstance(value, str) or not value.strip() or len(value) > 200 or \
-            any(ord(c) < 32 for c in value):
-        raise Refused(422, "participant must be a printable id of 1-200 characters")
-    return value
+    """The id as the lab stores it (values.participant_id: ids that look alike are one)."""
+    try:
+        return values.participant_id(value)
+    except ValueError as error:
+        raise Refused(422, str(error)) from None
 
 
 def intervals(value, count):
@@ -131,6 +133,13 @@ async def read_json(request, limit, timeout_s):
     except asyncio.TimeoutError:
         raise Refused(408, f"the body did not arrive within {timeout_s:g} s") from None
     try:
-        return json.loads(b"".join(chunks), parse_constant=lambda c: float("nan"))
+        value = json.loads(b"".join(chunks), parse_constant=lambda c: float("nan"))
     except (ValueError, UnicodeDecodeError):
         raise Refused(400, "the body is not valid JSON") from None
+    except RecursionError:  # no body the page sends is nested more than a few deep
+        raise Refused(400, "the body is nested too deep") from None
+    try:  # JSON's \ud800 escapes decode to text no file or database can hold
+        json.dumps(value, ensure_ascii=False).encode()
+    except UnicodeEncodeError:
+        raise Refused(400, "the body holds an unpaired surrogate (\\ud800-\\udfff)") from None
+    return value

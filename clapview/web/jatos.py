@@ -6,7 +6,7 @@ the browser's crypto.getRandomValues, blocks in the counterbalancing row its JAT
 result id gives) and appends one line of JSON per step to its result data
 (jatos.appendResultData), the moment the step is done, so a tab closed loses nothing given.
 The import replays those lines through the same checks and storage as `web serve`
-(server.Study.apply): the same steps in the same order, a trial sent twice stored once. It
+(server.Study.store): the same steps in the same order, a trial sent twice stored once. It
 is all or nothing: the whole export is replayed first into a scratch copy of the database,
 and only if every line is accepted there is it replayed into the database itself."""
 
@@ -283,8 +283,8 @@ def _replay(groups, database):
                         continue
                     if kind not in KINDS:
                         raise Refused(422, f"{kind!r} is not a step")
-                    with db.transaction():
-                        repeated = study.apply(db, session_id, kind, record.get("body"))
+                    repeated = study.store(db, kind, record.get("body"),
+                                           lambda: session_id)[1]
                     counts["repeated" if repeated else "stored"] += 1
                 counts["finished"] += bool(db.session(session_id)["finished"])
             finally:
@@ -306,7 +306,7 @@ def _session(db, study, participant, body):
     # lang: the page's language (an export of a site an older clapview built has none)
     body = checks.fields(body, ("protocol_source", "seed", "row", "plan", "study_result"),
                          ("lang",))
-    checks.participant(participant)
+    participant = checks.participant(participant)  # as web serve and the lab store it
     lang = checks.lang(body["lang"]) if "lang" in body else None
     seed = checks.whole(body["seed"], 0, 2**53, "seed")
     checks.whole(body["study_result"], 0, 2**63, "study_result")

@@ -11,7 +11,8 @@ Starlette on uvicorn. What a request meets before anything is stored:
 - every body is JSON of a known shape, within a size limit, read within a time limit; its
   fields are exactly the ones expected (none unknown, none missing), checked against the
   protocol and the session's steps (a trial of its plan, the step it is at, items 1-19,
-  scores -2..2);
+  scores -2..2, nothing new after finish, one screen a run, a presentation's frames
+  within its time at that screen's refresh);
 - a trial sent twice is the same trial: a sheet or a presentation already stored is not
   stored again, and the answer says so (a page that retries after a lost reply is safe);
 - files are served from the site folder only (Starlette's StaticFiles: no path outside
@@ -24,6 +25,7 @@ import asyncio
 import hmac
 import html
 import json
+import math
 import secrets
 import socket
 import statistics
@@ -38,7 +40,7 @@ from clapview.experiment.runs import participant_index
 from clapview.experiment.session import SessionSteps
 from clapview.experiment.storage import Database, frame_log_folder
 from clapview.files import csv_bytes, write_atomic
-from clapview.web import checks
+from clapview.web import checks, connections, links
 from clapview.web.checks import Refused
 from clapview.web.release import lockout_code
 
@@ -46,24 +48,57 @@ BODY_TIMEOUT_S = 10.0  # a body not read whole by then is refused (408)
 LIMITS = {"start": 4 * 1024, "screen": 4 * 1024, "record": 4 * 1024, "sheet": 16 * 1024,
           "break": 1024,
           "revision": 64 * 1024, "finish": 1024,
-          "presentation": 4 * 1024 * 1024}  # intervals encoded: a few bytes a frame
+          "presentation": None}  # the protocol's: presentation_limit
 MAX_FRAMES = 3600 * 500  # a presentation's frames, at most
+# a presentation may hold 10% (and one) more frames than its duration at the screen's
+# measured rate: the page measures that rate from a second of frames
+FRAME_TOLERANCE = 0.10
+FASTEST_HZ = 1000  # a screen's refresh, at most
+
+
+def most_frames(duration_s, refresh_hz):
+    """The frames a presentation of `duration_s` may hold on a screen of `refresh_hz`."""
+    # rounded first: 90 s x 60 Hz x 1.1 is 5940.000000000001 in floating point
+    return math.ceil(round(duration_s * refresh_hz * (1 + FRAME_TOLERANCE), 6)) + 1
+
+
+def presentation_limit(protocol):
+    """A presentation's body, at most: its frames at the fastest screen, each interval at
+    most 5 bytes of varint (under 7 in base64), and the fields around them."""
+    return 4096 + 7 * most_frames(protocol.presentation_s, FASTEST_HZ)
+
+
+class FrameLogDue(Exception):
+    """A presentation passed its checks: its frame log is written, outside the database's
+    write transaction, and the step applied again with it."""
+
+    def __init__(self, session_id, trial, rows):
+        super().__init__(trial)
+        self.session_id, self.trial, self.rows = session_id, trial, rows
 
 
 class Study:
     """The site's protocol and the database its participants' trials go to."""
 
-    def __init__(self, protocol, database, log=sys.stderr):
+    def __init__(self, protocol, database, log=sys.stderr, link_key=None):
         self.protocol = protocol
         self.database = database
         self.log = log
+        self.link_key = link_key  # a signed study's (web/links.py): ids need its signature
         Database(database).close()  # made (or brought up to date) now, refused now
 
     @classmethod
     def of_site(cls, site, database, log=sys.stderr):
         """The study of a built site (its site.json names the protocol and holds its text)."""
         built = json.loads((Path(site) / "site.json").read_text(encoding="utf-8"))
-        return cls(protocols.parse(built["protocol_source"], built["protocol"]), database, log)
+        key = None
+        if built.get("signed_links"):
+            key = links.read_key(site)
+            if key is None:
+                raise ClapviewError(f"{site} is built for signed links but has no key "
+                                    f"({links.KEY_FILE}): build it again")
+        return cls(protocols.parse(built["protocol_source"], built["protocol"]), database, log,
+                   key)
 
     def refuse(self, request, error):
         print(f"clapview web: refused {request.method} {request.url.path} from "
@@ -72,8 +107,13 @@ class Study:
 
     # each request opens the database, does its work in one transaction, and closes it
     def start(self, body):
-        body = checks.fields(body, ("participant",), ("token", "lang"))
+        body = checks.fields(body, ("participant",), ("token", "lang", "signature"))
         participant = checks.participant(body["participant"])
+        if self.link_key is not None and \
+                not links.signed(self.link_key, participant, body.get("signature")):
+            raise Refused(403, f"participant {participant!r} came by a link this study "
+                               "did not sign (it takes only those `clapview web links` "
+                               "prints)", unsigned=True)
         token = body.get("token")
         # the page's language; a site built by an older clapview sends none
         lang = checks.lang(body["lang"]) if "lang" in body else None
@@ -149,18 +189,58 @@ class Study:
         """One trial's data of the session `token` names; returns its state after."""
         db = Database(self.database)
         try:
-            with db.transaction():
-                session_id = self._session(db, token)
-                repeated = self.apply(db, session_id, kind, body)
+            session_id, repeated = self.store(db, kind, body,
+                                              lambda: self._session(db, token))
             return {**self._state(db, session_id), "repeated": repeated}
         finally:
             db.close()
 
-    def apply(self, db, session_id, kind, body):
+    def store(self, db, kind, body, session):
+        """One step's data checked and stored, each check and write in one transaction
+        with `session()` (the session id, looked up inside it); returns the session id and
+        whether the step had been stored already. A presentation's frame log is written
+        and synced between two transactions, before the one that names it: no file is
+        written while the database's write lock is held, and what is answered for is
+        durable."""
+        if kind == "presentation":
+            body = self._shown(body)  # decoded once, outside any transaction
+        try:
+            with db.transaction():
+                session_id = session()
+                return session_id, self.apply(db, session_id, kind, body)
+        except FrameLogDue as due:
+            log = self._frame_log(due.session_id, due.trial, due.rows)
+        stored = False
+        try:
+            with db.transaction():
+                session_id = session()
+                stored = not self.apply(db, session_id, kind, body, log)
+            return session_id, not stored
+        finally:
+            if not stored:  # refused, or stored by a retry meanwhile: the log is not its
+                log.unlink(missing_ok=True)
+
+    def apply(self, db, session_id, kind, body, frame_log=None):
         """One step's data checked against the session's next step and stored; True where
-        it had been stored already (the same trial sent again)."""
+        it had been stored already (the same trial sent again). After the session's
+        finish a step sent again is answered so, and nothing new is taken."""
+        finished = kind != "finish" and db.session(session_id)["finished"]
         steps = SessionSteps(db, session_id, self.protocol)
-        return getattr(self, f"_{kind}")(db, session_id, steps, steps.next_step(), body)
+        with db.savepoint():  # what a finished session's new step stored is undone
+            try:
+                if kind == "presentation":
+                    repeated = self._presentation(db, session_id, steps, steps.next_step(),
+                                                  body, frame_log)
+                else:
+                    repeated = getattr(self, f"_{kind}")(db, session_id, steps,
+                                                         steps.next_step(), body)
+            except FrameLogDue:
+                if not finished:
+                    raise
+                repeated = False
+            if finished and not repeated:
+                raise Refused(409, "the session has finished")
+        return repeated
 
     def _screen(self, db, session_id, steps, step, body):
         """The browser's screen as the page measured it before the first presentation:
@@ -182,10 +262,15 @@ class Study:
                                f"faster; this one refreshes at {refresh_hz:.1f} Hz")
         if self.protocol.fullscreen and not body["fullscreen"]:
             raise Refused(409, "this study is shown in a fullscreen window only")
+        earlier = db.web_screen(session_id)
+        if earlier is not None and not earlier[1]:
+            return True  # one screen a run: until a presentation, the first one stands
         return not db.web_run(session_id, {"mode": "web", **body})  # False: sent again
 
     def _record(self, db, session_id, steps, step, body):
         body = checks.fields(body, ("field", "value"))
+        if not isinstance(body["field"], str):
+            raise Refused(422, "field must be the name of a question")
         if step.kind != "record" or step.field.name != body["field"]:
             if body["field"] in db.record(session_id):
                 return True  # given already
@@ -203,11 +288,11 @@ class Study:
                 return trial
         raise Refused(422, f"trial {index!r} is not in this session's plan")
 
-    def _presentation(self, db, session_id, steps, step, body):
+    def _shown(self, body):
+        """A presentation's body checked on its own (no session needed): its fields, its
+        intervals decoded, its drops counted by the page's rule."""
         body = checks.fields(body, ("trial", "frames", "intervals", "dropped_frames",
                                     "width", "height", "device_pixel_ratio", "hidden"))
-        shown = self._trial(steps, body["trial"])
-        trial = shown.index
         frames = checks.whole(body["frames"], 1, MAX_FRAMES, "frames")
         intervals_us = checks.intervals(body["intervals"], frames - 1)
         # the page's rule, on the same whole microseconds: an interval over drop_threshold
@@ -225,29 +310,61 @@ class Study:
         checks.number(body["device_pixel_ratio"], 0.1, 16, "device_pixel_ratio")
         if not isinstance(body["hidden"], bool):
             raise Refused(422, "hidden must be true or false")
-        if db.presented(session_id, trial):
-            return True
-        if step.kind != "present" or step.trial.index != trial:
-            raise Refused(409, f"trial {trial} is not the one to present now")
-        presentation = db.start_presentation(session_id, trial,
-                                             *self.protocol.control_of([shown.condition]))
-        log = self._frame_log(session_id, trial, presentation, intervals_us, drops)
-        db.name_frame_log(presentation, log)
-        if body["hidden"]:  # the tab lost sight of it: shown again, this one kept as cut
-            db.interrupt_presentation(presentation)
-            return False
         sd = statistics.pstdev(intervals_us) / 1000 if intervals_us else 0.0
-        db.finish_presentation(presentation, frames, None, sd, dropped)
-        return False
-
-    def _frame_log(self, session_id, trial, presentation, intervals_us, drops):
-        """The presentation's intervals as a CSV beside the database, as the local runner
-        keeps its frame logs."""
-        path = frame_log_folder(self.database) / \
-            f"session{session_id}-trial{trial}-presentation{presentation}-web.csv"
         rows = [(0, "", 0)] + [(k, f"{interval / 1000:.3f}", int(drop))
                                for k, (interval, drop) in enumerate(zip(intervals_us, drops),
                                                                     start=1)]
+        return {"trial": body["trial"], "frames": frames, "dropped": dropped,
+                "hidden": body["hidden"], "sd_ms": sd, "refresh_us": refresh_us,
+                "rows": rows}
+
+    def _presentation(self, db, session_id, steps, step, shown, frame_log):
+        """A checked presentation (_shown) against the session: its trial the one due, on
+        the run's screen (its frames within the presentation's time at the screen's rate,
+        its rate the protocol's), stored once (a hidden one too: the same frames and
+        spread again is the same presentation); FrameLogDue where it is to be stored and
+        its frame log is not written yet."""
+        trial_of = self._trial(steps, shown["trial"])
+        trial, frames = trial_of.index, shown["frames"]
+        if db.presented(session_id, trial):
+            return True
+        latest = db.latest_presentation(session_id, trial)
+        if shown["hidden"] and latest == (1, frames, shown["sd_ms"]):
+            return True
+        screen = db.web_screen(session_id)
+        if screen is None:
+            raise Refused(409, "the screen is not measured yet: the page sends it before "
+                               "the first presentation")
+        refresh_hz = screen[0]["refresh_hz"]
+        allowed = most_frames(self.protocol.presentation_s, refresh_hz)
+        if frames > allowed:
+            raise Refused(422, f"frames is {frames}, over the {allowed} a "
+                               f"{self.protocol.presentation_s:g} s presentation holds at "
+                               f"the screen's {refresh_hz:.1f} Hz")
+        needed = self.protocol.min_refresh_hz
+        shown_hz = 1e6 / shown["refresh_us"] if shown["refresh_us"] else FASTEST_HZ
+        if needed and shown_hz < needed * (1 - FRAME_TOLERANCE):
+            raise Refused(409, f"this study needs a screen refreshing at {needed:g} Hz or "
+                               f"faster; this presentation ran at {shown_hz:.1f} Hz")
+        if step.kind != "present" or step.trial.index != trial:
+            raise Refused(409, f"trial {trial} is not the one to present now")
+        if frame_log is None:
+            raise FrameLogDue(session_id, trial, shown["rows"])
+        presentation = db.start_presentation(session_id, trial,
+                                             *self.protocol.control_of([trial_of.condition]))
+        db.name_frame_log(presentation, frame_log)
+        if shown["hidden"]:  # the tab lost sight of it: shown again, this one kept as cut
+            db.interrupt_presentation(presentation, frames, shown["sd_ms"])
+            return False
+        db.finish_presentation(presentation, frames, None, shown["sd_ms"], shown["dropped"])
+        return False
+
+    def _frame_log(self, session_id, trial, rows):
+        """A presentation's intervals as a CSV beside the database, as the local runner
+        keeps its frame logs, synced; its name is its own (a random part: written before
+        its presentation has a row)."""
+        path = frame_log_folder(self.database) / \
+            f"session{session_id}-trial{trial}-web-{secrets.token_hex(6)}.csv"
         write_atomic(path, csv_bytes(["frame", "interval_ms", "dropped"], rows))
         return path
 
@@ -311,41 +428,60 @@ class Study:
             db.close()
 
 
-def create_app(site, database, secret, log=sys.stderr, body_timeout_s=BODY_TIMEOUT_S):
-    """The Starlette application of `clapview web serve`."""
+def create_app(site, database, secret, log=sys.stderr, body_timeout_s=BODY_TIMEOUT_S,
+               hosts=None, workers=connections.WORKERS):
+    """The Starlette application of `clapview web serve`, answering requests to `hosts`
+    (default: loopback's names; web/security.py's headers and host check)."""
     from starlette.applications import Starlette
     from starlette.responses import HTMLResponse, JSONResponse
     from starlette.routing import Mount, Route
-    from starlette.staticfiles import StaticFiles
+
+    from clapview.web import security
 
     study = Study.of_site(site, database, log)
+    limits = {**LIMITS, "presentation": presentation_limit(study.protocol)}
+    queue = connections.Queue(workers)
 
     def endpoint(kind):
         async def handle(request):
             try:
-                body = await checks.read_json(request, LIMITS[kind], body_timeout_s)
-                if kind == "start":
-                    result = await asyncio.to_thread(study.start, body)
-                else:
-                    header = request.headers.get("authorization", "")
-                    token = header[7:] if header.startswith("Bearer ") else None
-                    result = await asyncio.to_thread(study.act, kind, token, body)
+                # a body is read within its limit and time; then the work waits its turn
+                body = await checks.read_json(request, limits[kind], body_timeout_s)
+                async with queue:
+                    if kind == "start":
+                        result = await asyncio.to_thread(study.start, body)
+                    else:
+                        header = request.headers.get("authorization", "")
+                        token = header[7:] if header.startswith("Bearer ") else None
+                        result = await asyncio.to_thread(study.act, kind, token, body)
                 return JSONResponse(result)
             except Refused as error:
                 study.refuse(request, error)
                 return JSONResponse({"error": error.reason, **error.details},
                                     status_code=error.status)
-            except ClapviewError as error:  # the database refused (a full disk, say)
-                refused = Refused(503, str(error))
-                study.refuse(request, refused)
-                return JSONResponse({"error": refused.reason}, status_code=503)
+            except ClapviewError as error:  # the database refused (busy, a full disk)
+                # the whole reason is the experimenter's (logged); the page is told no path
+                study.refuse(request, Refused(503, str(error)))
+                return JSONResponse({"error": "the study cannot store this now; try again "
+                                              "in a moment"}, status_code=503)
         return handle
 
     async def status_page(request):
-        given = request.query_params.get("secret", "")
+        if "secret" in request.query_params:
+            study.refuse(request, Refused(400, "the status page's secret was in the URL"))
+            return JSONResponse({"error": "the status page's secret goes in its form or "
+                                          "an X-Clapview-Secret header, never in the URL"},
+                                status_code=400, headers=security.NO_STORE)
+        try:
+            given = await security.given_secret(request)
+        except ValueError as error:
+            return JSONResponse({"error": str(error)}, status_code=413)
+        if given is None:
+            return HTMLResponse(security.STATUS_FORM, headers=security.NO_STORE)
         if not hmac.compare_digest(given.encode(), secret.encode()):
             study.refuse(request, Refused(403, "the status page's secret is wrong"))
-            return JSONResponse({"error": "forbidden"}, status_code=403)
+            return JSONResponse({"error": "forbidden"}, status_code=403,
+                                headers=security.NO_STORE)
         rows = await asyncio.to_thread(study.status)
         lines = "".join(
             f"<tr><td>{html.escape(r['participant'])}</td><td>{r['sheets_completed']} of "
@@ -353,20 +489,25 @@ def create_app(site, database, secret, log=sys.stderr, body_timeout_s=BODY_TIMEO
             for r in rows)
         return HTMLResponse(f"<!DOCTYPE html><meta charset='utf-8'><title>clapview: "
                             f"{html.escape(study.protocol.name)}</title><table><tr><th>participant"
-                            f"</th><th>sheets</th><th></th></tr>{lines}</table>")
+                            f"</th><th>sheets</th><th></th></tr>{lines}</table>",
+                            headers=security.NO_STORE)
 
     api = [Route(f"/{kind}", endpoint(kind), methods=["POST"]) for kind in LIMITS]
     routes = [Mount("/api", routes=api),  # its own mount: a wrong method is 405, not a file
-              Route("/status", status_page, methods=["GET"]),
-              Mount("/", StaticFiles(directory=str(site), html=True))]
-    return Starlette(routes=routes)
+              Route("/status", status_page, methods=["GET", "POST"]),
+              Mount("/", security.SiteFiles(directory=str(site), html=True))]
+    hosts = hosts or security.allowed_hosts("127.0.0.1")
+    return Starlette(routes=routes, middleware=security.middleware(hosts))
 
 
-def serve(site, database, host="127.0.0.1", port=8000, log=sys.stderr):
+def serve(site, database, host="127.0.0.1", port=8000, log=sys.stderr, allowed_hosts=()):
     """Run the server until interrupted; prints where, and the status page's secret. The
     address is taken before anything is made: one that cannot be had (a name that does not
-    resolve, a port in use) is refused and leaves no database behind."""
+    resolve, a port in use) is refused and leaves no database behind. Requests are answered
+    for loopback's names, `host`'s and `allowed_hosts` (public names) only."""
     import uvicorn
+
+    from clapview.web import security
 
     try:
         family = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0][0]
@@ -378,13 +519,12 @@ def serve(site, database, host="127.0.0.1", port=8000, log=sys.stderr):
                             f"{error.strerror or error}") from None
     try:
         secret = secrets.token_urlsafe(16)
-        app = create_app(site, database, secret, log)
+        hosts = security.allowed_hosts(host, allowed_hosts)
+        app = create_app(site, database, secret, log, hosts=hosts)
         print(f"clapview web: serving {site} on http://{host}:{port}/ (trials into "
-              f"{database}); status: http://{host}:{port}/status?secret={secret}",
-              file=log, flush=True)
-        config = uvicorn.Config(app, log_level="warning", timeout_keep_alive=5,
-                                limit_concurrency=200)
-        uvicorn.Server(config).run(sockets=[listener])
+              f"{database}) to requests for {', '.join(hosts)}; status: "
+              f"http://{host}:{port}/status, its secret {secret}", file=log, flush=True)
+        uvicorn.Server(connections.config(app)).run(sockets=[listener])
     except KeyboardInterrupt:
         # uvicorn shuts down on SIGINT or SIGTERM, then raises the signal again for the
         # process's own handler: for a server that is its normal end, not an interruption

@@ -491,8 +491,8 @@ export class RevisionPlugin {
 
 /** Why the session cannot begin on this page, in the page's language: begun in another
  * browser (and the code the experimenter releases it by: clapview web release), begun
- * in the lab, finished already, the server out of reach after every try, or else the
- * server's own reason. */
+ * in the lab, finished already, opened by a link the study did not sign, the server out
+ * of reach after every try, or else the server's own reason. */
 function refusedStart(display, text, error) {
   const reply = error.reply || {};
   display.innerHTML = `<div class="clapview-panel"><p class="clapview-message"></p></div>`;
@@ -509,6 +509,8 @@ function refusedStart(display, text, error) {
     message.textContent = text.start_failed;
   } else if (reply.lab) {
     message.textContent = text.lab_session;
+  } else if (reply.unsigned) {
+    message.textContent = text.unsigned;
   } else {
     message.textContent = reply.finished ? text.done : error.message;
   }
@@ -540,7 +542,8 @@ export async function run(data, query, api = new Api()) {
   const begin = async () => {
     try {
       state = await api.post("start", { participant, lang: data.lang,
-        ...(localStorage.getItem(key) ? { token: localStorage.getItem(key) } : {}) });
+        ...(localStorage.getItem(key) ? { token: localStorage.getItem(key) } : {}),
+        ...(query.get("sig") ? { signature: query.get("sig") } : {}) });
     } catch (error) {
       refusedStart(display, page.text, error);
       return new Promise(() => {});
