@@ -11,6 +11,7 @@ The rules (SPEC section 10, docs/data-safety.md):
 """
 
 import errno
+import math
 import os
 import shutil
 import tempfile
@@ -250,9 +251,10 @@ def remove_folder(folder):
 FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
 
 
-def _is_number(text):
-    import math
+_MARKED_STARTS = FORMULA_STARTS + ("'",)
 
+
+def _is_number(text):
     try:
         return math.isfinite(float(text))
     except ValueError:
@@ -261,11 +263,12 @@ def _is_number(text):
 
 def spreadsheet_cell(value):
     """`value` as a CSV cell no spreadsheet runs: numbers (and text that is a number, such
-    as "-1") as they are, other text beginning with = + - @ tab or CR behind an apostrophe."""
-    if not isinstance(value, str) or _is_number(value):
+    as "-1") as they are, other text beginning with = + - @ tab or CR behind an apostrophe.
+    Most cells begin with none of these, so that is asked first (a frame log has 10^5 rows)."""
+    if not isinstance(value, str) or not value.startswith(_MARKED_STARTS) or \
+            _is_number(value):
         return value
-    if value.startswith(FORMULA_STARTS) or \
-            (value.startswith("'") and value[1:].startswith(FORMULA_STARTS + ("'",))):
+    if value.startswith(FORMULA_STARTS) or value[1:].startswith(_MARKED_STARTS):
         return "'" + value
     return value
 
