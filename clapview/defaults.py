@@ -7,4 +7,8 @@ MAGNITUDE = "medium"  # c_f = 10.6
 LANG = "ja"  # a new session's screens and sheet: Japanese, as in the paper
 QUAD = ("i", "ii", "iii", "x")  # the 2x2: experiment 2's four
 ANTIALIAS = "analytic"  # exact edge coverage (docs/rendering.md)
+# PsychoPy's rule for a dropped frame (Window.refreshThreshold: 1.2 x the measured frame
+# period; Window.nDroppedFrames counts the intervals longer than it): the lab, the page and
+# the server count with a protocol's own value, this by default
+DROP_THRESHOLD = 1.2
 SAMPLES = 4  # MSAA samples with --antialias msaa; the driver's maximum is checked

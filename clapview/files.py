@@ -249,8 +249,6 @@ def remove_folder(folder):
 # off again. A cell that already begins with an apostrophe before one of these is given
 # another, so that reading back is exact for every text.
 FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
-
-
 _MARKED_STARTS = FORMULA_STARTS + ("'",)
 
 
@@ -275,7 +273,7 @@ def spreadsheet_cell(value):
 
 def spreadsheet_text(cell):
     """The text `spreadsheet_cell` was given, from the cell it wrote."""
-    if cell.startswith("'") and cell[1:].startswith(FORMULA_STARTS + ("'",)):
+    if cell.startswith("'") and cell[1:].startswith(_MARKED_STARTS):
         return cell[1:]
     return cell
 

@@ -550,6 +550,7 @@ CASES = [
     (["web", "links", "built-site"], "ids or --count, one of the two"),
     (["web", "links", "built-site", "P1", "--count", "3"], "ids or --count, one of the two"),
     (["web", "links", "built-site", "--count", "0"], "--count"),
+    (["web", "links", "built-site", "--count", "3", "--prefix", "P\u202e"], "--prefix"),
     (["web", "links", "built-site", "P1", "P\u200b1"], "ZERO WIDTH SPACE"),
     (["web", "links", "built-site", "P1", "\uff30\uff11"], "given twice"),  # both P1
     (["web", "links", "built-site", "P1", "--url", "study.example.org"], "--url"),

@@ -370,13 +370,9 @@ def test_a_start_refused_for_a_lab_session_or_failing_says_so_in_the_pages_langu
         for width, height in ((360, 740), (1920, 1080)):
             page = browser.new_page(viewport={"width": width, "height": height})
             page.goto(f"{base}?participant=L1")
-            page.get_by_role("button", name=start).click()
-            page.wait_for_function("() => document.title.startsWith('error')", timeout=120_000)
-            shown = page.inner_text("#clapview-experiment")
+            shown = _start_refused(page, start)
             assert lab_words in shown and "lab session" not in shown, shown
-            page.screenshot(path=str(tmp_path / f"start-lab-{lang}-{width}.png"))
-            _keep_shot(tmp_path / f"start-lab-{lang}-{width}.png")
-            page.close()
+            _shot(page, tmp_path / f"start-lab-{lang}-{width}.png")
         pages = []
         for width, height in ((360, 740), (1920, 1080)):
             page = browser.new_page(viewport={"width": width, "height": height})
@@ -386,13 +382,9 @@ def test_a_start_refused_for_a_lab_session_or_failing_says_so_in_the_pages_langu
     finally:
         server.stop()  # the pages loaded, then the server went away
     for page, width in pages:
-        page.get_by_role("button", name=start).click()
-        page.wait_for_function("() => document.title.startsWith('error')", timeout=120_000)
-        shown = page.inner_text("#clapview-experiment")
+        shown = _start_refused(page, start)
         assert failed_words in shown and "cannot be reached" not in shown, shown
-        page.screenshot(path=str(tmp_path / f"start-failed-{lang}-{width}.png"))
-        _keep_shot(tmp_path / f"start-failed-{lang}-{width}.png")
-        page.close()
+        _shot(page, tmp_path / f"start-failed-{lang}-{width}.png")
     with sqlite3.connect(database) as connection:  # the lab's session, nothing more
         assert connection.execute("SELECT COUNT(*) FROM sessions").fetchone()[0] == 1
 
@@ -656,10 +648,7 @@ def test_a_save_that_keeps_failing_says_what_to_do(browser, tmp_path, lang, star
             page.keyboard.press("Enter")
             page.wait_for_function("() => document.title.startsWith('error')", timeout=120_000)
             assert words in page.inner_text("body") and "busy" in page.inner_text("body")
-            shot = tmp_path / f"save-failed-{lang}-{width}.png"
-            page.screenshot(path=str(shot))
-            _keep_shot(shot)
-            page.close()
+            _shot(page, tmp_path / f"save-failed-{lang}-{width}.png")
             assert len(tries) == 7  # the first and six more, then the page says so
     finally:
         server.stop()
@@ -668,6 +657,20 @@ def test_a_save_that_keeps_failing_says_what_to_do(browser, tmp_path, lang, star
 
     with sqlite3.connect(tmp_path / f"web-{lang}.db") as connection:  # in the page's language
         assert connection.execute("SELECT DISTINCT lang FROM sessions").fetchall() == [(lang,)]
+
+
+def _start_refused(page, start):
+    """Click Start, wait for the page to give up: the text it shows."""
+    page.get_by_role("button", name=start).click()
+    page.wait_for_function("() => document.title.startsWith('error')", timeout=120_000)
+    return page.inner_text("#clapview-experiment")
+
+
+def _shot(page, path):
+    """The page's screenshot, kept (see _keep_shot), and the page closed."""
+    page.screenshot(path=str(path))
+    _keep_shot(path)
+    page.close()
 
 
 def _keep_shot(path):
@@ -726,15 +729,10 @@ def test_a_link_the_study_did_not_sign_is_refused_in_the_pages_language(browser,
                                                                                    "U2"))):
             page = browser.new_page(viewport={"width": width, "height": height})
             page.goto(f"http://127.0.0.1:{server.port}/index.html?{query}")
-            page.get_by_role("button", name=start).click()
-            page.wait_for_function("() => document.title.startsWith('error')",
-                                   timeout=120_000)
-            shown = page.inner_text("#clapview-experiment")
+            shown = _start_refused(page, start)
             assert build.START_TEXT[lang]["unsigned"] in shown, shown
             assert "did not sign" not in shown  # the page's sentence, not the server's
-            page.screenshot(path=str(tmp_path / f"unsigned-{lang}-{width}.png"))
-            _keep_shot(tmp_path / f"unsigned-{lang}-{width}.png")
-            page.close()
+            _shot(page, tmp_path / f"unsigned-{lang}-{width}.png")
         page = browser.new_page(viewport={"width": 360, "height": 740})
         page.goto(signed_url)
         page.get_by_role("button", name=start).click()

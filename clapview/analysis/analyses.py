@@ -23,13 +23,14 @@ def analyses(experiments, n_factors=None, method="wsd", alpha=0.01, warn=None, r
     """Every analysis of every experiment ({experiment: Sheets}), in the report's order;
     `record`: the participant record ({experiment: {participant: {field: value}}});
     `modes`: where each participant's sessions ran ({experiment: {participant: mode}})."""
-    for sheets in experiments.values():  # all of them, before the first analysis's work
-        for part, magnitude, pooled in _parts(sheets):
+    parts = [(sheets, _parts(sheets)) for sheets in experiments.values()]
+    for _, each in parts:  # all of them, before the first analysis's work
+        for part, magnitude, pooled in each:
             check_enough_sheets(part, magnitude, pooled)
     out = []
-    for sheets in experiments.values():
+    for sheets, each in parts:
         group = [analyse(part, magnitude, pooled, n_factors, method, alpha, warn)
-                 for part, magnitude, pooled in _parts(sheets)]
+                 for part, magnitude, pooled in each]
         choose_key_items(group)
         summary = record_summary(sheets, (record or {}).get(sheets.experiment, {}),
                                  (modes or {}).get(sheets.experiment, {}))

@@ -10,6 +10,7 @@ import math
 import statistics
 from dataclasses import dataclass
 
+from clapview import defaults
 from clapview.errors import ClapviewError
 
 MEASURE_FLIPS = 60  # flips timed at start-up (SPEC: at least 50)
@@ -215,10 +216,9 @@ def interval_summary(flip_times):
     return statistics.fmean(intervals), statistics.pstdev(intervals), max(intervals)
 
 
-# PsychoPy's rule for a dropped frame (Window.refreshThreshold, set to 1.2 x the measured
-# frame period once the frame rate is measured; Window.nDroppedFrames counts the intervals
-# longer than it), beside the refresh grid's own count of missed refreshes
-DROP_THRESHOLD = 1.2
+# PsychoPy's rule for a dropped frame (defaults.DROP_THRESHOLD), beside the refresh grid's
+# own count of missed refreshes
+DROP_THRESHOLD = defaults.DROP_THRESHOLD
 
 
 def dropped(interval_s, ifi_s, threshold=DROP_THRESHOLD):

@@ -146,10 +146,11 @@ class SheetUI:
         a fifth of the way down, at the window's text size (end with _end_column)."""
         imgui = self.imgui
         self._full_window(name)
-        imgui.push_font(self.font, self.largest_px)
+        text_px = self.largest_px
+        imgui.push_font(self.font, text_px)
         width, height = imgui.get_window_size()
         padding = imgui.get_style().window_padding
-        column = min(width - 2 * padding.x, self.COLUMN_EM * self.largest_px)
+        column = min(width - 2 * padding.x, self.COLUMN_EM * text_px)
         left = (width - column) / 2
         imgui.set_cursor_pos(imgui.ImVec2(left, max(padding.y, height / 5)))
         imgui.indent(left - padding.x)

@@ -276,8 +276,8 @@ def cmd_web_links(args):
     check_input(args.site, "site folder", folder=True)
     if bool(args.ids) == (args.count is not None):
         raise ClapviewError("give the participants' ids or --count, one of the two")
-    if urlsplit(args.url).scheme not in ("http", "https") or not urlsplit(args.url).netloc \
-            or urlsplit(args.url).query or urlsplit(args.url).fragment:
+    url = urlsplit(args.url)
+    if url.scheme not in ("http", "https") or not url.netloc or url.query or url.fragment:
         raise ClapviewError(f"--url wants where the site is served, such as "
                             f"https://study.example.org/ (no query), not {args.url!r}")
     ids = args.ids or links.numbered_ids(args.count, args.prefix)

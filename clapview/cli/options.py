@@ -109,12 +109,20 @@ def samples(text):
     return value
 
 
-def size(text):
-    """'1280x1024' -> (1280, 1024) (clapview.values.size)."""
-    try:
-        return values.size(text)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
+def _checked(check):
+    """An argparse type of a clapview.values check: its ValueError's words are the message."""
+
+    def parse(text):
+        try:
+            return check(text)
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
+
+    parse.__name__ = check.__name__
+    return parse
+
+
+size = _checked(values.size)  # '1280x1024' -> (1280, 1024)
 
 
 def frame_range(text):
@@ -148,11 +156,7 @@ def host_name(text):
     return name
 
 
-def participant(text):
-    try:
-        return values.participant_id(text)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
+participant = _checked(values.participant_id)
 
 
 # Option builders: each option name has one meaning, declared once, on every command

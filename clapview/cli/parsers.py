@@ -115,8 +115,6 @@ def _stimuli(subcommands):
 
 def _play(subcommands):
     """play: the live presentation."""
-    from clapview.apps.pacing import DROP_THRESHOLD
-
     p = subcommands.add_parser("play", help="live presentation in a window at the refresh rate")
     options.add_condition(p, defaults.CONDITION)
     options.add_quad(p, "start in 2x2 with these four (Q toggles)")
@@ -126,9 +124,10 @@ def _play(subcommands):
     options.add_window(p)
     p.add_argument("--duration", type=options.SECONDS, help="stop after this many seconds")
     p.add_argument("--frame-log", help="frame log CSV (default clapview-frames-<time>.csv)")
-    p.add_argument("--drop-threshold", type=options.between(1.0, 10.0), default=DROP_THRESHOLD,
+    p.add_argument("--drop-threshold", type=options.between(1.0, 10.0),
+                   default=defaults.DROP_THRESHOLD,
                    help="a frame interval over this many frame periods is a dropped frame "
-                        f"(PsychoPy's refreshThreshold; default {DROP_THRESHOLD:g})")
+                        f"(PsychoPy's refreshThreshold; default {defaults.DROP_THRESHOLD:g})")
     options.add_flag(p, "--blind", "no labels, no HUD (participants)")
     options.add_antialias(p)
     options.add_photodiode(p)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from clapview import values
+from clapview import defaults, values
 from clapview.errors import ClapviewError
 from clapview.experiment import record as record_fields
 from clapview.files import not_text
@@ -63,7 +63,7 @@ class Protocol:
     source: str  # the TOML text, stored with every session
     record: tuple = record_fields.STANDARD  # the participant record's questions, in order
     counterbalance: str = "none"  # the magnitude blocks' order across participants
-    drop_threshold: float = 1.2  # an interval over this x the frame's is a dropped frame
+    drop_threshold: float = defaults.DROP_THRESHOLD  # over this x the frame's: dropped
     exclude_dropped_above: int = None  # None: no presentation is excluded for its drops
     instructions: dict = None  # lang -> the instruction screen's text (None: the built-in)
     practice: str = None  # the practice presentation's condition (at the first magnitude)
@@ -187,7 +187,7 @@ def parse(text, origin="protocol"):
     if data.get("counterbalance", "none") not in COUNTERBALANCING:
         fail("counterbalance", f"counterbalance is \"latin\" or \"full\", not "
                                f"{data['counterbalance']!r}")
-    threshold = data.get("drop_threshold", 1.2)
+    threshold = data.get("drop_threshold", defaults.DROP_THRESHOLD)
     if not 1.0 < threshold <= 10.0:
         fail("drop_threshold", "drop_threshold is a number > 1 and <= 10 (frame intervals)")
     if data.get("practice") is not None and data["practice"] not in CONDITION_IDS + tuple(

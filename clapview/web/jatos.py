@@ -76,10 +76,10 @@ def read_study_ids(path, protocol_name):
 
 def _is_uuid4(text):
     try:
-        return isinstance(text, str) and str(uuid.UUID(text)) == text and \
-            uuid.UUID(text).version == 4
+        parsed = uuid.UUID(text) if isinstance(text, str) else None
     except ValueError:
         return False
+    return parsed is not None and str(parsed) == text and parsed.version == 4
 
 
 def study_archive(files, protocol_name, description, ids):

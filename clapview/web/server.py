@@ -248,7 +248,7 @@ class Study:
         protocol needs a faster refresh or a fullscreen window."""
         body = checks.fields(body, ("refresh_hz", "width", "height", "device_pixel_ratio",
                                     "fullscreen", "user_agent"))
-        refresh_hz = checks.number(body["refresh_hz"], 1, 1000, "refresh_hz")
+        refresh_hz = checks.number(body["refresh_hz"], 1, FASTEST_HZ, "refresh_hz")
         for name in ("width", "height"):
             checks.whole(body[name], 1, 100_000, name)
         checks.number(body["device_pixel_ratio"], 0.1, 16, "device_pixel_ratio")

@@ -21,6 +21,7 @@ function row(array, k) {
 }
 const worst = { wrists: 0, elbows: 0, wrist_joints: 0, hands: 0, capsules: 0,
                 slab_centres: 0, claps: 0, onsets: 0, matrices: 0, pixels: 0 };
+const note = (name, value) => { worst[name] = Math.max(worst[name], value); };
 function gap(a, b) {  // the largest absolute difference of a nested array and a flat one
   const x = [a].flat(Infinity), y = ArrayBuffer.isView(b) ? b : [b].flat(Infinity);
   if (x.length !== y.length) throw new Error(`shapes differ: ${x.length} and ${y.length}`);
@@ -34,27 +35,24 @@ for (const c of cases.schedules) {
   const s = model.schedule(c.periods, c.amplitudes, c.motion);
   c.times.values.forEach((t, k) => {
     const at = model.at(s, t, figureModel, scene);
-    worst.wrists = Math.max(worst.wrists, gap(at.pose.wrists, row(c.wrists, k)));
-    worst.elbows = Math.max(worst.elbows, gap(at.pose.elbows, row(c.elbows, k)));
-    worst.wrist_joints = Math.max(worst.wrist_joints, gap(at.pose.wristJoints,
-                                                          row(c.wrist_joints, k)));
+    note("wrists", gap(at.pose.wrists, row(c.wrists, k)));
+    note("elbows", gap(at.pose.elbows, row(c.elbows, k)));
+    note("wrist_joints", gap(at.pose.wristJoints, row(c.wrist_joints, k)));
     const hands = at.figure.slabs.slice(1, 3).map((h) => [h.centre, h.axes]);
     const capsules = at.figure.capsules.map((p) => [p.slice(0, 3), p.slice(4, 7)]);
     // Python's (frames, parts, 6): each part's start then end
-    worst.capsules = Math.max(worst.capsules, gap(capsules.map((p) => p.flat()), row(c.capsules, k)));
-    worst.slab_centres = Math.max(worst.slab_centres,
-                                  gap(at.figure.slabs.map((p) => p.centre), row(c.slab_centres, k)));
-    worst.hands = Math.max(worst.hands, gap(hands, row(c.hands, k)));
-    worst.claps = Math.max(worst.claps, Math.abs(at.clap - c.claps.values[k]));
-    worst.onsets = Math.max(worst.onsets,
-                            Number(model.contactOnset(s, t, 1 / 75) !== (c.onsets.values[k] === 1)));
+    note("capsules", gap(capsules.map((p) => p.flat()), row(c.capsules, k)));
+    note("slab_centres", gap(at.figure.slabs.map((p) => p.centre), row(c.slab_centres, k)));
+    note("hands", gap(hands, row(c.hands, k)));
+    note("claps", Math.abs(at.clap - c.claps.values[k]));
+    note("onsets", Number(model.contactOnset(s, t, 1 / 75) !== (c.onsets.values[k] === 1)));
   });
 }
 for (const v of cases.views) {
   const m = model.cameraMatrices(scene.camera, v.width, v.height);
-  worst.matrices = Math.max(worst.matrices, gap(m.toClip, v.to_clip), gap(m.toCamera, v.to_camera));
+  note("matrices", Math.max(gap(m.toClip, v.to_clip), gap(m.toCamera, v.to_camera)));
   v.points.forEach((p, i) => {
-    worst.pixels = Math.max(worst.pixels, gap(model.project(m, p, v.width, v.height), v.pixels[i]));
+    note("pixels", gap(model.project(m, p, v.width, v.height), v.pixels[i]));
   });
 }
 console.log(JSON.stringify(worst));

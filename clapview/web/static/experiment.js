@@ -21,10 +21,8 @@ const TRANSIENT = new Set([408, 429, 500, 502, 503, 504]);
 export class Api {
   constructor() { this.token = null; this.retryScale = 1; }
   post(kind, body) {
-    const text = site.page.text;
-    return P.retrying(() => this.send(kind, body), {
-      scale: this.retryScale, onRetry: () => P.savingNotice(text.saving) })
-      .finally(() => P.savingNotice(null));
+    return P.retryingSave(() => this.send(kind, body), site.page.text.saving,
+                          this.retryScale);
   }
   async send(kind, body) {
     let response;
@@ -598,8 +596,7 @@ export async function run(data, query, api = new Api()) {
   const timeline = [
     { type: MessagePlugin, text: page.text.instructions, button: page.text.start,
       fullscreen: Boolean(data.protocol.fullscreen), save: begin },
-    { timeline: [{ type: ScreenPlugin, save: async (screen) => {
-        state = await api.post("screen", screen); } }],
+    { timeline: [{ type: ScreenPlugin, save: save("screen") }],
       conditional_function: () => state.step.kind !== "finished" },
     { timeline: [steps], conditional_function: () => state.step.kind !== "finished" },
     { type: MessagePlugin, text: page.text.done, button: null,

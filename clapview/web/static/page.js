@@ -170,6 +170,13 @@ export function savingNotice(text) {
   notice.textContent = text;
 }
 
+/** A save: `send()` tried again as `retrying` does, each `x scale`, with the "saving…"
+ * line (`savingText`) over the page while it is. */
+export function retryingSave(send, savingText, scale) {
+  return retrying(send, { scale, onRetry: () => savingNotice(savingText) })
+    .finally(() => savingNotice(null));
+}
+
 /** ?live=1: the stimuli live: a condition (or ?quad) at a magnitude, for ?duration seconds or
  * until the page closes; keys 1-9, 0 switch conditions, Q toggles 2x2, as `play`. */
 export function live(data, query) {

@@ -9,7 +9,7 @@
  * format and the practice trial's number are the build's (the site data's `jatos`:
  * clapview/web/jatos.py's RECORD_FORMAT, clapview/experiment/reading.py's PRACTICE_TRIAL).
  * An ES module. */
-import { retrying, savingNotice } from "./page.js";
+import { retryingSave } from "./page.js";
 
 /** mulberry32: 32-bit state, a number in [0, 1) a call; the plan's shuffles are drawn
  * from it, so a session's seed (stored with it) gives its plan again. */
@@ -104,7 +104,6 @@ export class JatosStudy {
     const line = { clapview: this.data.jatos.record_format, protocol: this.data.protocol.name,
                    participant: this.state.participant, kind, body,
                    at: new Date().toISOString() };
-    const text = this.data.page.text;
     const send = async () => {
       try {
         await this.jatos.appendResultData(JSON.stringify(line) + "\n");
@@ -114,8 +113,7 @@ export class JatosStudy {
                             { retryable: true });
       }
     };
-    await retrying(send, { scale: this.retryScale, onRetry: () => savingNotice(text.saving) })
-      .finally(() => savingNotice(null));
+    await retryingSave(send, this.data.page.text.saving, this.retryScale);
   }
 
   view() {
